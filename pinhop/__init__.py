@@ -1,0 +1,38 @@
+"""pinhop: model-based control of underactuated hopping robots, built on Pinocchio.
+
+The first robot is the planar two-link acrobot of "A Control of underactuated hopping gait
+systems: Acrobot example" (shared/paper.md), with conventions fixed in shared/DESIGN.md.
+"""
+
+from pinhop.contact import Impact, StanceDynamics, stance_dynamics, touchdown_impact
+from pinhop.errors import (
+    ControllerError,
+    InfeasibleError,
+    ModelError,
+    PinhopError,
+    PlanningError,
+    SimulationError,
+    SingularityError,
+    StateError,
+)
+from pinhop.model import Acrobot, AcrobotParams, load_acrobot
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Acrobot",
+    "AcrobotParams",
+    "ControllerError",
+    "Impact",
+    "InfeasibleError",
+    "ModelError",
+    "PinhopError",
+    "PlanningError",
+    "SimulationError",
+    "SingularityError",
+    "StanceDynamics",
+    "StateError",
+    "load_acrobot",
+    "stance_dynamics",
+    "touchdown_impact",
+]
