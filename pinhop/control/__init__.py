@@ -1,0 +1,5 @@
+"""Controllers of the paper's phases: lift-off (section 3), flight (section 4), touchdown (section 5).
+
+A controller is an object with ``torque(t, q, v, phase) -> float`` (phase "stance" or "flight")
+and an optional ``on_event(event)`` hook; the simulator never knows which controller it runs.
+"""
