@@ -1,0 +1,192 @@
+"""Hybrid simulator against analytic answers: ballistic flight, free fall, energy, events."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pinhop import load_acrobot
+from pinhop.errors import ControllerError, SimulationError, StateError
+from pinhop.simulate import Trajectory, simulate
+
+G = 9.81
+
+
+class Passive:
+    def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
+        return 0.0
+
+
+class Constant:
+    def __init__(self, tau: float) -> None:
+        self.tau = tau
+
+    def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
+        return self.tau
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_acrobot()
+
+
+def test_passive_flight_conserves_momentum_and_follows_parabola(robot):
+    q0 = np.array([0.0, 1.0, 1.0, 0.5])
+    v0 = np.array([1.0, 3.0, 2.0, -1.0])
+    traj = simulate(robot, Passive(), q0, v0, 0.5, phase="flight")
+    assert traj.events == []
+    L0 = robot.angular_momentum(q0, v0)
+    c0, vc0 = robot.com(q0), robot.com_velocity(q0, v0)
+    ts = np.linspace(0.0, 0.5, 201)
+    qs, vs = traj.sample(ts)
+    for t, q, v in zip(ts, qs, vs, strict=True):
+        assert abs(robot.angular_momentum(q, v) - L0) <= 1e-9 * abs(L0)
+        parabola = c0 + vc0 * t + 0.5 * np.array([0.0, -G]) * t**2
+        assert np.linalg.norm(robot.com(q) - parabola) <= 1e-9
+
+
+def test_drop_without_rotation_touches_down_at_free_fall_time(robot):
+    z0 = 0.3
+    traj = simulate(
+        robot, Passive(), np.array([0.0, z0, math.pi / 2, 0.0]), np.zeros(4), 1.0, "flight"
+    )
+    touchdown = traj.events_of("touchdown")
+    assert len(touchdown) == 1
+    assert abs(touchdown[0].t - math.sqrt(2 * z0 / G)) < 1e-8
+    # an upright vertical drop ends at rest, and stays in stance (lam_z = weight)
+    assert np.abs(touchdown[0].info["v_plus"]).max() < 1e-12
+    assert traj.phase[-1] == "stance"
+    assert np.allclose(traj.lam[-1], [0.0, 2.0 * G], atol=1e-9)
+
+
+def test_passive_stance_conserves_energy_while_pushing(robot):
+    q0 = np.array([0.0, 0.0, math.pi / 3, 2.0])
+    traj = simulate(robot, Passive(), q0, np.zeros(4), 0.35, phase="stance")
+    assert traj.events == []
+    assert traj.lam[:, 1].min() > 0
+    energies = np.array([robot.energy(q, v) for q, v in zip(traj.q, traj.v, strict=True)])
+    mass, length = robot.total_mass, robot.params.l1
+    assert np.abs(energies - energies[0]).max() <= 1e-8 * mass * G * length
+    assert np.abs(traj.q[:, :2]).max() < 1e-12  # the foot stays pinned
+
+
+@pytest.mark.parametrize(
+    ("theta", "point"), [((math.pi / 4, 0.0), "elbow"), ((math.pi / 3, 2.0), "tip")]
+)
+def test_tipping_stance_ends_in_fall_when_a_point_reaches_ground(robot, theta, point):
+    q0 = np.array([0.0, 0.0, *theta])
+    traj = simulate(robot, Passive(), q0, np.zeros(4), 5.0, phase="stance")
+    assert [e.kind for e in traj.events] == ["fall"]
+    fall = traj.events[0]
+    assert fall.info["point"] == point
+    heights = {"elbow": robot.elbow_position, "tip": robot.tip_position}
+    assert abs(heights[point](fall.q)[1]) < 1e-9
+    qs, _ = traj.sample(np.linspace(0.0, fall.t - 1e-3, 100))
+    assert min(heights[point](q)[1] for q in qs) > 0
+    assert traj.lam[:, 1].min() > 0
+
+
+class StanceFlight:
+    def __init__(self, stance: float, flight: float) -> None:
+        self.stance, self.flight = stance, flight
+
+    def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
+        return self.stance if phase == "stance" else self.flight
+
+
+def test_liftoff_is_taken_when_the_free_foot_rises(robot):
+    # a strong elbow torque on a bent robot unloads the foot; the same torque in flight lifts it
+    q0 = np.array([0.0, 0.0, math.pi / 2, 0.3])
+    traj = simulate(robot, StanceFlight(-20.0, -20.0), q0, np.zeros(4), 0.1, phase="stance")
+    liftoff = traj.events[0]
+    assert liftoff.kind == "liftoff"
+    assert abs(traj.lam[traj.t <= liftoff.t, 1][-1]) < 1e-8
+    assert liftoff.info["foot_acceleration"][1] > 0
+    after = traj.t > liftoff.t
+    assert np.all(traj.phase[after] == "flight")
+    assert traj.q[after, 1].min() > 0
+    assert np.all(traj.lam[after] == 0.0)
+
+
+def test_liftoff_with_downward_foot_acceleration_is_inconsistent(robot):
+    q0 = np.array([0.0, 0.0, math.pi / 2, 0.3])
+    traj = simulate(robot, StanceFlight(-10.0, 10.0), q0, np.zeros(4), 0.5, phase="stance")
+    assert [e.kind for e in traj.events] == ["inconsistent_liftoff"]
+    assert traj.events[0].info["foot_acceleration"][1] <= 0
+    assert traj.events[0].info["tau_flight"] == 10.0
+
+
+def test_inconsistent_liftoff_stops_the_run(robot):
+    # the passive falling rod: lam_z reaches 0 while the free foot would accelerate downward
+    q0 = np.array([0.0, 0.0, math.pi / 2 + 0.05, 0.0])
+    traj = simulate(robot, Passive(), q0, np.zeros(4), 5.0, phase="stance")
+    assert [e.kind for e in traj.events] == ["inconsistent_liftoff"]
+    assert traj.events[0].info["foot_acceleration"][1] <= 0
+    assert traj.t[-1] == pytest.approx(traj.events[0].t)
+
+
+def test_slip_event_with_finite_friction(robot):
+    q0 = np.array([0.0, 0.0, math.pi / 4, 0.0])
+    traj = simulate(robot, Passive(), q0, np.zeros(4), 5.0, phase="stance", mu=0.3)
+    assert traj.events[-1].kind == "slip"
+    lam = traj.events[-1].info["lam"]
+    assert abs(abs(lam[0]) - 0.3 * lam[1]) < 1e-8
+
+
+def test_torque_is_clipped_and_logged(robot):
+    q0 = np.array([0.0, 1.0, math.pi / 2, 0.0])
+    traj = simulate(robot, Constant(1e3), q0, np.zeros(4), 0.05, phase="flight")
+    assert np.all(traj.tau_saturated)
+    assert np.allclose(traj.tau, robot.torque_limit)
+
+
+def test_event_cap_raises(robot):
+    # a robot dropped upright bounces never, so provoke events with repeated small hops
+    class Hopper:
+        def torque(self, t, q, v, phase):
+            return -20.0 if phase == "stance" else 20.0
+
+    with pytest.raises(SimulationError, match="max_events"):
+        simulate(
+            robot, Hopper(), np.array([0.0, 0.0, math.pi / 2, 0.3]), np.zeros(4), 20.0, max_events=1
+        )
+
+
+def test_save_and_load_roundtrip(robot, tmp_path):
+    z0 = 0.2
+    traj = simulate(
+        robot, Passive(), np.array([0.0, z0, 1.2, 0.4]), np.array([0, 0, 1.0, 0]), 0.6, "flight"
+    )
+    path = tmp_path / "traj.npz"
+    traj.save(path)
+    back = Trajectory.load(path)
+    for name in ("t", "q", "v", "a", "tau", "lam"):
+        assert np.array_equal(getattr(traj, name), getattr(back, name))
+    assert list(back.phase) == list(traj.phase)
+    assert [e.kind for e in back.events] == [e.kind for e in traj.events]
+    ts = np.linspace(0.0, traj.t_end, 57)
+    assert np.abs(back.sample(ts)[0] - traj.sample(ts)[0]).max() < 1e-6
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, "x"])
+def test_controller_returning_nonsense_raises(robot, bad):
+    with pytest.raises(ControllerError, match="expected"):
+        simulate(robot, Constant(bad), np.array([0.0, 1.0, 1.0, 0.0]), np.zeros(4), 0.1, "flight")
+
+
+def test_bad_starts_raise(robot):
+    q_air = np.array([0.0, 0.2, math.pi / 2, 0.0])
+    with pytest.raises(StateError, match="foot at height"):
+        simulate(robot, Passive(), q_air, np.zeros(4), 0.1, phase="stance")
+    with pytest.raises(StateError, match="foot velocity"):
+        simulate(robot, Passive(), np.array([0, 0, 1.5, 0.0]), np.array([0.1, 0, 0, 0]), 0.1)
+    with pytest.raises(StateError, match="phase"):
+        simulate(robot, Passive(), q_air, np.zeros(4), 0.1, phase="air")
+    with pytest.raises(StateError, match="not finite"):
+        simulate(robot, Passive(), np.array([0, 0, math.nan, 0.0]), np.zeros(4), 0.1)
+    with pytest.raises(StateError, match="below the ground"):
+        simulate(robot, Passive(), np.array([0, 0, -0.3, 0.0]), np.zeros(4), 0.1)
+    with pytest.raises(StateError, match="t_end"):
+        simulate(robot, Passive(), q_air, np.zeros(4), -1.0, phase="flight")
