@@ -1,0 +1,27 @@
+"""The ``pinhop`` command and ``python -m pinhop`` run and write their output."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from pinhop.cli import main
+
+
+def test_demo_writes_plot_and_prints_events(tmp_path, capsys):
+    assert main(["demo", "--out", str(tmp_path)]) == 0
+    printed = capsys.readouterr().out
+    assert "touchdown" in printed and "fall" in printed
+    assert (tmp_path / "demo_com.png").stat().st_size > 10_000
+
+
+def test_python_dash_m_runs(tmp_path):
+    result = subprocess.run(
+        [sys.executable, "-m", "pinhop", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "demo_com.png").is_file()
