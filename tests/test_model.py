@@ -1,0 +1,504 @@
+"""The model against closed-form two-link physics (paper eqs. (1)-(7)) and finite differences.
+
+The reference formulas below are derived by hand for a general two-link planar chain on a free
+foot (x, z), with link 1 at the absolute angle theta1 and link 2 at theta1 + theta2, both
+counter-clockwise (shared/DESIGN.md). Link i has mass m_i, length l_i, its CoM at c_i along the
+link from its proximal joint, and inertia I_i about its CoM. They share no code with pinhop.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from pinhop import AcrobotParams, load_acrobot
+from pinhop.model import DEFAULT_URDF_PATH
+
+G = 9.81
+RTOL = 1e-10
+N_STATES = 25
+REPO = Path(__file__).resolve().parents[1]
+
+ASYMMETRIC = AcrobotParams(
+    m1=1.7, m2=0.6, l1=0.8, l2=1.3, c1=0.35, c2=0.9, I1=0.11, I2=0.07, torque_limit=12.0
+)
+
+
+# ---------------------------------------------------------------------- closed-form reference
+def cross(a: np.ndarray, b: np.ndarray) -> float:
+    """z-component of a planar cross product in the x-z plane, counter-clockwise positive."""
+    return float(a[0] * b[1] - a[1] * b[0])
+
+
+def unit(angle: float) -> np.ndarray:
+    return np.array([math.cos(angle), math.sin(angle)])
+
+
+def normal(angle: float) -> np.ndarray:
+    return np.array([-math.sin(angle), math.cos(angle)])
+
+
+def link_coms(p: AcrobotParams, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    foot, t1, t12 = q[:2], q[2], q[2] + q[3]
+    return foot + p.c1 * unit(t1), foot + p.l1 * unit(t1) + p.c2 * unit(t12)
+
+
+def link_com_velocities(
+    p: AcrobotParams, q: np.ndarray, v: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    t1, t12, w1, w12 = q[2], q[2] + q[3], v[2], v[2] + v[3]
+    vc1 = v[:2] + p.c1 * w1 * normal(t1)
+    vc2 = v[:2] + p.l1 * w1 * normal(t1) + p.c2 * w12 * normal(t12)
+    return vc1, vc2
+
+
+def ref_mass_matrix(p: AcrobotParams, q: np.ndarray) -> np.ndarray:
+    s1, c1 = math.sin(q[2]), math.cos(q[2])
+    s12, c12 = math.sin(q[2] + q[3]), math.cos(q[2] + q[3])
+    cos2 = math.cos(q[3])
+    a = p.m1 * p.c1 + p.m2 * p.l1
+    b = p.m2 * p.c2
+    m = p.m1 + p.m2
+    m33 = p.m1 * p.c1**2 + p.I1 + p.m2 * (p.l1**2 + p.c2**2 + 2 * p.l1 * p.c2 * cos2) + p.I2
+    m34 = p.m2 * (p.c2**2 + p.l1 * p.c2 * cos2) + p.I2
+    m44 = p.m2 * p.c2**2 + p.I2
+    return np.array(
+        [
+            [m, 0.0, -a * s1 - b * s12, -b * s12],
+            [0.0, m, a * c1 + b * c12, b * c12],
+            [-a * s1 - b * s12, a * c1 + b * c12, m33, m34],
+            [-b * s12, b * c12, m34, m44],
+        ]
+    )
+
+
+def ref_gravity(p: AcrobotParams, q: np.ndarray) -> np.ndarray:
+    a = p.m1 * p.c1 + p.m2 * p.l1
+    b = p.m2 * p.c2
+    c1, c12 = math.cos(q[2]), math.cos(q[2] + q[3])
+    return G * np.array([0.0, p.m1 + p.m2, a * c1 + b * c12, b * c12])
+
+
+def ref_bias(p: AcrobotParams, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """C(q, v) v + G(q): centripetal terms of the link CoMs, Coriolis terms of the joints."""
+    a = p.m1 * p.c1 + p.m2 * p.l1
+    b = p.m2 * p.c2
+    t1, t12 = q[2], q[2] + q[3]
+    w1, w2, w12 = v[2], v[3], v[2] + v[3]
+    h = p.m2 * p.l1 * p.c2 * math.sin(q[3])
+    velocity_terms = np.array(
+        [
+            -a * math.cos(t1) * w1**2 - b * math.cos(t12) * w12**2,
+            -a * math.sin(t1) * w1**2 - b * math.sin(t12) * w12**2,
+            -h * (2 * w1 * w2 + w2**2),
+            h * w1**2,
+        ]
+    )
+    return velocity_terms + ref_gravity(p, q)
+
+
+def ref_com(p: AcrobotParams, q: np.ndarray) -> np.ndarray:
+    r1, r2 = link_coms(p, q)
+    return (p.m1 * r1 + p.m2 * r2) / (p.m1 + p.m2)
+
+
+def ref_com_jacobian(p: AcrobotParams, q: np.ndarray) -> np.ndarray:
+    m = p.m1 + p.m2
+    a = (p.m1 * p.c1 + p.m2 * p.l1) / m
+    b = p.m2 * p.c2 / m
+    n1, n12 = normal(q[2]), normal(q[2] + q[3])
+    return np.column_stack([[1.0, 0.0], [0.0, 1.0], a * n1 + b * n12, b * n12])
+
+
+def ref_com_velocity(p: AcrobotParams, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    vc1, vc2 = link_com_velocities(p, q, v)
+    return (p.m1 * vc1 + p.m2 * vc2) / (p.m1 + p.m2)
+
+
+def ref_com_drift(p: AcrobotParams, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """CoM acceleration at zero joint acceleration: the links' centripetal accelerations."""
+    m = p.m1 + p.m2
+    a = (p.m1 * p.c1 + p.m2 * p.l1) / m
+    b = p.m2 * p.c2 / m
+    return -a * v[2] ** 2 * unit(q[2]) - b * (v[2] + v[3]) ** 2 * unit(q[2] + q[3])
+
+
+def ref_points(p: AcrobotParams, q: np.ndarray) -> np.ndarray:
+    elbow = q[:2] + p.l1 * unit(q[2])
+    return np.array([q[:2], elbow, elbow + p.l2 * unit(q[2] + q[3])])
+
+
+def ref_angular_momentum(
+    p: AcrobotParams, q: np.ndarray, v: np.ndarray, about: np.ndarray
+) -> float:
+    """Sum over the links of spin plus moment of momentum about a point (ccw +)."""
+    r1, r2 = link_coms(p, q)
+    vc1, vc2 = link_com_velocities(p, q, v)
+    spin = p.I1 * v[2] + p.I2 * (v[2] + v[3])
+    return spin + p.m1 * cross(r1 - about, vc1) + p.m2 * cross(r2 - about, vc2)
+
+
+def ref_K(p: AcrobotParams, q: np.ndarray) -> tuple[float, float]:
+    """(K1, K2) of eq. (7) from the two-body reduced mass mu = m1 m2 / (m1 + m2)."""
+    mu = p.m1 * p.m2 / (p.m1 + p.m2)
+    d = p.l1 - p.c1
+    cos2 = math.cos(q[3])
+    k1 = p.I1 + p.I2 + mu * (d**2 + p.c2**2 + 2 * d * p.c2 * cos2)
+    k2 = p.I2 + mu * (p.c2**2 + d * p.c2 * cos2)
+    return k1, k2
+
+
+def ref_kinetic_energy(p: AcrobotParams, q: np.ndarray, v: np.ndarray) -> float:
+    vc1, vc2 = link_com_velocities(p, q, v)
+    return 0.5 * (
+        p.m1 * vc1 @ vc1 + p.m2 * vc2 @ vc2 + p.I1 * v[2] ** 2 + p.I2 * (v[2] + v[3]) ** 2
+    )
+
+
+def ref_potential_energy(p: AcrobotParams, q: np.ndarray) -> float:
+    r1, r2 = link_coms(p, q)
+    return G * (p.m1 * r1[1] + p.m2 * r2[1])
+
+
+# ---------------------------------------------------------------------- helpers and fixtures
+def assert_rel(actual, expected, rtol: float = RTOL, what: str = "") -> float:
+    """Assert ||actual - expected|| <= rtol ||expected||; return the relative error."""
+    actual, expected = np.atleast_1d(actual), np.atleast_1d(expected)
+    scale = np.linalg.norm(expected)
+    assert scale > 0, f"{what}: reference is zero, pick another state"
+    err = float(np.linalg.norm(actual - expected) / scale)
+    assert err <= rtol, f"{what}: relative error {err:.3e} > {rtol:.1e}"
+    return err
+
+
+def random_states(seed: int, n: int = N_STATES) -> list[tuple[np.ndarray, np.ndarray]]:
+    rng = np.random.default_rng(seed)
+    return [
+        (
+            np.concatenate([rng.uniform(-2, 2, 2), rng.uniform(-math.pi, math.pi, 2)]),
+            rng.uniform(-3, 3, 4),
+        )
+        for _ in range(n)
+    ]
+
+
+@pytest.fixture(scope="module", params=["default", "asymmetric"])
+def robot(request):
+    return load_acrobot() if request.param == "default" else load_acrobot(params=ASYMMETRIC)
+
+
+@pytest.fixture(scope="module")
+def states():
+    return random_states(seed=20260613)
+
+
+# ---------------------------------------------------------------------- loading
+def test_default_urdf_is_the_shipped_file():
+    assert DEFAULT_URDF_PATH.is_file()
+    assert DEFAULT_URDF_PATH.read_text() == (REPO / "urdf" / "acrobot.urdf").read_text()
+
+
+def test_params_read_back_from_urdf_equal_defaults():
+    robot = load_acrobot()
+    for name, value in asdict(AcrobotParams()).items():
+        assert math.isclose(getattr(robot.params, name), value, rel_tol=1e-14), name
+    assert robot.total_mass == pytest.approx(2.0, rel=1e-15)
+    assert robot.torque_limit == 20.0
+    assert robot.model.nq == robot.model.nv == 4
+
+
+def test_load_paths_give_identical_dynamics(states):
+    robots = [
+        load_acrobot(),
+        load_acrobot(urdf_path=REPO / "urdf" / "acrobot.urdf"),
+        load_acrobot(urdf_path=str(REPO / "urdf" / "acrobot.urdf")),
+        load_acrobot(params=AcrobotParams()),
+    ]
+    tau = 1.3
+    for q, v in states[:5]:
+        ref = robots[0]
+        for other in robots[1:]:
+            np.testing.assert_allclose(other.mass_matrix(q), ref.mass_matrix(q), rtol=1e-14)
+            np.testing.assert_allclose(other.bias(q, v), ref.bias(q, v), rtol=1e-14, atol=1e-14)
+            np.testing.assert_allclose(
+                other.flight_acceleration(q, v, tau),
+                ref.flight_acceleration(q, v, tau),
+                rtol=1e-12,
+                atol=1e-12,
+            )
+
+
+def test_changed_params_are_read_back():
+    robot = load_acrobot(params=ASYMMETRIC)
+    for name, value in asdict(ASYMMETRIC).items():
+        assert math.isclose(getattr(robot.params, name), value, rel_tol=1e-14), name
+    assert robot.total_mass == pytest.approx(ASYMMETRIC.m1 + ASYMMETRIC.m2, rel=1e-15)
+    assert robot.torque_limit == ASYMMETRIC.torque_limit
+    q = np.array([0.0, 0.0, 1.0, 0.5])
+    assert not np.allclose(robot.mass_matrix(q), load_acrobot().mass_matrix(q))
+
+
+# ---------------------------------------------------------------------- closed form, eqs. (1)-(7)
+def test_mass_matrix(robot, states):
+    for q, _ in states:
+        assert_rel(robot.mass_matrix(q), ref_mass_matrix(robot.params, q), what="M")
+        np.testing.assert_array_equal(robot.mass_matrix(q), robot.mass_matrix(q).T)
+
+
+def test_bias_and_gravity(robot, states):
+    for q, v in states:
+        assert_rel(robot.bias(q, v), ref_bias(robot.params, q, v), what="bias")
+        assert_rel(robot.gravity(q), ref_gravity(robot.params, q), what="G")
+
+
+def test_bias_does_not_depend_on_base_velocity(robot, states):
+    """Galilean invariance: a uniform translation of the whole robot adds no force."""
+    for q, v in states[:5]:
+        shifted = v + np.array([0.7, -1.1, 0.0, 0.0])
+        assert_rel(robot.bias(q, shifted), robot.bias(q, v), what="bias(v + base)")
+
+
+def test_flight_acceleration_solves_eq4(robot, states):
+    """aba agrees with the closed-form M a + bias = S tau."""
+    rng = np.random.default_rng(3)
+    p = robot.params
+    for q, v in states:
+        tau = rng.uniform(-5, 5)
+        expected = np.linalg.solve(ref_mass_matrix(p, q), tau * np.eye(4)[3] - ref_bias(p, q, v))
+        assert_rel(robot.flight_acceleration(q, v, tau), expected, what="aba")
+
+
+def test_com_and_velocity(robot, states):
+    for q, v in states:
+        assert_rel(robot.com(q), ref_com(robot.params, q), what="com")
+        assert_rel(robot.com_jacobian(q), ref_com_jacobian(robot.params, q), what="J_com")
+        assert_rel(robot.com_velocity(q, v), ref_com_velocity(robot.params, q, v), what="v_com")
+        assert_rel(robot.com_drift(q, v), ref_com_drift(robot.params, q, v), what="Jdot_com v")
+
+
+def test_points(robot, states):
+    for q, _ in states:
+        ref = ref_points(robot.params, q)
+        assert_rel(robot.foot_position(q), ref[0], what="foot")
+        assert_rel(robot.elbow_position(q), ref[1], what="elbow")
+        assert_rel(robot.tip_position(q), ref[2], what="tip")
+        assert_rel(robot.points(q), ref, what="points")
+
+
+def test_angular_momentum_about_com_and_foot(robot, states):
+    p = robot.params
+    for q, v in states:
+        com = ref_com(p, q)
+        expected = ref_angular_momentum(p, q, v, about=com)
+        assert_rel(robot.angular_momentum(q, v), expected, what="L about CoM")
+        k1, k2 = ref_K(p, q)
+        assert_rel(expected, k1 * v[2] + k2 * v[3], what="two reference formulas for L")
+        about_foot = ref_angular_momentum(p, q, v, about=q[:2])
+        assert_rel(robot.angular_momentum_about_foot(q, v), about_foot, what="L about foot")
+
+
+def test_angular_momentum_sign_is_counter_clockwise(robot):
+    """A straight robot spinning counter-clockwise (theta1dot > 0) has L > 0."""
+    q = np.array([0.0, 0.0, 0.0, 0.0])
+    v = np.array([0.0, 0.0, 1.0, 0.0])
+    assert robot.angular_momentum(q, v) > 0
+    assert robot.angular_momentum_about_foot(q, v) > robot.angular_momentum(q, v)
+
+
+def test_K1_K2_eq7(robot, states):
+    for q, _ in states:
+        k1, k2 = ref_K(robot.params, q)
+        assert_rel(robot.K(q), (k1, k2), what="K")
+        assert_rel(robot.K1(q), k1, what="K1")
+        assert_rel(robot.K2(q), k2, what="K2")
+        # K depends on theta2 only (theta1 is cyclic, section 2.4)
+        moved = q + np.array([0.3, -0.2, 1.1, 0.0])
+        assert_rel(robot.K(moved), (k1, k2), what="K(theta1 moved)")
+
+
+def test_energies(robot, states):
+    for q, v in states:
+        assert_rel(robot.kinetic_energy(q, v), ref_kinetic_energy(robot.params, q, v), what="T")
+        assert_rel(robot.kinetic_energy(q, v), 0.5 * v @ ref_mass_matrix(robot.params, q) @ v)
+        assert_rel(robot.potential_energy(q), ref_potential_energy(robot.params, q), what="V")
+        assert_rel(
+            robot.energy(q, v),
+            ref_kinetic_energy(robot.params, q, v) + ref_potential_energy(robot.params, q),
+            what="E",
+        )
+
+
+def test_actuation_is_elbow():
+    robot = load_acrobot()
+    np.testing.assert_array_equal(robot.actuation(), [0.0, 0.0, 0.0, 1.0])
+
+
+# ---------------------------------------------------------------------- finite differences
+def central_difference(f, q: np.ndarray, v: np.ndarray, eps: float = 1e-5) -> np.ndarray:
+    """d/dt f(q + t v) at t = 0 (plain coordinates: q + t v is the exact integration)."""
+    return (f(q + eps * v) - f(q - eps * v)) / (2 * eps)
+
+
+def test_coriolis_matrix(robot, states):
+    """Mdot (finite differences) = C + C^T and C v + G = bias."""
+    for q, v in states:
+        c = robot.coriolis_matrix(q, v)
+        mdot = central_difference(robot.mass_matrix, q, v)
+        assert_rel(c + c.T, mdot, rtol=1e-8, what="C + C^T vs Mdot")
+        assert_rel(c @ v + robot.gravity(q), robot.bias(q, v), what="C v + G")
+
+
+def test_com_jacobian_and_drift_by_finite_differences(robot, states):
+    rng = np.random.default_rng(11)
+    for q, v in states:
+        jac = robot.com_jacobian(q)
+        for k in range(4):
+            dq = np.eye(4)[k]
+            fd = central_difference(robot.com, q, dq)
+            assert np.linalg.norm(jac[:, k] - fd) <= 1e-9 * max(1.0, np.linalg.norm(fd))
+        fd_drift = central_difference(robot.com_jacobian, q, v) @ v
+        assert_rel(robot.com_drift(q, v), fd_drift, rtol=1e-8, what="Jdot_com v")
+        assert_rel(robot.com_velocity(q, v), jac @ v, what="v_com = J v")
+        w = rng.normal(size=4)
+        assert_rel(robot.com_jacobian(q) @ w, central_difference(robot.com, q, w), rtol=1e-8)
+
+
+# ---------------------------------------------------------------------- algorithms on the base
+# The planar base is PX + PZ + an unaligned revolute; a composite root silently breaks the
+# Coriolis matrix, time variations and derivatives (Pinocchio issue #2053, DESIGN.md). Each
+# algorithm used downstream is checked here against the closed form or finite differences.
+def frame_jacobian(robot, q: np.ndarray, frame: int) -> np.ndarray:
+    data = robot.model.createData()
+    return pin.computeFrameJacobian(
+        robot.model, data, q, frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    )
+
+
+def test_frame_jacobian_time_variation_and_classical_acceleration(robot, states):
+    model = robot.model
+    data = model.createData()
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    p = robot.params
+    for q, v in states:
+        pin.computeJointJacobiansTimeVariation(model, data, q, v)
+        pin.updateFramePlacements(model, data)
+        pin.forwardKinematics(model, data, q, v, np.zeros(4))
+        for frame in (robot.foot_frame, robot.elbow_frame, robot.tip_frame):
+            djac = pin.getFrameJacobianTimeVariation(model, data, frame, lwa)
+            fd = central_difference(lambda x, f=frame: frame_jacobian(robot, x, f), q, v)
+            assert np.linalg.norm(djac - fd) <= 1e-8 * max(1.0, np.linalg.norm(fd))
+            accel = pin.getFrameClassicalAcceleration(model, data, frame, lwa).linear
+            np.testing.assert_allclose(accel, djac[:3] @ v, rtol=1e-10, atol=1e-10)
+        # closed form: at zero joint acceleration, the tip and elbow accelerate centripetally
+        tip = pin.getFrameClassicalAcceleration(model, data, robot.tip_frame, lwa).linear
+        expected = -p.l1 * v[2] ** 2 * unit(q[2]) - p.l2 * (v[2] + v[3]) ** 2 * unit(q[2] + q[3])
+        assert_rel(tip[[0, 2]], expected, what="tip classical acceleration")
+        assert abs(tip[1]) < 1e-12
+
+
+def test_centroidal_map_and_time_variation(robot, states):
+    model = robot.model
+    data = model.createData()
+    p = robot.params
+    m = p.m1 + p.m2
+    rng = np.random.default_rng(7)
+    for q, v in states:
+        a = rng.normal(size=4)
+
+        def centroidal_momentum(t: float, q=q, v=v, a=a) -> np.ndarray:
+            pin.computeCentroidalMomentum(model, data, q + t * v + 0.5 * t**2 * a, v + t * a)
+            return data.hg.vector.copy()
+
+        ag = pin.computeCentroidalMap(model, data, q).copy()
+        assert_rel(ag[[0, 2], :], m * ref_com_jacobian(p, q), what="Ag linear rows")
+        k1, k2 = ref_K(p, q)
+        assert_rel(-ag[4], [0.0, 0.0, k1, k2], what="Ag angular row (about -y)")
+        # Pinocchio's dAg is a matrix with hg_dot = Ag a + dAg v; it is not the element-wise
+        # time derivative of Ag (its angular row has base columns, as on an all-URDF chain;
+        # Pinocchio issue #2093), so only dAg v is physics and only that is tested. Measured
+        # pitfall (pin 4.1, any model): on a Data that has run computeCentroidalMomentum,
+        # computeCentroidalMapTimeVariation returns a wrong dAg; hence a fresh Data here.
+        dag = pin.computeCentroidalMapTimeVariation(model, model.createData(), q, v).copy()
+        fd = central_difference(lambda x: pin.computeCentroidalMap(model, data, x).copy(), q, v)
+        assert np.linalg.norm(dag @ v - fd @ v) <= 1e-8 * max(1.0, np.linalg.norm(fd @ v))
+        hg_dot = central_difference(lambda t: centroidal_momentum(t[0]), np.zeros(1), np.ones(1))
+        assert_rel(ag @ a + dag @ v, hg_dot, rtol=1e-8, what="hg_dot = Ag a + dAg v")
+
+
+def fd_jacobian(f, x: np.ndarray) -> np.ndarray:
+    """Central-difference Jacobian of f at x, column by column."""
+    return np.column_stack([central_difference(f, x, e) for e in np.eye(len(x))])
+
+
+def test_rnea_and_aba_derivatives(robot, states):
+    model = robot.model
+    data = model.createData()
+    p = robot.params
+    rng = np.random.default_rng(5)
+    for q, v in states[:10]:
+        a = rng.normal(size=4)
+        tau = pin.rnea(model, data, q, v, a).copy()
+        assert_rel(tau, ref_mass_matrix(p, q) @ a + ref_bias(p, q, v), what="rnea")
+        dtau_dq, dtau_dv, _ = (x.copy() for x in pin.computeRNEADerivatives(model, data, q, v, a))
+        ddq_dq, ddq_dv, _ = (x.copy() for x in pin.computeABADerivatives(model, data, q, v, tau))
+        pairs = (
+            (
+                dtau_dq,
+                fd_jacobian(lambda x, v=v, a=a: ref_bias(p, x, v) + ref_mass_matrix(p, x) @ a, q),
+            ),
+            (dtau_dv, fd_jacobian(lambda x, q=q, a=a: ref_bias(p, q, x), v)),
+            (ddq_dq, fd_jacobian(lambda x, v=v, t=tau: pin.aba(model, data, x, v, t).copy(), q)),
+            (ddq_dv, fd_jacobian(lambda x, q=q, t=tau: pin.aba(model, data, q, x, t).copy(), v)),
+        )
+        for analytic, fd in pairs:
+            assert np.linalg.norm(analytic - fd) <= 1e-7 * max(1.0, np.linalg.norm(fd))
+
+
+# ---------------------------------------------------------------------- shared Data
+QUANTITIES = {
+    "mass_matrix": lambda r, q, v: r.mass_matrix(q),
+    "bias": lambda r, q, v: r.bias(q, v),
+    "gravity": lambda r, q, v: r.gravity(q),
+    "coriolis_matrix": lambda r, q, v: r.coriolis_matrix(q, v),
+    "com": lambda r, q, v: r.com(q),
+    "com_jacobian": lambda r, q, v: r.com_jacobian(q),
+    "com_velocity": lambda r, q, v: r.com_velocity(q, v),
+    "com_drift": lambda r, q, v: r.com_drift(q, v),
+    "points": lambda r, q, v: r.points(q),
+    "foot_position": lambda r, q, v: r.foot_position(q),
+    "elbow_position": lambda r, q, v: r.elbow_position(q),
+    "tip_position": lambda r, q, v: r.tip_position(q),
+    "angular_momentum": lambda r, q, v: r.angular_momentum(q, v),
+    "angular_momentum_about_foot": lambda r, q, v: r.angular_momentum_about_foot(q, v),
+    "K": lambda r, q, v: r.K(q),
+    "kinetic_energy": lambda r, q, v: r.kinetic_energy(q, v),
+    "potential_energy": lambda r, q, v: r.potential_energy(q),
+    "flight_acceleration": lambda r, q, v: r.flight_acceleration(q, v, 0.7),
+}
+
+
+def test_methods_do_not_depend_on_call_order(states):
+    """Every method runs Pinocchio on the one robot.data: no result may depend on what ran
+    before it, nor be overwritten by what runs after it."""
+    (q, v), (q_other, v_other) = states[0], states[1]
+    fresh = load_acrobot()
+    expected = {name: f(fresh, q, v) for name, f in QUANTITIES.items()}
+    robot = load_acrobot()
+    names = list(QUANTITIES)
+    rng = np.random.default_rng(2)
+    for _ in range(3):
+        rng.shuffle(names)
+        results = {}
+        for name in names:
+            results[name] = QUANTITIES[name](robot, q, v)
+            for f in QUANTITIES.values():
+                f(robot, q_other, v_other)
+        for name in names:
+            np.testing.assert_allclose(
+                results[name], expected[name], rtol=1e-14, atol=1e-14, err_msg=name
+            )
