@@ -1,0 +1,376 @@
+"""Contact-aware task-space inverse dynamics: a proxsuite QP over (vdot, tau, lam) in stance.
+
+The decision variable is z = (vdot, tau, lam) in R^7: the generalized acceleration (4,), the
+elbow torque and the contact force of the ground on the robot (lam_x, lam_z) (sign convention of
+:mod:`pinhop.contact`). The problem solved at each state (q, v) is
+
+    minimise    1/2 sum_k w_k (j_k vdot + jdot_k v - xi_ddot_d,k)^2 + 1/2 eps |z|^2
+    subject to  M vdot + h = S tau + J^T lam          (stance dynamics, eq. (6))
+                J vdot + Jdot v = 0                   (the foot stays on the ground)
+                lam_z >= lam_min                      (unilateral contact with a margin)
+                |lam_x| <= mu lam_z                   (friction cone)
+                |tau| <= tau_max                      (torque limit)
+
+where j_k is the row of an output's Jacobian, jdot_k v its drift and xi_ddot_d,k the desired
+output acceleration (eqs. (9)-(11): with the constraints inactive the optimum is output zeroing
+c = -L_f^2 h / L_g L_f h of eq. (11), up to the regularisation eps).
+
+With one actuator and two contact rows, the equalities leave a single free input: vdot and lam
+are affine in tau (vdot = a0 + a1 tau, lam = l0 + l1 tau), so every inequality is an interval
+of tau. The workspace computes that interval in closed form and raises
+:class:`pinhop.errors.InfeasibleError` when it is empty, before the solver is asked: proxsuite
+does not reliably flag an empty feasible set (it runs to ``max_iter``). The closed form is also
+the reference the tests compare the solver with (the optimum is a clip of the unconstrained
+one to the interval).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import proxsuite
+
+from pinhop.contact import foot_drift, foot_jacobian
+from pinhop.errors import InfeasibleError, PinhopError
+from pinhop.model import NQ, Acrobot
+
+__all__ = [
+    "BOUND_NAMES",
+    "DEFAULT_LAMBDA_MIN_FRACTION",
+    "QPSolution",
+    "SolverError",
+    "StanceAffine",
+    "StanceQP",
+    "TorqueInterval",
+    "stance_affine",
+]
+
+DEFAULT_LAMBDA_MIN_FRACTION = 0.02
+"""Default lam_min as a fraction of the robot's weight m g."""
+
+BOUND_NAMES = ("lambda_min", "friction_forward", "friction_backward", "torque_limit")
+"""Names of the inequality rows: lam_z >= lam_min, lam_x <= mu lam_z, -lam_x <= mu lam_z and
+|tau| <= tau_max (the torque row is active at either end)."""
+
+_NZ = NQ + 3
+_TAU = NQ
+_LAM_X = NQ + 1
+_LAM_Z = NQ + 2
+_GRAVITY = 9.81
+
+
+class SolverError(PinhopError):
+    """proxsuite did not return a solved status on a problem known to be feasible."""
+
+
+@dataclass(frozen=True)
+class StanceAffine:
+    """The stance dynamics as an affine map of the torque: vdot = a0 + a1 tau, lam = l0 + l1 tau.
+
+    Attributes:
+        a0: acceleration at zero torque (4,) [m/s^2, rad/s^2].
+        a1: acceleration per unit torque (4,) [1/(kg m^2)].
+        l0: contact force at zero torque (2,) [N].
+        l1: contact force per unit torque (2,) [N/(N m)].
+    """
+
+    a0: np.ndarray
+    a1: np.ndarray
+    l0: np.ndarray
+    l1: np.ndarray
+
+
+def _stance_terms(
+    robot: Acrobot, q: np.ndarray, v: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """M(q), h(q, v), the foot Jacobian J(q) and its drift Jdot v, from Pinocchio."""
+    return robot.mass_matrix(q), robot.bias(q, v), foot_jacobian(robot, q), foot_drift(robot, q, v)
+
+
+def _affine_from_terms(
+    robot: Acrobot, mass: np.ndarray, bias: np.ndarray, jac: np.ndarray, drift: np.ndarray
+) -> StanceAffine:
+    kkt = np.zeros((NQ + 2, NQ + 2))
+    kkt[:NQ, :NQ] = mass
+    kkt[:NQ, NQ:] = -jac.T
+    kkt[NQ:, :NQ] = jac
+    rhs = np.zeros((NQ + 2, 2))
+    rhs[:NQ, 0] = -bias
+    rhs[NQ:, 0] = -drift
+    rhs[:NQ, 1] = robot.actuation()
+    sol = np.linalg.solve(kkt, rhs)
+    return StanceAffine(a0=sol[:NQ, 0], a1=sol[:NQ, 1], l0=sol[NQ:, 0], l1=sol[NQ:, 1])
+
+
+def stance_affine(robot: Acrobot, q: np.ndarray, v: np.ndarray) -> StanceAffine:
+    """Solve eq. (6) for vdot and lam as affine functions of the elbow torque.
+
+    Args:
+        robot: the acrobot.
+        q: configuration (4,), foot on the ground.
+        v: velocity (4,), foot at rest.
+    """
+    q = robot.check_q(q)
+    v = robot.check_v(v)
+    return _affine_from_terms(robot, *_stance_terms(robot, q, v))
+
+
+@dataclass(frozen=True)
+class TorqueInterval:
+    """The torques for which every inequality of the QP holds, [low, high] [N m].
+
+    Attributes:
+        low: smallest feasible torque [N m].
+        high: largest feasible torque [N m].
+        per_bound: the interval each bound alone allows, keyed by :data:`BOUND_NAMES`.
+    """
+
+    low: float
+    high: float
+    per_bound: dict[str, tuple[float, float]]
+
+    @property
+    def empty(self) -> bool:
+        return self.low > self.high
+
+
+def _halfline(c0: float, c1: float, scale: float) -> tuple[float, float]:
+    """The set {tau : c0 + c1 tau >= 0} as an interval (possibly empty: low = inf)."""
+    if abs(c1) <= 1e-14 * scale:
+        return (-math.inf, math.inf) if c0 >= -1e-12 * scale else (math.inf, -math.inf)
+    root = -c0 / c1
+    return (root, math.inf) if c1 > 0 else (-math.inf, root)
+
+
+@dataclass(frozen=True)
+class QPSolution:
+    """Result of one :meth:`StanceQP.solve`.
+
+    Attributes:
+        vdot: generalized acceleration (4,) [m/s^2, rad/s^2].
+        tau: elbow torque [N m].
+        lam: contact force of the ground on the robot (lam_x, lam_z) [N].
+        output_acceleration: achieved j_k vdot + jdot_k v for each output row.
+        active: names (from :data:`BOUND_NAMES`) of the inequalities at their bound.
+        interval: the closed-form feasible torque interval at this state.
+        iterations: proxsuite iterations of this (warm-started) solve.
+    """
+
+    vdot: np.ndarray
+    tau: float
+    lam: np.ndarray
+    output_acceleration: np.ndarray
+    active: tuple[str, ...]
+    interval: TorqueInterval
+    iterations: int
+
+
+class StanceQP:
+    """A proxsuite dense workspace, set up once and warm started, for the stance QP above.
+
+    Each solve starts from the previous primal and dual solution (``InitialGuess.WARM_START``).
+    ``WARM_START_WITH_PREVIOUS_RESULT`` also reuses the previous proximal parameters; on random
+    states it stalled at mu_eq = 1e-9 until ``max_iter`` in 5 of 200 solves, this never did.
+
+    Args:
+        robot: the acrobot.
+        n_outputs: number of output rows the objective tracks.
+        lambda_min: lower bound on lam_z [N]; default ``DEFAULT_LAMBDA_MIN_FRACTION`` m g.
+        mu: friction coefficient (``math.inf`` drops the cone rows).
+        torque_limit: |tau| bound [N m]; default the URDF's effort limit.
+        weights: weight of each output row (n_outputs,); default all ones.
+        regularization: eps of the objective, keeps the Hessian positive definite.
+        eps_abs: proxsuite absolute tolerance (<= 1e-10 by default).
+        max_iter: proxsuite iteration cap.
+        active_tol: an inequality with slack below this [N, N m] is reported active.
+    """
+
+    def __init__(
+        self,
+        robot: Acrobot,
+        n_outputs: int = 1,
+        lambda_min: float | None = None,
+        mu: float = 1.0,
+        torque_limit: float | None = None,
+        weights: Sequence[float] | None = None,
+        regularization: float = 1e-9,
+        eps_abs: float = 1e-11,
+        max_iter: int = 200,
+        active_tol: float = 1e-7,
+    ) -> None:
+        if not (isinstance(n_outputs, int) and n_outputs >= 1):
+            raise PinhopError(f"{n_outputs=}, expected an integer >= 1")
+        weight_mg = robot.total_mass * _GRAVITY
+        if lambda_min is None:
+            lambda_min = DEFAULT_LAMBDA_MIN_FRACTION * weight_mg
+        if torque_limit is None:
+            torque_limit = robot.torque_limit
+        checks = {
+            "lambda_min": (lambda_min, math.isfinite(lambda_min) and lambda_min >= 0, ">= 0"),
+            "mu": (mu, mu > 0, "> 0 (math.inf for no slip)"),
+            "torque_limit": (torque_limit, math.isfinite(torque_limit) and torque_limit > 0, "> 0"),
+            "regularization": (regularization, 0 < regularization < 1e-3, "in (0, 1e-3)"),
+            "eps_abs": (eps_abs, 0 < eps_abs <= 1e-10, "in (0, 1e-10]"),
+        }
+        for name, (value, ok, expected) in checks.items():
+            if not ok:
+                raise PinhopError(f"{name}={value!r}, expected a value {expected}")
+        w = np.ones(n_outputs) if weights is None else np.asarray(weights, dtype=float)
+        if w.shape != (n_outputs,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
+            raise PinhopError(f"weights={w}, expected {n_outputs} finite positive values")
+        self.robot = robot
+        self.n_outputs = n_outputs
+        self.lambda_min = float(lambda_min)
+        self.mu = float(mu)
+        self.torque_limit = float(torque_limit)
+        self.weights = w
+        self.regularization = float(regularization)
+        self.active_tol = float(active_tol)
+        self._friction = math.isfinite(self.mu)
+        self._c, self._l, self._u = self._inequalities()
+        self._qp = proxsuite.proxqp.dense.QP(_NZ, NQ + 2, self._c.shape[0])
+        self._qp.settings.eps_abs = eps_abs
+        self._qp.settings.eps_rel = 0.0
+        self._qp.settings.max_iter = max_iter
+        # infeasibility is decided in closed form; proxsuite's own test misfires on warm starts
+        self._qp.settings.eps_primal_inf = 1e-14
+        self._qp.settings.eps_dual_inf = 1e-14
+        self._qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START
+        self._initialised = False
+
+    def _inequalities(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Rows of l <= C z <= u in the order of :data:`BOUND_NAMES` (cone rows if mu < inf)."""
+        rows = [np.eye(_NZ)[_LAM_Z]]
+        low = [self.lambda_min]
+        up = [math.inf]
+        if self._friction:
+            forward = np.zeros(_NZ)
+            forward[[_LAM_X, _LAM_Z]] = (1.0, -self.mu)
+            backward = np.zeros(_NZ)
+            backward[[_LAM_X, _LAM_Z]] = (-1.0, -self.mu)
+            rows += [forward, backward]
+            low += [-math.inf, -math.inf]
+            up += [0.0, 0.0]
+        rows.append(np.eye(_NZ)[_TAU])
+        low.append(-self.torque_limit)
+        up.append(self.torque_limit)
+        return np.array(rows), np.array(low), np.array(up)
+
+    def _bound_names(self) -> tuple[str, ...]:
+        return BOUND_NAMES if self._friction else (BOUND_NAMES[0], BOUND_NAMES[3])
+
+    def torque_interval(self, affine: StanceAffine) -> TorqueInterval:
+        """The closed-form set of torques meeting every inequality (may be empty)."""
+        lam0, lam1 = affine.l0, affine.l1
+        scale = max(1.0, float(np.max(np.abs(lam0))), self.torque_limit)
+        per_bound = {"lambda_min": _halfline(lam0[1] - self.lambda_min, lam1[1], scale)}
+        if self._friction:
+            per_bound["friction_forward"] = _halfline(
+                self.mu * lam0[1] - lam0[0], self.mu * lam1[1] - lam1[0], scale
+            )
+            per_bound["friction_backward"] = _halfline(
+                self.mu * lam0[1] + lam0[0], self.mu * lam1[1] + lam1[0], scale
+            )
+        per_bound["torque_limit"] = (-self.torque_limit, self.torque_limit)
+        low = max(lo for lo, _ in per_bound.values())
+        high = min(hi for _, hi in per_bound.values())
+        return TorqueInterval(low=low, high=high, per_bound=per_bound)
+
+    def solve(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        jacobian: np.ndarray,
+        drift: np.ndarray | float,
+        desired: np.ndarray | float,
+    ) -> QPSolution:
+        """Torque, acceleration and contact force tracking the desired output accelerations.
+
+        Args:
+            q: configuration (4,), foot on the ground.
+            v: velocity (4,), foot at rest.
+            jacobian: output Jacobian rows j_k, shape (n_outputs, 4) (or (4,) for one output).
+            drift: jdot_k v for each row, shape (n_outputs,) [1/s^2 in the output's unit].
+            desired: desired output accelerations xi_ddot_d, shape (n_outputs,).
+
+        Raises:
+            InfeasibleError: no torque meets lam_z >= lam_min, the cone and the torque limit.
+            SolverError: proxsuite failed on a feasible problem.
+        """
+        q = self.robot.check_q(q)
+        v = self.robot.check_v(v)
+        rows = np.atleast_2d(np.asarray(jacobian, dtype=float))
+        drift = np.atleast_1d(np.asarray(drift, dtype=float))
+        desired = np.atleast_1d(np.asarray(desired, dtype=float))
+        k = self.n_outputs
+        if rows.shape != (k, NQ) or drift.shape != (k,) or desired.shape != (k,):
+            raise PinhopError(
+                f"jacobian.shape={rows.shape}, drift.shape={drift.shape}, "
+                f"desired.shape={desired.shape}, expected ({k}, {NQ}), ({k},), ({k},)"
+            )
+        for name, arr in (("jacobian", rows), ("drift", drift), ("desired", desired)):
+            if not np.all(np.isfinite(arr)):
+                raise PinhopError(f"{name}={arr} is not finite, expected finite values")
+        terms = _stance_terms(self.robot, q, v)
+        interval = self.torque_interval(_affine_from_terms(self.robot, *terms))
+        if interval.empty:
+            raise InfeasibleError(
+                f"no elbow torque keeps the stance contact at q={q}, v={v}: the bounds "
+                f"lambda_min={self.lambda_min} N, mu={self.mu}, torque_limit={self.torque_limit} "
+                f"N m allow tau in {interval.per_bound} (intersection empty: "
+                f"[{interval.low}, {interval.high}])"
+            )
+        self._set_problem(terms, rows, drift, desired)
+        info = self._qp.results.info
+        if info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED:
+            raise SolverError(
+                f"proxsuite status {info.status} after {info.iter} iterations at q={q}, v={v} "
+                f"(feasible torques [{interval.low}, {interval.high}] N m), expected PROXQP_SOLVED"
+            )
+        z = self._qp.results.x.copy()
+        slack = self._c @ z
+        lower_gap = slack - self._l
+        upper_gap = self._u - slack
+        near = np.minimum(lower_gap, upper_gap) <= self.active_tol
+        active = tuple(name for name, hit in zip(self._bound_names(), near, strict=True) if hit)
+        vdot = z[:NQ]
+        return QPSolution(
+            vdot=vdot,
+            tau=float(z[_TAU]),
+            lam=z[[_LAM_X, _LAM_Z]],
+            output_acceleration=rows @ vdot + drift,
+            active=active,
+            interval=interval,
+            iterations=int(info.iter),
+        )
+
+    def _set_problem(
+        self,
+        terms: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+        rows: np.ndarray,
+        drift: np.ndarray,
+        desired: np.ndarray,
+    ) -> None:
+        """Build H, g, A, b from the stance terms and run proxsuite (init once, then update)."""
+        mass, bias, jac, foot_acc = terms
+        weighted = rows.T * self.weights
+        hessian = self.regularization * np.eye(_NZ)
+        hessian[:NQ, :NQ] += weighted @ rows
+        gradient = np.zeros(_NZ)
+        gradient[:NQ] = weighted @ (drift - desired)
+        eq = np.zeros((NQ + 2, _NZ))
+        eq[:NQ, :NQ] = mass
+        eq[:NQ, _TAU] = -self.robot.actuation()
+        eq[:NQ, _LAM_X:] = -jac.T
+        eq[NQ:, :NQ] = jac
+        rhs = np.concatenate([-bias, -foot_acc])
+        if self._initialised:
+            self._qp.update(H=hessian, g=gradient, A=eq, b=rhs)
+        else:
+            self._qp.init(hessian, gradient, eq, rhs, self._c, self._l, self._u)
+            self._initialised = True
+        res = self._qp.results
+        self._qp.solve(res.x.copy(), res.y.copy(), res.z.copy())
