@@ -154,6 +154,15 @@ def _check_urdf_structure(xml: str, source: str) -> None:
     limit = elbow.find("limit")
     if limit is None or limit.get("effort") is None:
         raise ModelError(f"{source}: joint 'elbow' has no <limit effort=...>, expected one")
+    effort = limit.get("effort")
+    try:
+        effort_ok = math.isfinite(float(effort)) and float(effort) > 0
+    except ValueError:
+        effort_ok = False
+    if not effort_ok:
+        raise ModelError(
+            f"{source}: joint 'elbow' effort={effort!r}, expected a finite torque limit > 0 [N m]"
+        )
     for link_name in ("link1", "link2"):
         if root.find(f"link[@name='{link_name}']/inertial") is None:
             raise ModelError(f"{source}: link {link_name!r} has no <inertial>, expected one")
@@ -237,7 +246,10 @@ class Acrobot:
 
     @staticmethod
     def _check_vector(x: np.ndarray, name: str) -> np.ndarray:
-        arr = np.asarray(x, dtype=float)
+        try:
+            arr = np.asarray(x, dtype=float)
+        except (TypeError, ValueError):
+            raise StateError(f"{name}={x!r} is not numeric, expected {NQ} floats") from None
         if arr.shape != (NQ,):
             raise StateError(f"{name}.shape={arr.shape}, expected ({NQ},) = (x, z, theta1, theta2)")
         if not np.all(np.isfinite(arr)):
