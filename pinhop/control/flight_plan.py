@@ -1,0 +1,626 @@
+"""Flight planning (paper section 4): landing time, theta2 paths, the rotation they produce.
+
+In flight the CoM follows a parabola and the angular momentum L about the CoM is conserved
+(eq. (7)), so the body angle obeys
+
+    theta1dot = (L - K2(theta2) theta2dot) / K1(theta2).
+
+For a theta2 path theta2(t) planned in time (it does not depend on L), the body angle at the
+landing time t_f is therefore affine in L:
+
+    theta1(t_f) - theta1(t0) = A L + B,   A = int dt / K1(theta2(t)),
+                                           B = -int K2/K1 dtheta2,
+
+:func:`flight_rotation`. B depends on the end points of theta2 only; A is what the path decides,
+and it grows when theta2 swings towards the folded posture (K1 is small there). The exact L_d of
+the lift-off planner is one division, :func:`exact_momentum` (the paper's (16) takes K1 at
+theta_td for the whole flight and is only an approximation).
+
+The path family (:class:`Theta2Path`) is a quintic from the current (theta2, theta2dot,
+theta2ddot) to (theta2_td, 0, 0) at the switch time t_s, plus a fold bump ``a * 64 s^3 (1-s)^3``
+(zero value, rate and acceleration at both ends, peak ``a`` [rad] at mid-manoeuvre), then the
+hold theta2 = theta2_td until t_f: the last part is the zero dynamics of h_fl = theta2 - theta2_td,
+the paper's reference (17). The bump amplitude ``a`` is the one planning parameter: the planner
+(:class:`FlightPlanner`) finds the interval of theta1(t_f) reachable over the amplitudes whose
+path respects the torque limit and keeps the robot off the ground, and solves for the amplitude
+that lands in theta1_td. The paper stabilises (17) alone; with a single actuator that cannot
+correct theta1 (its zero dynamics drift, section 4.2), hence the planned swing.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from pinhop.errors import InfeasibleError, ModelError, PlanningError
+from pinhop.model import Acrobot
+
+__all__ = [
+    "FlightPlan",
+    "FlightPlanner",
+    "NoTouchdownError",
+    "PlanarMaps",
+    "Theta2Path",
+    "UnreachablePostureError",
+    "exact_momentum",
+    "flight_rotation",
+    "landing_time",
+]
+
+GRAVITY = 9.81
+_GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(48)
+
+
+class NoTouchdownError(InfeasibleError):
+    """The CoM parabola never brings the foot to the ground in the touchdown posture."""
+
+
+class UnreachablePostureError(InfeasibleError):
+    """theta1_td lies outside the interval of theta1(t_f) the planner can reach.
+
+    Attributes:
+        interval: reachable (low, high) interval of theta1(t_f) [rad].
+        target: the requested theta1_td [rad].
+    """
+
+    def __init__(self, message: str, interval: tuple[float, float], target: float) -> None:
+        super().__init__(message)
+        self.interval = interval
+        self.target = target
+
+
+class PlanarMaps:
+    """Vectorised K1, K2 of eq. (7) and the point kinematics, identified from Pinocchio.
+
+    For two links with their CoMs on the link axes, K1 and K2 are affine in cos(theta2) and the
+    CoM lies at ``rho1 e(theta1) + rho2 e(theta1 + theta2)`` from the foot, with ``e`` the unit
+    vector at an angle. The coefficients are read from Pinocchio's centroidal map and CoM at
+    two postures and checked at others, so the planner can evaluate them on whole time grids.
+    """
+
+    def __init__(self, robot: Acrobot) -> None:
+        self.l1, self.l2 = robot.params.lengths
+        k_straight = robot.K(np.array([0.0, 0.0, 0.0, 0.0]))
+        k_right = robot.K(np.array([0.0, 0.0, 0.0, 0.5 * math.pi]))
+        self._k1 = (k_right[0], k_straight[0] - k_right[0])
+        self._k2 = (k_right[1], k_straight[1] - k_right[1])
+        self.rho1 = float(robot.com(np.array([0.0, 0.0, 0.0, 0.5 * math.pi]))[0])
+        self.rho2 = float(robot.com(np.array([0.0, 0.0, 0.0, 0.0]))[0]) - self.rho1
+        for theta1, theta2 in ((0.3, 2.1), (-1.2, -0.7), (2.5, 3.0)):
+            q = np.array([0.1, -0.2, theta1, theta2])
+            err_k = np.abs(np.array(robot.K(q)) - np.array(self.K(theta2))).max()
+            err_r = np.abs(robot.com(q) - q[:2] - self.com_offset(theta1, theta2)).max()
+            if err_k > 1e-10 or err_r > 1e-10:
+                raise ModelError(
+                    f"K1/K2 or CoM of the model differ from the two-link form by "
+                    f"{max(err_k, err_r):.2e} at theta=({theta1}, {theta2}), expected < 1e-10 "
+                    "(CoMs must lie on the link axes)"
+                )
+
+    def K(self, theta2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(K1, K2)(theta2) of eq. (7) [kg m^2], vectorised."""
+        c = np.cos(theta2)
+        return self._k1[0] + self._k1[1] * c, self._k2[0] + self._k2[1] * c
+
+    def com_offset(self, theta1: np.ndarray, theta2: np.ndarray) -> np.ndarray:
+        """CoM minus foot (x, z) [m], stacked on the last axis."""
+        phi = theta1 + theta2
+        return np.stack(
+            [
+                self.rho1 * np.cos(theta1) + self.rho2 * np.cos(phi),
+                self.rho1 * np.sin(theta1) + self.rho2 * np.sin(phi),
+            ],
+            axis=-1,
+        )
+
+    def com_offset_rate(
+        self, theta1: np.ndarray, theta2: np.ndarray, rate1: np.ndarray, rate2: np.ndarray
+    ) -> np.ndarray:
+        """Time derivative of :meth:`com_offset` [m/s]."""
+        phi = theta1 + theta2
+        rate_phi = rate1 + rate2
+        return np.stack(
+            [
+                -self.rho1 * np.sin(theta1) * rate1 - self.rho2 * np.sin(phi) * rate_phi,
+                self.rho1 * np.cos(theta1) * rate1 + self.rho2 * np.cos(phi) * rate_phi,
+            ],
+            axis=-1,
+        )
+
+    def heights(self, foot_z: np.ndarray, theta1: np.ndarray, theta2: np.ndarray) -> np.ndarray:
+        """Heights of foot, elbow and tip [m], shape (..., 3)."""
+        elbow = foot_z + self.l1 * np.sin(theta1)
+        return np.stack([foot_z, elbow, elbow + self.l2 * np.sin(theta1 + theta2)], axis=-1)
+
+
+def landing_time(
+    robot: Acrobot,
+    q: np.ndarray,
+    v: np.ndarray,
+    theta_td: tuple[float, float],
+    t: float = 0.0,
+    maps: PlanarMaps | None = None,
+) -> float:
+    """Time t_f at which the foot reaches the ground in the posture theta_td.
+
+    The CoM height follows z_c(t) + zdot_c (s - t) - g (s - t)^2 / 2 whatever the torque; the foot
+    is on the ground in posture theta_td when that height equals the CoM offset z_r(theta_td).
+    The later (descending) root is t_f.
+
+    Args:
+        robot: the acrobot.
+        q: configuration (4,) at time t (flight, or at lift-off).
+        v: velocity (4,) at time t.
+        theta_td: touchdown posture (theta1_td, theta2_td) [rad].
+        t: current time [s].
+        maps: the robot's :class:`PlanarMaps` (built if omitted).
+
+    Returns:
+        t_f [s], > t.
+
+    Raises:
+        NoTouchdownError: the CoM apex is too low for the foot to reach the ground in that
+            posture, the landing is in the past, or the foot would not be descending there.
+    """
+    maps = PlanarMaps(robot) if maps is None else maps
+    q, v = robot.check_q(q), robot.check_v(v)
+    z_c = float(robot.com(q)[1])
+    zdot_c = float(robot.com_velocity(q, v)[1])
+    theta1_td, theta2_td = theta_td
+    z_r = float(maps.com_offset(theta1_td, theta2_td)[1])
+    disc = zdot_c**2 - 2.0 * GRAVITY * (z_r - z_c)
+    if disc < 0.0:
+        apex = z_c + zdot_c**2 / (2.0 * GRAVITY)
+        raise NoTouchdownError(
+            f"CoM apex {apex:.4f} m is below the CoM height {z_r:.4f} m of the foot-on-ground "
+            f"posture theta_td={np.degrees(theta_td)} deg: no touchdown in that posture exists"
+        )
+    duration = (zdot_c + math.sqrt(disc)) / GRAVITY
+    if duration <= 0.0:
+        raise NoTouchdownError(
+            f"the foot-on-ground time for theta_td={np.degrees(theta_td)} deg is "
+            f"{duration:.4f} s from now (t={t}), expected a landing in the future"
+        )
+    k1_td, _ = maps.K(theta2_td)
+    rate1_td = robot.angular_momentum(q, v) / float(k1_td)
+    foot_zdot = (zdot_c - GRAVITY * duration) - float(
+        maps.com_offset_rate(theta1_td, theta2_td, rate1_td, 0.0)[1]
+    )
+    if foot_zdot >= 0.0:
+        raise NoTouchdownError(
+            f"in posture theta_td={np.degrees(theta_td)} deg the foot would reach the ground "
+            f"rising ({foot_zdot:.3f} m/s), expected it descending"
+        )
+    return t + duration
+
+
+def _bump(s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """64 s^3 (1-s)^3 and its first two derivatives in s (peak 1 at s = 1/2)."""
+    u = s * (1.0 - s)
+    du = 1.0 - 2.0 * s
+    return 64.0 * u**3, 192.0 * u**2 * du, 384.0 * u * du**2 - 384.0 * u**2
+
+
+@dataclass(frozen=True)
+class Theta2Path:
+    """A planned theta2 path: quintic plus fold bump on [t0, t_s], then the hold of theta2_td.
+
+    Attributes:
+        t0: start time [s].
+        t_s: end of the manoeuvre, start of the hold (17) [s].
+        coefficients: quintic coefficients in s = (t - t0)/(t_s - t0), lowest first [rad].
+        fold: bump amplitude a [rad].
+        theta2_td: held value after t_s [rad].
+    """
+
+    t0: float
+    t_s: float
+    coefficients: tuple[float, ...]
+    fold: float
+    theta2_td: float
+
+    @classmethod
+    def plan(
+        cls,
+        t0: float,
+        t_s: float,
+        start: tuple[float, float, float],
+        theta2_td: float,
+        fold: float = 0.0,
+    ) -> Theta2Path:
+        """The path from start = (theta2, theta2dot, theta2ddot) [rad, rad/s, rad/s^2] at t0."""
+        duration = t_s - t0
+        if not duration > 0.0:
+            raise PlanningError(f"manoeuvre duration t_s - t0 = {duration}, expected > 0")
+        p0, p1, p2 = start[0], start[1] * duration, start[2] * duration**2
+        # end conditions p(1) = theta2_td, p'(1) = p''(1) = 0 for p = sum c_k s^k
+        rhs = np.array([theta2_td - p0 - p1 - p2 / 2.0, -p1 - p2, -p2])
+        high = np.linalg.solve(np.array([[1, 1, 1], [3, 4, 5], [6, 12, 20]], float), rhs)
+        coefficients = (p0, p1, p2 / 2.0, *map(float, high))
+        return cls(float(t0), float(t_s), tuple(map(float, coefficients)), float(fold), theta2_td)
+
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """theta2, theta2dot, theta2ddot at times t >= t0 [rad, rad/s, rad/s^2]."""
+        t = np.asarray(t, dtype=float)
+        duration = self.t_s - self.t0
+        s = np.clip((t - self.t0) / duration, 0.0, 1.0)
+        poly = np.polynomial.Polynomial(self.coefficients)
+        bump, dbump, ddbump = _bump(s)
+        value = poly(s) + self.fold * bump
+        rate = (poly.deriv(1)(s) + self.fold * dbump) / duration
+        accel = (poly.deriv(2)(s) + self.fold * ddbump) / duration**2
+        held = t >= self.t_s
+        return (
+            np.where(held, self.theta2_td, value),
+            np.where(held, 0.0, rate),
+            np.where(held, 0.0, accel),
+        )
+
+
+def flight_rotation(
+    robot: Acrobot, theta2_path: Theta2Path, t_f: float, maps: PlanarMaps | None = None
+) -> tuple[float, float]:
+    """theta1(t_f) - theta1(t0) = A L + B for a planned theta2 path (from eq. (7)).
+
+    Args:
+        robot: the acrobot.
+        theta2_path: the planned path, starting at t0 = ``theta2_path.t0``.
+        t_f: landing time [s], >= ``theta2_path.t_s``.
+        maps: the robot's :class:`PlanarMaps` (built if omitted).
+
+    Returns:
+        (A [1/(kg m^2) s], B [rad]): A = int dt / K1, B = -int K2/K1 theta2dot dt, by 48-point
+        Gauss-Legendre on the manoeuvre (a smooth polynomial path) and exactly on the hold.
+    """
+    maps = PlanarMaps(robot) if maps is None else maps
+    if t_f < theta2_path.t_s:
+        raise PlanningError(f"{t_f=} is before the path's t_s={theta2_path.t_s}, expected later")
+    half = 0.5 * (theta2_path.t_s - theta2_path.t0)
+    t = theta2_path.t0 + half * (1.0 + _GAUSS_NODES)
+    theta2, rate2, _ = theta2_path.evaluate(t)
+    k1, k2 = maps.K(theta2)
+    k1_td, _ = maps.K(theta2_path.theta2_td)
+    a = half * float(_GAUSS_WEIGHTS @ (1.0 / k1)) + (t_f - theta2_path.t_s) / float(k1_td)
+    b = -half * float(_GAUSS_WEIGHTS @ (k2 / k1 * rate2))
+    return a, b
+
+
+@dataclass(frozen=True)
+class FlightPlan:
+    """A flight plan from a state at t0 to the touchdown posture at t_f.
+
+    Attributes:
+        path: the planned theta2 path.
+        t_f: planned landing time [s].
+        momentum: angular momentum L about the CoM [kg m^2/s].
+        theta1_0: theta1 at t0 [rad].
+        theta1_f: planned theta1(t_f) [rad] (= theta1_td when reachable).
+        interval: reachable interval of theta1(t_f) [rad].
+        reachable: whether theta1_td lies in the interval.
+        peak_torque: largest |tau| along the plan [N m].
+        min_clearance: lowest foot height strictly between t0 and t_f [m] (the other points
+            stay higher than ``min_body_height``).
+        min_body_height: lowest height of elbow and tip over the flight [m].
+        grid: time samples of the plan [s].
+        theta1: theta1 on the grid [rad].
+        theta2: theta2 on the grid [rad].
+        tau: feed-forward torque on the grid [N m].
+        foot_height: foot height on the grid [m].
+    """
+
+    path: Theta2Path
+    t_f: float
+    momentum: float
+    theta1_0: float
+    theta1_f: float
+    interval: tuple[float, float]
+    reachable: bool
+    peak_torque: float
+    min_clearance: float
+    min_body_height: float
+    grid: np.ndarray
+    theta1: np.ndarray
+    theta2: np.ndarray
+    tau: np.ndarray
+    foot_height: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Candidate:
+    """A path evaluated on the time grid."""
+
+    path: Theta2Path
+    theta1_f: float
+    theta1: np.ndarray
+    theta2: np.ndarray
+    tau: np.ndarray
+    foot_height: np.ndarray
+    min_clearance: float
+    min_body_height: float
+    peak_torque: float
+
+
+class FlightPlanner:
+    """Plans the theta2 path that lands in theta_td at t_f, with its reachability.
+
+    Args:
+        robot: the acrobot.
+        theta_td: touchdown posture (theta1_td, theta2_td) [rad] (our convention).
+        hold_fraction: share of the remaining flight spent holding theta2_td on (17) [-].
+        nominal_fold: fold amplitude of the nominal path [rad]; a swing in the nominal plan
+            leaves correction authority of both signs (the folded posture has the smaller K1).
+        fold_range: (low, high) amplitudes the planner may use [rad].
+        torque_margin: share of the URDF torque limit a plan may use (the rest is left to the
+            feedback) [-].
+        liftoff_foot_acceleration: upward foot acceleration the first torque must give at a
+            lift-off (clean lift-off, DESIGN.md findings) [m/s^2].
+        samples: time samples for the torque and clearance checks.
+    """
+
+    def __init__(
+        self,
+        robot: Acrobot,
+        theta_td: tuple[float, float],
+        hold_fraction: float = 0.25,
+        nominal_fold: float = 0.3,
+        fold_range: tuple[float, float] = (-2.5, 2.5),
+        torque_margin: float = 0.8,
+        liftoff_foot_acceleration: float = 3.0,
+        samples: int = 121,
+    ) -> None:
+        if not 0.0 <= hold_fraction < 1.0:
+            raise PlanningError(f"{hold_fraction=}, expected 0 <= hold_fraction < 1")
+        if not fold_range[0] <= nominal_fold <= fold_range[1]:
+            raise PlanningError(f"{nominal_fold=} outside {fold_range=}, expected inside")
+        if not 0.0 < torque_margin <= 1.0:
+            raise PlanningError(f"{torque_margin=}, expected 0 < torque_margin <= 1")
+        self.robot = robot
+        self.maps = PlanarMaps(robot)
+        self.theta_td = (float(theta_td[0]), float(theta_td[1]))
+        self.hold_fraction = hold_fraction
+        self.nominal_fold = nominal_fold
+        self.fold_grid = np.unique(np.append(np.linspace(*fold_range, 41), nominal_fold))
+        self.torque_bound = torque_margin * robot.torque_limit
+        self.liftoff_foot_acceleration = liftoff_foot_acceleration
+        self.samples = samples
+
+    # ------------------------------------------------------------------ pieces
+    def liftoff_acceleration(self, q: np.ndarray, v: np.ndarray) -> float:
+        """theta2ddot whose torque gives the foot the clean lift-off acceleration [rad/s^2].
+
+        In flight the foot's vertical acceleration and theta2ddot are both affine in tau.
+        """
+        a0 = self.robot.flight_acceleration(q, v, 0.0)
+        a1 = self.robot.flight_acceleration(q, v, 1.0)
+        tau = (self.liftoff_foot_acceleration - a0[1]) / (a1[1] - a0[1])
+        return float(a0[3] + (a1[3] - a0[3]) * tau)
+
+    def nominal_path(
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        t_f: float,
+        theta2ddot: float | None = None,
+        fold: float | None = None,
+    ) -> Theta2Path:
+        """The path family member from the state (q, v) at t.
+
+        Args:
+            t: current time [s].
+            q: configuration (4,).
+            v: velocity (4,).
+            t_f: landing time [s].
+            theta2ddot: initial theta2 acceleration [rad/s^2]; default the clean lift-off one.
+            fold: bump amplitude [rad]; default ``nominal_fold``.
+        """
+        if theta2ddot is None:
+            theta2ddot = self.liftoff_acceleration(q, v)
+        t_s = t + (1.0 - self.hold_fraction) * (t_f - t)
+        start = (float(q[3]), float(v[3]), float(theta2ddot))
+        fold = self.nominal_fold if fold is None else fold
+        return Theta2Path.plan(t, t_s, start, self.theta_td[1], fold)
+
+    def _evaluate(self, path: Theta2Path, t_f: float, q: np.ndarray, v: np.ndarray) -> _Candidate:
+        """Roll the path out: theta1 from (7), the CoM parabola, torque from Pinocchio."""
+        robot, maps = self.robot, self.maps
+        momentum = robot.angular_momentum(q, v)
+        grid = np.linspace(path.t0, t_f, self.samples)
+        theta2, rate2, accel2 = path.evaluate(grid)
+        k1, k2 = maps.K(theta2)
+        rate1 = (momentum - k2 * rate2) / k1
+        a, b = flight_rotation(robot, path, t_f, maps)
+        theta1_f = float(q[2]) + a * momentum + b
+        steps = np.diff(grid) * 0.5 * (rate1[1:] + rate1[:-1])
+        theta1 = float(q[2]) + np.concatenate([[0.0], np.cumsum(steps)])
+        theta1 += (theta1_f - theta1[-1]) * (grid - grid[0]) / (grid[-1] - grid[0])
+        dt = grid - path.t0
+        com = robot.com(q)
+        com_vel = robot.com_velocity(q, v)
+        com_z = com[1] + com_vel[1] * dt - 0.5 * GRAVITY * dt**2
+        com_xz = np.stack([com[0] + com_vel[0] * dt, com_z], axis=-1)
+        com_vel_xz = np.stack([np.full_like(dt, com_vel[0]), com_vel[1] - GRAVITY * dt], axis=-1)
+        foot = com_xz - maps.com_offset(theta1, theta2)
+        foot_vel = com_vel_xz - maps.com_offset_rate(theta1, theta2, rate1, rate2)
+        heights = maps.heights(foot[:, 1], theta1, theta2)
+        tau = np.empty_like(grid)
+        for k in range(grid.size):
+            qk = np.array([foot[k, 0], foot[k, 1], theta1[k], theta2[k]])
+            vk = np.array([foot_vel[k, 0], foot_vel[k, 1], rate1[k], rate2[k]])
+            free = robot.flight_acceleration(qk, vk, 0.0)[3]
+            unit = robot.flight_acceleration(qk, vk, 1.0)[3] - free
+            tau[k] = (accel2[k] - free) / unit
+        return _Candidate(
+            path=path,
+            theta1_f=theta1_f,
+            theta1=theta1,
+            theta2=theta2,
+            tau=tau,
+            foot_height=heights[:, 0],
+            min_clearance=float(heights[1:-1, 0].min()),
+            min_body_height=float(heights[:, 1:].min()),
+            peak_torque=float(np.abs(tau).max()),
+        )
+
+    def _feasible(self, candidate: _Candidate) -> bool:
+        """Torque within the bound and elbow and tip above the ground.
+
+        The foot clearance is checked on the chosen path only: a path that misses theta1_td
+        puts the foot on the ground before or after t_f by construction.
+        """
+        return candidate.peak_torque <= self.torque_bound and candidate.min_body_height > 0.0
+
+    # ------------------------------------------------------------------ planning
+    def plan(
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        theta2ddot: float | None = None,
+        strict: bool = True,
+    ) -> FlightPlan:
+        """Plan from the state (q, v) at time t (a lift-off or any flight state).
+
+        Args:
+            t: current time [s].
+            q: configuration (4,).
+            v: velocity (4,).
+            theta2ddot: initial theta2 acceleration [rad/s^2] (continuity when re-planning);
+                default the clean lift-off acceleration.
+            strict: raise when theta1_td is unreachable; else return the plan that lands
+                nearest to it (``reachable`` False).
+
+        Raises:
+            NoTouchdownError: no touchdown in posture theta_td exists.
+            UnreachablePostureError: theta1_td is outside the reachable interval (strict).
+            InfeasibleError: no path of the family respects the torque limit and the ground.
+        """
+        q, v = self.robot.check_q(q), self.robot.check_v(v)
+        t_f = landing_time(self.robot, q, v, self.theta_td, t, self.maps)
+        if theta2ddot is None:
+            theta2ddot = self.liftoff_acceleration(q, v)
+        candidates = [
+            self._evaluate(self.nominal_path(t, q, v, t_f, theta2ddot, fold), t_f, q, v)
+            for fold in self.fold_grid
+        ]
+        feasible = np.array([self._feasible(c) for c in candidates])
+        nominal = int(np.searchsorted(self.fold_grid, self.nominal_fold))
+        if not feasible.any():
+            best = min(candidates, key=lambda c: c.peak_torque)
+            raise InfeasibleError(
+                f"no fold amplitude in [{self.fold_grid[0]}, {self.fold_grid[-1]}] rad keeps "
+                f"|tau| <= {self.torque_bound:.2f} N m and elbow and tip off the ground (best: "
+                f"peak torque {best.peak_torque:.2f} N m, body height "
+                f"{best.min_body_height:.4f} m)"
+            )
+        if not feasible[nominal]:
+            nominal = int(
+                np.flatnonzero(feasible)[np.abs(np.flatnonzero(feasible) - nominal).argmin()]
+            )
+        low, high = nominal, nominal
+        while low > 0 and feasible[low - 1]:
+            low -= 1
+        while high < feasible.size - 1 and feasible[high + 1]:
+            high += 1
+        ends = np.array([c.theta1_f for c in candidates[low : high + 1]])
+        interval = (float(ends.min()), float(ends.max()))
+        target = self.theta_td[0]
+        reachable = interval[0] <= target <= interval[1]
+        if not reachable:
+            if strict:
+                raise UnreachablePostureError(
+                    f"theta1_td={math.degrees(target):.3f} deg is outside the reachable interval "
+                    f"[{math.degrees(interval[0]):.3f}, {math.degrees(interval[1]):.3f}] deg of "
+                    f"theta1(t_f) (t_f - t = {t_f - t:.4f} s, L = "
+                    f"{self.robot.angular_momentum(q, v):.4f} kg m^2/s)",
+                    interval,
+                    target,
+                )
+            chosen = candidates[low + int(np.abs(ends - target).argmin())]
+        else:
+            chosen = self._solve(candidates, low, high, nominal, t, q, v, t_f, theta2ddot)
+        return FlightPlan(
+            path=chosen.path,
+            t_f=t_f,
+            momentum=self.robot.angular_momentum(q, v),
+            theta1_0=float(q[2]),
+            theta1_f=chosen.theta1_f,
+            interval=interval,
+            reachable=reachable,
+            peak_torque=chosen.peak_torque,
+            min_clearance=chosen.min_clearance,
+            min_body_height=chosen.min_body_height,
+            grid=np.linspace(t, t_f, self.samples),
+            theta1=chosen.theta1,
+            theta2=chosen.theta2,
+            tau=chosen.tau,
+            foot_height=chosen.foot_height,
+        )
+
+    def _solve(
+        self,
+        candidates: list[_Candidate],
+        low: int,
+        high: int,
+        nominal: int,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        t_f: float,
+        theta2ddot: float,
+    ) -> _Candidate:
+        """The amplitude nearest the nominal one whose theta1(t_f) is theta1_td (brentq)."""
+        target = self.theta_td[0]
+        miss = np.array([c.theta1_f - target for c in candidates])
+        brackets = [k for k in range(low, high) if miss[k] == 0.0 or miss[k] * miss[k + 1] < 0.0]
+        if miss[high] == 0.0:
+            brackets.append(high)
+        k = min(brackets, key=lambda k: abs(k + 0.5 - nominal))
+        if miss[k] == 0.0:
+            return candidates[k]
+        momentum = self.robot.angular_momentum(q, v)
+
+        def theta1_miss(fold: float) -> float:
+            path = self.nominal_path(t, q, v, t_f, theta2ddot, fold)
+            a, b = flight_rotation(self.robot, path, t_f, self.maps)
+            return float(q[2]) + a * momentum + b - target
+
+        fold = brentq(theta1_miss, self.fold_grid[k], self.fold_grid[k + 1], xtol=1e-12)
+        chosen = self._evaluate(self.nominal_path(t, q, v, t_f, theta2ddot, fold), t_f, q, v)
+        if not (self._feasible(chosen) and chosen.min_clearance > 0.0):
+            raise InfeasibleError(
+                f"the fold {fold:.4f} rad that lands in theta1_td breaks a limit (peak torque "
+                f"{chosen.peak_torque:.2f} N m, body height {chosen.min_body_height:.4f} m, "
+                f"foot clearance {chosen.min_clearance:.4f} m before t_f)"
+            )
+        return chosen
+
+
+def exact_momentum(
+    robot: Acrobot,
+    q: np.ndarray,
+    v: np.ndarray,
+    theta_td: tuple[float, float],
+    planner: FlightPlanner | None = None,
+) -> float:
+    """The exact L_d that lands in theta_td along the nominal flight path from a lift-off state.
+
+    The paper's (16) approximates A by t_f / K1(theta_td); here A and B come from the nominal
+    path itself (:func:`flight_rotation`), so L_d = (theta1_td - theta1_lo - B) / A.
+
+    Args:
+        robot: the acrobot.
+        q: lift-off configuration (4,).
+        v: lift-off velocity (4,) (its CoM velocity sets t_f; its L sets the clean lift-off
+            acceleration of the path).
+        theta_td: touchdown posture (theta1_td, theta2_td) [rad].
+        planner: planner whose path family to use (default settings if omitted).
+    """
+    planner = FlightPlanner(robot, theta_td) if planner is None else planner
+    t_f = landing_time(robot, q, v, planner.theta_td, 0.0, planner.maps)
+    path = planner.nominal_path(0.0, robot.check_q(q), robot.check_v(v), t_f)
+    a, b = flight_rotation(robot, path, t_f, planner.maps)
+    return (planner.theta_td[0] - float(q[2]) - b) / a
