@@ -1,0 +1,563 @@
+"""meshcat views of the acrobot: a self-contained HTML animation and a live viewer.
+
+This is the only pinhop module that imports meshcat (lazily, inside functions, so that
+``import pinhop`` stays fast). Both views draw the same scene: the robot's visual geometry
+placed from ``pinocchio.updateGeometryPlacements``, a ground block with a tick every 0.5 m
+(its top face is z = 0), the contact force lambda (the force of the ground on the robot at the
+foot, see :mod:`pinhop.contact`) as a green arrow from the foot, and the name of the current
+phase as a text label above the robot. The camera looks at the sagittal x-z plane from -y
+(x to the right, z up, as in every pinhop figure); it either frames the whole motion or, for
+long gaits, follows the centre of mass horizontally.
+
+The HTML is built without a meshcat server: the scene commands are recorded, packed with
+msgpack and replayed synchronously by meshcat's viewer script, which is inlined in the file,
+so the page needs no network at all. The live viewer runs meshcat's server
+(``meshcat.Visualizer()``), prints its URL and plays a trajectory at real time; its server
+process is killed by :meth:`LiveViewer.close` (also on ``with`` exit).
+"""
+
+from __future__ import annotations
+
+import base64
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from pinhop.errors import PinhopError
+from pinhop.model import NQ, Acrobot
+
+__all__ = ["LiveViewer", "ViewerError", "play_live", "write_html", "write_trajectory_html"]
+
+GRAVITY = 9.81
+FORCE_ARROW_PER_WEIGHT = 0.4
+"""Default arrow length for a force equal to the robot's weight [m]."""
+TICK_SPACING = 0.5
+"""Distance between the ground's tick marks [m]."""
+FOLLOW_EXTENT = 3.0
+"""Horizontal extent of a motion above which the camera follows the CoM by default [m]."""
+
+_SCENE_NODE = "pinhop"
+_ROBOT_NODE = "pinhop/robot"
+_GROUND_NODE = "pinhop/ground"
+_FORCE_NODE = "pinhop/force"
+_LABEL_NODE = "pinhop/phase"
+_CAMERA = "/Cameras/default/rotated/<object>"
+_CAMERA_FOV = math.radians(75.0)  # meshcat's default vertical field of view
+_ASPECT = 4.0 / 3.0  # smallest window aspect ratio the framing allows for
+_BACKGROUND = [0.97, 0.97, 0.98]
+_GROUND_COLOR = 0x9A9A9A
+_TICK_COLOR = 0x404040
+_FORCE_COLOR = 0x18A030
+_SHAFT_RADIUS = 0.012
+_HEAD_LENGTH = 0.06
+_ARROW_OFFSET = 0.05  # the arrow is drawn this far in front of the links (towards -y) [m]
+_LABEL_SIZE = 1.0
+
+
+class ViewerError(PinhopError, ValueError):
+    """A trajectory or a setting given to a viewer is malformed."""
+
+
+# ---------------------------------------------------------------------------- trajectory input
+@dataclass(frozen=True)
+class _Frames:
+    """A trajectory resampled at the frame rate: what the views draw."""
+
+    t: np.ndarray  # (F,) [s]
+    q: np.ndarray  # (F, 4)
+    lam: np.ndarray | None  # (F, 2) [N]
+    phase: list[str] | None  # F names
+
+
+def _check_trajectory(
+    t: np.ndarray, q: np.ndarray, lam: np.ndarray | None, phase: Sequence[str] | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, list[str] | None]:
+    t = np.asarray(t, dtype=float)
+    q = np.asarray(q, dtype=float)
+    if t.ndim != 1 or t.size == 0:
+        raise ViewerError(f"t.shape={t.shape}, expected (N,) with N >= 1 sample times [s]")
+    if q.shape != (t.size, NQ):
+        raise ViewerError(f"q.shape={q.shape}, expected ({t.size}, {NQ}) = (x, z, theta1, theta2)")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(q))):
+        raise ViewerError("t or q has non-finite entries, expected finite values")
+    if np.any(np.diff(t) < 0):
+        raise ViewerError(f"t is not non-decreasing (first drop at index {np.argmin(np.diff(t))})")
+    if lam is not None:
+        lam = np.asarray(lam, dtype=float)
+        if lam.shape != (t.size, 2) or not np.all(np.isfinite(lam)):
+            raise ViewerError(
+                f"lam.shape={lam.shape}, expected finite ({t.size}, 2) = (lambda_x, lambda_z) [N]"
+            )
+    if phase is not None:
+        phase = [str(name) for name in phase]
+        if len(phase) != t.size:
+            raise ViewerError(f"len(phase)={len(phase)}, expected {t.size} phase names")
+    return t, q, lam, phase
+
+
+def _resample(
+    t: np.ndarray,
+    q: np.ndarray,
+    lam: np.ndarray | None,
+    phase: Sequence[str] | None,
+    fps: float,
+) -> _Frames:
+    """Frames every 1/fps from t[0] to t[-1]: q and lam interpolated linearly, phase held."""
+    t, q, lam, phase = _check_trajectory(t, q, lam, phase)
+    if not (math.isfinite(fps) and fps > 0):
+        raise ViewerError(f"fps={fps!r}, expected a finite frame rate > 0 [1/s]")
+    count = math.floor((t[-1] - t[0]) * fps + 1e-9) + 1
+    times = t[0] + np.arange(count) / fps
+    q_frames = np.column_stack([np.interp(times, t, q[:, k]) for k in range(NQ)])
+    lam_frames = None
+    if lam is not None:
+        lam_frames = np.column_stack([np.interp(times, t, lam[:, k]) for k in range(2)])
+    phase_frames = None
+    if phase is not None:
+        held = np.clip(np.searchsorted(t, times, side="right") - 1, 0, t.size - 1)
+        phase_frames = [phase[i] for i in held]
+    return _Frames(times, q_frames, lam_frames, phase_frames)
+
+
+# ---------------------------------------------------------------------------- the scene
+@dataclass(frozen=True)
+class _NodeState:
+    """What one frame sets on a scene node: a pose, a scale, a visibility (None: untouched)."""
+
+    matrix: np.ndarray | None = None
+    scale: tuple[float, float, float] | None = None
+    visible: bool | None = None
+
+
+def _translation(x: float, y: float, z: float) -> np.ndarray:
+    matrix = np.eye(4)
+    matrix[:3, 3] = (x, y, z)
+    return matrix
+
+
+def _arrow_pose(origin: np.ndarray, force: np.ndarray) -> np.ndarray:
+    """Pose taking the arrow's local +y axis onto the force direction in the x-z plane."""
+    ux, uz = force / np.linalg.norm(force)
+    pose = _translation(origin[0], -_ARROW_OFFSET, origin[1])
+    pose[:3, :3] = np.array([[uz, ux, 0.0], [0.0, 0.0, -1.0], [-ux, uz, 0.0]])
+    return pose
+
+
+@dataclass(frozen=True)
+class _View:
+    """Camera framing: the centre of the view per frame [m] and the camera distance [m]."""
+
+    centers: np.ndarray  # (F, 2) = (x, z)
+    distance: float
+    follow: bool
+    x_range: tuple[float, float]  # horizontal extent of the robot over the motion
+
+
+def _frame_view(robot: Acrobot, frames: _Frames, follow: bool | None) -> _View:
+    """Fit the motion (and the ground) in a side view; follow the CoM if it travels far."""
+    points = np.array([robot.points(q) for q in frames.q])  # (F, 3, 2)
+    z_low, z_high = min(0.0, points[..., 1].min()) - 0.5, points[..., 1].max() + 0.6
+    x_low, x_high = points[..., 0].min(), points[..., 0].max()
+    if follow is None:
+        follow = x_high - x_low > FOLLOW_EXTENT
+    z_center = 0.5 * (z_low + z_high)
+    if follow:
+        com_x = np.array([robot.com(q)[0] for q in frames.q])
+        reach = np.abs(points[..., 0] - com_x[:, None]).max() + 0.5
+        centers = np.column_stack([com_x, np.full(com_x.size, z_center)])
+        width = 2.0 * reach
+    else:
+        centers = np.tile([0.5 * (x_low + x_high), z_center], (frames.t.size, 1))
+        width = x_high - x_low + 1.0
+    half_height = max(0.5 * (z_high - z_low), 0.5 * width / _ASPECT)
+    distance = half_height / math.tan(0.5 * _CAMERA_FOV)
+    return _View(centers, distance, follow, (float(x_low), float(x_high)))
+
+
+class _Scene:
+    """The scene of one robot in a meshcat visualizer, and the node states of each frame."""
+
+    def __init__(
+        self,
+        robot: Acrobot,
+        vis: Any,
+        phases: Sequence[str],
+        with_force: bool,
+        force_scale: float | None,
+    ) -> None:
+        import meshcat.geometry as mg
+        from pinocchio.visualize import MeshcatVisualizer
+
+        self.robot = robot
+        self.vis = vis
+        self.geometry_data = robot.visual_model.createData()
+        pin_viewer = MeshcatVisualizer(robot.model, None, robot.visual_model)
+        pin_viewer.initViewer(viewer=vis, open=False)
+        pin_viewer.loadViewerModel(rootNodeName=_ROBOT_NODE)
+        self.geometry_nodes = [
+            pin_viewer.getViewerNodeName(geometry, pin.GeometryType.VISUAL)
+            for geometry in robot.visual_model.geometryObjects
+        ]
+        vis["/Grid"].set_property("visible", False)
+        vis["/Axes"].set_property("visible", False)
+        vis["/Background"].set_property("top_color", _BACKGROUND)
+        vis["/Background"].set_property("bottom_color", _BACKGROUND)
+        self.with_force = with_force
+        weight = robot.total_mass * GRAVITY
+        self.force_scale = FORCE_ARROW_PER_WEIGHT / weight if force_scale is None else force_scale
+        if not (math.isfinite(self.force_scale) and self.force_scale > 0):
+            raise ViewerError(f"force_scale={force_scale!r}, expected a finite length > 0 [m/N]")
+        if with_force:
+            material = mg.MeshLambertMaterial(color=_FORCE_COLOR)
+            vis[f"{_FORCE_NODE}/shaft"].set_object(mg.Cylinder(1.0, _SHAFT_RADIUS), material)
+            head = mg.Cylinder(_HEAD_LENGTH, radiusTop=0.0, radiusBottom=2.5 * _SHAFT_RADIUS)
+            vis[f"{_FORCE_NODE}/head"].set_object(head, material)
+        self.phases = list(dict.fromkeys(phases))
+        for name in self.phases:
+            vis[f"{_LABEL_NODE}/{name}"].set_object(_label(mg, name))
+
+    def frame_motion(self, view: _View) -> None:
+        """Lay the ground under the motion and place the camera for its first frame."""
+        self._set_ground(view.x_range)
+        self.vis[_CAMERA].set_property("position", [0.0, 0.0, view.distance])
+        for node, state in self.view_states(view, view.centers[0]).items():
+            self.vis[node].set_transform(state.matrix)
+
+    def _set_ground(self, x_range: tuple[float, float]) -> None:
+        import meshcat.geometry as mg
+
+        self.vis[_GROUND_NODE].delete()
+        x_low = TICK_SPACING * math.floor(x_range[0] / TICK_SPACING - 6.0)
+        x_high = TICK_SPACING * math.ceil(x_range[1] / TICK_SPACING + 6.0)
+        depth, thickness = 0.4, 0.2
+        ground = self.vis[f"{_GROUND_NODE}/block"]
+        ground.set_object(
+            mg.Box([x_high - x_low, depth, thickness]), mg.MeshLambertMaterial(color=_GROUND_COLOR)
+        )
+        ground.set_transform(_translation(0.5 * (x_low + x_high), 0.0, -0.5 * thickness))
+        tick = mg.Box([0.02, 0.01, 0.6 * thickness])
+        tick_material = mg.MeshLambertMaterial(color=_TICK_COLOR)
+        for k, x in enumerate(np.arange(x_low, x_high + 1e-9, TICK_SPACING)):
+            node = self.vis[f"{_GROUND_NODE}/tick{k}"]
+            node.set_object(tick, tick_material)
+            node.set_transform(_translation(x, -0.5 * depth - 0.005, -0.3 * thickness))
+
+    def view_states(self, view: _View, center: np.ndarray) -> dict[str, _NodeState]:
+        """Scene offset and phase label for a view centred at (x, z) [m].
+
+        meshcat's orbit controls look at the world origin whatever the camera rig's pose, so
+        the view is centred by shifting the whole scene by -center instead of moving the camera.
+        """
+        label_height = center[1] + view.distance * math.tan(0.5 * _CAMERA_FOV) - 0.45
+        return {
+            _SCENE_NODE: _NodeState(_translation(-center[0], 0.0, -center[1])),
+            _LABEL_NODE: _NodeState(_translation(center[0], 0.0, label_height)),
+        }
+
+    def states(self, q: np.ndarray, lam: np.ndarray | None, phase: str | None) -> dict:
+        """Node states drawing the robot at q with the force lam [N] in the named phase."""
+        model, data = self.robot.model, self.robot.data
+        pin.framesForwardKinematics(model, data, q)
+        pin.updateGeometryPlacements(model, data, self.robot.visual_model, self.geometry_data)
+        states = {
+            node: _NodeState(placement.homogeneous)
+            for node, placement in zip(self.geometry_nodes, self.geometry_data.oMg, strict=True)
+        }
+        if self.with_force:
+            states.update(self._force_states(q, lam))
+        for name in self.phases:
+            states[f"{_LABEL_NODE}/{name}"] = _NodeState(visible=name == phase)
+        return states
+
+    def _force_states(self, q: np.ndarray, lam: np.ndarray | None) -> dict[str, _NodeState]:
+        magnitude = 0.0 if lam is None else float(np.linalg.norm(lam))
+        if magnitude < 1e-9:
+            return {_FORCE_NODE: _NodeState(visible=False)}
+        length = max(self.force_scale * magnitude - _HEAD_LENGTH, 1e-3)
+        return {
+            _FORCE_NODE: _NodeState(_arrow_pose(self.robot.foot_position(q), lam), visible=True),
+            f"{_FORCE_NODE}/shaft": _NodeState(
+                _translation(0.0, 0.5 * length, 0.0), scale=(1.0, length, 1.0)
+            ),
+            f"{_FORCE_NODE}/head": _NodeState(_translation(0.0, length + 0.5 * _HEAD_LENGTH, 0.0)),
+        }
+
+
+def _label(mg: Any, text: str) -> Any:
+    """A square text tile facing the camera (-y), upright, in meshcat's ``_text`` texture."""
+
+    class TextTexture(mg.Texture):
+        def lower(self, object_data: dict) -> dict:
+            return {"uuid": self.uuid, "type": "_text", "text": text, "font_size": 56,
+                    "font_face": "sans-serif"}  # fmt: skip
+
+    material = mg.MeshBasicMaterial(map=TextTexture(), transparent=True, side=0)
+    tile = mg.Mesh(mg.Box([_LABEL_SIZE, _LABEL_SIZE, 1e-3]), material)
+    # Turn the textured +z face to face -y, upright: +90 deg about x. meshcat flattens this
+    # matrix row by row and three.js reads it column by column, hence the transpose.
+    facing = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])
+    tile.geometry.intrinsic_transform = lambda: facing.T
+    return tile
+
+
+# ---------------------------------------------------------------------------- HTML animation
+class _CommandRecorder:
+    """A meshcat window that records the packed commands instead of sending them to a server."""
+
+    def __init__(self) -> None:
+        self.commands: list[bytes] = []
+
+    def send(self, command: Any) -> None:
+        import umsgpack
+
+        self.commands.append(umsgpack.packb(command.lower()))
+
+
+_HTML = """<!DOCTYPE html>
+<html>
+<head><meta charset="utf-8"><title>{title}</title>
+<style>body {{ margin: 0; }} #meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
+</style></head>
+<body>
+<div id="meshcat-pane"></div>
+<script>
+{viewer_js}
+</script>
+<script>
+var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+function pinhop_command(packed) {{
+  viewer.handle_command_bytearray(Uint8Array.from(atob(packed), (c) => c.charCodeAt(0)));
+}}
+{commands}
+</script>
+</body>
+</html>
+"""
+
+
+def _write_animation(anim: Any, vis: Any, frame: int, states: dict[str, _NodeState]) -> None:
+    with anim.at_frame(vis, frame) as keyframe:
+        for node, state in states.items():
+            target = keyframe[node]
+            if state.matrix is not None:
+                target.set_transform(state.matrix)
+            if state.scale is not None:
+                target.set_property("scale", "vector3", list(state.scale))
+            if state.visible is not None:
+                target.set_property("visible", "bool", state.visible)
+
+
+def write_html(
+    robot: Acrobot,
+    t: np.ndarray,
+    q: np.ndarray,
+    path: str | Path,
+    lam: np.ndarray | None = None,
+    phase: Sequence[str] | None = None,
+    fps: float = 30.0,
+    *,
+    loop: bool = True,
+    follow: bool | None = None,
+    force_scale: float | None = None,
+    title: str = "pinhop",
+) -> Path:
+    """Write a self-contained, offline meshcat HTML animation of a trajectory.
+
+    Args:
+        robot: the acrobot whose visual geometry is drawn.
+        t: sample times (N,), non-decreasing [s].
+        q: configurations (N, 4) = (x, z, theta1, theta2) [m, m, rad, rad].
+        path: the HTML file to write (its folder is created).
+        lam: contact force of the ground on the robot (N, 2) [N], drawn as an arrow from the
+            foot (zero: no arrow, as in flight); None draws no arrow at all.
+        phase: phase name of each sample (e.g. "stance", "flight"), shown as a label.
+        fps: animation frame rate [1/s]; the trajectory is resampled at it (q and lam
+            linearly, the phase held), so the file has floor((t[-1] - t[0]) fps) + 1 frames.
+        loop: repeat the animation forever (else play it once).
+        follow: the camera follows the CoM horizontally; None: only if the motion spans more
+            than ``FOLLOW_EXTENT`` metres.
+        force_scale: arrow length per newton [m/N]; default 0.4 m for the robot's weight.
+        title: the page title.
+
+    Returns:
+        The path written.
+    """
+    import meshcat
+    from meshcat.animation import Animation
+
+    frames = _resample(t, q, lam, phase, fps)
+    view = _frame_view(robot, frames, follow)
+    recorder = _CommandRecorder()
+    vis = meshcat.Visualizer(window=recorder)
+    scene = _Scene(robot, vis, frames.phase or [], lam is not None, force_scale)
+    scene.frame_motion(view)
+    anim = Animation(default_framerate=fps)
+    for k in range(frames.t.size):
+        lam_k = None if frames.lam is None else frames.lam[k]
+        states = scene.states(frames.q[k], lam_k, None if frames.phase is None else frames.phase[k])
+        if view.follow:
+            states.update(scene.view_states(view, view.centers[k]))
+        _write_animation(anim, vis, k, states)
+    vis.set_animation(anim, play=True, repetitions=math.inf if loop else 1)
+    viewer_js = (resources.files("meshcat") / "viewer" / "dist" / "main.min.js").read_text()
+    commands = "\n".join(
+        f'pinhop_command("{base64.b64encode(packed).decode("ascii")}");'
+        for packed in recorder.commands
+    )
+    html = _HTML.format(title=title, viewer_js=viewer_js, commands=commands)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(html, encoding="utf-8")
+    return path
+
+
+def write_trajectory_html(
+    robot: Acrobot, trajectory: Any, path: str | Path, **options: Any
+) -> Path:
+    """:func:`write_html` of a simulated ``Trajectory`` (its t, q, lam and phase)."""
+    return write_html(
+        robot, trajectory.t, trajectory.q, path, trajectory.lam, trajectory.phase, **options
+    )
+
+
+# ---------------------------------------------------------------------------- live viewer
+class LiveViewer:
+    """A meshcat server showing the robot, its contact force and phase, at real time.
+
+    Starting it spawns meshcat's server process and prints the URL to open in a browser.
+    Close it (or use it in a ``with`` block) to kill that process: it would otherwise outlive
+    a crashed parent.
+
+    Args:
+        robot: the acrobot to show.
+        phases: the phase names a label is prepared for.
+        force_scale: arrow length per newton [m/N]; default 0.4 m for the robot's weight.
+    """
+
+    def __init__(
+        self,
+        robot: Acrobot,
+        phases: Sequence[str] = ("stance", "flight"),
+        force_scale: float | None = None,
+    ) -> None:
+        import meshcat
+
+        self.robot = robot
+        self._vis = meshcat.Visualizer()
+        self.url: str = self._vis.url()
+        self._scene = _Scene(robot, self._vis, phases, True, force_scale)
+
+    @property
+    def server_process(self) -> Any:
+        """The meshcat server's ``subprocess.Popen`` (None once closed)."""
+        return self._vis.window.server_proc if self._vis is not None else None
+
+    def show(self, q: np.ndarray, lam: np.ndarray | None = None, phase: str | None = None) -> None:
+        """Display one frame: the robot at q, the force lam (2,) [N] and the phase label."""
+        if self._vis is None:
+            raise ViewerError("the live viewer is closed, expected an open one")
+        q = self.robot.check_q(q)
+        if phase is not None and phase not in self._scene.phases:
+            raise ViewerError(f"phase={phase!r}, expected one of {self._scene.phases}")
+        for node, state in self._scene.states(q, lam, phase).items():
+            self._set(node, state)
+
+    def _set(self, node: str, state: _NodeState) -> None:
+        target = self._vis[node]
+        if state.matrix is not None:
+            scale = np.ones(3) if state.scale is None else np.asarray(state.scale)
+            target.set_transform(state.matrix @ np.diag([*scale, 1.0]))
+        if state.visible is not None:
+            target.set_property("visible", state.visible)
+
+    def play(
+        self,
+        t: np.ndarray,
+        q: np.ndarray,
+        lam: np.ndarray | None = None,
+        phase: Sequence[str] | None = None,
+        *,
+        speed: float = 1.0,
+        fps: float = 30.0,
+        follow: bool | None = None,
+    ) -> None:
+        """Play a trajectory (arrays as in :func:`write_html`) at ``speed`` times real time."""
+        if not (math.isfinite(speed) and speed > 0):
+            raise ViewerError(f"speed={speed!r}, expected a finite playback speed > 0")
+        frames = _resample(t, q, lam, phase, fps)
+        view = _frame_view(self.robot, frames, follow)
+        self._scene.frame_motion(view)
+        start = time.perf_counter()
+        for k in range(frames.t.size):
+            delay = start + (frames.t[k] - frames.t[0]) / speed - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+            self.show(
+                frames.q[k],
+                None if frames.lam is None else frames.lam[k],
+                None if frames.phase is None else frames.phase[k],
+            )
+            if view.follow:
+                for node, state in self._scene.view_states(view, view.centers[k]).items():
+                    self._set(node, state)
+
+    def close(self) -> None:
+        """Kill the meshcat server process and close the connection (idempotent)."""
+        if self._vis is None:
+            return
+        window = self._vis.window
+        window.server_proc.kill()
+        window.server_proc.wait()
+        window.zmq_socket.close(linger=0)
+        self._vis = None
+
+    def __enter__(self) -> LiveViewer:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+
+def play_live(
+    robot: Acrobot,
+    trajectory: Any,
+    *,
+    speed: float = 1.0,
+    fps: float = 30.0,
+    repeat: int | None = 1,
+    wait_for_browser: bool = False,
+) -> None:
+    """Start a live meshcat viewer, print its URL, play a ``Trajectory``, then close it.
+
+    Args:
+        robot: the acrobot.
+        trajectory: a simulated ``Trajectory`` (t, q, lam, phase).
+        speed: playback speed, 1 = real time.
+        fps: frames per second sent to the viewer [1/s].
+        repeat: how many times to play it; None: until interrupted (Ctrl-C).
+        wait_for_browser: wait until a browser has opened the URL before playing.
+    """
+    if repeat is not None and repeat < 1:
+        raise ViewerError(f"repeat={repeat!r}, expected a count >= 1 or None (forever)")
+    phases = list(dict.fromkeys(str(name) for name in trajectory.phase))
+    with LiveViewer(robot, phases) as viewer:
+        if wait_for_browser:
+            print(f"waiting for a browser at {viewer.url} ...")
+            viewer._vis.wait()
+        played = 0
+        try:
+            while repeat is None or played < repeat:
+                viewer.play(
+                    trajectory.t, trajectory.q, trajectory.lam, trajectory.phase,
+                    speed=speed, fps=fps,
+                )  # fmt: skip
+                played += 1
+        except KeyboardInterrupt:
+            print("live viewer interrupted")
