@@ -246,6 +246,14 @@ def frame_jacobian(robot, q: np.ndarray, frame: int) -> np.ndarray:
     )
 
 
+def test_base_is_not_a_composite_joint(robot):
+    """PX, PZ and an unaligned revolute about -y, each its own joint (no JointModelComposite)."""
+    kinds = [robot.model.joints[k].shortname() for k in range(1, robot.model.njoints)]
+    assert kinds == ["JointModelPX", "JointModelPZ", *2 * ["JointModelRevoluteUnaligned"]]
+    for k in (3, 4):
+        np.testing.assert_array_equal(robot.model.joints[k].extract().axis, [0.0, -1.0, 0.0])
+
+
 def test_frame_jacobian_time_variation_and_classical_acceleration(robot, states):
     model = robot.model
     data = model.createData()
