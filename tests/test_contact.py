@@ -13,6 +13,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from two_link_reference import (
+    ASYMMETRIC,
     G,
     assert_rel,
     ref_com_drift,
@@ -23,7 +24,7 @@ from two_link_reference import (
     ref_mass_matrix,
 )
 
-from pinhop import AcrobotParams, load_acrobot
+from pinhop import load_acrobot
 from pinhop.contact import (
     check_contact_force,
     foot_drift,
@@ -32,9 +33,6 @@ from pinhop.contact import (
     touchdown_impact,
 )
 
-ASYMMETRIC = AcrobotParams(
-    m1=1.7, m2=0.6, l1=0.8, l2=1.3, c1=0.35, c2=0.9, I1=0.11, I2=0.07, torque_limit=12.0
-)
 GRAVITY = np.array([0.0, -G])
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 

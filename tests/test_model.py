@@ -15,6 +15,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from two_link_reference import (
+    ASYMMETRIC,
     assert_rel,
     ref_angular_momentum,
     ref_bias,
@@ -36,10 +37,6 @@ from pinhop.model import DEFAULT_URDF_PATH
 
 N_STATES = 25
 REPO = Path(__file__).resolve().parents[1]
-
-ASYMMETRIC = AcrobotParams(
-    m1=1.7, m2=0.6, l1=0.8, l2=1.3, c1=0.35, c2=0.9, I1=0.11, I2=0.07, torque_limit=12.0
-)
 
 
 # ---------------------------------------------------------------------- helpers and fixtures

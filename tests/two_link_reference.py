@@ -18,6 +18,11 @@ from pinhop import AcrobotParams
 G = 9.81
 RTOL = 1e-10
 
+# A non-symmetric robot: unequal masses, lengths, CoM offsets and inertias.
+ASYMMETRIC = AcrobotParams(
+    m1=1.7, m2=0.6, l1=0.8, l2=1.3, c1=0.35, c2=0.9, I1=0.11, I2=0.07, torque_limit=12.0
+)
+
 
 def cross(a: np.ndarray, b: np.ndarray) -> float:
     """z-component of a planar cross product in the x-z plane, counter-clockwise positive."""
