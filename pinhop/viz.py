@@ -255,11 +255,11 @@ class _Scene:
         meshcat's orbit controls look at the world origin whatever the camera rig's pose, so
         the view is centred by shifting the whole scene by -center instead of moving the camera.
         """
-        label_height = center[1] + view.distance * math.tan(0.5 * _CAMERA_FOV) - 0.45
-        return {
-            _SCENE_NODE: _NodeState(_translation(-center[0], 0.0, -center[1])),
-            _LABEL_NODE: _NodeState(_translation(center[0], 0.0, label_height)),
-        }
+        states = {_SCENE_NODE: _NodeState(_translation(-center[0], 0.0, -center[1]))}
+        if self.phases:
+            label_height = center[1] + view.distance * math.tan(0.5 * _CAMERA_FOV) - 0.45
+            states[_LABEL_NODE] = _NodeState(_translation(center[0], 0.0, label_height))
+        return states
 
     def states(self, q: np.ndarray, lam: np.ndarray | None, phase: str | None) -> dict:
         """Node states drawing the robot at q with the force lam [N] in the named phase."""
@@ -277,12 +277,15 @@ class _Scene:
         return states
 
     def _force_states(self, q: np.ndarray, lam: np.ndarray | None) -> dict[str, _NodeState]:
+        """The arrow of lam from the foot; hidden but still posed (upright) when lam = 0, so
+        that every animation track has a key in every frame."""
         magnitude = 0.0 if lam is None else float(np.linalg.norm(lam))
-        if magnitude < 1e-9:
-            return {_FORCE_NODE: _NodeState(visible=False)}
+        visible = magnitude >= 1e-9
+        direction = np.asarray(lam, dtype=float) if visible else np.array([0.0, 1.0])
         length = max(self.force_scale * magnitude - _HEAD_LENGTH, 1e-3)
+        pose = _arrow_pose(self.robot.foot_position(q), direction)
         return {
-            _FORCE_NODE: _NodeState(_arrow_pose(self.robot.foot_position(q), lam), visible=True),
+            _FORCE_NODE: _NodeState(pose, visible=visible),
             f"{_FORCE_NODE}/shaft": _NodeState(
                 _translation(0.0, 0.5 * length, 0.0), scale=(1.0, length, 1.0)
             ),
