@@ -290,14 +290,14 @@ def test_centroidal_map_and_time_variation(robot, states):
         assert_rel(ag[[0, 2], :], m * ref_com_jacobian(p, q), what="Ag linear rows")
         k1, k2 = ref_K(p, q)
         assert_rel(-ag[4], [0.0, 0.0, k1, k2], what="Ag angular row (about -y)")
-        # Pinocchio's dAg is a matrix with hg_dot = Ag a + dAg v; it is not the element-wise
-        # time derivative of Ag (its angular row has base columns, as on an all-URDF chain;
-        # Pinocchio issue #2093), so only dAg v is physics and only that is tested. Measured
-        # pitfall (pin 4.1, any model): on a Data that has run computeCentroidalMomentum,
-        # computeCentroidalMapTimeVariation returns a wrong dAg; hence a fresh Data here.
-        dag = pin.computeCentroidalMapTimeVariation(model, model.createData(), q, v).copy()
+        # Measured pitfall (pin 4.1, any model): computeCentroidalMapTimeVariation reads
+        # data.vcom[0] without computing it. With the current vcom (centerOfMass(q, v) first)
+        # dAg is the time derivative of Ag; on a fresh Data (vcom = 0) only dAg v is right
+        # (cf. Pinocchio issue #2093); with a vcom left from another state even dAg v is wrong.
+        pin.centerOfMass(model, data, q, v)
+        dag = pin.computeCentroidalMapTimeVariation(model, data, q, v).copy()
         fd = central_difference(lambda x: pin.computeCentroidalMap(model, data, x).copy(), q, v)
-        assert np.linalg.norm(dag @ v - fd @ v) <= 1e-8 * max(1.0, np.linalg.norm(fd @ v))
+        assert np.linalg.norm(dag - fd) <= 1e-8 * max(1.0, np.linalg.norm(fd))
         hg_dot = central_difference(lambda t: centroidal_momentum(t[0]), np.zeros(1), np.ones(1))
         assert_rel(ag @ a + dag @ v, hg_dot, rtol=1e-8, what="hg_dot = Ag a + dAg v")
 
