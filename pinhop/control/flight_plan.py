@@ -30,6 +30,7 @@ correct theta1 (its zero dynamics drift, section 4.2), hence the planned swing.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,6 +46,7 @@ __all__ = [
     "PlanarMaps",
     "Theta2Path",
     "UnreachablePostureError",
+    "ballistic_liftoff_state",
     "exact_momentum",
     "flight_rotation",
     "landing_time",
@@ -242,6 +244,11 @@ class Theta2Path:
         coefficients = (p0, p1, p2 / 2.0, *map(float, high))
         return cls(float(t0), float(t_s), tuple(map(float, coefficients)), float(fold), theta2_td)
 
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        """(theta2, theta2dot, theta2ddot) at time t, the reference of the output theta2 - r(t)."""
+        value, rate, accel = self.evaluate(t)
+        return float(value), float(rate), float(accel)
+
     def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """theta2, theta2dot, theta2ddot at times t >= t0 [rad, rad/s, rad/s^2]."""
         t = np.asarray(t, dtype=float)
@@ -261,29 +268,38 @@ class Theta2Path:
 
 
 def flight_rotation(
-    robot: Acrobot, theta2_path: Theta2Path, t_f: float, maps: PlanarMaps | None = None
+    robot: Acrobot,
+    theta2_path: Theta2Path,
+    t_f: float,
+    maps: PlanarMaps | None = None,
+    t_start: float | None = None,
 ) -> tuple[float, float]:
-    """theta1(t_f) - theta1(t0) = A L + B for a planned theta2 path (from eq. (7)).
+    """theta1(t_f) - theta1(t_start) = A L + B along a planned theta2 path (from eq. (7)).
 
     Args:
         robot: the acrobot.
-        theta2_path: the planned path, starting at t0 = ``theta2_path.t0``.
+        theta2_path: the planned path.
         t_f: landing time [s], >= ``theta2_path.t_s``.
         maps: the robot's :class:`PlanarMaps` (built if omitted).
+        t_start: start of the integral [s]; default the path's start t0 (the lift-off).
 
     Returns:
-        (A [1/(kg m^2) s], B [rad]): A = int dt / K1, B = -int K2/K1 theta2dot dt, by 48-point
+        (A [s/(kg m^2)], B [rad]): A = int dt / K1, B = -int K2/K1 theta2dot dt, by 48-point
         Gauss-Legendre on the manoeuvre (a smooth polynomial path) and exactly on the hold.
     """
     maps = PlanarMaps(robot) if maps is None else maps
     if t_f < theta2_path.t_s:
         raise PlanningError(f"{t_f=} is before the path's t_s={theta2_path.t_s}, expected later")
-    half = 0.5 * (theta2_path.t_s - theta2_path.t0)
-    t = theta2_path.t0 + half * (1.0 + _GAUSS_NODES)
+    start = theta2_path.t0 if t_start is None else max(float(t_start), theta2_path.t0)
+    k1_td, _ = maps.K(theta2_path.theta2_td)
+    hold = (t_f - max(start, theta2_path.t_s)) / float(k1_td)
+    if start >= theta2_path.t_s:
+        return hold, 0.0
+    half = 0.5 * (theta2_path.t_s - start)
+    t = start + half * (1.0 + _GAUSS_NODES)
     theta2, rate2, _ = theta2_path.evaluate(t)
     k1, k2 = maps.K(theta2)
-    k1_td, _ = maps.K(theta2_path.theta2_td)
-    a = half * float(_GAUSS_WEIGHTS @ (1.0 / k1)) + (t_f - theta2_path.t_s) / float(k1_td)
+    a = half * float(_GAUSS_WEIGHTS @ (1.0 / k1)) + hold
     b = -half * float(_GAUSS_WEIGHTS @ (k2 / k1 * rate2))
     return a, b
 
@@ -502,46 +518,28 @@ class FlightPlanner:
         t_f = landing_time(self.robot, q, v, self.theta_td, t, self.maps)
         if theta2ddot is None:
             theta2ddot = self.liftoff_acceleration(q, v)
-        candidates = [
-            self._evaluate(self.nominal_path(t, q, v, t_f, theta2ddot, fold), t_f, q, v)
-            for fold in self.fold_grid
-        ]
-        feasible = np.array([self._feasible(c) for c in candidates])
-        nominal = int(np.searchsorted(self.fold_grid, self.nominal_fold))
-        if not feasible.any():
-            best = min(candidates, key=lambda c: c.peak_torque)
-            raise InfeasibleError(
-                f"no fold amplitude in [{self.fold_grid[0]}, {self.fold_grid[-1]}] rad keeps "
-                f"|tau| <= {self.torque_bound:.2f} N m and elbow and tip off the ground (best: "
-                f"peak torque {best.peak_torque:.2f} N m, body height "
-                f"{best.min_body_height:.4f} m)"
-            )
-        if not feasible[nominal]:
-            nominal = int(
-                np.flatnonzero(feasible)[np.abs(np.flatnonzero(feasible) - nominal).argmin()]
-            )
-        low, high = nominal, nominal
-        while low > 0 and feasible[low - 1]:
-            low -= 1
-        while high < feasible.size - 1 and feasible[high + 1]:
-            high += 1
-        ends = np.array([c.theta1_f for c in candidates[low : high + 1]])
+
+        def candidate(fold: float) -> _Candidate:
+            return self._evaluate(self.nominal_path(t, q, v, t_f, theta2ddot, fold), t_f, q, v)
+
+        segment = self._feasible_segment(candidate)
+        ends = np.array([c.theta1_f for c in segment])
         interval = (float(ends.min()), float(ends.max()))
         target = self.theta_td[0]
         reachable = interval[0] <= target <= interval[1]
-        if not reachable:
-            if strict:
-                raise UnreachablePostureError(
-                    f"theta1_td={math.degrees(target):.3f} deg is outside the reachable interval "
-                    f"[{math.degrees(interval[0]):.3f}, {math.degrees(interval[1]):.3f}] deg of "
-                    f"theta1(t_f) (t_f - t = {t_f - t:.4f} s, L = "
-                    f"{self.robot.angular_momentum(q, v):.4f} kg m^2/s)",
-                    interval,
-                    target,
-                )
-            chosen = candidates[low + int(np.abs(ends - target).argmin())]
+        if reachable:
+            chosen = self._solve(segment, candidate, t, q, v, t_f, theta2ddot)
+        elif strict:
+            raise UnreachablePostureError(
+                f"theta1_td={math.degrees(target):.3f} deg is outside the reachable interval "
+                f"[{math.degrees(interval[0]):.3f}, {math.degrees(interval[1]):.3f}] deg of "
+                f"theta1(t_f) (t_f - t = {t_f - t:.4f} s, L = "
+                f"{self.robot.angular_momentum(q, v):.4f} kg m^2/s)",
+                interval,
+                target,
+            )
         else:
-            chosen = self._solve(candidates, low, high, nominal, t, q, v, t_f, theta2ddot)
+            chosen = segment[int(np.abs(ends - target).argmin())]
         return FlightPlan(
             path=chosen.path,
             t_f=t_f,
@@ -560,12 +558,56 @@ class FlightPlanner:
             foot_height=chosen.foot_height,
         )
 
+    def _feasible_segment(self, candidate: Callable[[float], _Candidate]) -> list[_Candidate]:
+        """The feasible amplitudes around the nominal one, in increasing order of fold.
+
+        The fold grid is scanned, the contiguous feasible run nearest ``nominal_fold`` kept, and
+        each end refined by bisection towards the first infeasible grid amplitude.
+        """
+        grid = [candidate(fold) for fold in self.fold_grid]
+        feasible = np.array([self._feasible(c) for c in grid])
+        if not feasible.any():
+            best = min(grid, key=lambda c: c.peak_torque)
+            raise InfeasibleError(
+                f"no fold amplitude in [{self.fold_grid[0]}, {self.fold_grid[-1]}] rad keeps "
+                f"|tau| <= {self.torque_bound:.2f} N m and elbow and tip off the ground (best: "
+                f"peak torque {best.peak_torque:.2f} N m, body height "
+                f"{best.min_body_height:.4f} m)"
+            )
+        indices = np.flatnonzero(feasible)
+        nominal = int(np.searchsorted(self.fold_grid, self.nominal_fold))
+        low = high = int(indices[np.abs(indices - nominal).argmin()])
+        while low > 0 and feasible[low - 1]:
+            low -= 1
+        while high < feasible.size - 1 and feasible[high + 1]:
+            high += 1
+        segment = grid[low : high + 1]
+        if low > 0:
+            segment.insert(0, self._refine_edge(candidate, grid[low], grid[low - 1]))
+        if high < feasible.size - 1:
+            segment.append(self._refine_edge(candidate, grid[high], grid[high + 1]))
+        return segment
+
+    def _refine_edge(
+        self,
+        candidate: Callable[[float], _Candidate],
+        inside: _Candidate,
+        outside: _Candidate,
+        steps: int = 6,
+    ) -> _Candidate:
+        """The feasible amplitude nearest the edge between two grid amplitudes (bisection)."""
+        for _ in range(steps):
+            middle = candidate(0.5 * (inside.path.fold + outside.path.fold))
+            if self._feasible(middle):
+                inside = middle
+            else:
+                outside = middle
+        return inside
+
     def _solve(
         self,
-        candidates: list[_Candidate],
-        low: int,
-        high: int,
-        nominal: int,
+        segment: list[_Candidate],
+        candidate: Callable[[float], _Candidate],
         t: float,
         q: np.ndarray,
         v: np.ndarray,
@@ -574,13 +616,13 @@ class FlightPlanner:
     ) -> _Candidate:
         """The amplitude nearest the nominal one whose theta1(t_f) is theta1_td (brentq)."""
         target = self.theta_td[0]
-        miss = np.array([c.theta1_f - target for c in candidates])
-        brackets = [k for k in range(low, high) if miss[k] == 0.0 or miss[k] * miss[k + 1] < 0.0]
-        if miss[high] == 0.0:
-            brackets.append(high)
-        k = min(brackets, key=lambda k: abs(k + 0.5 - nominal))
-        if miss[k] == 0.0:
-            return candidates[k]
+        miss = np.array([c.theta1_f - target for c in segment])
+        exact = [c for c, m in zip(segment, miss, strict=True) if m == 0.0]
+        if exact:
+            return exact[0]
+        brackets = [k for k in range(len(segment) - 1) if miss[k] * miss[k + 1] < 0.0]
+        folds = [c.path.fold for c in segment]
+        k = min(brackets, key=lambda k: abs(0.5 * (folds[k] + folds[k + 1]) - self.nominal_fold))
         momentum = self.robot.angular_momentum(q, v)
 
         def theta1_miss(fold: float) -> float:
@@ -588,13 +630,13 @@ class FlightPlanner:
             a, b = flight_rotation(self.robot, path, t_f, self.maps)
             return float(q[2]) + a * momentum + b - target
 
-        fold = brentq(theta1_miss, self.fold_grid[k], self.fold_grid[k + 1], xtol=1e-12)
-        chosen = self._evaluate(self.nominal_path(t, q, v, t_f, theta2ddot, fold), t_f, q, v)
+        chosen = candidate(brentq(theta1_miss, folds[k], folds[k + 1], xtol=1e-12))
         if not (self._feasible(chosen) and chosen.min_clearance > 0.0):
             raise InfeasibleError(
-                f"the fold {fold:.4f} rad that lands in theta1_td breaks a limit (peak torque "
-                f"{chosen.peak_torque:.2f} N m, body height {chosen.min_body_height:.4f} m, "
-                f"foot clearance {chosen.min_clearance:.4f} m before t_f)"
+                f"the fold {chosen.path.fold:.4f} rad that lands in theta1_td breaks a limit "
+                f"(peak torque {chosen.peak_torque:.2f} N m, body height "
+                f"{chosen.min_body_height:.4f} m, foot clearance {chosen.min_clearance:.4f} m "
+                "before t_f)"
             )
         return chosen
 
@@ -624,3 +666,49 @@ def exact_momentum(
     path = planner.nominal_path(0.0, robot.check_q(q), robot.check_v(v), t_f)
     a, b = flight_rotation(robot, path, t_f, planner.maps)
     return (planner.theta_td[0] - float(q[2]) - b) / a
+
+
+def ballistic_liftoff_state(
+    robot: Acrobot,
+    theta1: float,
+    speed: float,
+    phi: float,
+    theta2_bracket: tuple[float, float],
+    planner: FlightPlanner,
+) -> tuple[np.ndarray, np.ndarray]:
+    """A lift-off state (foot on the ground, at rest) that pairs with the exact L_d.
+
+    The CoM moves at ``speed`` in the direction ``phi`` and the angular momentum is the exact
+    L_d of the planner's nominal path: theta2 is solved for (theta1 fixed). A stand-in for the
+    planned x_lo of section 3 (:mod:`pinhop.control.liftoff`) that needs no stance phase.
+
+    Args:
+        robot: the acrobot.
+        theta1: link-1 angle at lift-off [rad].
+        speed: CoM speed [m/s].
+        phi: CoM velocity direction from +x [rad].
+        theta2_bracket: interval of theta2 containing the solution [rad].
+        planner: the flight planner (its touchdown posture and path family).
+
+    Returns:
+        (q, v) at lift-off.
+    """
+
+    def state(theta2: float) -> tuple[np.ndarray, np.ndarray]:
+        q = np.array([0.0, 0.0, theta1, theta2])
+        jac = robot.com_jacobian(q)[:, 2:]
+        rates = np.linalg.solve(jac, speed * np.array([math.cos(phi), math.sin(phi)]))
+        return q, np.array([0.0, 0.0, rates[0], rates[1]])
+
+    def momentum_miss(theta2: float) -> float:
+        q, v = state(theta2)
+        return robot.angular_momentum(q, v) - exact_momentum(robot, q, v, planner.theta_td, planner)
+
+    try:
+        theta2 = brentq(momentum_miss, *theta2_bracket, xtol=1e-14)
+    except ValueError:
+        raise PlanningError(
+            f"L - L_d does not change sign on theta2 in {np.degrees(theta2_bracket)} deg "
+            f"(theta1={math.degrees(theta1):.2f} deg, speed={speed} m/s), expected a bracket"
+        ) from None
+    return state(theta2)
