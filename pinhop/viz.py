@@ -160,21 +160,21 @@ class _View:
     x_range: tuple[float, float]  # horizontal extent of the robot over the motion
 
 
-def _frame_view(robot: Acrobot, frames: _Frames, follow: bool | None) -> _View:
+def _frame_view(robot: Acrobot, q: np.ndarray, follow: bool | None) -> _View:
     """Fit the motion (and the ground) in a side view; follow the CoM if it travels far."""
-    points = np.array([robot.points(q) for q in frames.q])  # (F, 3, 2)
+    points = np.array([robot.points(q_k) for q_k in q])  # (F, 3, 2)
     z_low, z_high = min(0.0, points[..., 1].min()) - 0.5, points[..., 1].max() + 0.6
     x_low, x_high = points[..., 0].min(), points[..., 0].max()
     if follow is None:
         follow = x_high - x_low > FOLLOW_EXTENT
     z_center = 0.5 * (z_low + z_high)
     if follow:
-        com_x = np.array([robot.com(q)[0] for q in frames.q])
+        com_x = np.array([robot.com(q_k)[0] for q_k in q])
         reach = np.abs(points[..., 0] - com_x[:, None]).max() + 0.5
         centers = np.column_stack([com_x, np.full(com_x.size, z_center)])
         width = 2.0 * reach
     else:
-        centers = np.tile([0.5 * (x_low + x_high), z_center], (frames.t.size, 1))
+        centers = np.tile([0.5 * (x_low + x_high), z_center], (len(q), 1))
         width = x_high - x_low + 1.0
     half_height = max(0.5 * (z_high - z_low), 0.5 * width / _ASPECT)
     distance = half_height / math.tan(0.5 * _CAMERA_FOV)
@@ -396,7 +396,7 @@ def write_html(
     from meshcat.animation import Animation
 
     frames = _resample(t, q, lam, phase, fps)
-    view = _frame_view(robot, frames, follow)
+    view = _frame_view(robot, frames.q, follow)
     recorder = _CommandRecorder()
     vis = meshcat.Visualizer(window=recorder)
     scene = _Scene(robot, vis, frames.phase or [], lam is not None, force_scale)
@@ -456,6 +456,9 @@ class LiveViewer:
         self._vis = meshcat.Visualizer()
         self.url: str = self._vis.url()
         self._scene = _Scene(robot, self._vis, phases, True, force_scale)
+        # Until a trajectory is played: the robot's reach around a foot at the origin.
+        reach = np.array([[0.0, 0.0, theta1, 0.0] for theta1 in (0.0, math.pi / 2, math.pi)])
+        self._scene.frame_motion(_frame_view(robot, reach, follow=False))
 
     @property
     def server_process(self) -> Any:
@@ -495,7 +498,7 @@ class LiveViewer:
         if not (math.isfinite(speed) and speed > 0):
             raise ViewerError(f"speed={speed!r}, expected a finite playback speed > 0")
         frames = _resample(t, q, lam, phase, fps)
-        view = _frame_view(self.robot, frames, follow)
+        view = _frame_view(self.robot, frames.q, follow)
         self._scene.frame_motion(view)
         start = time.perf_counter()
         for k in range(frames.t.size):
