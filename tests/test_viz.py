@@ -241,3 +241,52 @@ def test_live_play_ends_on_the_last_frame(robot):
         state = {c["path"]: c for c in server_commands(viewer) if c["type"] == "set_transform"}
     matrix = np.array(state["/meshcat/pinhop/robot/visuals/link1_1"]["matrix"]).reshape(4, 4).T
     np.testing.assert_allclose(matrix[[0, 2], 3], traj.q[-1, :2], atol=1e-12)
+
+
+def test_frames_drawing_is_the_kinematics(robot, trajectory):
+    from pinhop.figures import frame_indices, plot_frames
+
+    ax = plot_frames(robot, trajectory.q, t=trajectory.t, count=6)
+    indices = frame_indices(len(trajectory.t), 6, trajectory.t)
+    assert len(indices) == 6
+    np.testing.assert_allclose(
+        trajectory.t[indices], np.linspace(0.0, trajectory.t[-1], 6), atol=0.03
+    )
+    lines = ax.get_lines()[:-1]  # the ground line is drawn last
+    assert len(lines) == 3 * 6
+    for j, k in enumerate(indices):
+        foot, elbow, tip = robot.points(trajectory.q[k])
+        link1, link2 = lines[3 * j].get_xydata(), lines[3 * j + 1].get_xydata()
+        np.testing.assert_allclose(link1, [foot, elbow], atol=1e-12)
+        np.testing.assert_allclose(link2, [elbow, tip], atol=1e-12)
+
+
+def test_com_path_and_angles_figures(robot, trajectory, tmp_path):
+    from pinhop.figures import plot_angles, plot_com_path, save_figure, trajectory_figure
+
+    ax = plot_com_path(robot, trajectory.q, phase=trajectory.phase)
+    drawn = np.vstack([line.get_xydata() for line in ax.get_lines()[:-1]])  # minus the ground
+    com = np.array([robot.com(q) for q in trajectory.q])
+    assert {tuple(p) for p in np.round(drawn, 12)} == {tuple(p) for p in np.round(com, 12)}
+    ax = plot_angles(trajectory.t, trajectory.q, phase=trajectory.phase)
+    theta1, theta2 = ax.get_lines()[:2]
+    np.testing.assert_allclose(theta1.get_ydata(), np.degrees(trajectory.q[:, 2]))
+    np.testing.assert_allclose(theta2.get_ydata(), np.degrees(trajectory.q[:, 3]))
+    assert len(ax.patches) == 3  # stance, flight, stance
+    assert [p.get_label() for p in ax.patches[:2]] == ["stance", "flight"]
+    path = save_figure(trajectory_figure(robot, trajectory), tmp_path / "figs" / "gait.png")
+    assert path.stat().st_size > 10_000
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_figure_bad_input_names_the_value(robot):
+    from pinhop.figures import FigureError, plot_angles, plot_frames
+
+    with pytest.raises(FigureError, match=re.escape("q.shape=(3, 2)")):
+        plot_frames(robot, np.zeros((3, 2)))
+    with pytest.raises(FigureError, match=re.escape("t.shape=(2,)")):
+        plot_angles(np.zeros(2), np.zeros((3, 4)))
+    with pytest.raises(FigureError, match=re.escape("len(phase)=1")):
+        plot_angles(np.zeros(3), np.zeros((3, 4)), phase=["stance"])
+    with pytest.raises(FigureError, match=re.escape("count=0")):
+        plot_frames(robot, np.zeros((3, 4)), count=0)
