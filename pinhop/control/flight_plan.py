@@ -31,9 +31,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.polynomial import polynomial as npoly
 from scipy.optimize import brentq
 
 from pinhop.errors import InfeasibleError, ModelError, PlanningError
@@ -199,11 +200,14 @@ def landing_time(
     return t + duration
 
 
-def _bump(s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """64 s^3 (1-s)^3 and its first two derivatives in s (peak 1 at s = 1/2)."""
-    u = s * (1.0 - s)
-    du = 1.0 - 2.0 * s
-    return 64.0 * u**3, 192.0 * u**2 * du, 384.0 * u * du**2 - 384.0 * u**2
+_BUMP = 64.0 * np.array([0.0, 0.0, 0.0, 1.0, -3.0, 3.0, -1.0])  # 64 s^3 (1-s)^3, peak 1 at s=1/2
+
+
+def _horner(coefficients: tuple[float, ...], s: float) -> float:
+    value = 0.0
+    for c in reversed(coefficients):
+        value = value * s + c
+    return value
 
 
 @dataclass(frozen=True)
@@ -213,7 +217,8 @@ class Theta2Path:
     Attributes:
         t0: start time [s].
         t_s: end of the manoeuvre, start of the hold (17) [s].
-        coefficients: quintic coefficients in s = (t - t0)/(t_s - t0), lowest first [rad].
+        coefficients: the path's polynomial in s = (t - t0)/(t_s - t0), lowest degree first
+            (quintic plus ``fold`` times the bump) [rad].
         fold: bump amplitude a [rad].
         theta2_td: held value after t_s [rad].
     """
@@ -223,6 +228,14 @@ class Theta2Path:
     coefficients: tuple[float, ...]
     fold: float
     theta2_td: float
+    _rate: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    _accel: tuple[float, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        duration = self.t_s - self.t0
+        rate = npoly.polyder(self.coefficients) / duration
+        object.__setattr__(self, "_rate", tuple(map(float, rate)))
+        object.__setattr__(self, "_accel", tuple(map(float, npoly.polyder(rate) / duration)))
 
     @classmethod
     def plan(
@@ -241,29 +254,30 @@ class Theta2Path:
         # end conditions p(1) = theta2_td, p'(1) = p''(1) = 0 for p = sum c_k s^k
         rhs = np.array([theta2_td - p0 - p1 - p2 / 2.0, -p1 - p2, -p2])
         high = np.linalg.solve(np.array([[1, 1, 1], [3, 4, 5], [6, 12, 20]], float), rhs)
-        coefficients = (p0, p1, p2 / 2.0, *map(float, high))
-        return cls(float(t0), float(t_s), tuple(map(float, coefficients)), float(fold), theta2_td)
+        quintic = np.array([p0, p1, p2 / 2.0, *high, 0.0])
+        coefficients = tuple(map(float, quintic + fold * _BUMP))
+        return cls(float(t0), float(t_s), coefficients, float(fold), float(theta2_td))
 
     def __call__(self, t: float) -> tuple[float, float, float]:
         """(theta2, theta2dot, theta2ddot) at time t, the reference of the output theta2 - r(t)."""
-        value, rate, accel = self.evaluate(t)
-        return float(value), float(rate), float(accel)
+        if t >= self.t_s:
+            return self.theta2_td, 0.0, 0.0
+        s = max(t - self.t0, 0.0) / (self.t_s - self.t0)
+        return (
+            _horner(self.coefficients, s),
+            _horner(self._rate, s),
+            _horner(self._accel, s),
+        )
 
     def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """theta2, theta2dot, theta2ddot at times t >= t0 [rad, rad/s, rad/s^2]."""
+        """theta2, theta2dot, theta2ddot at times t >= t0 [rad, rad/s, rad/s^2], vectorised."""
         t = np.asarray(t, dtype=float)
-        duration = self.t_s - self.t0
-        s = np.clip((t - self.t0) / duration, 0.0, 1.0)
-        poly = np.polynomial.Polynomial(self.coefficients)
-        bump, dbump, ddbump = _bump(s)
-        value = poly(s) + self.fold * bump
-        rate = (poly.deriv(1)(s) + self.fold * dbump) / duration
-        accel = (poly.deriv(2)(s) + self.fold * ddbump) / duration**2
+        s = np.clip((t - self.t0) / (self.t_s - self.t0), 0.0, 1.0)
         held = t >= self.t_s
         return (
-            np.where(held, self.theta2_td, value),
-            np.where(held, 0.0, rate),
-            np.where(held, 0.0, accel),
+            np.where(held, self.theta2_td, npoly.polyval(s, self.coefficients)),
+            np.where(held, 0.0, npoly.polyval(s, self._rate)),
+            np.where(held, 0.0, npoly.polyval(s, self._accel)),
         )
 
 
@@ -687,7 +701,8 @@ def ballistic_liftoff_state(
         theta1: link-1 angle at lift-off [rad].
         speed: CoM speed [m/s].
         phi: CoM velocity direction from +x [rad].
-        theta2_bracket: interval of theta2 containing the solution [rad].
+        theta2_bracket: interval of theta2 scanned for the solution (the first one found is
+            returned) [rad].
         planner: the flight planner (its touchdown posture and path family).
 
     Returns:
@@ -704,11 +719,20 @@ def ballistic_liftoff_state(
         q, v = state(theta2)
         return robot.angular_momentum(q, v) - exact_momentum(robot, q, v, planner.theta_td, planner)
 
-    try:
-        theta2 = brentq(momentum_miss, *theta2_bracket, xtol=1e-14)
-    except ValueError:
+    grid = np.linspace(*theta2_bracket, 61)
+    misses = []
+    for theta2 in grid:
+        try:
+            misses.append(momentum_miss(theta2))
+        except (InfeasibleError, np.linalg.LinAlgError):
+            misses.append(math.nan)
+    misses = np.array(misses)
+    changes = np.flatnonzero(misses[:-1] * misses[1:] < 0.0)
+    if changes.size == 0:
         raise PlanningError(
             f"L - L_d does not change sign on theta2 in {np.degrees(theta2_bracket)} deg "
-            f"(theta1={math.degrees(theta1):.2f} deg, speed={speed} m/s), expected a bracket"
-        ) from None
-    return state(theta2)
+            f"(theta1={math.degrees(theta1):.2f} deg, speed={speed} m/s): no lift-off state "
+            "with that CoM velocity pairs with the exact L_d there"
+        )
+    k = int(changes[0])
+    return state(brentq(momentum_miss, grid[k], grid[k + 1], xtol=1e-14))
