@@ -221,7 +221,7 @@ class _Scene:
             vis[f"{_FORCE_NODE}/head"].set_object(head, material)
         self.phases = list(dict.fromkeys(phases))
         for name in self.phases:
-            vis[f"{_LABEL_NODE}/{name}"].set_object(_label(mg, name))
+            vis[f"{_LABEL_NODE}/{name}"].set_object(_label(mg, name, _LABEL_SIZE))
 
     def frame_motion(self, view: _View) -> None:
         """Lay the ground under the motion and place the camera for its first frame."""
@@ -236,18 +236,23 @@ class _Scene:
         self.vis[_GROUND_NODE].delete()
         x_low = TICK_SPACING * math.floor(x_range[0] / TICK_SPACING - 6.0)
         x_high = TICK_SPACING * math.ceil(x_range[1] / TICK_SPACING + 6.0)
-        depth, thickness = 0.4, 0.2
+        depth, thickness = 0.4, 0.3
         ground = self.vis[f"{_GROUND_NODE}/block"]
         ground.set_object(
             mg.Box([x_high - x_low, depth, thickness]), mg.MeshLambertMaterial(color=_GROUND_COLOR)
         )
         ground.set_transform(_translation(0.5 * (x_low + x_high), 0.0, -0.5 * thickness))
-        tick = mg.Box([0.02, 0.01, 0.6 * thickness])
+        tick = mg.Box([0.02, 0.01, 0.1])
         tick_material = mg.MeshLambertMaterial(color=_TICK_COLOR)
+        front = -0.5 * depth - 0.005
         for k, x in enumerate(np.arange(x_low, x_high + 1e-9, TICK_SPACING)):
             node = self.vis[f"{_GROUND_NODE}/tick{k}"]
             node.set_object(tick, tick_material)
-            node.set_transform(_translation(x, -0.5 * depth - 0.005, -0.3 * thickness))
+            node.set_transform(_translation(x, front, -0.05))
+            if abs(x - round(x)) < 1e-9:  # a distance label under every whole metre
+                node = self.vis[f"{_GROUND_NODE}/metre{k}"]
+                node.set_object(_label(mg, f"{round(x)} m", 0.4))
+                node.set_transform(_translation(x, front, -0.19))
 
     def view_states(self, view: _View, center: np.ndarray) -> dict[str, _NodeState]:
         """Scene offset and phase label for a view centred at (x, z) [m].
@@ -293,8 +298,9 @@ class _Scene:
         }
 
 
-def _label(mg: Any, text: str) -> Any:
-    """A square text tile facing the camera (-y), upright, in meshcat's ``_text`` texture."""
+def _label(mg: Any, text: str, size: float) -> Any:
+    """A square text tile of side ``size`` [m] facing the camera (-y), upright, drawn with
+    meshcat's ``_text`` canvas texture."""
 
     class TextTexture(mg.Texture):
         def lower(self, object_data: dict) -> dict:
@@ -302,7 +308,7 @@ def _label(mg: Any, text: str) -> Any:
                     "font_face": "sans-serif"}  # fmt: skip
 
     material = mg.MeshBasicMaterial(map=TextTexture(), transparent=True, side=0)
-    tile = mg.Mesh(mg.Box([_LABEL_SIZE, _LABEL_SIZE, 1e-3]), material)
+    tile = mg.Mesh(mg.Box([size, size, 1e-3]), material)
     # Turn the textured +z face to face -y, upright: +90 deg about x. meshcat flattens this
     # matrix row by row and three.js reads it column by column, hence the transpose.
     facing = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])
@@ -455,10 +461,14 @@ class LiveViewer:
         self.robot = robot
         self._vis = meshcat.Visualizer()
         self.url: str = self._vis.url()
-        self._scene = _Scene(robot, self._vis, phases, True, force_scale)
-        # Until a trajectory is played: the robot's reach around a foot at the origin.
-        reach = np.array([[0.0, 0.0, theta1, 0.0] for theta1 in (0.0, math.pi / 2, math.pi)])
-        self._scene.frame_motion(_frame_view(robot, reach, follow=False))
+        try:
+            self._scene = _Scene(robot, self._vis, phases, True, force_scale)
+            # Until a trajectory is played: the robot's reach around a foot at the origin.
+            reach = np.array([[0.0, 0.0, angle, 0.0] for angle in (0.0, math.pi / 2, math.pi)])
+            self._scene.frame_motion(_frame_view(robot, reach, follow=False))
+        except BaseException:
+            self.close()
+            raise
 
     @property
     def server_process(self) -> Any:
@@ -467,9 +477,12 @@ class LiveViewer:
 
     def show(self, q: np.ndarray, lam: np.ndarray | None = None, phase: str | None = None) -> None:
         """Display one frame: the robot at q, the force lam (2,) [N] and the phase label."""
-        if self._vis is None:
-            raise ViewerError("the live viewer is closed, expected an open one")
+        self._open_vis()
         q = self.robot.check_q(q)
+        if lam is not None:
+            lam = np.asarray(lam, dtype=float)
+            if lam.shape != (2,) or not np.all(np.isfinite(lam)):
+                raise ViewerError(f"lam={lam!r}, expected a finite (lambda_x, lambda_z) [N]")
         if phase is not None and phase not in self._scene.phases:
             raise ViewerError(f"phase={phase!r}, expected one of {self._scene.phases}")
         for node, state in self._scene.states(q, lam, phase).items():
@@ -514,6 +527,16 @@ class LiveViewer:
                 for node, state in self._scene.view_states(view, view.centers[k]).items():
                     self._set(node, state)
 
+    def wait_for_browser(self) -> None:
+        """Block until a browser has opened :attr:`url`."""
+        print(f"waiting for a browser at {self.url} ...")
+        self._open_vis().wait()
+
+    def _open_vis(self) -> Any:
+        if self._vis is None:
+            raise ViewerError("the live viewer is closed, expected an open one")
+        return self._vis
+
     def close(self) -> None:
         """Kill the meshcat server process and close the connection (idempotent)."""
         if self._vis is None:
@@ -555,8 +578,7 @@ def play_live(
     phases = list(dict.fromkeys(str(name) for name in trajectory.phase))
     with LiveViewer(robot, phases) as viewer:
         if wait_for_browser:
-            print(f"waiting for a browser at {viewer.url} ...")
-            viewer._vis.wait()
+            viewer.wait_for_browser()
         played = 0
         try:
             while repeat is None or played < repeat:

@@ -9,7 +9,10 @@ page, served by its meshcat server, must show the frame it was sent.
 
 from __future__ import annotations
 
+import html
+import json
 import math
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -174,3 +177,26 @@ def test_live_viewer_page_shows_the_frame(robot, tmp_path):
     columns, heights = pixel_coordinates(found["link1"])
     slope = np.polyfit(heights, columns, 1)[0]
     assert slope == pytest.approx(1.0 / math.tan(2.0), rel=0.15)
+
+
+@requires_chromium
+def test_animation_loops_forever_in_the_browser(animation, tmp_path):
+    """The page's animator holds one action per animated node, set to repeat without end."""
+    probe = (
+        "<script>const a = viewer.animator; document.title = JSON.stringify({actions: "
+        "a.actions.length, duration: a.duration, repetitions: String(a.actions[0].repetitions),"
+        " loop: a.actions[0].loop});</script>"
+    )
+    page = tmp_path / "probe.html"
+    page.write_text(animation.read_text().replace("</body>", f"{probe}\n</body>"))
+    command = [CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={tmp_path / 'profile'}", "--dump-dom"]
+    result = subprocess.run(
+        [*command, page.as_uri()], capture_output=True, text=True, timeout=LAUNCH_TIMEOUT
+    )
+    title = re.search(r"<title>(.*?)</title>", result.stdout)
+    assert title, result.stderr[-2000:]
+    state = json.loads(html.unescape(title.group(1)))
+    assert state["repetitions"] == "Infinity"
+    assert state["loop"] == 2201  # THREE.LoopRepeat
+    assert state["duration"] == pytest.approx(2.0)  # 61 frames at 30 fps
+    assert state["actions"] >= 7  # four visuals, the arrow (3 nodes), two labels

@@ -204,6 +204,7 @@ def test_live_viewer_shows_a_frame_and_is_cleaned_up(robot, capsys):
     with LiveViewer(robot) as viewer:
         process = viewer.server_process
         assert process.poll() is None
+        assert process.pid in _meshcat_servers()
         assert viewer.url.startswith("http://127.0.0.1:")
         assert viewer.url in capsys.readouterr().out
         viewer.show(q, np.array([2.0, 19.0]), "stance")
@@ -221,6 +222,7 @@ def test_live_viewer_shows_a_frame_and_is_cleaned_up(robot, capsys):
         with pytest.raises(ViewerError, match="phase='hop'"):
             viewer.show(q, phase="hop")
     assert process.poll() is not None  # killed
+    assert process.pid not in _meshcat_servers()
     assert viewer.server_process is None
     viewer.close()  # idempotent
     with pytest.raises(ViewerError, match="closed"):
@@ -290,3 +292,58 @@ def test_figure_bad_input_names_the_value(robot):
         plot_angles(np.zeros(3), np.zeros((3, 4)), phase=["stance"])
     with pytest.raises(FigureError, match=re.escape("count=0")):
         plot_frames(robot, np.zeros((3, 4)), count=0)
+
+
+@pytest.fixture(scope="module")
+def simulated(robot):
+    """A real hybrid run: thrown into flight, touchdown, stance until link 2 hits the ground."""
+    from pinhop.simulate import simulate
+
+    class ElbowPD:
+        def torque(self, t, q, v, phase):
+            return -30.0 * (q[3] - 0.4) - 5.0 * v[3]
+
+    q0 = np.array([0.0, 0.3, math.radians(80.0), 0.4])
+    return simulate(robot, ElbowPD(), q0, np.array([0.5, 1.0, 0.0, 0.0]), 2.0, phase="flight")
+
+
+def test_html_of_a_simulated_trajectory(robot, simulated, tmp_path):
+    (touchdown,) = simulated.events_of("touchdown")
+    path = write_trajectory_html(robot, simulated, tmp_path / "sim.html")  # 30 fps
+    values = tracks(html_commands(path.read_text()))
+    stance = np.array(values[("/meshcat/pinhop/phase/stance", ".visible")])
+    times = np.arange(stance.size) / 30.0
+    assert stance.size == math.floor(simulated.t_end * 30.0) + 1
+    np.testing.assert_array_equal(stance, times >= touchdown.t)
+    np.testing.assert_array_equal(values[("/meshcat/pinhop/force", ".visible")], stance)
+    foot = np.array(values[("/meshcat/pinhop/robot/visuals/link1_1", ".position")])
+    q_frames, _ = simulated.sample(times)
+    np.testing.assert_allclose(foot[:, [0, 2]], q_frames[:, :2], atol=2e-4)  # linear interp.
+
+
+def test_play_live_a_simulated_trajectory(robot, simulated, capsys):
+    from pinhop.viz import play_live
+
+    before = set(_meshcat_servers())
+    play_live(robot, simulated, speed=20.0)
+    assert "http://127.0.0.1:" in capsys.readouterr().out
+    assert set(_meshcat_servers()) <= before, "play_live left its meshcat server running"
+
+
+def _meshcat_servers() -> list[int]:
+    """Process ids of running meshcat servers started by this test process."""
+    import os
+
+    children = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/cmdline", "rb") as f:
+                    command = f.read()
+                with open(f"/proc/{entry}/stat") as f:
+                    parent = int(f.read().rsplit(")", 1)[1].split()[1])
+            except OSError:
+                continue
+            if b"meshcat.servers.zmqserver" in command and parent == os.getpid():
+                children.append(int(entry))
+    return children
