@@ -2,12 +2,12 @@
 
 This is the only pinhop module that imports meshcat (lazily, inside functions, so that
 ``import pinhop`` stays fast). Both views draw the same scene: the robot's visual geometry
-placed from ``pinocchio.updateGeometryPlacements``, a ground block with a tick every 0.5 m
-(its top face is z = 0), the contact force lambda (the force of the ground on the robot at the
-foot, see :mod:`pinhop.contact`) as a green arrow from the foot, and the name of the current
-phase as a text label above the robot. The camera looks at the sagittal x-z plane from -y
-(x to the right, z up, as in every pinhop figure); it either frames the whole motion or, for
-long gaits, follows the centre of mass horizontally.
+placed from ``pinocchio.updateGeometryPlacements``, a ground block (its top face is z = 0) with
+a tick every 0.5 m and a distance label every metre, the contact force lambda of eq. (6) (the
+force of the ground on the robot at the foot, see :mod:`pinhop.contact`) as a green arrow from
+the foot, and the name of the current phase as a text label above the robot. The camera
+looks at the sagittal x-z plane from -y (x to the right, z up, as in every pinhop figure); it
+either frames the whole motion or, for long gaits, follows the centre of mass horizontally.
 
 The HTML is built without a meshcat server: the scene commands are recorded, packed with
 msgpack and replayed synchronously by meshcat's viewer script, which is inlined in the file,
@@ -35,7 +35,6 @@ from pinhop.model import NQ, Acrobot
 
 __all__ = ["LiveViewer", "ViewerError", "play_live", "write_html", "write_trajectory_html"]
 
-GRAVITY = 9.81
 FORCE_ARROW_PER_WEIGHT = 0.4
 """Default arrow length for a force equal to the robot's weight [m]."""
 TICK_SPACING = 0.5
@@ -210,7 +209,7 @@ class _Scene:
         vis["/Background"].set_property("top_color", _BACKGROUND)
         vis["/Background"].set_property("bottom_color", _BACKGROUND)
         self.with_force = with_force
-        weight = robot.total_mass * GRAVITY
+        weight = robot.total_mass * float(np.linalg.norm(robot.model.gravity.linear))
         self.force_scale = FORCE_ARROW_PER_WEIGHT / weight if force_scale is None else force_scale
         if not (math.isfinite(self.force_scale) and self.force_scale > 0):
             raise ViewerError(f"force_scale={force_scale!r}, expected a finite length > 0 [m/N]")
@@ -219,9 +218,9 @@ class _Scene:
             vis[f"{_FORCE_NODE}/shaft"].set_object(mg.Cylinder(1.0, _SHAFT_RADIUS), material)
             head = mg.Cylinder(_HEAD_LENGTH, radiusTop=0.0, radiusBottom=2.5 * _SHAFT_RADIUS)
             vis[f"{_FORCE_NODE}/head"].set_object(head, material)
-        self.phases = list(dict.fromkeys(phases))
-        for name in self.phases:
-            vis[f"{_LABEL_NODE}/{name}"].set_object(_label(mg, name, _LABEL_SIZE))
+        self.phases = list(dict.fromkeys(str(name) for name in phases))
+        for k, name in enumerate(self.phases):  # nodes by index: a name may hold a "/"
+            vis[f"{_LABEL_NODE}/{k}"].set_object(_label(mg, name, _LABEL_SIZE))
 
     def frame_motion(self, view: _View) -> None:
         """Lay the ground under the motion and place the camera for its first frame."""
@@ -266,7 +265,9 @@ class _Scene:
             states[_LABEL_NODE] = _NodeState(_translation(center[0], 0.0, label_height))
         return states
 
-    def states(self, q: np.ndarray, lam: np.ndarray | None, phase: str | None) -> dict:
+    def states(
+        self, q: np.ndarray, lam: np.ndarray | None, phase: str | None
+    ) -> dict[str, _NodeState]:
         """Node states drawing the robot at q with the force lam [N] in the named phase."""
         model, data = self.robot.model, self.robot.data
         pin.framesForwardKinematics(model, data, q)
@@ -277,8 +278,8 @@ class _Scene:
         }
         if self.with_force:
             states.update(self._force_states(q, lam))
-        for name in self.phases:
-            states[f"{_LABEL_NODE}/{name}"] = _NodeState(visible=name == phase)
+        for k, name in enumerate(self.phases):
+            states[f"{_LABEL_NODE}/{k}"] = _NodeState(visible=name == phase)
         return states
 
     def _force_states(self, q: np.ndarray, lam: np.ndarray | None) -> dict[str, _NodeState]:

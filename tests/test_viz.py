@@ -111,8 +111,9 @@ def test_force_arrow_and_phase_labels(html, robot, trajectory):
     phases = [trajectory.phase[i] for i in held]
     stance = [name == "stance" for name in phases]
     assert any(stance) and not all(stance)
-    assert values[("/meshcat/pinhop/phase/stance", ".visible")] == stance
-    assert values[("/meshcat/pinhop/phase/flight", ".visible")] == [not s for s in stance]
+    # label nodes are numbered in order of first appearance: stance (0), flight (1)
+    assert values[("/meshcat/pinhop/phase/0", ".visible")] == stance
+    assert values[("/meshcat/pinhop/phase/1", ".visible")] == [not s for s in stance]
     lam = np.column_stack([np.interp(times, trajectory.t, trajectory.lam[:, j]) for j in (0, 1)])
     arrow_visible = values[("/meshcat/pinhop/force", ".visible")]
     assert arrow_visible == list(np.linalg.norm(lam, axis=1) > 1e-9)
@@ -217,8 +218,8 @@ def test_live_viewer_shows_a_frame_and_is_cleaned_up(robot, capsys):
             for c in server_commands(viewer)
             if c["type"] == "set_property" and c["property"] == "visible"
         }
-        assert visible["/meshcat/pinhop/phase/stance"] is True
-        assert visible["/meshcat/pinhop/phase/flight"] is False
+        assert visible["/meshcat/pinhop/phase/0"] is True  # ("stance", "flight") by default
+        assert visible["/meshcat/pinhop/phase/1"] is False
         with pytest.raises(ViewerError, match="phase='hop'"):
             viewer.show(q, phase="hop")
     assert process.poll() is not None  # killed
@@ -311,7 +312,7 @@ def test_html_of_a_simulated_trajectory(robot, simulated, tmp_path):
     (touchdown,) = simulated.events_of("touchdown")
     path = write_trajectory_html(robot, simulated, tmp_path / "sim.html")  # 30 fps
     values = tracks(html_commands(path.read_text()))
-    stance = np.array(values[("/meshcat/pinhop/phase/stance", ".visible")])
+    stance = np.array(values[("/meshcat/pinhop/phase/1", ".visible")])  # flight came first
     times = np.arange(stance.size) / 30.0
     assert stance.size == math.floor(simulated.t_end * 30.0) + 1
     np.testing.assert_array_equal(stance, times >= touchdown.t)
