@@ -104,6 +104,7 @@ def plot_frames(
     *,
     t: np.ndarray | None = None,
     count: int = 12,
+    com: bool = False,
     ax: Axes | None = None,
 ) -> Axes:
     """Stroboscopic line drawing of the robot (the paper's Figs. 6, 8, 9).
@@ -113,10 +114,12 @@ def plot_frames(
         q: configurations (N, 4) [m, m, rad, rad].
         t: sample times (N,) [s]; frames are then evenly spaced in time, else in index.
         count: number of frames drawn; later frames are drawn darker.
+        com: also draw the whole CoM path (dashed) and the CoM of each frame (crosses).
         ax: axes to draw into; default a new figure.
 
     Returns:
-        The axes; each frame is two Line2D (link 1, link 2) with the foot, elbow, tip points.
+        The axes; each frame is three Line2D (link 1, link 2, the foot and elbow dots), then
+        the CoM path and crosses if asked, then the ground line.
     """
     q = _check_q(q)
     ax = _axes(ax, (8.0, 4.0))
@@ -127,6 +130,11 @@ def plot_frames(
         ax.plot(p[:2, 0], p[:2, 1], color=LINK1_COLOR, alpha=alpha, linewidth=2.0)
         ax.plot(p[1:, 0], p[1:, 1], color=LINK2_COLOR, alpha=alpha, linewidth=2.0)
         ax.plot(p[:2, 0], p[:2, 1], "o", color="black", alpha=alpha, markersize=2.5)
+    if com:
+        path = np.array([robot.com(q_k) for q_k in q])
+        ax.plot(path[:, 0], path[:, 1], "--", color="black", linewidth=1.0, label="CoM")
+        ax.plot(path[indices, 0], path[indices, 1], "x", color="black", markersize=5)
+        ax.legend(loc="best", fontsize="small")
     _draw_ground(ax, points[..., 0].min() - 0.3, points[..., 0].max() + 0.3)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")

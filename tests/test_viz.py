@@ -262,6 +262,11 @@ def test_frames_drawing_is_the_kinematics(robot, trajectory):
         link1, link2 = lines[3 * j].get_xydata(), lines[3 * j + 1].get_xydata()
         np.testing.assert_allclose(link1, [foot, elbow], atol=1e-12)
         np.testing.assert_allclose(link2, [elbow, tip], atol=1e-12)
+    ax = plot_frames(robot, trajectory.q, t=trajectory.t, count=6, com=True)
+    path, crosses = ax.get_lines()[18:20]
+    com = np.array([robot.com(q) for q in trajectory.q])
+    np.testing.assert_allclose(path.get_xydata(), com, atol=1e-12)
+    np.testing.assert_allclose(crosses.get_xydata(), com[indices], atol=1e-12)
 
 
 def test_com_path_and_angles_figures(robot, trajectory, tmp_path):
