@@ -389,7 +389,8 @@ def write_html(
             foot (zero: no arrow, as in flight); None draws no arrow at all.
         phase: phase name of each sample (e.g. "stance", "flight"), shown as a label.
         fps: animation frame rate [1/s]; the trajectory is resampled at it (q and lam
-            linearly, the phase held), so the file has floor((t[-1] - t[0]) fps) + 1 frames.
+            linearly, the phase held), so the file has floor((t[-1] - t[0]) fps) + 1 frames;
+            animation time 0 is t[0].
         loop: repeat the animation forever (else play it once).
         follow: the camera follows the CoM horizontally; None: only if the motion spans more
             than ``FOLLOW_EXTENT`` metres.
