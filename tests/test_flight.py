@@ -320,3 +320,28 @@ def test_mid_flight_kick_is_corrected_by_replanning(robot, planner, liftoff):
     assert replanned.reachable
     assert np.abs(error).max() < 0.2
     assert abs(touchdown.t + 0.12 - replanned.t_f) < 2e-3
+
+
+def test_a_new_flight_after_a_stance_gets_a_new_plan(robot, planner, liftoff):
+    q0, v0 = liftoff
+    controller = FlightController(robot, THETA_TD, planner)
+    controller.torque(0.0, q0, v0, "flight")
+    controller.torque(0.6, q0, np.zeros(4), "stance")
+    controller.torque(1.0, q0, v0, "flight")  # a later lift-off, without on_event
+    assert len(controller.plans) == 2
+    assert controller.plan.path.t0 == 1.0
+    assert controller.plan.t_f == pytest.approx(1.0 + controller.plans[0].t_f, abs=1e-12)
+
+
+def test_compare_with_the_paper(robot, nominal_run):
+    plan = nominal_run[0].plans[0]
+    k1_td = robot.K1(np.array([0.0, 0.0, *THETA_TD]))
+    paper_turn = math.degrees(2.41 * 0.71 / k1_td)
+    print(
+        f"\npaper: L = 2.41 kg m^2/s, t_f = 0.71 s, theta_td = (120, -30) deg (its sign); ours: "
+        f"L = {plan.momentum:.3f} kg m^2/s, t_f = {plan.t_f:.3f} s, theta_td = (120, +30) deg. "
+        f"On our robot the paper's L t_f would turn theta1 by {paper_turn:.0f} deg on (17) "
+        f"(K1(theta2_td) = {k1_td:.3f} kg m^2): its robot must have a larger inertia."
+    )
+    assert 0.3 < plan.t_f < 0.71
+    assert 0.0 < plan.momentum < 2.41

@@ -32,6 +32,7 @@ from pinhop.model import Acrobot
 from pinhop.outputs import JointOutput, output_zeroing_torque, stabilised_torque
 
 __all__ = [
+    "STALE_AFTER",
     "FlightController",
     "FlightReference",
     "PDHoldController",
@@ -39,6 +40,8 @@ __all__ = [
     "flight_reference",
     "flight_zeroing_torque",
 ]
+
+STALE_AFTER = 0.1  # [s] a plan is dropped this long after its t_f (a new flight has begun)
 
 
 def flight_output(theta2_td: float) -> JointOutput:
@@ -128,28 +131,47 @@ class FlightController:
         self.time_tolerance = time_tolerance
         self.min_replan_time = min_replan_time
         self.strict = strict
-        self.plan: FlightPlan | None = None
         self.plans: list[FlightPlan] = []
-        self._output: JointOutput | None = None
+        self._flight: list[tuple[FlightPlan, JointOutput]] = []
         self._next_check = -math.inf
         self._stance_hold = PDHoldController(self.theta_td[1])
+        self._phase: str | None = None
+
+    @property
+    def plan(self) -> FlightPlan | None:
+        """The latest plan of the current flight (None before a flight)."""
+        return self._flight[-1][0] if self._flight else None
 
     def on_event(self, event: object) -> None:
-        """A new lift-off starts a new flight; the plan made at that state is kept."""
-        if getattr(event, "kind", None) == "liftoff" and not (
-            self.plan is not None and self.plan.path.t0 == getattr(event, "t", None)
+        """A touchdown ends the flight; a lift-off starts one (the plan made at it is kept)."""
+        kind = getattr(event, "kind", None)
+        if kind == "touchdown" or (
+            kind == "liftoff"
+            and not (self.plan is not None and self.plan.path.t0 == getattr(event, "t", None))
         ):
-            self.plan = None
+            self._flight = []
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
-        """Elbow torque [N m] at time t [s] in state (q, v)."""
+        """Elbow torque [N m] at time t [s] in state (q, v).
+
+        The torque at t tracks the latest plan made at or before t (so that re-evaluations at
+        earlier times, as the simulator's logging does, give the applied torque). A flight call
+        after a stance call, or later than t_f + ``STALE_AFTER``, starts a new flight (so the
+        controller also works without ``on_event``).
+        """
+        previous, self._phase = self._phase, phase
         if phase != "flight":
             return self._stance_hold.torque(t, q, v, phase)
-        if self.plan is None:
+        if self._flight and (previous == "stance" or t > self.plan.t_f + STALE_AFTER):
+            self._flight = []
+        if not self._flight:
             self._replan(t, q, v, None, self.strict)
         elif t >= self._next_check:
             self._check(t, q, v)
-        return stabilised_torque(self.robot, self._output, q, v, t, "flight", self.k1, self.k2)
+        output = next(
+            (out for plan, out in reversed(self._flight) if plan.path.t0 <= t), self._flight[0][1]
+        )
+        return stabilised_torque(self.robot, output, q, v, t, "flight", self.k1, self.k2)
 
     def predicted_landing(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[float, float]:
         """(theta1(t_f) [rad], t_f [s]) if the current plan is followed from (q, v) at t."""
@@ -180,9 +202,9 @@ class FlightController:
     def _replan(
         self, t: float, q: np.ndarray, v: np.ndarray, theta2ddot: float | None, strict: bool
     ) -> None:
-        self.plan = self.planner.plan(t, q, v, theta2ddot, strict)
-        self.plans.append(self.plan)
-        self._output = JointOutput(self.plan.path)
+        plan = self.planner.plan(t, q, v, theta2ddot, strict)
+        self.plans.append(plan)
+        self._flight.append((plan, JointOutput(plan.path)))
         self._next_check = t + self.check_period
 
 
