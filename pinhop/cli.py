@@ -2,7 +2,7 @@
 
 ``pinhop demo --out DIR`` (also plain ``pinhop`` and ``python -m pinhop``): a passive drop of the
 acrobot that touches down, rocks on its foot and falls over; prints the hybrid events and
-writes the CoM plot ``demo_com.png`` to DIR.
+writes the CoM plot ``demo_com.png`` and the meshcat animation ``demo.html`` to DIR.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ def run_demo(out: Path) -> Path:
 
     from pinhop.model import load_acrobot
     from pinhop.simulate import simulate
+    from pinhop.viz import write_trajectory_html
 
     robot = load_acrobot()
     q0 = np.array([0.0, 0.3, 1.3, 1.0])
@@ -60,6 +61,8 @@ def run_demo(out: Path) -> Path:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     print(f"wrote {path}")
+    html = write_trajectory_html(robot, traj, out / "demo.html", title="pinhop demo: passive drop")
+    print(f"wrote {html} (open it in a browser: a self-contained meshcat animation)")
     return path
 
 

@@ -13,6 +13,7 @@ def test_demo_writes_plot_and_prints_events(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "touchdown" in printed and "fall" in printed
     assert (tmp_path / "demo_com.png").stat().st_size > 10_000
+    assert (tmp_path / "demo.html").stat().st_size > 100_000  # meshcat's viewer is inlined
 
 
 def test_python_dash_m_runs(tmp_path):
