@@ -169,9 +169,23 @@ def test_exact_momentum_lands_on_theta1_td(robot, planner, liftoff):
     )
     plan = planner.plan(0.0, q0, v0)
     assert plan.theta1_f == pytest.approx(THETA_TD[0], abs=1e-9)
-    assert plan.path.fold == pytest.approx(planner.nominal_fold, abs=1e-6)
+    assert plan.path.fold == pytest.approx(planner.nominal_path(0.0, q0, v0, plan.t_f).fold)
     assert plan.interval[0] < THETA_TD[0] - math.radians(2.0)
     assert plan.interval[1] > THETA_TD[0] + math.radians(2.0)
+
+
+def test_nominal_fold_sits_fold_offset_past_the_minimum_of_A(robot, planner, liftoff):
+    q0, v0 = liftoff
+    t_f = landing_time(robot, q0, v0, THETA_TD)
+    nominal = planner.nominal_path(0.0, q0, v0, t_f)
+    minimiser = nominal.fold - planner.fold_offset
+
+    def gain(fold):
+        path = planner.nominal_path(0.0, q0, v0, t_f, fold=fold)
+        return flight_rotation(robot, path, t_f)[0]
+
+    assert gain(minimiser) < min(gain(minimiser - 1e-3), gain(minimiser + 1e-3))
+    assert min(gain(f) for f in planner.fold_grid) >= gain(minimiser)
 
 
 def test_unreachable_posture_is_a_clear_error(robot, planner, liftoff):

@@ -108,6 +108,10 @@ class PlanarMaps:
         c = np.cos(theta2)
         return self._k1[0] + self._k1[1] * c, self._k2[0] + self._k2[1] * c
 
+    def dK1(self, theta2: np.ndarray) -> np.ndarray:
+        """dK1/dtheta2 [kg m^2/rad], vectorised."""
+        return -self._k1[1] * np.sin(theta2)
+
     def com_offset(self, theta1: np.ndarray, theta2: np.ndarray) -> np.ndarray:
         """CoM minus foot (x, z) [m], stacked on the last axis."""
         phi = theta1 + theta2
@@ -380,8 +384,11 @@ class FlightPlanner:
         robot: the acrobot.
         theta_td: touchdown posture (theta1_td, theta2_td) [rad] (our convention).
         hold_fraction: share of the remaining flight spent holding theta2_td on (17) [-].
-        nominal_fold: fold amplitude of the nominal path [rad]; a swing in the nominal plan
-            leaves correction authority of both signs (the folded posture has the smaller K1).
+        nominal_fold: fold amplitude of the nominal path [rad]; default (None) the amplitude
+            that minimises A = int dt / K1 (the path that dwells longest near the straight arm,
+            where K1 is largest) plus ``fold_offset``: the nominal plan then sits away from
+            the extremum of theta1(t_f), with correction authority of both signs.
+        fold_offset: offset of the default nominal amplitude from the minimiser of A [rad].
         fold_range: (low, high) amplitudes the planner may use [rad].
         torque_margin: share of the URDF torque limit a plan may use (the rest is left to the
             feedback) [-].
@@ -395,7 +402,8 @@ class FlightPlanner:
         robot: Acrobot,
         theta_td: tuple[float, float],
         hold_fraction: float = 0.25,
-        nominal_fold: float = 0.3,
+        nominal_fold: float | None = None,
+        fold_offset: float = 0.9,
         fold_range: tuple[float, float] = (-2.5, 2.5),
         torque_margin: float = 0.8,
         liftoff_foot_acceleration: float = 3.0,
@@ -403,7 +411,7 @@ class FlightPlanner:
     ) -> None:
         if not 0.0 <= hold_fraction < 1.0:
             raise PlanningError(f"{hold_fraction=}, expected 0 <= hold_fraction < 1")
-        if not fold_range[0] <= nominal_fold <= fold_range[1]:
+        if nominal_fold is not None and not fold_range[0] <= nominal_fold <= fold_range[1]:
             raise PlanningError(f"{nominal_fold=} outside {fold_range=}, expected inside")
         if not 0.0 < torque_margin <= 1.0:
             raise PlanningError(f"{torque_margin=}, expected 0 < torque_margin <= 1")
@@ -412,7 +420,9 @@ class FlightPlanner:
         self.theta_td = (float(theta_td[0]), float(theta_td[1]))
         self.hold_fraction = hold_fraction
         self.nominal_fold = nominal_fold
-        self.fold_grid = np.unique(np.append(np.linspace(*fold_range, 41), nominal_fold))
+        self.fold_offset = fold_offset
+        self.fold_range = (float(fold_range[0]), float(fold_range[1]))
+        self.fold_grid = np.linspace(*fold_range, 41)
         self.torque_bound = torque_margin * robot.torque_limit
         self.liftoff_foot_acceleration = liftoff_foot_acceleration
         self.samples = samples
@@ -445,14 +455,46 @@ class FlightPlanner:
             v: velocity (4,).
             t_f: landing time [s].
             theta2ddot: initial theta2 acceleration [rad/s^2]; default the clean lift-off one.
-            fold: bump amplitude [rad]; default ``nominal_fold``.
+            fold: bump amplitude [rad]; default :meth:`nominal_fold_for` this state.
         """
         if theta2ddot is None:
             theta2ddot = self.liftoff_acceleration(q, v)
         t_s = t + (1.0 - self.hold_fraction) * (t_f - t)
         start = (float(q[3]), float(v[3]), float(theta2ddot))
-        fold = self.nominal_fold if fold is None else fold
+        if fold is None:
+            fold = self.nominal_fold_for(t, t_s, start, t_f)
         return Theta2Path.plan(t, t_s, start, self.theta_td[1], fold)
+
+    def nominal_fold_for(
+        self, t: float, t_s: float, start: tuple[float, float, float], t_f: float
+    ) -> float:
+        """The nominal fold amplitude for a path from ``start`` at t [rad].
+
+        ``nominal_fold`` if set, else the minimiser of A = int dt / K1 over ``fold_range`` plus
+        ``fold_offset`` (clipped to the range). The minimiser is the best amplitude of the fold
+        grid refined by brentq on dA/dfold = int -K1'(theta2) bump / K1^2 dt, so that it is
+        smooth in the state (the lift-off planner solves L = L_d through it).
+        """
+        if self.nominal_fold is not None:
+            return self.nominal_fold
+        half = 0.5 * (t_s - t)
+        s = 0.5 * (1.0 + _GAUSS_NODES)
+        base = npoly.polyval(s, Theta2Path.plan(t, t_s, start, self.theta_td[1]).coefficients)
+        bump = npoly.polyval(s, _BUMP)
+
+        def gain(fold: float) -> float:  # A of the manoeuvre (the hold does not depend on it)
+            return half * float(_GAUSS_WEIGHTS @ (1.0 / self.maps.K(base + fold * bump)[0]))
+
+        def slope(fold: float) -> float:
+            theta2 = base + fold * bump
+            k1 = self.maps.K(theta2)[0]
+            return -half * float(_GAUSS_WEIGHTS @ (self.maps.dK1(theta2) * bump / k1**2))
+
+        grid = self.fold_grid
+        k = int(np.argmin([gain(fold) for fold in grid]))
+        low, high = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+        best = brentq(slope, low, high, xtol=1e-14) if slope(low) < 0.0 < slope(high) else grid[k]
+        return float(np.clip(best + self.fold_offset, *self.fold_range))
 
     def _evaluate(self, path: Theta2Path, t_f: float, q: np.ndarray, v: np.ndarray) -> _Candidate:
         """Roll the path out: theta1 from (7), the CoM parabola, torque from Pinocchio."""
@@ -536,13 +578,14 @@ class FlightPlanner:
         def candidate(fold: float) -> _Candidate:
             return self._evaluate(self.nominal_path(t, q, v, t_f, theta2ddot, fold), t_f, q, v)
 
-        segment = self._feasible_segment(candidate)
+        nominal = self.nominal_path(t, q, v, t_f, theta2ddot).fold
+        segment = self._feasible_segment(candidate, nominal)
         ends = np.array([c.theta1_f for c in segment])
         interval = (float(ends.min()), float(ends.max()))
         target = self.theta_td[0]
         reachable = interval[0] <= target <= interval[1]
         if reachable:
-            chosen = self._solve(segment, candidate, t, q, v, t_f, theta2ddot)
+            chosen = self._solve(segment, candidate, nominal, t, q, v, t_f, theta2ddot)
         elif strict:
             raise UnreachablePostureError(
                 f"theta1_td={math.degrees(target):.3f} deg is outside the reachable interval "
@@ -572,24 +615,28 @@ class FlightPlanner:
             foot_height=chosen.foot_height,
         )
 
-    def _feasible_segment(self, candidate: Callable[[float], _Candidate]) -> list[_Candidate]:
+    def _feasible_segment(
+        self, candidate: Callable[[float], _Candidate], nominal_fold: float
+    ) -> list[_Candidate]:
         """The feasible amplitudes around the nominal one, in increasing order of fold.
 
-        The fold grid is scanned, the contiguous feasible run nearest ``nominal_fold`` kept, and
-        each end refined by bisection towards the first infeasible grid amplitude.
+        The fold grid (with the nominal amplitude) is scanned, the contiguous feasible run
+        nearest the nominal amplitude kept, and each end refined by bisection towards the first
+        infeasible grid amplitude.
         """
-        grid = [candidate(fold) for fold in self.fold_grid]
+        folds = np.unique(np.append(self.fold_grid, nominal_fold))
+        grid = [candidate(fold) for fold in folds]
         feasible = np.array([self._feasible(c) for c in grid])
         if not feasible.any():
             best = min(grid, key=lambda c: c.peak_torque)
             raise InfeasibleError(
-                f"no fold amplitude in [{self.fold_grid[0]}, {self.fold_grid[-1]}] rad keeps "
+                f"no fold amplitude in [{folds[0]}, {folds[-1]}] rad keeps "
                 f"|tau| <= {self.torque_bound:.2f} N m and elbow and tip off the ground (best: "
                 f"peak torque {best.peak_torque:.2f} N m, body height "
                 f"{best.min_body_height:.4f} m)"
             )
         indices = np.flatnonzero(feasible)
-        nominal = int(np.searchsorted(self.fold_grid, self.nominal_fold))
+        nominal = int(np.searchsorted(folds, nominal_fold))
         low = high = int(indices[np.abs(indices - nominal).argmin()])
         while low > 0 and feasible[low - 1]:
             low -= 1
@@ -622,6 +669,7 @@ class FlightPlanner:
         self,
         segment: list[_Candidate],
         candidate: Callable[[float], _Candidate],
+        nominal_fold: float,
         t: float,
         q: np.ndarray,
         v: np.ndarray,
@@ -636,7 +684,7 @@ class FlightPlanner:
             return exact[0]
         brackets = [k for k in range(len(segment) - 1) if miss[k] * miss[k + 1] < 0.0]
         folds = [c.path.fold for c in segment]
-        k = min(brackets, key=lambda k: abs(0.5 * (folds[k] + folds[k + 1]) - self.nominal_fold))
+        k = min(brackets, key=lambda k: abs(0.5 * (folds[k] + folds[k + 1]) - nominal_fold))
         momentum = self.robot.angular_momentum(q, v)
 
         def theta1_miss(fold: float) -> float:
