@@ -29,12 +29,16 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.integrate import solve_ivp
-from scipy.optimize import brentq
 
-from pinhop.contact import stance_dynamics
-from pinhop.control.flight_plan import FlightPlanner, Theta2Path, exact_momentum, landing_time
-from pinhop.control.liftoff_plan import LiftoffPlan
-from pinhop.errors import ControllerError, PinhopError, PlanningError
+from pinhop.control.flight_plan import (
+    FlightPlanner,
+    NoTouchdownError,
+    Theta2Path,
+    exact_momentum,
+    landing_time,
+)
+from pinhop.control.liftoff_plan import LiftoffPlan, default_flight_planner
+from pinhop.errors import ControllerError, PinhopError
 from pinhop.model import Acrobot
 from pinhop.outputs import (
     BlendReference,
@@ -42,9 +46,11 @@ from pinhop.outputs import (
     JointOutput,
     OffsetOutput,
     Output,
+    affine_dynamics_full,
     lie_derivatives,
     stabilised_torque,
 )
+from pinhop.simulate import Event
 
 __all__ = ["LiftoffController", "PathHandover", "PredictedLiftoff", "predict_liftoff"]
 
@@ -88,15 +94,22 @@ def predict_liftoff(
     """
     limit = robot.torque_limit
 
-    def torque(t: float, y: np.ndarray) -> float:
-        tau = stabilised_torque(robot, output, y[:4], y[4:], t, "stance", *gains)
-        return float(np.clip(tau, -limit, limit))
+    def closed_loop(t: float, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(a, lam) of the stance under the clipped stabilised output-zeroing torque."""
+        q, v = y[:4], y[4:]
+        dyn = affine_dynamics_full(robot, q, v, "stance")
+        grad = output.jacobian(q, t)
+        h_dot = grad @ v + output.dt(q, t)
+        free = grad @ dyn.a0 + output.drift(q, v, t)
+        tau = -(free + gains[0] * output.value(q, t) + gains[1] * h_dot) / (grad @ dyn.b)
+        tau = float(np.clip(tau, -limit, limit))
+        return dyn.a0 + dyn.b * tau, dyn.lam0 + dyn.lam_b * tau
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
-        return np.concatenate([y[4:], stance_dynamics(robot, y[:4], y[4:], torque(t, y)).a])
+        return np.concatenate([y[4:], closed_loop(t, y)[0]])
 
     def normal_force(t: float, y: np.ndarray) -> float:
-        return float(stance_dynamics(robot, y[:4], y[4:], torque(t, y)).lam[1])
+        return float(closed_loop(t, y)[1][1])
 
     def ground(t: float, y: np.ndarray) -> float:
         return float(robot.points(y[:4])[1:, 1].min())
@@ -126,7 +139,8 @@ class PathHandover:
 
     The path is planned at the first flight call (the lift-off state); the torque is the
     stabilised output zeroing of h = theta2 - theta2_path(t) in flight (eq. (18) with a
-    time-varying reference).
+    time-varying reference). Where the lift-off state allows no touchdown in theta_td (a
+    perturbed lift-off), it falls back to a PD-like hold of theta2_td (h_fl of (18)).
 
     Args:
         robot: the acrobot.
@@ -146,18 +160,25 @@ class PathHandover:
         """Forget the path (a new flight will plan its own)."""
         self.path, self._output, self.t_f = None, None, math.nan
 
+    def _plan(self, t: float, q: np.ndarray, v: np.ndarray) -> JointOutput:
+        """The path output; a hold of theta2_td where no touchdown in theta_td exists."""
+        try:
+            self.t_f = landing_time(self.robot, q, v, self.planner.theta_td, t, self.planner.maps)
+        except NoTouchdownError:
+            return JointOutput(self.planner.theta_td[1])
+        self.path = self.planner.nominal_path(t, q, v, self.t_f)
+        path = self.path
+
+        def reference(time: float) -> tuple[float, float, float]:
+            value, rate, accel = path.evaluate(time)
+            return float(value), float(rate), float(accel)
+
+        return JointOutput(reference)
+
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> float:
         """Flight torque [N m]."""
         if self._output is None:
-            self.t_f = landing_time(self.robot, q, v, self.planner.theta_td, t, self.planner.maps)
-            self.path = self.planner.nominal_path(t, q, v, self.t_f)
-            path = self.path
-
-            def reference(time: float) -> tuple[float, float, float]:
-                value, rate, accel = path.evaluate(time)
-                return float(value), float(rate), float(accel)
-
-            self._output = JointOutput(reference)
+            self._output = self._plan(t, q, v)
         return stabilised_torque(self.robot, self._output, q, v, t, "flight", *self.gains)
 
 
@@ -168,9 +189,10 @@ class LiftoffController:
         robot: the controller's model.
         plan: the lift-off plan (d_C, x_lo, U_dC).
         gains: (k1, k2) of the residual stabilising term [1/s^2, 1/s].
-        replan: re-plan d and the output offset from the actual start (else: the fixed-d
-            baseline, stabilised output zeroing with d = d_C).
+        replan: re-plan d from the actual start (else: the fixed-d baseline, stabilised output
+            zeroing with d = d_C).
         d_window: half-width of the d interval searched when re-planning [m].
+        scan_points: offsets scanned in that interval before the bisection.
         blend_fraction: share of the planned arc over which the output offset vanishes [-].
         planner: flight planner (default: one for the plan's theta_td).
     """
@@ -182,76 +204,85 @@ class LiftoffController:
         gains: tuple[float, float] = (400.0, 40.0),
         replan: bool = True,
         d_window: float = 0.08,
+        scan_points: int = 17,
         blend_fraction: float = 0.5,
         planner: FlightPlanner | None = None,
     ) -> None:
         self.robot, self.plan, self.gains = robot, plan, gains
-        self.replan, self.d_window, self.blend_fraction = replan, d_window, blend_fraction
-        self.planner = FlightPlanner(robot, plan.target.theta_td) if planner is None else planner
+        self.replan, self.d_window, self.scan_points = replan, d_window, scan_points
+        self.blend_fraction = blend_fraction
+        self.planner = (
+            default_flight_planner(robot, plan.target.theta_td) if planner is None else planner
+        )
         self.handover = PathHandover(robot, self.planner)
-        self.output: Output | None = None
         self.d = plan.d
+        self.output: Output = ComElevationOutput(robot, plan.d, plan.target.phi_d)
+        self.started = False
         self.predicted: PredictedLiftoff | None = None
         self.replan_error = ""
 
-    def _output_for(self, d: float, t0: float, q: np.ndarray, v: np.ndarray) -> Output:
+    def _blended(self, d: float, t0: float, q: np.ndarray, v: np.ndarray) -> Output:
+        """h_lo(theta, d) - r(t), r a cubic from the actual (h, hdot) at t0 to 0."""
         base = ComElevationOutput(self.robot, d, self.plan.target.phi_d)
         lie = lie_derivatives(self.robot, base, q, v, t0, "stance")
         duration = self.blend_fraction * self.plan.arc.duration
         return OffsetOutput(base, BlendReference(t0, duration, lie.h, lie.Lf_h))
 
-    def start(self, t0: float, q: np.ndarray, v: np.ndarray) -> None:
-        """Set up the stance output from the actual state (re-plan d when ``replan``).
-
-        If no d in the window meets B at the predicted lift-off, the controller falls back to
-        the fixed-d baseline and keeps the reason in ``replan_error``.
-        """
-        if not self.replan:
-            self.output = ComElevationOutput(self.robot, self.plan.d, self.plan.target.phi_d)
-            return
+    def momentum_miss(self, d: float, t0: float, q: np.ndarray, v: np.ndarray) -> float:
+        """L - L_d at the lift-off predicted with offset d (nan if there is none) [kg m^2/s]."""
         horizon = 3.0 * self.plan.arc.duration + 0.2
-
-        def miss(d: float) -> float:
-            try:
-                output = self._output_for(d, t0, q, v)
-                end = predict_liftoff(self.robot, output, self.gains, q, v, t0, horizon)
-                if end.reason != "liftoff":
-                    return math.nan
-                desired = exact_momentum(
-                    self.robot, end.q, end.v, self.plan.target.theta_td, self.planner
-                )
-            except PinhopError:  # singular output, no touchdown in theta_td
-                return math.nan
-            self.predicted = end
-            return self.robot.angular_momentum(end.q, end.v) - desired
-
         try:
-            self.d = self._solve_offset(miss)
-        except PlanningError as exc:  # no re-plan meets B: fall back to the fixed-d baseline
-            self.replan_error = str(exc)
-            self.output = ComElevationOutput(self.robot, self.plan.d, self.plan.target.phi_d)
-            return
-        self.output = self._output_for(self.d, t0, q, v)
+            end = predict_liftoff(
+                self.robot, self._blended(d, t0, q, v), self.gains, q, v, t0, horizon
+            )
+            if end.reason != "liftoff":
+                return math.nan
+            desired = exact_momentum(
+                self.robot, end.q, end.v, self.plan.target.theta_td, self.planner
+            )
+        except PinhopError:  # singular output on the way, or no touchdown in theta_td
+            return math.nan
+        self.predicted = end
+        return self.robot.angular_momentum(end.q, end.v) - desired
 
-    def _solve_offset(self, miss) -> float:
-        """d with miss(d) = 0 near d_C: scan the window, then brentq on a sign change."""
-        d_c = self.plan.d
-        grid = d_c + np.linspace(-self.d_window, self.d_window, 9)
-        values = np.array([miss(d) for d in grid])
+    def start(self, t0: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Set up the stance output from the actual state.
+
+        With ``replan``: d is scanned over d_C +- ``d_window`` and a sign change of
+        :meth:`momentum_miss` is bisected (a step into an undefined region stops the bisection
+        at the best end). If there is none, the controller keeps the fixed-d baseline and the
+        reason in ``replan_error``.
+        """
+        self.started = True
+        if not self.replan:
+            return
+        grid = self.plan.d + np.linspace(-self.d_window, self.d_window, self.scan_points)
+        values = np.array([self.momentum_miss(d, t0, q, v) for d in grid])
+        finite = np.isfinite(values)
         brackets = [
             k
             for k in range(len(grid) - 1)
-            if np.isfinite(values[k])
-            and np.isfinite(values[k + 1])
-            and values[k] * values[k + 1] <= 0
+            if finite[k] and finite[k + 1] and values[k] * values[k + 1] <= 0.0
         ]
         if not brackets:
-            raise PlanningError(
+            self.replan_error = (
                 f"no d in [{grid[0]:.3f}, {grid[-1]:.3f}] m makes L = L_d at the predicted "
                 f"lift-off (L - L_d = {np.array2string(values, precision=3)})"
             )
-        k = min(brackets, key=lambda k: abs(grid[k] + grid[k + 1] - 2 * d_c))
-        return brentq(miss, grid[k], grid[k + 1], xtol=1e-10)
+            return
+        k = min(brackets, key=lambda k: abs(grid[k] + grid[k + 1] - 2.0 * self.plan.d))
+        (low, f_low), (high, f_high) = (grid[k], values[k]), (grid[k + 1], values[k + 1])
+        for _ in range(30):
+            middle = 0.5 * (low + high)
+            f_middle = self.momentum_miss(middle, t0, q, v)
+            if not math.isfinite(f_middle):
+                break
+            if f_middle * f_low <= 0.0:
+                high, f_high = middle, f_middle
+            else:
+                low, f_low = middle, f_middle
+        self.d = float(low if abs(f_low) < abs(f_high) else high)
+        self.output = self._blended(self.d, t0, q, v)
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
         """Elbow torque [N m] in "stance" (lift-off control) or "flight" (hand-over)."""
@@ -259,11 +290,11 @@ class LiftoffController:
             return self.handover.torque(t, q, v)
         if phase != "stance":
             raise ControllerError(f"{phase=}, expected 'stance' or 'flight'")
-        if self.output is None:
+        if not self.started:
             self.start(t, q, v)
         return stabilised_torque(self.robot, self.output, q, v, t, "stance", *self.gains)
 
-    def on_event(self, event) -> None:
+    def on_event(self, event: Event) -> None:
         """Reset the flight hand-over at a touchdown."""
         if event.kind == "touchdown":
             self.handover.reset()

@@ -76,6 +76,7 @@ __all__ = [
     "SweepPoint",
     "ZeroDynamics",
     "check_touchdown_posture",
+    "default_flight_planner",
     "evaluate_offset",
     "momentum_eq16",
     "plan_liftoff",
@@ -85,6 +86,18 @@ __all__ = [
 _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(48)
 _S_GRID = np.linspace(-math.pi + 1e-3, math.pi - 1e-3, 241)
 MOMENTUM_RULES = ("exact", "eq16")
+
+
+NOMINAL_FOLD = 0.3  # [rad] fold amplitude of the flight path L_d is computed for
+
+
+def default_flight_planner(robot: Acrobot, theta_td: tuple[float, float]) -> FlightPlanner:
+    """The flight planner whose nominal theta2 path defines the exact L_d by default.
+
+    Its fold amplitude is pinned to ``NOMINAL_FOLD`` so that the lift-off plan does not change
+    with the flight planner's defaults; pass another planner to plan for another path.
+    """
+    return FlightPlanner(robot, theta_td, nominal_fold=NOMINAL_FOLD)
 
 
 @dataclass(frozen=True)
@@ -455,7 +468,7 @@ def solve_liftoff_conditions(
         momentum_rule: "exact" (L_d for the planner's nominal theta2 path) or "eq16".
         branches: inverse-kinematics branches to search.
     """
-    planner = FlightPlanner(robot, target.theta_td) if planner is None else planner
+    planner = default_flight_planner(robot, target.theta_td) if planner is None else planner
     found = []
     for branch in branches:
         zd = ZeroDynamics(robot, d, target.phi_d, branch)
@@ -720,7 +733,7 @@ def plan_liftoff(
     target = LiftoffTarget(float(phi_d), (float(theta_td[0]), float(theta_td[1])))
     check_touchdown_posture(robot, target.theta_td)
     settings = PlanSettings() if settings is None else settings
-    planner = FlightPlanner(robot, target.theta_td) if planner is None else planner
+    planner = default_flight_planner(robot, target.theta_td) if planner is None else planner
     ds = np.linspace(-0.6, 0.6, 25) if ds is None else np.asarray(ds, dtype=float)
     sweep = [evaluate_offset(robot, target, float(d), planner, settings) for d in ds]
     feasible = [k for k, p in enumerate(sweep) if p.feasible]

@@ -1,0 +1,275 @@
+"""Stance lift-off (paper section 3): zero dynamics, lift-off conditions, d_C, U_dC, closed loop.
+
+The nominal target is the paper's: phi_d = 60 deg and theta_td = (120 deg, -30 deg) in the
+paper's sign of theta2, (120 deg, +30 deg) in ours. On the default robot (20 N m) the fixed-d
+lift-off needs about 30-70 N m on U_d (see test_default_torque_limit_is_too_small); the closed
+loop tests use the same robot with an 80 N m elbow.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pinhop.contact import stance_dynamics
+from pinhop.control.flight_plan import exact_momentum
+from pinhop.control.liftoff import LiftoffController
+from pinhop.control.liftoff_plan import (
+    LiftoffTarget,
+    PlanSettings,
+    ZeroDynamics,
+    check_touchdown_posture,
+    default_flight_planner,
+    plan_liftoff,
+    solve_liftoff_conditions,
+)
+from pinhop.errors import InfeasibleError
+from pinhop.model import AcrobotParams, load_acrobot
+from pinhop.simulate import simulate
+
+PHI_D = math.radians(60.0)
+THETA_TD = (math.radians(120.0), math.radians(30.0))
+DS = np.linspace(-0.4, 0.2, 13)
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_acrobot(params=AcrobotParams(torque_limit=80.0))
+
+
+@pytest.fixture(scope="module")
+def plan(robot):
+    return plan_liftoff(robot, PHI_D, THETA_TD, ds=DS)
+
+
+@pytest.fixture(scope="module")
+def nominal(robot, plan):
+    controller = LiftoffController(robot, plan, replan=False)
+    q0, v0 = plan.arc.start
+    trajectory = simulate(robot, controller, q0, v0, t_end=plan.arc.duration + plan.t_f + 0.05)
+    return controller, trajectory
+
+
+def _first_stance(trajectory):
+    liftoff = trajectory.events_of("liftoff")[0]
+    mask = trajectory.t <= liftoff.t
+    return liftoff, mask
+
+
+def test_plan_reports_d_c_and_its_limit(plan):
+    feasible = [p for p in plan.sweep if p.feasible]
+    print("\n   d [m]   t_f [s]  peak |c_lo| [N m]  min |LgLfh|  limit")
+    for p in plan.sweep:
+        if p.liftoff is not None:
+            print(
+                f"  {p.d:+.3f}  {p.t_f:.4f}  {p.peak_torque:8.2f}  {p.min_decoupling:.4f}  "
+                f"{p.limit or 'feasible'}"
+            )
+    x = plan.liftoff
+    print(
+        f"  d_C = {plan.d:.4f} m ({plan.limit}), t_f = {plan.t_f:.4f} s, "
+        f"L_d = {plan.desired_momentum:.4f} (eq. (16): {x.momentum_eq16:.4f}) kg m^2/s, "
+        f"x_lo = {np.degrees(x.q[2:])} deg, {x.v[2:]} rad/s, c_lo = {x.torque:.2f} N m"
+    )
+    assert feasible
+    assert all(plan.t_f >= p.t_f - 1e-9 for p in feasible)
+    assert plan.limit in ("interior", "singular", "torque", "no solution")
+    assert abs(x.decoupling) >= plan.settings.min_decoupling - 1e-6
+
+
+def test_liftoff_state_solves_conditions_13(robot, plan):
+    x = plan.liftoff
+    zd = plan.zero_dynamics
+    chi = zd.chi(x.q, x.v)
+    _, lam, _ = zd.zeroing(x.q, x.v)
+    planner = default_flight_planner(robot, THETA_TD)
+    assert abs(chi[0]) < 1e-10 and abs(chi[1]) < 1e-9  # xi = 0
+    assert abs(lam[1]) < 1e-8 * zd.weight  # lam_z = 0 under c_lo
+    assert abs(x.momentum - exact_momentum(robot, x.q, x.v, THETA_TD, planner)) < 1e-9
+    assert x.com_velocity[1] > 0.0 and abs(x.direction - PHI_D) < 1e-9
+    assert x.normal_force_rate < 0.0 and x.min_height > 0.0
+    # at lam_z = 0 the ground only pushes sideways: lam_x = -m g cot(phi_d)
+    assert lam[0] == pytest.approx(-zd.weight / math.tan(PHI_D), rel=1e-7)
+
+
+def test_eq16_rule_gives_its_own_solution(robot, plan):
+    [x] = [
+        s
+        for s in solve_liftoff_conditions(robot, plan.target, plan.d, momentum_rule="eq16")
+        if s.branch == plan.liftoff.branch
+    ]
+    assert x.momentum == pytest.approx(x.momentum_eq16, abs=1e-9)
+    print(f"\n  at d_C: L_d exact {plan.desired_momentum:.4f}, (16) {x.momentum_eq16:.4f}")
+
+
+def test_arc_is_on_the_output_manifold_and_reaches_x_lo(plan):
+    arc = plan.arc
+    low, high = arc.range
+    assert low == 0.0 and high == arc.duration > 0.02
+    assert arc.stop in ("ground", "normal_force", "rest", "singular", "torque")
+    for u in np.linspace(low, high, 7):
+        q, v = arc.state(u)
+        chi = plan.zero_dynamics.chi(q, v)
+        assert abs(chi[0]) < 1e-9 and abs(chi[1]) < 1e-7
+    q, v = arc.state(0.0)
+    np.testing.assert_allclose(q, plan.liftoff.q, atol=1e-9)
+    np.testing.assert_allclose(v, plan.liftoff.v, atol=1e-7)
+    profile = arc.profile(50)
+    assert np.all(profile["lam"][1:, 1] > 0.0)
+    print(
+        f"\n  U_dC: {arc.duration:.4f} s before lift-off, stopped by {arc.stop!r}; "
+        f"start {np.degrees(arc.start[0][2:])} deg, {arc.start[1][2:]} rad/s"
+    )
+
+
+def test_zero_dynamics_form_and_equilibria(robot):
+    """beta = alpha', gamma = m g x_com; equilibria typed by the linearisation of (12)."""
+    print("\n  d [m]  branch  equilibria (theta2 [deg], type)")
+    for d in (-0.5, -0.4, -0.3, -0.2, 0.0, 0.15, -0.7):
+        for branch in (1, -1):
+            zd = ZeroDynamics(robot, d, PHI_D, branch)
+            found = zd.equilibria()
+            print(
+                f"  {d:+.2f}  {branch:+d}  {[(round(math.degrees(e.s), 2), e.kind) for e in found]}"
+            )
+            for e in found:
+                assert abs(robot.com(e.q)[0]) < 1e-9  # CoM above the foot
+                eps = 1e-6
+                jac = np.column_stack(
+                    [
+                        (
+                            zd.rhs(0, np.array([e.s + eps, 0.0]))
+                            - zd.rhs(0, np.array([e.s - eps, 0.0]))
+                        )
+                        / (2 * eps),
+                        (zd.rhs(0, np.array([e.s, eps])) - zd.rhs(0, np.array([e.s, -eps])))
+                        / (2 * eps),
+                    ]
+                )
+                eig = np.linalg.eigvals(jac)
+                real = bool(np.all(np.abs(eig.imag) < 1e-6 * np.abs(eig).max()))
+                assert real == (e.kind == "saddle")
+                assert np.abs(eig).max() == pytest.approx(e.rate, rel=1e-5)
+    zd = ZeroDynamics(robot, -0.2, PHI_D, 1)
+    for s in (-2.5, -1.9, 0.7):
+        eps = 1e-6
+        slope = (zd.alpha(s + eps) - zd.alpha(s - eps)) / (2 * eps)
+        assert zd.beta(s) == pytest.approx(slope, rel=1e-6, abs=1e-9)
+        q = zd.configuration(s)
+        assert zd.gamma(s) == pytest.approx(zd.weight * robot.com(q)[0], rel=1e-12)
+
+
+def test_closed_loop_stays_on_line_with_conserved_quantity(robot, plan, nominal):
+    """|xi| < 1e-8, E constant to 1e-8 (relative), CoM on the line l to 1e-8 m."""
+    _, trajectory = nominal
+    _, mask = _first_stance(trajectory)
+    zd = plan.zero_dynamics
+    s_ref = float(plan.liftoff.q[3])
+    q_all, v_all = trajectory.q[mask], trajectory.v[mask]
+    chi = np.array([zd.chi(q, v) for q, v in zip(q_all, v_all, strict=True)])
+    assert np.abs(chi[:, :2]).max() < 1e-8
+    normal = np.array([-math.sin(PHI_D), math.cos(PHI_D)])
+    distance = [(robot.com(q) - q[:2] - (plan.d, 0.0)) @ normal for q in q_all]
+    assert np.abs(distance).max() < 1e-8
+    picks = np.linspace(0, len(q_all) - 1, 15).astype(int)
+    invariant = np.array([zd.invariant(q_all[k], v_all[k], s_ref) for k in picks])
+    spread = np.ptp(invariant) / np.abs(invariant).max()
+    xi_max = np.abs(chi[:, :2]).max()
+    print(f"\n  E = {invariant.mean():.6f} J, relative spread {spread:.2e}; |xi| max {xi_max:.2e}")
+    assert spread < 1e-8
+
+
+def test_nominal_liftoff_meets_a_b_and_hands_over_cleanly(robot, plan, nominal):
+    controller, trajectory = nominal
+    kinds = [e.kind for e in trajectory.events]
+    assert "inconsistent_liftoff" not in kinds
+    liftoff, mask = _first_stance(trajectory)
+    assert kinds[0] == "liftoff"  # found by lam_z = 0, not by a timer
+    assert abs(trajectory.lam[mask][-1, 1]) < 1e-6
+    assert np.all(trajectory.lam[mask][:-1, 1] > 0.0)
+    velocity = robot.com_velocity(liftoff.q, liftoff.v)
+    direction = math.degrees(math.atan2(velocity[1], velocity[0]))
+    momentum = robot.angular_momentum(liftoff.q, liftoff.v)
+    desired = exact_momentum(robot, liftoff.q, liftoff.v, THETA_TD, controller.planner)
+    stance_tau = trajectory.tau[mask]
+    assert not trajectory.tau_saturated[mask].any()
+    assert np.abs(stance_tau).max() <= robot.torque_limit
+    # the hand-over: the foot rises, clears 5 mm, no touchdown before the planned landing
+    assert liftoff.info["foot_acceleration"][1] > 0.0
+    touchdowns = trajectory.events_of("touchdown")
+    assert touchdowns, kinds
+    flight = (trajectory.t > liftoff.t) & (trajectory.t < touchdowns[0].t)
+    clearance = trajectory.q[flight, 1].max()
+    flight_time = touchdowns[0].t - liftoff.t
+    print(
+        f"\n  stance {liftoff.t:.4f} s from the start of U_dC; direction {direction:.5f} deg; "
+        f"L = {momentum:.5f}, L_d = {desired:.5f} kg m^2/s; peak stance torque "
+        f"{np.abs(stance_tau).max():.2f} N m; foot clearance {clearance:.3f} m; flight "
+        f"{flight_time:.4f} s (planned {plan.t_f:.4f} s); touchdown at "
+        f"{np.degrees(touchdowns[0].q[2:])} deg"
+    )
+    assert velocity[1] > 0.0 and abs(direction - 60.0) < 0.1
+    assert abs(momentum - desired) < 0.005 * abs(desired)
+    assert abs(momentum - plan.desired_momentum) < 0.005 * abs(plan.desired_momentum)
+    assert clearance > 0.005
+    assert flight_time == pytest.approx(plan.t_f, rel=1e-3)
+    assert np.degrees(touchdowns[0].q[2:]) == pytest.approx(np.degrees(THETA_TD), abs=0.05)
+
+
+def test_friction_needed_by_the_stance(robot, nominal):
+    """Contact force on a fine grid of the dense output, with the controller's own torque."""
+    controller, trajectory = nominal
+    liftoff, _ = _first_stance(trajectory)
+    times = np.concatenate(
+        [np.linspace(0.0, liftoff.t - 0.01, 200), liftoff.t - np.geomspace(0.01, 1e-7, 400)]
+    )
+    lam = []
+    for t in times:
+        q, v = trajectory.sample(t)
+        tau = np.clip(controller.torque(t, q, v, "stance"), -robot.torque_limit, robot.torque_limit)
+        lam.append(stance_dynamics(robot, q, v, tau).lam)
+    lam = np.array(lam)
+    weight = robot.total_mass * 9.81
+    loaded = lam[:, 1] >= 0.05 * weight
+    ratio = np.abs(lam[loaded, 0]) / lam[loaded, 1]
+    slipping = np.abs(lam[:, 0]) > lam[:, 1]
+    first_slip = lam[np.argmax(slipping), 1]
+    lead = liftoff.t - times[np.argmax(slipping)]
+    print(
+        f"\n  max |lam_x|/lam_z = {ratio.max():.3f} while lam_z >= 5% of the weight; "
+        f"mu = 1 would first slip at lam_z = {first_slip:.3f} N "
+        f"({first_slip / weight:.3f} of the weight), {lead:.2e} s before lift-off"
+    )
+    # lam_x -> -m g cot(phi_d) while lam_z -> 0: just before lift-off no finite mu suffices
+    assert slipping.any() and first_slip > 0.0
+    assert ratio.max() > 1.0
+    assert lam[-1, 0] == pytest.approx(-weight / math.tan(PHI_D), rel=1e-3)
+
+
+def test_default_torque_limit_is_too_small():
+    robot = load_acrobot()
+    with pytest.raises(InfeasibleError, match=r"need \|c_lo\| up to"):
+        plan_liftoff(robot, PHI_D, THETA_TD, ds=DS)
+
+
+@pytest.mark.parametrize(
+    ("phi_d", "theta_td", "match"),
+    [
+        (0.0, THETA_TD, "phi_d"),
+        (math.radians(185.0), THETA_TD, "phi_d"),
+        (PHI_D, (math.radians(-30.0), 0.0), "lowest point"),
+    ],
+)
+def test_infeasible_targets_raise(robot, phi_d, theta_td, match):
+    with pytest.raises(InfeasibleError, match=match):
+        plan_liftoff(robot, phi_d, theta_td, ds=DS)
+
+
+def test_no_liftoff_anywhere_raises(robot):
+    with pytest.raises(InfeasibleError, match="no d in"):
+        plan_liftoff(robot, PHI_D, THETA_TD, ds=np.linspace(0.3, 0.5, 3))
+    check_touchdown_posture(robot, THETA_TD)
+    assert LiftoffTarget(PHI_D, THETA_TD).phi_d == PHI_D
+    assert PlanSettings().momentum_rule == "exact"
