@@ -31,7 +31,7 @@ from pinhop.control.flight_plan import (
     flight_rotation,
     landing_time,
 )
-from pinhop.errors import PlanningError
+from pinhop.errors import InfeasibleError, PlanningError
 from pinhop.model import load_acrobot
 from pinhop.simulate import simulate
 
@@ -199,6 +199,13 @@ def test_unreachable_posture_is_a_clear_error(robot, planner, liftoff):
     nearest = planner.plan(0.0, q0, v, strict=False)
     assert not nearest.reachable
     assert nearest.theta1_f == pytest.approx(err.value.interval[0], abs=1e-12)
+
+
+def test_liftoff_needing_too_much_torque_is_a_clear_error(robot, liftoff):
+    q0, v0 = liftoff
+    demanding = FlightPlanner(robot, THETA_TD, liftoff_foot_acceleration=60.0)
+    with pytest.raises(InfeasibleError, match="a clean lift-off"):
+        demanding.plan(0.0, q0, v0)
 
 
 def test_bad_planner_settings_raise(robot):

@@ -22,9 +22,18 @@ theta2ddot) to (theta2_td, 0, 0) at the switch time t_s, plus a fold bump ``a * 
 hold theta2 = theta2_td until t_f: the last part is the zero dynamics of h_fl = theta2 - theta2_td,
 the paper's reference (17). The bump amplitude ``a`` is the one planning parameter: the planner
 (:class:`FlightPlanner`) finds the interval of theta1(t_f) reachable over the amplitudes whose
-path respects the torque limit and keeps the robot off the ground, and solves for the amplitude
-that lands in theta1_td. The paper stabilises (17) alone; with a single actuator that cannot
-correct theta1 (its zero dynamics drift, section 4.2), hence the planned swing.
+path respects the torque limit and keeps elbow and tip off the ground, and solves for the
+amplitude that lands in theta1_td (then checks that the foot stays above the ground until t_f).
+The nominal amplitude (the one L_d is computed for) sits a fixed offset past the minimiser of A,
+so that the nominal plan keeps correction authority of both signs. The low end of the interval
+is physical: K1 cannot exceed its straight-arm value, so the rotation cannot be slowed much.
+
+At a lift-off the path's initial theta2 acceleration is the one whose torque gives the free foot
+an upward acceleration (a clean lift-off, DESIGN.md findings); a re-plan in flight starts from
+the acceleration of the path it replaces (continuous torque).
+
+The paper stabilises (17) alone; from a lift-off state off (17) that cannot correct theta1 (on
+h_fl = 0 the torque has no say over theta1), hence the planned swing.
 """
 
 from __future__ import annotations
@@ -428,15 +437,19 @@ class FlightPlanner:
         self.samples = samples
 
     # ------------------------------------------------------------------ pieces
-    def liftoff_acceleration(self, q: np.ndarray, v: np.ndarray) -> float:
-        """theta2ddot whose torque gives the foot the clean lift-off acceleration [rad/s^2].
+    def liftoff_torque(self, q: np.ndarray, v: np.ndarray) -> tuple[float, float]:
+        """(tau [N m], theta2ddot [rad/s^2]) that give the foot the clean lift-off acceleration.
 
         In flight the foot's vertical acceleration and theta2ddot are both affine in tau.
         """
         a0 = self.robot.flight_acceleration(q, v, 0.0)
         a1 = self.robot.flight_acceleration(q, v, 1.0)
         tau = (self.liftoff_foot_acceleration - a0[1]) / (a1[1] - a0[1])
-        return float(a0[3] + (a1[3] - a0[3]) * tau)
+        return float(tau), float(a0[3] + (a1[3] - a0[3]) * tau)
+
+    def liftoff_acceleration(self, q: np.ndarray, v: np.ndarray) -> float:
+        """theta2ddot whose torque gives the foot the clean lift-off acceleration [rad/s^2]."""
+        return self.liftoff_torque(q, v)[1]
 
     def nominal_path(
         self,
@@ -573,7 +586,14 @@ class FlightPlanner:
         q, v = self.robot.check_q(q), self.robot.check_v(v)
         t_f = landing_time(self.robot, q, v, self.theta_td, t, self.maps)
         if theta2ddot is None:
-            theta2ddot = self.liftoff_acceleration(q, v)
+            tau, theta2ddot = self.liftoff_torque(q, v)
+            if abs(tau) > self.torque_bound:
+                raise InfeasibleError(
+                    f"a clean lift-off (foot acceleration {self.liftoff_foot_acceleration} m/s^2"
+                    f" upwards) needs tau = {tau:.2f} N m at this state, beyond the plan's bound "
+                    f"{self.torque_bound:.2f} N m (with tau = 0 the foot accelerates at "
+                    f"{self.robot.flight_acceleration(q, v, 0.0)[1]:.2f} m/s^2)"
+                )
 
         def candidate(fold: float) -> _Candidate:
             return self._evaluate(self.nominal_path(t, q, v, t_f, theta2ddot, fold), t_f, q, v)
