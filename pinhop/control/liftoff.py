@@ -10,8 +10,14 @@ design), :class:`LiftoffController` re-plans from the actual state:
    (11) keeps h = 0 from the start without a high gain (the decoupling |L_g L_f h_lo| is small,
    about 0.05..0.2 / (s^2 N m), so a high gain would need hundreds of N m);
 2. d is chosen by shooting: the stance is predicted on the controller's model up to lam_z = 0
-   and d is solved so that L = L_d at that lift-off (brentq on L - L_d(x_lo)), with L_d the exact
-   momentum of the flight planner's nominal path from that lift-off state.
+   and d is solved so that L = L_d at that lift-off (scan and bisection on L - L_d(x_lo)), with
+   L_d the exact momentum of the flight planner's nominal path from that lift-off state;
+   predicted lift-offs before the end of the blend (not on the line yet) do not count.
+
+Measured limits (default robot with an 80 N m elbow, nominal plan, 20 starts at +-2 deg,
++-0.1 rad/s): the stance is a 0.1 s swing at up to 57 N m and |L_g L_f h_lo| is 0.05..0.4, so the
+lift-off is very sensitive to the start and a single d cannot always correct it; see the closing
+report of issue 3 and ``examples/liftoff.py --perturbed``.
 
 A residual stabilising term -k1 h - k2 hdot corrects model/integration drift. The fixed-d
 baseline (``replan=False``) is plain stabilised output zeroing with d = d_C.
@@ -38,7 +44,7 @@ from pinhop.control.flight_plan import (
     landing_time,
 )
 from pinhop.control.liftoff_plan import LiftoffPlan, default_flight_planner
-from pinhop.errors import ControllerError, PinhopError
+from pinhop.errors import ControllerError, PinhopError, SingularityError
 from pinhop.model import Acrobot
 from pinhop.outputs import (
     BlendReference,
@@ -80,6 +86,7 @@ def predict_liftoff(
     v0: np.ndarray,
     t0: float,
     horizon: float,
+    min_decoupling: float = 1e-3,
 ) -> PredictedLiftoff:
     """Predict the stance under the stabilised output-zeroing torque up to lam_z = 0.
 
@@ -91,6 +98,7 @@ def predict_liftoff(
         v0: start velocity (4,).
         t0: start time [s].
         horizon: longest stance to predict [s].
+        min_decoupling: raise SingularityError where |L_g L_f h| falls below this.
     """
     limit = robot.torque_limit
 
@@ -101,7 +109,13 @@ def predict_liftoff(
         grad = output.jacobian(q, t)
         h_dot = grad @ v + output.dt(q, t)
         free = grad @ dyn.a0 + output.drift(q, v, t)
-        tau = -(free + gains[0] * output.value(q, t) + gains[1] * h_dot) / (grad @ dyn.b)
+        decoupling = grad @ dyn.b
+        if abs(decoupling) < min_decoupling:
+            raise SingularityError(
+                f"predicted stance reaches |L_g L_f h| = {abs(decoupling):.2e} < "
+                f"{min_decoupling} at t={t:.6f} s, q={q}"
+            )
+        tau = -(free + gains[0] * output.value(q, t) + gains[1] * h_dot) / decoupling
         tau = float(np.clip(tau, -limit, limit))
         return dyn.a0 + dyn.b * tau, dyn.lam0 + dyn.lam_b * tau
 
@@ -203,8 +217,8 @@ class LiftoffController:
         plan: LiftoffPlan,
         gains: tuple[float, float] = (400.0, 40.0),
         replan: bool = True,
-        d_window: float = 0.08,
-        scan_points: int = 17,
+        d_window: float = 0.03,
+        scan_points: int = 13,
         blend_fraction: float = 0.5,
         planner: FlightPlanner | None = None,
     ) -> None:
@@ -235,8 +249,9 @@ class LiftoffController:
             end = predict_liftoff(
                 self.robot, self._blended(d, t0, q, v), self.gains, q, v, t0, horizon
             )
-            if end.reason != "liftoff":
-                return math.nan
+            blend_end = t0 + self.blend_fraction * self.plan.arc.duration
+            if end.reason != "liftoff" or end.t < blend_end:
+                return math.nan  # no lift-off, or one before h_lo is back on the line
             desired = exact_momentum(
                 self.robot, end.q, end.v, self.plan.target.theta_td, self.planner
             )
@@ -272,7 +287,7 @@ class LiftoffController:
             return
         k = min(brackets, key=lambda k: abs(grid[k] + grid[k + 1] - 2.0 * self.plan.d))
         (low, f_low), (high, f_high) = (grid[k], values[k]), (grid[k + 1], values[k + 1])
-        for _ in range(30):
+        while high - low > 1e-6:
             middle = 0.5 * (low + high)
             f_middle = self.momentum_miss(middle, t0, q, v)
             if not math.isfinite(f_middle):

@@ -1,0 +1,261 @@
+"""Stance phase of the hopping acrobot (paper section 3): lift-off control, Figs. 3-6.
+
+Plans the lift-off for the paper's target, phi_d = 60 deg and theta_td = (120, -30) deg, which
+is (120, +30) deg in pinhop's convention: t_f(d) over d, d_C, the lift-off state x_lo with the
+exact L_d of the planned flight, and the arc U_dC of the zero dynamics. It then simulates the
+closed loop from the earliest point of U_dC in the Pinocchio hybrid simulation, through the
+lift-off (lam_z = 0) and the hand-over flight to the touchdown. With ``--perturbed N`` it also
+runs N seeded perturbed starts (angles +-2 deg, rates +-0.1 rad/s) with the re-planning
+controller and the fixed-d baseline.
+
+The default robot's 20 N m elbow cannot realise this lift-off (U_d needs 30-70 N m); the
+example uses the same robot with ``--torque-limit`` (default 80 N m).
+
+Writes to ``--out`` (default ``out/``):
+    fig3_flight_time.png   t_f against d, d_C marked (Fig. 3)
+    fig4_com_path.png      the CoM on the line l during the stance (Fig. 4)
+    fig5_momentum.png      L and L_d (if lift-off happened now) over the stance (Fig. 5)
+    fig6_frames.png        stroboscopic frames of the stance and lift-off (Fig. 6)
+    liftoff_summary.json   d_C, x_lo, t_f, L_d, errors, friction, peak torque, perturbed runs
+
+Usage: python examples/liftoff.py --out out/ [--perturbed 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import numpy as np
+from matplotlib.figure import Figure
+
+from pinhop.contact import stance_dynamics
+from pinhop.control.flight_plan import exact_momentum
+from pinhop.control.liftoff import LiftoffController
+from pinhop.control.liftoff_plan import plan_liftoff
+from pinhop.errors import PinhopError
+from pinhop.figures import plot_com_path, plot_frames, save_figure
+from pinhop.model import AcrobotParams, load_acrobot
+from pinhop.simulate import simulate
+
+PHI_D_DEG = 60.0
+THETA_TD_DEG = (120.0, 30.0)  # ours; the paper's (120, -30) deg
+
+
+def _liftoff_metrics(robot, controller, trajectory) -> dict:
+    """Direction, L and L_d at the first lift-off, or the events if there is none."""
+    events = trajectory.events_of("liftoff")
+    if not events:
+        return {"liftoff": False, "events": [e.kind for e in trajectory.events]}
+    event = events[0]
+    velocity = robot.com_velocity(event.q, event.v)
+    momentum = robot.angular_momentum(event.q, event.v)
+    try:
+        desired = exact_momentum(
+            robot, event.q, event.v, controller.plan.target.theta_td, controller.planner
+        )
+    except PinhopError:
+        desired = math.nan
+    return {
+        "liftoff": True,
+        "t": event.t,
+        "direction_error_deg": math.degrees(math.atan2(velocity[1], velocity[0])) - PHI_D_DEG,
+        "momentum": momentum,
+        "desired_momentum": desired,
+        "momentum_error": (momentum - desired) / desired,
+        "d": controller.d,
+    }
+
+
+def _friction(robot, controller, trajectory, t_lo: float) -> dict:
+    """max |lam_x|/lam_z while lam_z >= 5% of the weight; lam_z where mu = 1 first slips."""
+    times = np.concatenate(
+        [np.linspace(0.0, t_lo - 0.01, 200), t_lo - np.geomspace(0.01, 1e-7, 400)]
+    )
+    lam = []
+    for t in times:
+        q, v = trajectory.sample(t)
+        tau = np.clip(controller.torque(t, q, v, "stance"), -robot.torque_limit, robot.torque_limit)
+        lam.append(stance_dynamics(robot, q, v, tau).lam)
+    lam = np.array(lam)
+    weight = robot.total_mass * 9.81
+    loaded = lam[:, 1] >= 0.05 * weight
+    slipping = np.abs(lam[:, 0]) > lam[:, 1]
+    return {
+        "max_ratio_above_5pct_weight": float(np.max(np.abs(lam[loaded, 0]) / lam[loaded, 1])),
+        "lam_z_first_slip_mu1": float(lam[np.argmax(slipping), 1]) if slipping.any() else None,
+        "lam_x_at_liftoff": float(lam[-1, 0]),
+    }
+
+
+def _figures(robot, plan, controller, trajectory, t_lo: float, out: Path) -> list[Path]:
+    stance = trajectory.t <= t_lo
+    q, t = trajectory.q[stance], trajectory.t[stance]
+    paths = []
+
+    fig = Figure(figsize=(6.0, 4.0), layout="constrained")
+    ax = fig.subplots()
+    solved = [p for p in plan.sweep if p.liftoff is not None]
+    ax.plot([p.d for p in solved], [p.t_f for p in solved], "-", color="0.6", label="(13) solved")
+    ok = [p for p in solved if p.feasible]
+    ax.plot([p.d for p in ok], [p.t_f for p in ok], "o", color="C0", label="feasible")
+    bad = [p for p in solved if not p.feasible]
+    ax.plot([p.d for p in bad], [p.t_f for p in bad], "x", color="C3", label="torque/singular")
+    ax.axvline(plan.d, color="C2", linestyle="--", label=f"d_C = {plan.d:.3f} m ({plan.limit})")
+    ax.set_xlabel("d [m]")
+    ax.set_ylabel("t_f [s]")
+    ax.set_title("Fig. 3: flight time against d")
+    ax.legend(fontsize="small")
+    paths.append(save_figure(fig, out / "fig3_flight_time.png"))
+
+    fig = Figure(figsize=(6.0, 4.0), layout="constrained")
+    ax = fig.subplots()
+    plot_com_path(robot, q, ax=ax)
+    foot = q[0, 0]
+    ends = np.array([0.0, 1.2])
+    ax.plot(
+        foot + plan.d + ends * math.cos(plan.target.phi_d),
+        ends * math.sin(plan.target.phi_d),
+        ":",
+        color="C2",
+        label="line l",
+    )
+    ax.plot([foot], [0.0], "ks", label="foot O")
+    ax.legend(fontsize="small")
+    ax.set_title("Fig. 4: CoM during the stance")
+    paths.append(save_figure(fig, out / "fig4_com_path.png"))
+
+    fig = Figure(figsize=(6.0, 4.0), layout="constrained")
+    ax = fig.subplots()
+    momentum = [
+        robot.angular_momentum(qk, vk) for qk, vk in zip(q, trajectory.v[stance], strict=True)
+    ]
+    desired = []
+    for qk, vk in zip(q, trajectory.v[stance], strict=True):
+        try:
+            desired.append(exact_momentum(robot, qk, vk, plan.target.theta_td, controller.planner))
+        except PinhopError:
+            desired.append(math.nan)  # no touchdown in theta_td from this state
+    ax.plot(t, momentum, label="L")
+    ax.plot(t, desired, label="L_d (if lift-off now)")
+    ax.axvline(t_lo, color="0.5", linestyle="--", label="lift-off")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("[kg m^2/s]")
+    ax.set_title("Fig. 5: angular momentum about the CoM")
+    ax.legend(fontsize="small")
+    paths.append(save_figure(fig, out / "fig5_momentum.png"))
+
+    fig = Figure(figsize=(7.0, 4.0), layout="constrained")
+    ax = fig.subplots()
+    plot_frames(robot, q, t=t, count=10, com=True, ax=ax)
+    ax.set_title("Fig. 6: frames of the stance until lift-off")
+    paths.append(save_figure(fig, out / "fig6_frames.png"))
+    return paths
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("out"), help="output folder")
+    parser.add_argument("--torque-limit", type=float, default=80.0, help="elbow limit [N m]")
+    parser.add_argument("--perturbed", type=int, default=0, help="seeded perturbed starts")
+    parser.add_argument("--seed", type=int, default=2026, help="seed of the perturbed starts")
+    args = parser.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    robot = load_acrobot(params=AcrobotParams(torque_limit=args.torque_limit))
+    phi_d = math.radians(PHI_D_DEG)
+    theta_td = tuple(math.radians(x) for x in THETA_TD_DEG)
+
+    print(f"planning: phi_d = {PHI_D_DEG} deg, theta_td = {THETA_TD_DEG} deg (ours)")
+    plan = plan_liftoff(robot, phi_d, theta_td, ds=np.linspace(-0.4, 0.2, 13))
+    x = plan.liftoff
+    print(
+        f"  d_C = {plan.d:.4f} m ({plan.limit}), t_f = {plan.t_f:.4f} s, L_d = "
+        f"{plan.desired_momentum:.4f} kg m^2/s, U_dC {plan.arc.duration:.4f} s ({plan.arc.stop})"
+    )
+
+    print("simulating the nominal stance, lift-off and hand-over flight")
+    controller = LiftoffController(robot, plan, replan=False)
+    q0, v0 = plan.arc.start
+    trajectory = simulate(robot, controller, q0, v0, t_end=plan.arc.duration + plan.t_f + 0.05)
+    nominal = _liftoff_metrics(robot, controller, trajectory)
+    t_lo = nominal["t"]
+    stance = trajectory.t <= t_lo
+    touchdowns = trajectory.events_of("touchdown")
+    print(
+        f"  lift-off after {t_lo:.4f} s: direction error {nominal['direction_error_deg']:.2e} deg, "
+        f"L error {100 * nominal['momentum_error']:.2e} %"
+    )
+
+    print("friction and figures")
+    friction = _friction(robot, controller, trajectory, t_lo)
+    paths = _figures(robot, plan, controller, trajectory, t_lo, args.out)
+
+    perturbed = []
+    if args.perturbed:
+        print(f"perturbed starts: {args.perturbed} seeded, re-planning and fixed-d baseline")
+        rng = np.random.default_rng(args.seed)
+        for k in range(args.perturbed):
+            dq = np.zeros(4)
+            dv = np.zeros(4)
+            dq[2:] = np.radians(rng.uniform(-2.0, 2.0, 2))
+            dv[2:] = rng.uniform(-0.1, 0.1, 2)
+            row = {}
+            for name, replan in (("replan", True), ("baseline", False)):
+                runner = LiftoffController(robot, plan, replan=replan)
+                try:
+                    run = simulate(robot, runner, q0 + dq, v0 + dv, t_end=0.6)
+                    row[name] = _liftoff_metrics(robot, runner, run)
+                except PinhopError as exc:
+                    row[name] = {"liftoff": False, "error": str(exc)}
+            perturbed.append(row)
+            print(f"  start {k}: " + "; ".join(f"{n} {_short(m)}" for n, m in row.items()))
+        for name in ("replan", "baseline"):
+            hits = sum(
+                1
+                for row in perturbed
+                if row[name].get("liftoff")
+                and abs(row[name]["direction_error_deg"]) < 0.5
+                and abs(row[name]["momentum_error"]) < 0.02
+            )
+            print(f"  {name}: {hits}/{len(perturbed)} within 0.5 deg and 2 %")
+
+    summary = {
+        "phi_d_deg": PHI_D_DEG,
+        "theta_td_deg_ours": THETA_TD_DEG,
+        "torque_limit": robot.torque_limit,
+        "d_C": plan.d,
+        "d_C_limit": plan.limit,
+        "x_lo": {"theta_deg": np.degrees(x.q[2:]).tolist(), "theta_dot": x.v[2:].tolist()},
+        "t_f": plan.t_f,
+        "L_d_exact": plan.desired_momentum,
+        "L_d_eq16": x.momentum_eq16,
+        "c_lo_at_liftoff": x.torque,
+        "arc_duration": plan.arc.duration,
+        "arc_stop": plan.arc.stop,
+        "nominal": nominal,
+        "peak_stance_torque": float(np.abs(trajectory.tau[stance]).max()),
+        "touchdown_theta_deg": np.degrees(touchdowns[0].q[2:]).tolist() if touchdowns else None,
+        "friction": friction,
+        "perturbed": perturbed,
+        "figures": [str(p) for p in paths],
+    }
+    (args.out / "liftoff_summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    print(f"wrote {len(paths)} figures and liftoff_summary.json to {args.out}")
+    return summary
+
+
+def _short(metrics: dict) -> str:
+    if not metrics.get("liftoff"):
+        return "no clean lift-off"
+    return (
+        f"dir {metrics['direction_error_deg']:+.3f} deg, L {100 * metrics['momentum_error']:+.2f} %"
+    )
+
+
+if __name__ == "__main__":
+    main()
