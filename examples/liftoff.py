@@ -37,7 +37,7 @@ from matplotlib.figure import Figure
 from pinhop.contact import stance_dynamics
 from pinhop.control.flight_plan import exact_momentum
 from pinhop.control.liftoff import LiftoffController
-from pinhop.control.liftoff_plan import plan_liftoff
+from pinhop.control.liftoff_plan import evaluate_offset, plan_liftoff
 from pinhop.errors import PinhopError
 from pinhop.figures import plot_com_path, plot_frames, save_figure
 from pinhop.model import AcrobotParams, load_acrobot
@@ -93,20 +93,21 @@ def _friction(robot, controller, trajectory, t_lo: float) -> dict:
     }
 
 
-def _figures(robot, plan, controller, trajectory, t_lo: float, out: Path) -> list[Path]:
+def _figures(robot, plan, sweep, controller, trajectory, t_lo: float, out: Path) -> list[Path]:
     stance = trajectory.t <= t_lo
     q, t = trajectory.q[stance], trajectory.t[stance]
     paths = []
 
     fig = Figure(figsize=(6.0, 4.0), layout="constrained")
     ax = fig.subplots()
-    solved = [p for p in plan.sweep if p.liftoff is not None]
+    solved = sorted([p for p in [*plan.sweep, *sweep] if p.liftoff is not None], key=lambda p: p.d)
     ax.plot([p.d for p in solved], [p.t_f for p in solved], "-", color="0.6", label="(13) solved")
     ok = [p for p in solved if p.feasible]
     ax.plot([p.d for p in ok], [p.t_f for p in ok], "o", color="C0", label="feasible")
     bad = [p for p in solved if not p.feasible]
     ax.plot([p.d for p in bad], [p.t_f for p in bad], "x", color="C3", label="torque/singular")
     ax.axvline(plan.d, color="C2", linestyle="--", label=f"d_C = {plan.d:.3f} m ({plan.limit})")
+    ax.plot([plan.d], [plan.t_f], "*", color="C2", markersize=12)
     ax.set_xlabel("d [m]")
     ax.set_ylabel("t_f [s]")
     ax.set_title("Fig. 3: flight time against d")
@@ -164,6 +165,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--torque-limit", type=float, default=80.0, help="elbow limit [N m]")
     parser.add_argument("--perturbed", type=int, default=0, help="seeded perturbed starts")
     parser.add_argument("--seed", type=int, default=2026, help="seed of the perturbed starts")
+    parser.add_argument("--sweep", type=int, default=17, help="offsets of the Fig. 3 sweep")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     robot = load_acrobot(params=AcrobotParams(torque_limit=args.torque_limit))
@@ -191,9 +193,13 @@ def main(argv: list[str] | None = None) -> dict:
         f"L error {100 * nominal['momentum_error']:.2e} %"
     )
 
-    print("friction and figures")
+    print(f"t_f(d) on {args.sweep} offsets around d_C (Fig. 3), friction and figures")
+    sweep = [
+        evaluate_offset(robot, plan.target, float(d), controller.planner, plan.settings)
+        for d in np.linspace(plan.d - 0.05, plan.d + 0.15, args.sweep)
+    ]
     friction = _friction(robot, controller, trajectory, t_lo)
-    paths = _figures(robot, plan, controller, trajectory, t_lo, args.out)
+    paths = _figures(robot, plan, sweep, controller, trajectory, t_lo, args.out)
 
     perturbed = []
     if args.perturbed:
@@ -241,6 +247,11 @@ def main(argv: list[str] | None = None) -> dict:
         "peak_stance_torque": float(np.abs(trajectory.tau[stance]).max()),
         "touchdown_theta_deg": np.degrees(touchdowns[0].q[2:]).tolist() if touchdowns else None,
         "friction": friction,
+        "sweep": [
+            {"d": p.d, "t_f": p.t_f, "peak_torque": p.peak_torque, "limit": p.limit}
+            for p in sorted([*plan.sweep, *sweep], key=lambda p: p.d)
+            if p.liftoff is not None
+        ],
         "perturbed": perturbed,
         "figures": [str(p) for p in paths],
     }

@@ -17,6 +17,7 @@ from pinhop.contact import stance_dynamics
 from pinhop.control.flight_plan import exact_momentum
 from pinhop.control.liftoff import LiftoffController
 from pinhop.control.liftoff_plan import (
+    ARC_STOPS,
     LiftoffTarget,
     PlanSettings,
     ZeroDynamics,
@@ -108,7 +109,7 @@ def test_arc_is_on_the_output_manifold_and_reaches_x_lo(plan):
     arc = plan.arc
     low, high = arc.range
     assert low == 0.0 and high == arc.duration > 0.02
-    assert arc.stop in ("ground", "normal_force", "rest", "singular", "torque")
+    assert arc.stop in ARC_STOPS
     for u in np.linspace(low, high, 7):
         q, v = arc.state(u)
         chi = plan.zero_dynamics.chi(q, v)

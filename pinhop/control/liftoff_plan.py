@@ -67,6 +67,7 @@ from pinhop.model import Acrobot
 from pinhop.outputs import ComElevationOutput, affine_dynamics_full
 
 __all__ = [
+    "ARC_STOPS",
     "Equilibrium",
     "LiftoffArc",
     "LiftoffPlan",
@@ -789,7 +790,7 @@ def _refine(
         if sweep[k].feasible:
             continue
         inside, outside = sweep[best], sweep[k]
-        for _ in range(10):  # bisection towards the limit, to 1/1024 of the grid step
+        for _ in range(8):  # bisection towards the limit, to 1/256 of the grid step
             middle = at(0.5 * (inside.d + outside.d))
             inside, outside = (middle, outside) if middle.feasible else (inside, middle)
         candidates.append((inside, outside.limit))
