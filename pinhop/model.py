@@ -68,7 +68,7 @@ class AcrobotParams:
     c2: float = 0.5
     I1: float = 1.0 / 12.0
     I2: float = 1.0 / 12.0
-    torque_limit: float = 20.0
+    torque_limit: float = 80.0
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():

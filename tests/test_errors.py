@@ -86,14 +86,14 @@ def test_elbow_of_wrong_type(tmp_path, kind):
 
 
 def test_elbow_without_effort_limit(tmp_path):
-    text = edit('effort="20.0" ', "")
+    text = edit('effort="80.0" ', "")
     with pytest.raises(ModelError, match=r"no <limit effort=\.\.\.>"):
         load_acrobot(write_urdf(tmp_path, text))
 
 
 @pytest.mark.parametrize("effort", ["-3", "0", "nan", "strong"])
 def test_elbow_effort_not_positive(tmp_path, effort):
-    text = edit('effort="20.0"', f'effort="{effort}"')
+    text = edit('effort="80.0"', f'effort="{effort}"')
     with pytest.raises(ModelError, match=rf"effort='{effort}', expected a finite torque limit > 0"):
         load_acrobot(write_urdf(tmp_path, text))
 

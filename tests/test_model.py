@@ -72,7 +72,7 @@ def test_params_read_back_from_urdf_equal_defaults():
     for name, value in asdict(AcrobotParams()).items():
         assert math.isclose(getattr(robot.params, name), value, rel_tol=1e-14), name
     assert robot.total_mass == pytest.approx(2.0, rel=1e-15)
-    assert robot.torque_limit == 20.0
+    assert robot.torque_limit == 80.0
     assert robot.model.nq == robot.model.nv == 4
 
 
