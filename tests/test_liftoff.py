@@ -189,7 +189,7 @@ def test_nominal_liftoff_meets_a_b_and_hands_over_cleanly(robot, plan, nominal):
     liftoff, mask = _first_stance(trajectory)
     assert kinds[0] == "liftoff"  # found by lam_z = 0, not by a timer
     assert abs(trajectory.lam[mask][-1, 1]) < 1e-6
-    assert np.all(trajectory.lam[mask][:-1, 1] > 0.0)
+    assert np.all(trajectory.lam[trajectory.t < liftoff.t - 1e-9, 1] > 0.0)
     velocity = robot.com_velocity(liftoff.q, liftoff.v)
     direction = math.degrees(math.atan2(velocity[1], velocity[0]))
     momentum = robot.angular_momentum(liftoff.q, liftoff.v)
