@@ -48,6 +48,7 @@ PHASES = ("stance", "flight")
 _GROUND_TOL = 1e-9  # [m] foot height accepted as "on the ground" at a stance start
 _HYSTERESIS_Z = 1e-12  # [m] shift of the touchdown surface right after a lift-off
 _HYSTERESIS_LAM = 1e-9  # [N] shift of the lift-off surface right after a touchdown
+_IDEAL_MARGIN = 1e12  # [N] friction margin reported while the contact is ideal (mu(t) = inf)
 
 
 class Controller(Protocol):
@@ -203,7 +204,9 @@ class Trajectory:
 class _PhaseDynamics:
     """Right-hand side and event functions of one phase, with the controller in the loop."""
 
-    def __init__(self, robot: Acrobot, controller: Controller, phase: str, mu: float):
+    def __init__(
+        self, robot: Acrobot, controller: Controller, phase: str, mu: Callable[[float], float]
+    ):
         self.robot = robot
         self.controller = controller
         self.phase = phase
@@ -263,7 +266,9 @@ def _terminal(direction: float) -> Callable[[Callable], Callable]:
     return mark
 
 
-def _event_functions(dyn: _PhaseDynamics, on_surface: bool) -> tuple[list[Callable], list[str]]:
+def _event_functions(
+    dyn: _PhaseDynamics, on_surface: bool, friction_is_ideal: bool
+) -> tuple[list[Callable], list[str]]:
     """Event functions of a phase and their kinds."""
     robot = dyn.robot
 
@@ -296,29 +301,36 @@ def _event_functions(dyn: _PhaseDynamics, on_surface: bool) -> tuple[list[Callab
 
     funs.append(normal_force)
     kinds.append("liftoff")
-    if math.isfinite(dyn.mu):
+    if not friction_is_ideal:
         mu = dyn.mu
 
         @_terminal(-1.0)
         def cone_forward(t: float, y: np.ndarray) -> float:
-            lam = dyn.lam(t, y)
-            return float(mu * lam[1] - lam[0])
+            lam, mu_t = dyn.lam(t, y), mu(t)
+            return _IDEAL_MARGIN if math.isinf(mu_t) else float(mu_t * lam[1] - lam[0])
 
         @_terminal(-1.0)
         def cone_backward(t: float, y: np.ndarray) -> float:
-            lam = dyn.lam(t, y)
-            return float(mu * lam[1] + lam[0])
+            lam, mu_t = dyn.lam(t, y), mu(t)
+            return _IDEAL_MARGIN if math.isinf(mu_t) else float(mu_t * lam[1] + lam[0])
 
         funs += [cone_forward, cone_backward]
         kinds += ["slip", "slip"]
     return funs, kinds
 
 
-def _check_start(robot: Acrobot, q0: np.ndarray, v0: np.ndarray, phase: str, mu: float) -> None:
+def _friction(mu: float | Callable[[float], float]) -> Callable[[float], float]:
+    """mu as a function of time, checked where it is a constant."""
+    if callable(mu):
+        return mu
+    if not (isinstance(mu, (int, float)) and mu > 0):
+        raise StateError(f"mu={mu!r}, expected a friction coefficient > 0 (or math.inf)")
+    return lambda t: float(mu)
+
+
+def _check_start(robot: Acrobot, q0: np.ndarray, v0: np.ndarray, phase: str) -> None:
     if phase not in PHASES:
         raise StateError(f"phase={phase!r}, expected one of {PHASES}")
-    if not (mu > 0):
-        raise StateError(f"mu={mu}, expected a friction coefficient > 0 (or math.inf)")
     points = robot.points(q0)
     if phase == "stance":
         if abs(q0[1]) > _GROUND_TOL:
@@ -342,7 +354,7 @@ def simulate(
     v0: np.ndarray,
     t_end: float,
     phase: str = "stance",
-    mu: float = math.inf,
+    mu: float | Callable[[float], float] = math.inf,
     rtol: float = 1e-10,
     atol: float = 1e-10,
     max_step: float = 0.01,
@@ -358,7 +370,9 @@ def simulate(
         v0: initial velocity (4,); in stance the foot must be at rest.
         t_end: final time [s] (the run starts at t = 0).
         phase: "stance" or "flight".
-        mu: friction coefficient of the stance phases (inf: ideal no-slip contact).
+        mu: friction coefficient of the stance phases (inf: ideal no-slip contact), or a
+            function of time giving it (a gait runs its lift-off stance with the ideal
+            contact and its touchdown phases with finite friction).
         rtol: relative tolerance of DOP853.
         atol: absolute tolerance of DOP853.
         max_step: largest step [s] (bounds missed event crossings).
@@ -372,7 +386,9 @@ def simulate(
     v = robot.check_v(v0).copy()
     if not (math.isfinite(t_end) and t_end > 0):
         raise StateError(f"t_end={t_end}, expected a finite time > 0 [s]")
-    _check_start(robot, q, v, phase, mu)
+    _check_start(robot, q, v, phase)
+    friction = _friction(mu)
+    friction_is_ideal = not callable(mu) and math.isinf(mu)
     if phase == "stance":
         v[:2] = 0.0
     on_event = getattr(controller, "on_event", None)
@@ -383,8 +399,8 @@ def simulate(
     segments: list[_Segment] = []
     t, on_surface = 0.0, False
     while True:
-        dyn = _PhaseDynamics(robot, controller, phase, mu)
-        funs, kinds = _event_functions(dyn, on_surface)
+        dyn = _PhaseDynamics(robot, controller, phase, friction)
+        funs, kinds = _event_functions(dyn, on_surface, friction_is_ideal)
         y0 = np.concatenate([q, v])
         sol = solve_ivp(
             dyn.rhs,
@@ -413,7 +429,7 @@ def simulate(
         t = t_hit
         q, v = ys_hit[:4].copy(), ys_hit[4:].copy()
         kind = kinds[k_hit]
-        event, next_phase = _handle_event(robot, dyn, kind, t, q, v, mu)
+        event, next_phase = _handle_event(robot, dyn, kind, t, q, v, friction(t))
         events.append(event)
         if progress is not None:
             progress(f"t = {t:8.4f} s  {event.kind:<22s} {phase} -> {next_phase or 'stop'}")

@@ -190,3 +190,19 @@ def test_bad_starts_raise(robot):
         simulate(robot, Passive(), np.array([0, 0, -0.3, 0.0]), np.zeros(4), 0.1)
     with pytest.raises(StateError, match="t_end"):
         simulate(robot, Passive(), q_air, np.zeros(4), -1.0, phase="flight")
+
+
+def test_friction_as_a_function_of_time(robot):
+    # ideal contact for the first 0.1 s, then mu = 0.3: the slip comes only after the switch
+    q0 = np.array([0.0, 0.0, math.pi / 4, 0.0])
+    constant = simulate(robot, Passive(), q0, np.zeros(4), 5.0, phase="stance", mu=0.3)
+    t_slip = constant.events[-1].t
+    switch = t_slip + 0.05
+
+    def mu(t: float) -> float:
+        return math.inf if t < switch else 0.3
+
+    traj = simulate(robot, Passive(), q0, np.zeros(4), 5.0, phase="stance", mu=mu)
+    assert traj.events[-1].kind == "slip"
+    assert traj.events[-1].t == pytest.approx(switch, abs=2e-3)
+    assert traj.events[-1].info["mu"] == 0.3
