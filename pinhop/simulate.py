@@ -137,6 +137,25 @@ class Trajectory:
         self.phase = samples["phase"]
         self.events = events
         self._segments = segments
+        self.final: tuple[str, np.ndarray, np.ndarray] = (
+            str(self.phase[-1]),
+            self.q[-1].copy(),
+            self.v[-1].copy(),
+        )
+        """(phase, q, v) from which the motion goes on (after the impact, for a touchdown)."""
+
+    @classmethod
+    def concatenate(cls, parts: list[Trajectory]) -> Trajectory:
+        """One trajectory of consecutive runs (each starting where the previous one ended)."""
+        if not parts:
+            raise ValueError("no trajectories to concatenate")
+        names = ("t", "q", "v", "a", "tau", "tau_saturated", "lam", "phase")
+        samples = {n: np.concatenate([getattr(p, n) for p in parts]) for n in names}
+        events = [e for p in parts for e in p.events]
+        segments = [s for p in parts for s in p._segments]
+        whole = cls(samples, events, segments)
+        whole.final = parts[-1].final
+        return whole
 
     @property
     def t_end(self) -> float:
@@ -360,6 +379,8 @@ def simulate(
     max_step: float = 0.01,
     max_events: int = 100,
     progress: Callable[[str], None] | None = None,
+    t0: float = 0.0,
+    stop_after: tuple[str, ...] = (),
 ) -> Trajectory:
     """Simulate the hopping acrobot from (q0, v0) in ``phase`` until t_end or a stopping event.
 
@@ -368,7 +389,7 @@ def simulate(
         controller: object with ``torque(t, q, v, phase)``, optionally ``on_event(event)``.
         q0: initial configuration (4,); in stance the foot must be on the ground (z = 0).
         v0: initial velocity (4,); in stance the foot must be at rest.
-        t_end: final time [s] (the run starts at t = 0).
+        t_end: final time [s].
         phase: "stance" or "flight".
         mu: friction coefficient of the stance phases (inf: ideal no-slip contact), or a
             function of time giving it (a gait runs its lift-off stance with the ideal
@@ -378,14 +399,19 @@ def simulate(
         max_step: largest step [s] (bounds missed event crossings).
         max_events: cap on hybrid events; reaching it raises SimulationError (Zeno guard).
         progress: called with one line per event, e.g. ``print``.
+        t0: initial time [s] (to continue a run).
+        stop_after: event kinds after which the run ends once the event is handled (e.g.
+            ``("touchdown",)``: the impact is applied and ``Trajectory.final`` holds the
+            post-impact state, from which another run can continue).
 
     Returns:
-        The :class:`Trajectory`; it ends at t_end or at a slip, fall or inconsistent event.
+        The :class:`Trajectory`; it ends at t_end, after a ``stop_after`` event, or at a slip,
+        fall or inconsistent event.
     """
     q = robot.check_q(q0).copy()
     v = robot.check_v(v0).copy()
-    if not (math.isfinite(t_end) and t_end > 0):
-        raise StateError(f"t_end={t_end}, expected a finite time > 0 [s]")
+    if not (math.isfinite(t0) and math.isfinite(t_end) and t_end > t0):
+        raise StateError(f"t_end={t_end}, expected a finite time > t0={t0} [s]")
     _check_start(robot, q, v, phase)
     friction = _friction(mu)
     friction_is_ideal = not callable(mu) and math.isinf(mu)
@@ -397,7 +423,7 @@ def simulate(
     }
     events: list[Event] = []
     segments: list[_Segment] = []
-    t, on_surface = 0.0, False
+    t, on_surface = float(t0), False
     while True:
         dyn = _PhaseDynamics(robot, controller, phase, friction)
         funs, kinds = _event_functions(dyn, on_surface, friction_is_ideal)
@@ -445,11 +471,13 @@ def simulate(
         if next_phase == "stance":
             q[1], v = 0.0, event.info["v_plus"].copy()
         phase, on_surface = next_phase, True
-        if t >= t_end:
+        if t >= t_end or event.kind in stop_after:
             break
     samples = {k: np.array(val) for k, val in logs.items()}
     samples["phase"] = np.array(logs["phase"], dtype=str)
-    return Trajectory(samples, events, segments)
+    traj = Trajectory(samples, events, segments)
+    traj.final = (phase, q.copy(), v.copy())
+    return traj
 
 
 def _log_samples(

@@ -206,3 +206,20 @@ def test_friction_as_a_function_of_time(robot):
     assert traj.events[-1].kind == "slip"
     assert traj.events[-1].t == pytest.approx(switch, abs=2e-3)
     assert traj.events[-1].info["mu"] == 0.3
+
+
+def test_run_stopped_after_touchdown_continues_from_post_impact_state(robot):
+    q0, v0 = np.array([0.0, 0.3, 1.3, 1.0]), np.array([0.3, 0.0, 0.5, 0.0])
+    whole = simulate(robot, Passive(), q0, v0, 1.0, phase="flight")
+    first = simulate(robot, Passive(), q0, v0, 1.0, phase="flight", stop_after=("touchdown",))
+    assert [e.kind for e in first.events] == ["touchdown"]
+    phase, q, v = first.final
+    touchdown = first.events[0]
+    assert phase == "stance" and q[1] == 0.0
+    assert np.array_equal(v, touchdown.info["v_plus"])
+    rest = simulate(robot, Passive(), q, v, 1.0, phase=phase, t0=touchdown.t)
+    joined = Trajectory.concatenate([first, rest])
+    assert [e.kind for e in joined.events] == [e.kind for e in whole.events]
+    assert joined.events[-1].t == pytest.approx(whole.events[-1].t, abs=1e-9)
+    ts = np.linspace(0.0, min(joined.t_end, whole.t_end), 50)
+    assert np.abs(joined.sample(ts)[0] - whole.sample(ts)[0]).max() < 1e-8
