@@ -136,12 +136,16 @@ def test_flight_rotation_is_affine_in_L_and_matches_quadrature(robot, planner):
 
 def test_path_meets_its_boundary_conditions():
     path = Theta2Path.plan(0.2, 0.5, (-1.1, 12.7, 40.0), 0.52, fold=0.8)
-    assert np.allclose([v for v in path(0.2)], (-1.1, 12.7, 40.0), atol=1e-9)
+    assert np.allclose(path(0.2), (-1.1, 12.7, 40.0), atol=1e-9)
     assert np.allclose(path(0.5), (0.52, 0.0, 0.0), atol=1e-9)
     assert np.allclose(path(0.7), (0.52, 0.0, 0.0))
-    value, rate, accel = path.evaluate(np.linspace(0.2, 0.5, 2001))
-    assert np.allclose(np.gradient(value, 0.3 / 2000)[5:-5], rate[5:-5], atol=1e-4)
-    assert np.allclose(np.gradient(rate, 0.3 / 2000)[5:-5], accel[5:-5], atol=1e-2)
+    t = np.linspace(0.21, 0.49, 57)
+    step = 1e-6
+    _, rate, accel = path.evaluate(t)
+    plus, minus = path.evaluate(t + step), path.evaluate(t - step)
+    assert np.allclose((plus[0] - minus[0]) / (2 * step), rate, atol=1e-6 * np.abs(rate).max())
+    assert np.allclose((plus[1] - minus[1]) / (2 * step), accel, atol=1e-6 * np.abs(accel).max())
+    assert all(np.allclose(path(float(tk)), path.evaluate(tk)) for tk in t)
 
 
 def test_landing_time_puts_the_foot_on_the_ground_in_theta_td(robot, liftoff):
@@ -203,7 +207,7 @@ def test_unreachable_posture_is_a_clear_error(robot, planner, liftoff):
 
 def test_liftoff_needing_too_much_torque_is_a_clear_error(robot, liftoff):
     q0, v0 = liftoff
-    demanding = FlightPlanner(robot, THETA_TD, liftoff_foot_acceleration=60.0)
+    demanding = FlightPlanner(robot, THETA_TD, liftoff_foot_acceleration=500.0)
     with pytest.raises(InfeasibleError, match="a clean lift-off"):
         demanding.plan(0.0, q0, v0)
 

@@ -17,8 +17,9 @@ the lift-off planner is one division, :func:`exact_momentum` (the paper's (16) t
 theta_td for the whole flight and is only an approximation).
 
 The path family (:class:`Theta2Path`) is a quintic from the current (theta2, theta2dot,
-theta2ddot) to (theta2_td, 0, 0) at the switch time t_s, plus a fold bump ``a * 64 s^3 (1-s)^3``
-(zero value, rate and acceleration at both ends, peak ``a`` [rad] at mid-manoeuvre), then the
+theta2ddot) to (theta2_td, 0, 0) at the switch time t_s, plus a fold bump ``a s^5 (1-s)^3 / max``
+(zero value, rate and acceleration at both ends, peak ``a`` [rad] at s = 5/8, late enough not
+to pull the just-lifted foot back to the ground), then the
 hold theta2 = theta2_td until t_f: the last part is the zero dynamics of h_fl = theta2 - theta2_td,
 the paper's reference (17). The bump amplitude ``a`` is the one planning parameter: the planner
 (:class:`FlightPlanner`) finds the interval of theta1(t_f) reachable over the amplitudes whose
@@ -213,7 +214,9 @@ def landing_time(
     return t + duration
 
 
-_BUMP = 64.0 * np.array([0.0, 0.0, 0.0, 1.0, -3.0, 3.0, -1.0])  # 64 s^3 (1-s)^3, peak 1 at s=1/2
+# the fold bump s^5 (1-s)^3 / max, peak 1 at s = 5/8: zero value, rate and acceleration at both
+# ends, and late enough that the swing does not pull the just-lifted foot back to the ground
+_BUMP = (16777216.0 / 84375.0) * np.array([0.0, 0.0, 0.0, 0.0, 0.0, 1.0, -3.0, 3.0, -1.0])
 
 
 def _horner(coefficients: tuple[float, ...], s: float) -> float:
@@ -267,7 +270,8 @@ class Theta2Path:
         # end conditions p(1) = theta2_td, p'(1) = p''(1) = 0 for p = sum c_k s^k
         rhs = np.array([theta2_td - p0 - p1 - p2 / 2.0, -p1 - p2, -p2])
         high = np.linalg.solve(np.array([[1, 1, 1], [3, 4, 5], [6, 12, 20]], float), rhs)
-        quintic = np.array([p0, p1, p2 / 2.0, *high, 0.0])
+        quintic = np.zeros(_BUMP.size)
+        quintic[:6] = (p0, p1, p2 / 2.0, *high)
         coefficients = tuple(map(float, quintic + fold * _BUMP))
         return cls(float(t0), float(t_s), coefficients, float(fold), float(theta2_td))
 
@@ -412,7 +416,7 @@ class FlightPlanner:
         theta_td: tuple[float, float],
         hold_fraction: float = 0.25,
         nominal_fold: float | None = None,
-        fold_offset: float = 0.9,
+        fold_offset: float = 1.0,
         fold_range: tuple[float, float] = (-2.5, 2.5),
         torque_margin: float = 0.8,
         liftoff_foot_acceleration: float = 3.0,
