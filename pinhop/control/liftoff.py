@@ -14,10 +14,12 @@ design), :class:`LiftoffController` re-plans from the actual state:
    L_d the exact momentum of the flight planner's nominal path from that lift-off state;
    predicted lift-offs before the end of the blend (not on the line yet) do not count.
 
-Measured limits (default robot with an 80 N m elbow, nominal plan, 20 starts at +-2 deg,
-+-0.1 rad/s): the stance is a 0.1 s swing at up to 57 N m and |L_g L_f h_lo| is 0.05..0.4, so the
-lift-off is very sensitive to the start and a single d cannot always correct it; see the closing
-report of issue 3 and ``examples/liftoff.py --perturbed``.
+Measured limits (default robot with an 80 N m elbow, nominal plan, 20 seeded starts at +-2 deg,
++-0.1 rad/s, ``examples/liftoff.py --perturbed 20``): re-planning meets 0.5 deg and 2 % in 6 of
+20, the fixed-d baseline in 0 of 20. The stance is a 0.1 s swing at up to 57 N m with
+|L_g L_f h_lo| of 0.05..0.4, so the lift-off state is very sensitive to the start; where no d
+in the window gives L = L_d (the start lifts off early with too much L) the controller keeps
+the baseline. A transverse stabilisation of the arc is the natural next step.
 
 A residual stabilising term -k1 h - k2 hdot corrects model/integration drift. The fixed-d
 baseline (``replan=False``) is plain stabilised output zeroing with d = d_C.

@@ -43,6 +43,13 @@ that jumps to theta2_td at lift-off and is held.
 U_dC (14) is integrated backward in time from x_lo on the zero dynamics, in (s, p1), until a
 link reaches the ground, lam_z reaches 0, the robot comes to rest, |L_g L_f h| falls below the
 singular margin or |c_lo| reaches the torque limit (:class:`LiftoffArc`).
+
+Measured on the default robot (1 kg, 1 m uniform links) for phi_d = 60 deg, theta_td = (120,
++30) deg: (13) has one physical solution per d for d in about [-0.265, -0.12] m (branch +1,
+theta2 near -115 deg, theta2dot near 13 rad/s); t_f grows towards the singular set, so d_C sits
+on the singular margin (about -0.237 m, t_f = 0.567 s, L_d = 1.72 kg m^2/s); U_dC is a 0.1 s
+swing that starts with the tip near the ground, and needs |c_lo| of 28..90 N m along it, above
+the URDF's 20 N m: :func:`plan_liftoff` then raises InfeasibleError.
 """
 
 from __future__ import annotations
