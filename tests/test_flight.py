@@ -32,7 +32,7 @@ from pinhop.control.flight_plan import (
     landing_time,
 )
 from pinhop.errors import InfeasibleError, PlanningError
-from pinhop.model import load_acrobot
+from pinhop.model import AcrobotParams, load_acrobot
 from pinhop.simulate import simulate
 
 THETA_TD = (math.radians(120.0), math.radians(30.0))  # the paper's (120, -30) deg
@@ -370,3 +370,20 @@ def test_compare_with_the_paper(robot, nominal_run):
     )
     assert 0.3 < plan.t_f < 0.71
     assert 0.0 < plan.momentum < 2.41
+
+
+def test_replanning_absorbs_a_model_mismatch(robot, liftoff):
+    """The controller's model has a 5 % heavier link 2 than the simulated robot."""
+    q0, v0 = liftoff
+    model = load_acrobot(params=AcrobotParams(m2=1.05, torque_limit=robot.torque_limit))
+    errors = {}
+    for name, period in (("re-planning", 0.01), ("no re-planning", math.inf)):
+        controller = FlightController(
+            model, THETA_TD, FlightPlanner(model, THETA_TD), check_period=period, strict=False
+        )
+        traj = _flight(robot, controller, q0, v0, 0.6)
+        touchdown = traj.events_of("touchdown")[0]
+        errors[name] = np.degrees(touchdown.q[2:] - np.array(THETA_TD))
+        print(f"\nmodel m2 +5 %, {name}: {len(controller.plans)} plans, error {errors[name]} deg")
+    assert np.abs(errors["re-planning"]).max() < 0.3
+    assert np.abs(errors["no re-planning"]).max() > 1.0

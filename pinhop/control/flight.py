@@ -92,7 +92,8 @@ class FlightController:
     call after a lift-off it plans from the actual state (the first torque gives the foot the
     planner's clean lift-off acceleration); every ``check_period`` it predicts theta1(t_f) and
     t_f from the current state and re-plans when they drift by more than the tolerances. After
-    touchdown (stance) it holds theta2_td by PD until another controller takes over.
+    touchdown (stance) it holds theta2_td by PD until another controller takes over. A re-plan
+    that finds no feasible path keeps the current plan (the reason is kept in ``replan_errors``).
 
     Args:
         robot: the acrobot (its model is the controller's model).
@@ -132,6 +133,7 @@ class FlightController:
         self.min_replan_time = min_replan_time
         self.strict = strict
         self.plans: list[FlightPlan] = []
+        self.replan_errors: list[tuple[float, str]] = []
         self._flight: list[tuple[FlightPlan, JointOutput]] = []
         self._next_check = -math.inf
         self._stance_hold = PDHoldController(self.theta_td[1])
@@ -197,7 +199,10 @@ class FlightController:
             abs(theta1_f - self.plan.theta1_f) > self.angle_tolerance
             or abs(t_f - self.plan.t_f) > self.time_tolerance
         ):
-            self._replan(t, q, v, self.plan.path(t)[2], False)
+            try:
+                self._replan(t, q, v, self.plan.path(t)[2], False)
+            except InfeasibleError as exc:  # keep flying the current plan
+                self.replan_errors.append((t, str(exc)))
 
     def _replan(
         self, t: float, q: np.ndarray, v: np.ndarray, theta2ddot: float | None, strict: bool
