@@ -20,14 +20,12 @@ import json
 import math
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
 from pinhop.control.flight import FlightController, PDHoldController, flight_reference
 from pinhop.control.flight_plan import FlightPlanner, ballistic_liftoff_state
+from pinhop.figures import plot_frames, save_figure
 from pinhop.model import load_acrobot
 from pinhop.simulate import simulate
 
@@ -43,7 +41,8 @@ def _touchdown(traj):
 def _figure_angles(traj, baseline, plan, reference, theta_td, path: Path) -> None:
     flight = traj.phase == "flight"
     base = baseline.phase == "flight"
-    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
+    figure = Figure(figsize=(7, 6), layout="constrained")
+    axes = figure.subplots(2, 1, sharex=True)
     t17 = np.linspace(plan.path.t_s, plan.t_f, 20)
     theta17, _ = reference(t17)
     for k, ax in enumerate(axes):
@@ -64,32 +63,16 @@ def _figure_angles(traj, baseline, plan, reference, theta_td, path: Path) -> Non
         ax.legend(fontsize=7)
     axes[1].set_xlabel("time since lift-off [s]")
     axes[0].set_title("Fig. 7: configuration variables in flight (theta2 in pinhop's sign)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(figure, path)
 
 
 def _figure_frames(robot, traj, path: Path, frames: int = 9) -> None:
-    flight = np.flatnonzero(traj.phase == "flight")
-    t = traj.t[flight]
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    com = np.array([robot.com(traj.q[k]) for k in flight])
-    ax.plot(com[:, 0], com[:, 1], "k--", lw=1, label="CoM parabola")
-    qs, _ = traj.sample(np.linspace(t[0], t[-1], frames))
-    for k, q in enumerate(qs):
-        points = robot.points(q)
-        shade = 0.25 + 0.75 * k / (frames - 1)
-        ax.plot(points[:, 0], points[:, 1], "-o", color=(0.1, 0.3, 0.8, shade), ms=3)
-        ax.plot(*robot.com(q), "x", color="k", ms=5)
-    ax.axhline(0.0, color="0.3", lw=1)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("z [m]")
-    ax.set_title("Fig. 8: frames in flight (lift-off pale, touchdown dark)")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    flight = traj.phase == "flight"
+    figure = Figure(figsize=(8, 4.5), layout="constrained")
+    ax = figure.subplots()
+    plot_frames(robot, traj.q[flight], t=traj.t[flight], count=frames, com=True, ax=ax)
+    ax.set_title("Fig. 8: frames in flight with the CoM parabola (later frames darker)")
+    save_figure(figure, path)
 
 
 def main(argv: list[str] | None = None) -> dict:
