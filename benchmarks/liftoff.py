@@ -12,7 +12,7 @@ import numpy as np
 
 from pinhop.control.liftoff import LiftoffController
 from pinhop.control.liftoff_plan import evaluate_offset, plan_liftoff
-from pinhop.model import AcrobotParams, load_acrobot
+from pinhop.model import load_acrobot
 
 
 def median_us(fun, repeats: int) -> float:
@@ -25,7 +25,7 @@ def median_us(fun, repeats: int) -> float:
 
 
 def main() -> None:
-    robot = load_acrobot(params=AcrobotParams(torque_limit=80.0))
+    robot = load_acrobot()
     phi_d, theta_td = math.radians(60.0), (math.radians(120.0), math.radians(30.0))
     start = time.perf_counter()
     plan = plan_liftoff(robot, phi_d, theta_td, ds=np.linspace(-0.4, 0.2, 13))

@@ -8,8 +8,8 @@ lift-off (lam_z = 0) and the hand-over flight to the touchdown. With ``--perturb
 runs N seeded perturbed starts (angles +-2 deg, rates +-0.1 rad/s) with the re-planning
 controller and the fixed-d baseline.
 
-The default robot's 20 N m elbow cannot realise this lift-off (U_d needs 30-70 N m); the
-example uses the same robot with ``--torque-limit`` (default 80 N m).
+U_d needs 30-70 N m of elbow torque: a 20 N m elbow cannot realise this lift-off (the default
+robot has 80 N m; ``--torque-limit`` overrides it).
 
 Writes to ``--out`` (default ``out/``):
     fig3_flight_time.png   t_f against d, d_C marked (Fig. 3)
@@ -162,13 +162,17 @@ def _figures(robot, plan, sweep, controller, trajectory, t_lo: float, out: Path)
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("out"), help="output folder")
-    parser.add_argument("--torque-limit", type=float, default=80.0, help="elbow limit [N m]")
+    parser.add_argument("--torque-limit", type=float, default=None, help="elbow limit [N m]")
     parser.add_argument("--perturbed", type=int, default=0, help="seeded perturbed starts")
     parser.add_argument("--seed", type=int, default=2026, help="seed of the perturbed starts")
     parser.add_argument("--sweep", type=int, default=17, help="offsets of the Fig. 3 sweep")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    robot = load_acrobot(params=AcrobotParams(torque_limit=args.torque_limit))
+    robot = (
+        load_acrobot()
+        if args.torque_limit is None
+        else load_acrobot(params=AcrobotParams(torque_limit=args.torque_limit))
+    )
     phi_d = math.radians(PHI_D_DEG)
     theta_td = tuple(math.radians(x) for x in THETA_TD_DEG)
 

@@ -1,9 +1,8 @@
 """Stance lift-off (paper section 3): zero dynamics, lift-off conditions, d_C, U_dC, closed loop.
 
 The nominal target is the paper's: phi_d = 60 deg and theta_td = (120 deg, -30 deg) in the
-paper's sign of theta2, (120 deg, +30 deg) in ours. On the default robot (20 N m) the fixed-d
-lift-off needs about 30-70 N m on U_d (see test_default_torque_limit_is_too_small); the closed
-loop tests use the same robot with an 80 N m elbow.
+paper's sign of theta2, (120 deg, +30 deg) in ours. The fixed-d lift-off needs about 30-70 N m
+on U_d (see test_a_20_n_m_elbow_is_too_small); the tests use the default robot (80 N m elbow).
 """
 
 from __future__ import annotations
@@ -37,7 +36,7 @@ DS = np.linspace(-0.4, 0.2, 13)
 
 @pytest.fixture(scope="module")
 def robot():
-    return load_acrobot(params=AcrobotParams(torque_limit=80.0))
+    return load_acrobot()
 
 
 @pytest.fixture(scope="module")
@@ -249,8 +248,8 @@ def test_friction_needed_by_the_stance(robot, nominal):
     assert lam[-1, 0] == pytest.approx(-weight / math.tan(PHI_D), rel=1e-3)
 
 
-def test_default_torque_limit_is_too_small():
-    robot = load_acrobot()
+def test_a_20_n_m_elbow_is_too_small():
+    robot = load_acrobot(params=AcrobotParams(torque_limit=20.0))
     with pytest.raises(InfeasibleError, match=r"need \|c_lo\| up to"):
         plan_liftoff(robot, PHI_D, THETA_TD, ds=DS)
 

@@ -14,7 +14,7 @@ design), :class:`LiftoffController` re-plans from the actual state:
    L_d the exact momentum of the flight planner's nominal path from that lift-off state;
    predicted lift-offs before the end of the blend (not on the line yet) do not count.
 
-Measured limits (default robot with an 80 N m elbow, nominal plan, 20 seeded starts at +-2 deg,
+Measured limits (default robot, 80 N m elbow, nominal plan, 20 seeded starts at +-2 deg,
 +-0.1 rad/s, ``examples/liftoff.py --perturbed 20``): re-planning meets 0.5 deg and 2 % in 6 of
 20, the fixed-d baseline in 0 of 20. The stance is a 0.1 s swing at up to 57 N m with
 |L_g L_f h_lo| of 0.05..0.4, so the lift-off state is very sensitive to the start; where no d

@@ -49,7 +49,8 @@ Measured on the default robot (1 kg, 1 m uniform links) for phi_d = 60 deg, thet
 theta2 near -115 deg, theta2dot near 13 rad/s); t_f grows towards the singular set, so d_C sits
 on the singular margin (about -0.237 m, t_f = 0.567 s, L_d = 1.72 kg m^2/s); U_dC is a 0.1 s
 swing that starts with the tip near the ground, and needs |c_lo| of 28..90 N m along it, above
-the URDF's 20 N m: :func:`plan_liftoff` then raises InfeasibleError.
+a 20 N m elbow (:func:`plan_liftoff` then raises InfeasibleError); the default URDF's limit
+is 80 N m.
 """
 
 from __future__ import annotations
