@@ -18,6 +18,7 @@ from pinhop.control.flight_plan import (
     flight_rotation,
 )
 from pinhop.model import load_acrobot
+from pinhop.simulate import simulate
 
 
 def median_us(fun, repeats: int) -> float:
@@ -36,14 +37,14 @@ def main() -> None:
     bracket = (math.radians(-70.0), math.radians(-60.0))
     q0, v0 = ballistic_liftoff_state(robot, math.pi / 2, 2.5, math.radians(60.0), bracket, planner)
     controller = FlightController(robot, theta_td, planner)
-    controller.torque(0.0, q0, v0, "flight")  # first plan
-    plan = controller.plan
     t = 0.1
-    q = q0 + 0.1 * v0
-    q[3] = plan.path(t)[0]
-    tick = median_us(lambda: controller.torque(t, q, v0, "flight"), 5000)
-    zeroing = median_us(lambda: flight_zeroing_torque(robot, q, v0, theta_td[1]), 5000)
-    check = median_us(lambda: controller.predicted_landing(t, q, v0), 2000)
+    traj = simulate(robot, controller, q0, v0, t, phase="flight", max_step=0.005)
+    q, v = traj.q[-1], traj.v[-1]
+    plan = controller.plan
+    controller.torque(t, q, v, "flight")  # the prediction check due at t, then plain ticks
+    tick = median_us(lambda: controller.torque(t, q, v, "flight"), 5000)
+    zeroing = median_us(lambda: flight_zeroing_torque(robot, q, v, theta_td[1]), 5000)
+    check = median_us(lambda: controller.predicted_landing(t, q, v), 2000)
     rotation = median_us(lambda: flight_rotation(robot, plan.path, plan.t_f, planner.maps), 5000)
     momentum = median_us(lambda: exact_momentum(robot, q0, v0, theta_td, planner), 500)
     replan = median_us(lambda: planner.plan(0.0, q0, v0), 10)
