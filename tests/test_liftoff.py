@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
 from pinhop.contact import stance_dynamics
 from pinhop.control.flight_plan import exact_momentum
@@ -273,3 +274,35 @@ def test_no_liftoff_anywhere_raises(robot):
     check_touchdown_posture(robot, THETA_TD)
     assert LiftoffTarget(PHI_D, THETA_TD).phi_d == PHI_D
     assert PlanSettings().momentum_rule == "exact"
+
+
+def test_canonical_form_10_matches_the_simulated_stance(robot, plan):
+    """chi' of (9)-(10) against central differences of chi along the Pinocchio stance."""
+    zd = plan.zero_dynamics
+    q0, v0 = plan.arc.state(0.5 * plan.arc.duration)
+    v0 = v0 + np.array([0.0, 0.0, 0.3, -0.2])  # off the manifold: xi != 0
+    tau = 7.0
+    step = 1e-3
+
+    def rhs(_t, x):
+        return np.concatenate([x[4:], stance_dynamics(robot, x[:4], x[4:], tau).a])
+
+    chis = {}
+    for sign in (1, -1):
+        sol = solve_ivp(
+            rhs,
+            (0.0, 2 * sign * step),
+            np.concatenate([q0, v0]),
+            method="DOP853",
+            t_eval=[sign * step, 2 * sign * step],
+            rtol=1e-13,
+            atol=1e-13,
+        )
+        for k, x in enumerate(sol.y.T, start=1):
+            chis[sign * k] = zd.chi(x[:4], x[4:])
+    rate = (-chis[2] + 8 * chis[1] - 8 * chis[-1] + chis[-2]) / (12 * step)
+    chi = zd.chi(q0, v0)
+    b, a, zeta = zd.canonical_form(q0, v0)
+    expected = np.array([chi[1], b + a * tau, *zeta])
+    np.testing.assert_allclose(rate, expected, rtol=1e-6, atol=1e-8)
+    assert zeta[1] == pytest.approx(-zd.gamma_at(q0))  # eta2' = -G1: no torque in eta
