@@ -1,0 +1,472 @@
+"""Continuous hopping gait (paper section 5.3, Fig. 10): plan one cycle, then chain cycles.
+
+A cycle is the paper's sequence of phases, each run by its own controller on the real
+Pinocchio hybrid simulation (:func:`pinhop.simulate.simulate`):
+
+    phase B (x_eq -> x_pl, 5.2.1) -> lift-off stance (section 3) -> flight (section 4)
+    -> touchdown impact -> phase A (post-impact state -> x_eq, 5.2.2, then balance)
+
+and the next cycle starts from the state the last one actually ended in (nothing is reset).
+The lift-off stance runs with the paper's ideal no-slip contact (``mu = inf``; a lift-off that
+respects a finite cone is the paper's future work, DESIGN.md Findings); phases A and B run with
+the finite friction ``mu`` of the targets, and the simulator stops on any slip.
+
+The plan of a cycle (:func:`plan_cycle`) is d_C, x_lo, t_f and L_d of the lift-off
+(:func:`pinhop.control.liftoff_plan.plan_liftoff`), and phase B's (a, s(t), T_b, x_pl on U_dC,
+theta_eq) (:func:`pinhop.control.phase_b.plan_phase_b`); it is cached on disk, keyed by the
+targets, the URDF text and the package version.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import pickle
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pinhop.control.flight import FlightController
+from pinhop.control.liftoff import LiftoffController
+from pinhop.control.liftoff_plan import LiftoffPlan, plan_liftoff
+from pinhop.control.phase_b import PhaseBController, PhaseBPlan, plan_phase_b
+from pinhop.errors import PlanningError
+from pinhop.model import Acrobot
+from pinhop.simulate import Event, Trajectory, simulate
+
+__all__ = [
+    "CycleMetrics",
+    "CyclePlan",
+    "GaitController",
+    "GaitResult",
+    "GaitTargets",
+    "plan_cycle",
+    "run_gait",
+    "sub_phase_labels",
+]
+
+GRAVITY = 9.81
+
+
+@dataclass(frozen=True)
+class GaitTargets:
+    """What the gait is asked for.
+
+    Attributes:
+        phi_d: lift-off direction of the CoM velocity [rad] (paper: 60 deg).
+        theta_td: touchdown posture (theta1, theta2) [rad], our convention (the paper's
+            (120 deg, -30 deg) is ours (120 deg, +30 deg)).
+        t_a: duration of phase A [s] (paper: 4 s).
+        t_hold: balance at x_eq between phase A and phase B [s].
+        mu: friction coefficient of phases A and B [-].
+        lambda_min_fraction: lam_z bound of phases A and B, as a fraction of the weight [-].
+    """
+
+    phi_d: float = math.radians(60.0)
+    theta_td: tuple[float, float] = (math.radians(120.0), math.radians(30.0))
+    t_a: float = 4.0
+    t_hold: float = 0.5
+    mu: float = 1.0
+    lambda_min_fraction: float = 0.05
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.phi_d < math.pi:
+            raise PlanningError(f"phi_d={math.degrees(self.phi_d):.2f} deg, expected in (0, 180)")
+        for name in ("t_a", "mu", "lambda_min_fraction"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise PlanningError(f"{name}={value!r}, expected a finite value > 0")
+        if not (math.isfinite(self.t_hold) and self.t_hold >= 0):
+            raise PlanningError(f"t_hold={self.t_hold!r}, expected a finite value >= 0 [s]")
+
+    def lambda_min(self, robot: Acrobot) -> float:
+        """lam_z bound of phases A and B [N]."""
+        return self.lambda_min_fraction * robot.total_mass * GRAVITY
+
+
+@dataclass(frozen=True)
+class CyclePlan:
+    """The plan of one gait cycle.
+
+    Attributes:
+        targets: the targets it was planned for.
+        liftoff: d_C, x_lo, t_f, L_d and U_dC (section 3).
+        phase_b: a, s(t), T_b, x_pl and theta_eq (section 5.2.1).
+        planning_time: wall-clock time of the cold planning [s].
+    """
+
+    targets: GaitTargets
+    liftoff: LiftoffPlan
+    phase_b: PhaseBPlan
+    planning_time: float
+
+    @property
+    def theta_eq(self) -> np.ndarray:
+        """The equilibrium posture x_eq that phase A reaches and phase B starts from [rad]."""
+        return np.asarray(self.phase_b.theta_eq, dtype=float)
+
+    def start_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """x_eq at rest with the foot at the origin: where the nominal gait starts."""
+        return self.phase_b.q_eq.copy(), np.zeros(4)
+
+
+def _cache_key(robot: Acrobot, targets: GaitTargets) -> str:
+    from pinhop import __version__
+
+    text = json.dumps({"targets": asdict(targets), "version": __version__}, sort_keys=True)
+    return hashlib.sha256((text + robot.urdf_xml).encode()).hexdigest()[:24]
+
+
+def plan_cycle(
+    robot: Acrobot,
+    targets: GaitTargets | None = None,
+    cache_dir: str | Path | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> CyclePlan:
+    """Plan a gait cycle: the lift-off, then phase B aimed at the lift-off's U_dC arc.
+
+    Args:
+        robot: the acrobot.
+        targets: the gait targets (default: the paper's).
+        cache_dir: folder of the plan cache (None: no cache). The key hashes the targets,
+            the URDF text and the package version, so a changed robot is re-planned.
+        progress: called with one line per planning step.
+    """
+    targets = GaitTargets() if targets is None else targets
+    say = progress if progress is not None else (lambda line: None)
+    path = None
+    if cache_dir is not None:
+        path = Path(cache_dir) / f"cycle-{_cache_key(robot, targets)}.pkl"
+        if path.is_file():
+            with path.open("rb") as f:
+                plan = pickle.load(f)
+            say(f"plan: cached ({path})")
+            return plan
+    start = time.perf_counter()
+    say("plan: lift-off (d_C, x_lo, t_f, L_d, U_dC) ...")
+    liftoff = plan_liftoff(robot, targets.phi_d, targets.theta_td)
+    say(
+        f"plan: d_C = {liftoff.d:.4f} m, t_f = {liftoff.t_f:.3f} s, "
+        f"L_d = {liftoff.desired_momentum:.3f} kg m^2/s; phase B (a, s(t), T_b, x_pl) ..."
+    )
+    phase_b = plan_phase_b(robot, liftoff.arc, lambda_min=targets.lambda_min(robot), mu=targets.mu)
+    elapsed = time.perf_counter() - start
+    say(
+        f"plan: T_b = {phase_b.t_b:.3f} s, a = {phase_b.a:.3f}, theta_eq = "
+        f"({math.degrees(phase_b.theta_eq[0]):.1f}, {math.degrees(phase_b.theta_eq[1]):.1f}) deg"
+        f", J = {phase_b.cost:.2e} ({elapsed:.1f} s)"
+    )
+    plan = CyclePlan(targets, liftoff, phase_b, elapsed)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with path.open("wb") as f:
+            pickle.dump(plan, f)
+    return plan
+
+
+PhaseAFactory = Callable[[Acrobot, CyclePlan, float, np.ndarray, np.ndarray], Any]
+"""Builds the phase-A controller from (robot, plan, touchdown time, q+, v+)."""
+
+
+class GaitController:
+    """The controllers of one cycle in turn, behind the simulator's controller interface.
+
+    Stance sub-phases are switched on time (phase B lasts T_b, phase A lasts T_a + t_hold);
+    flight and the touchdown are physical events (``on_event``). :meth:`friction` gives the
+    contact model of each stance sub-phase: ideal during the lift-off stance, ``mu`` otherwise.
+
+    Args:
+        robot: the controllers' model.
+        plan: the cycle plan.
+        phase_a: builds the phase-A controller at each touchdown.
+    """
+
+    def __init__(self, robot: Acrobot, plan: CyclePlan, phase_a: PhaseAFactory) -> None:
+        self.robot = robot
+        self.plan = plan
+        self.phase_a = phase_a
+        self.flight = FlightController(robot, plan.targets.theta_td)
+        self.liftoff: LiftoffController | None = None
+        self.schedule: list[tuple[float, str, Any]] = []
+        self.log: list[tuple[float, str]] = []
+
+    def start_phase_b(self, t: float) -> None:
+        """Phase B from x_eq at time t, then the lift-off stance (a fresh lift-off controller)."""
+        self.liftoff = LiftoffController(self.robot, self.plan.liftoff)
+        phase_b = PhaseBController(self.robot, self.plan.phase_b, t_start=t, then=self.liftoff)
+        self.schedule = [(t, "phase_b", phase_b), (phase_b.t_end, "liftoff", self.liftoff)]
+        self.log += [(t, "phase_b"), (phase_b.t_end, "liftoff")]
+
+    def start_phase_a(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Phase A (and its balance) from the post-impact state (q, v) at time t."""
+        self.schedule = [(t, "phase_a", self.phase_a(self.robot, self.plan, t, q, v))]
+        self.log.append((t, "phase_a"))
+
+    def stance_phase(self, t: float) -> tuple[str, Any]:
+        """(name, controller) of the stance sub-phase at time t."""
+        if not self.schedule:
+            raise PlanningError("gait controller used before start_phase_a/start_phase_b")
+        current = self.schedule[0]
+        for entry in self.schedule:
+            if entry[0] <= t:
+                current = entry
+        return current[1], current[2]
+
+    def friction(self, t: float) -> float:
+        """Friction coefficient at time t: inf in the lift-off stance, mu otherwise."""
+        name, _ = self.stance_phase(t)
+        return math.inf if name == "liftoff" else self.plan.targets.mu
+
+    def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
+        if phase == "flight":
+            return self.flight.torque(t, q, v, phase)
+        return self.stance_phase(t)[1].torque(t, q, v, phase)
+
+    def on_event(self, event: Event) -> None:
+        for controller in (self.flight, self.liftoff):
+            hook = getattr(controller, "on_event", None)
+            if callable(hook):
+                hook(event)
+
+
+@dataclass
+class CycleMetrics:
+    """What one cycle achieved (angles in degrees, as shown to users).
+
+    Attributes:
+        index: cycle number (0 first).
+        t_start: start of phase B [s].
+        t_liftoff: lift-off time [s] (nan if none).
+        t_touchdown: touchdown time [s] (nan if none).
+        t_end: end of the cycle (end of phase A and the balance) [s].
+        liftoff_direction_error: atan2(zdot_com, xdot_com) - phi_d at lift-off [deg].
+        momentum_error: L - L_d at lift-off, L_d exact for the actual lift-off state [kg m^2/s].
+        momentum_error_relative: (L - L_d) / |L_d| [-].
+        touchdown_error: (theta1, theta2) - theta_td at touchdown [deg].
+        impulse: touchdown impulse (Lambda_x, Lambda_z) [N s].
+        lambda_z_min: smallest lam_z of each stance sub-phase [N].
+        friction_ratio_max: largest |lam_x| / lam_z of each stance sub-phase, over samples
+            with lam_z >= 5 % of the weight [-].
+        peak_torque: largest |tau| [N m].
+        motor_energy: integral of |tau theta2dot| dt [J].
+        advance: foot displacement along x from the cycle's start to its end [m].
+        average_speed: advance / cycle duration [m/s].
+        com_height_peaks: local maxima of the CoM height over the cycle.
+        outcome: "ok" or the event that ended the run.
+    """
+
+    index: int
+    t_start: float
+    t_liftoff: float = math.nan
+    t_touchdown: float = math.nan
+    t_end: float = math.nan
+    liftoff_direction_error: float = math.nan
+    momentum_error: float = math.nan
+    momentum_error_relative: float = math.nan
+    touchdown_error: tuple[float, float] = (math.nan, math.nan)
+    impulse: tuple[float, float] = (math.nan, math.nan)
+    lambda_z_min: dict[str, float] = field(default_factory=dict)
+    friction_ratio_max: dict[str, float] = field(default_factory=dict)
+    peak_torque: float = math.nan
+    motor_energy: float = math.nan
+    advance: float = math.nan
+    average_speed: float = math.nan
+    com_height_peaks: int = 0
+    outcome: str = "ok"
+
+    def to_json(self) -> dict[str, Any]:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+
+
+@dataclass
+class GaitResult:
+    """A simulated gait: the whole trajectory, the per-cycle metrics and the plan."""
+
+    trajectory: Trajectory
+    cycles: list[CycleMetrics]
+    plan: CyclePlan
+    sub_phases: list[tuple[float, str]]
+
+    def sample_labels(self) -> np.ndarray:
+        """For each trajectory sample: "flight", or its stance sub-phase ("phase_b",
+        "liftoff", "phase_a")."""
+        return sub_phase_labels(self.trajectory, self.sub_phases)
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready summary (``summary.json``)."""
+        plan = self.plan
+        return {
+            "targets": {
+                "phi_d_deg": math.degrees(plan.targets.phi_d),
+                "theta_td_deg": [math.degrees(a) for a in plan.targets.theta_td],
+                "t_a": plan.targets.t_a,
+                "t_hold": plan.targets.t_hold,
+                "mu": plan.targets.mu,
+            },
+            "plan": {
+                "d_C": plan.liftoff.d,
+                "t_f": plan.liftoff.t_f,
+                "L_d": plan.liftoff.desired_momentum,
+                "T_b": plan.phase_b.t_b,
+                "a": plan.phase_b.a,
+                "s_coefficients": list(map(float, plan.phase_b.coefficients)),
+                "theta_eq_deg": [math.degrees(a) for a in plan.theta_eq],
+                "planning_time_s": plan.planning_time,
+            },
+            "cycles": [c.to_json() for c in self.cycles],
+            "events": [e.to_json() for e in self.trajectory.events],
+        }
+
+
+def sub_phase_labels(trajectory: Trajectory, sub_phases: list[tuple[float, str]]) -> np.ndarray:
+    """Label of each sample of ``trajectory``: "flight" or the stance sub-phase then active."""
+    starts = np.array([s[0] for s in sub_phases])
+    names = np.array([s[1] for s in sub_phases])
+    index = np.clip(np.searchsorted(starts, trajectory.t, side="right") - 1, 0, None)
+    return np.where(trajectory.phase == "flight", "flight", names[index])
+
+
+def _cycle_metrics(
+    robot: Acrobot, result_part: Trajectory, plan: CyclePlan, index: int, labels: np.ndarray
+) -> CycleMetrics:
+    """Metrics of one cycle from its trajectory (samples and events)."""
+    from pinhop.control.flight_plan import exact_momentum
+    from pinhop.control.liftoff_plan import default_flight_planner
+
+    traj, targets = result_part, plan.targets
+    metrics = CycleMetrics(index=index, t_start=float(traj.t[0]), t_end=float(traj.t[-1]))
+    for event in traj.events:
+        if event.kind == "liftoff":
+            metrics.t_liftoff = event.t
+            vcom = robot.com_velocity(event.q, event.v)
+            direction = math.atan2(vcom[1], vcom[0])
+            metrics.liftoff_direction_error = math.degrees(direction - targets.phi_d)
+            planner = default_flight_planner(robot, targets.theta_td)
+            desired = exact_momentum(robot, event.q, event.v, targets.theta_td, planner)
+            momentum = robot.angular_momentum(event.q, event.v)
+            metrics.momentum_error = momentum - desired
+            metrics.momentum_error_relative = (momentum - desired) / abs(desired)
+        elif event.kind == "touchdown":
+            metrics.t_touchdown = event.t
+            error = np.degrees(event.q[2:] - np.asarray(targets.theta_td))
+            metrics.touchdown_error = (float(error[0]), float(error[1]))
+            metrics.impulse = (float(event.info["impulse"][0]), float(event.info["impulse"][1]))
+        else:
+            metrics.outcome = event.kind
+    weight = robot.total_mass * GRAVITY
+    for name in ("phase_b", "liftoff", "phase_a"):
+        mask = (labels == name) & (traj.phase == "stance")
+        if not mask.any():
+            continue
+        lam = traj.lam[mask]
+        metrics.lambda_z_min[name] = float(lam[:, 1].min())
+        loaded = lam[:, 1] >= 0.05 * weight
+        ratio = np.abs(lam[loaded, 0]) / lam[loaded, 1] if loaded.any() else np.array([math.nan])
+        metrics.friction_ratio_max[name] = float(ratio.max())
+    metrics.peak_torque = float(np.abs(traj.tau).max())
+    ts = np.arange(traj.t[0], traj.t[-1], 1e-3)
+    qs, vs = traj.sample(ts)
+    power = np.abs(np.interp(ts, traj.t, traj.tau) * vs[:, 3])
+    metrics.motor_energy = float(np.trapezoid(power, ts))
+    metrics.advance = float(traj.q[-1, 0] - traj.q[0, 0])
+    duration = float(traj.t[-1] - traj.t[0])
+    metrics.average_speed = metrics.advance / duration if duration > 0 else math.nan
+    z_com = np.array([robot.com(q)[1] for q in qs])
+    inner = z_com[1:-1]
+    metrics.com_height_peaks = int(np.sum((inner > z_com[:-2]) & (inner >= z_com[2:])))
+    return metrics
+
+
+def default_phase_a(robot: Acrobot, plan: CyclePlan, t: float, q: np.ndarray, v: np.ndarray):
+    """The library's phase-A controller (section 5.2.2) from the post-impact state."""
+    from pinhop.control.touchdown import PhaseAController
+
+    return PhaseAController(
+        robot,
+        q,
+        v,
+        plan.theta_eq,
+        t_start=t,
+        duration=plan.targets.t_a,
+        lambda_min=plan.targets.lambda_min(robot),
+        mu=plan.targets.mu,
+    )
+
+
+def run_gait(
+    robot: Acrobot,
+    plan: CyclePlan,
+    cycles: int,
+    phase_a: PhaseAFactory = default_phase_a,
+    progress: Callable[[str], None] | None = None,
+    rtol: float = 1e-10,
+    atol: float = 1e-10,
+) -> GaitResult:
+    """Simulate ``cycles`` hopping cycles from x_eq at rest, chained without any reset.
+
+    Args:
+        robot: the acrobot (simulated with its true Pinocchio dynamics; the controllers use it
+            as their model too).
+        plan: the cycle plan (:func:`plan_cycle`).
+        cycles: number of cycles (>= 1).
+        phase_a: builds the phase-A controller at each touchdown.
+        progress: called with one line per phase and per cycle, e.g. ``print``.
+        rtol: relative tolerance of the simulation.
+        atol: absolute tolerance of the simulation.
+
+    Returns:
+        The :class:`GaitResult`; if a cycle ends in a slip, fall or inconsistent event, the run
+        stops there and that cycle's ``outcome`` names the event.
+    """
+    if not (isinstance(cycles, int) and cycles >= 1):
+        raise PlanningError(f"cycles={cycles!r}, expected an integer >= 1")
+    say = progress if progress is not None else (lambda line: None)
+    controller = GaitController(robot, plan, phase_a)
+    q, v = plan.start_state()
+    t = 0.0
+    parts: list[Trajectory] = []
+    metrics: list[CycleMetrics] = []
+    targets = plan.targets
+    options = {"mu": controller.friction, "rtol": rtol, "atol": atol, "progress": say}
+    for k in range(cycles):
+        say(f"cycle {k + 1}/{cycles}: phase B from t = {t:.3f} s")
+        controller.start_phase_b(t)
+        horizon = t + plan.phase_b.t_b + 2.0 + 3.0 * plan.liftoff.t_f
+        hop = simulate(
+            robot, controller, q, v, horizon, "stance", t0=t, stop_after=("touchdown",), **options
+        )
+        cycle_parts = [hop]
+        ended = hop.events[-1].kind if hop.events else "timeout"
+        if ended == "touchdown":
+            _, q, v = hop.final
+            t = hop.events[-1].t
+            say(f"cycle {k + 1}/{cycles}: phase A from t = {t:.3f} s")
+            controller.start_phase_a(t, q, v)
+            settle = simulate(
+                robot, controller, q, v, t + targets.t_a + targets.t_hold, "stance", t0=t, **options
+            )
+            cycle_parts.append(settle)
+            _, q, v = settle.final
+            t = settle.t_end
+            ended = settle.events[-1].kind if settle.events else "ok"
+        part = Trajectory.concatenate(cycle_parts)
+        parts.append(part)
+        cycle = _cycle_metrics(robot, part, plan, k, sub_phase_labels(part, controller.log))
+        if ended not in ("ok", "touchdown"):
+            cycle.outcome = ended
+        metrics.append(cycle)
+        say(
+            f"cycle {k + 1}/{cycles}: {cycle.outcome}; lift-off direction error "
+            f"{cycle.liftoff_direction_error:+.3f} deg, L - L_d {cycle.momentum_error:+.4f}, "
+            f"touchdown error ({cycle.touchdown_error[0]:+.3f}, {cycle.touchdown_error[1]:+.3f})"
+            f" deg, advance {cycle.advance:.3f} m"
+        )
+        if cycle.outcome != "ok":
+            break
+    trajectory = Trajectory.concatenate(parts)
+    return GaitResult(trajectory, metrics, plan, list(controller.log))

@@ -1,0 +1,161 @@
+"""Figures of a gait run, numbered as the paper's (Figs. 3-10), written as PNG files.
+
+Each figure is drawn from what the run actually did (its trajectory and events), except
+Fig. 3, which is the planner's t_f(d) sweep. The first cycle supplies the phase figures.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from pinhop.errors import PinhopError
+from pinhop.figures import plot_angles, plot_com_path, plot_frames, save_figure
+from pinhop.gait import GaitResult
+from pinhop.model import Acrobot
+
+__all__ = ["write_gait_figures"]
+
+
+def _window(result: GaitResult, name: str, cycle: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(t, q) sampled at 1 ms over one sub-phase ("phase_b", "liftoff", "flight", "phase_a")."""
+    metrics = result.cycles[cycle]
+    bounds = {
+        "phase_b": (metrics.t_start, _sub_phase_start(result, "liftoff", metrics.t_start)),
+        "liftoff": (_sub_phase_start(result, "liftoff", metrics.t_start), metrics.t_liftoff),
+        "flight": (metrics.t_liftoff, metrics.t_touchdown),
+        "phase_a": (metrics.t_touchdown, metrics.t_end),
+    }[name]
+    if not all(math.isfinite(b) for b in bounds) or bounds[1] <= bounds[0]:
+        return np.empty(0), np.empty((0, 4))
+    t = np.linspace(bounds[0], bounds[1], max(2, int((bounds[1] - bounds[0]) / 1e-3)))
+    return t, result.trajectory.sample(t)[0]
+
+
+def _sub_phase_start(result: GaitResult, name: str, after: float) -> float:
+    starts = [t for t, n in result.sub_phases if n == name and t >= after]
+    return min(starts) if starts else math.nan
+
+
+def _fig3(result: GaitResult) -> Figure:
+    sweep = result.plan.liftoff.sweep
+    figure = Figure(figsize=(6.0, 3.5), layout="constrained")
+    ax = figure.subplots()
+    d = np.array([p.d for p in sweep])
+    t_f = np.array([p.t_f for p in sweep])
+    feasible = np.array([p.feasible for p in sweep])
+    ax.plot(d, t_f, color="0.6", label="solutions of (13)")
+    ax.plot(d[feasible], t_f[feasible], "o", color="C0", label="feasible (torque, singular set)")
+    ax.axvline(
+        result.plan.liftoff.d, color="C3", ls="--", label=f"d_C = {result.plan.liftoff.d:.3f} m"
+    )
+    ax.set(xlabel="d [m]", ylabel="t_f [s]", title="Fig. 3: flight time t_f(d)")
+    ax.legend(fontsize="small")
+    return figure
+
+
+def _fig4(robot: Acrobot, result: GaitResult) -> Figure:
+    _, q = _window(result, "liftoff")
+    figure = Figure(figsize=(6.0, 4.0), layout="constrained")
+    ax = figure.subplots()
+    plot_com_path(robot, q, ax=ax)
+    plan = result.plan.liftoff
+    foot = q[0, 0]
+    base = foot + plan.d
+    reach = np.linspace(0.0, 2.0, 2)
+    phi = plan.target.phi_d
+    ax.plot(
+        base + reach * math.cos(phi),
+        reach * math.sin(phi),
+        ":",
+        color="C3",
+        label=f"line l ({math.degrees(phi):.0f} deg from d = {plan.d:.3f} m)",
+    )
+    ax.legend(fontsize="small")
+    ax.set_title("Fig. 4: CoM during the lift-off stance")
+    return figure
+
+
+def _fig5(robot: Acrobot, result: GaitResult) -> Figure:
+    from pinhop.control.flight_plan import exact_momentum
+    from pinhop.control.liftoff_plan import default_flight_planner
+
+    t, q = _window(result, "liftoff")
+    _, v = result.trajectory.sample(t)
+    targets = result.plan.targets
+    planner = default_flight_planner(robot, targets.theta_td)
+    stride = max(1, len(t) // 60)
+    momentum = np.array([robot.angular_momentum(qk, vk) for qk, vk in zip(q, v, strict=True)])
+    desired = []
+    for qk, vk in zip(q[::stride], v[::stride], strict=True):
+        try:
+            desired.append(exact_momentum(robot, qk, vk, targets.theta_td, planner))
+        except PinhopError:  # no touchdown in theta_td from this state: no L_d there
+            desired.append(math.nan)
+    figure = Figure(figsize=(6.0, 3.5), layout="constrained")
+    ax = figure.subplots()
+    ax.plot(t, momentum, label="L (about the CoM)")
+    ax.plot(t[::stride], desired, "--", label="L_d (exact, for a lift-off here)")
+    ax.set(xlabel="t [s]", ylabel="[kg m^2/s]", title="Fig. 5: L and L_d in the lift-off stance")
+    ax.legend(fontsize="small")
+    return figure
+
+
+def _frames(
+    robot: Acrobot, result: GaitResult, windows: tuple[tuple[str, int], ...], title: str
+) -> Figure:
+    """Stroboscopic frames over consecutive (sub-phase, cycle) windows."""
+    figure = Figure(figsize=(8.0, 4.0), layout="constrained")
+    ax = figure.subplots()
+    parts = [_window(result, name, cycle) for name, cycle in windows]
+    t = np.concatenate([p[0] for p in parts])
+    q = np.concatenate([p[1] for p in parts])
+    plot_frames(robot, q, t=t, count=14, com=True, ax=ax)
+    ax.set_title(title)
+    return figure
+
+
+def _fig7(result: GaitResult) -> Figure:
+    t, q = _window(result, "flight")
+    figure = Figure(figsize=(6.0, 3.5), layout="constrained")
+    ax = figure.subplots()
+    plot_angles(t, q, ax=ax)
+    theta_td = np.degrees(result.plan.targets.theta_td)
+    ax.axhline(theta_td[0], color="C0", ls=":", label="θ1_td")
+    ax.axhline(theta_td[1], color="C1", ls=":", label="θ2_td")
+    ax.legend(fontsize="small")
+    ax.set_title("Fig. 7: angles in flight (references dotted)")
+    return figure
+
+
+def _fig10(robot: Acrobot, result: GaitResult) -> Figure:
+    traj = result.trajectory
+    figure = Figure(figsize=(10.0, 3.5), layout="constrained")
+    ax = figure.subplots()
+    plot_com_path(robot, traj.q, phase=list(result.sample_labels()), ax=ax)
+    ax.set_title(f"Fig. 10: CoM over {len(result.cycles)} cycles of continuous hopping")
+    return figure
+
+
+def write_gait_figures(robot: Acrobot, result: GaitResult, out: str | Path) -> list[Path]:
+    """Write Figs. 3-10 of a gait run into ``out`` as PNG; returns their paths."""
+    out = Path(out)
+    next_b = 1 if len(result.cycles) > 1 else 0  # phase A of a cycle is followed by the next B
+    figures = {
+        "fig03_flight_time.png": _fig3(result),
+        "fig04_liftoff_com.png": _fig4(robot, result),
+        "fig05_momentum.png": _fig5(robot, result),
+        "fig06_liftoff_frames.png": _frames(
+            robot, result, (("liftoff", 0),), "Fig. 6: lift-off stance"
+        ),
+        "fig07_flight_angles.png": _fig7(result),
+        "fig08_flight_frames.png": _frames(robot, result, (("flight", 0),), "Fig. 8: flight"),
+        "fig09_touchdown_frames.png": _frames(
+            robot, result, (("phase_a", 0), ("phase_b", next_b)), "Fig. 9: phases A, then B"
+        ),
+        "fig10_gait_com.png": _fig10(robot, result),
+    }
+    return [save_figure(figure, out / name) for name, figure in figures.items()]
