@@ -267,7 +267,8 @@ def test_pd_hold_baseline_is_worse(robot, liftoff, nominal_run):
 
 
 # ---------------------------------------------------------------- perturbed lift-offs
-def _perturbed_liftoffs(robot, liftoff, count=20, seed=4):
+def perturbed_liftoffs(robot, liftoff, count=20, seed=4):
+    """Angles +-1 deg, rates +-0.1 rad/s, then theta1dot set for L within +-2 %, foot at 5 mm."""
     q0, v0 = liftoff
     momentum = robot.angular_momentum(q0, v0)
     rng = np.random.default_rng(seed)
@@ -281,9 +282,9 @@ def _perturbed_liftoffs(robot, liftoff, count=20, seed=4):
         yield q, v
 
 
-def test_perturbed_liftoffs_land_within_1_deg(robot, planner, liftoff):
+def testperturbed_liftoffs_land_within_1_deg(robot, planner, liftoff):
     rows = []
-    for q, v in _perturbed_liftoffs(robot, liftoff):
+    for q, v in perturbed_liftoffs(robot, liftoff):
         verdict = planner.plan(0.0, q, v, strict=False)
         controller = FlightController(robot, THETA_TD, planner, strict=False)
         s = _summary(robot, _flight(robot, controller, q, v, verdict.t_f + 0.02), q, v)

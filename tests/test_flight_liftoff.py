@@ -11,9 +11,10 @@ import math
 
 import numpy as np
 import pytest
+from test_flight import perturbed_liftoffs
 
 from pinhop.control.flight import FlightController, PDHoldController
-from pinhop.control.flight_plan import GRAVITY
+from pinhop.control.flight_plan import GRAVITY, FlightPlanner
 from pinhop.control.liftoff import LiftoffController
 from pinhop.control.liftoff_plan import default_flight_planner, plan_liftoff
 from pinhop.model import AcrobotParams, load_acrobot
@@ -137,3 +138,25 @@ def test_flight_after_the_liftoff_controller(robot, planner, liftoff_plan):
     assert s["com_error"] < 1e-8
     assert not s["saturated"]
     assert s["foot_max"] >= 0.005
+
+
+def test_perturbed_around_the_planned_liftoff_state(robot):
+    """20 seeded perturbations of x_lo planned with the flight planner's default nominal path."""
+    planner = FlightPlanner(robot, THETA_TD)
+    x_lo = plan_liftoff(robot, PHI_D, THETA_TD, ds=DS, planner=planner).liftoff
+    errors, verdicts = [], []
+    for q, v in perturbed_liftoffs(robot, (x_lo.q, x_lo.v)):
+        verdict = planner.plan(0.0, q, v, strict=False)
+        controller = FlightController(robot, THETA_TD, planner, strict=False)
+        traj = simulate(robot, controller, q, v, verdict.t_f + 0.02, phase="flight", max_step=0.005)
+        touchdown = traj.events[0]
+        assert touchdown.kind == "touchdown"
+        errors.append(float(np.abs(np.degrees(touchdown.q[2:] - np.array(THETA_TD))).max()))
+        verdicts.append(verdict.reachable)
+    errors = np.array(errors)
+    print(
+        f"\naround x_lo = {np.degrees(x_lo.q[2:]).round(2)} deg: within 1 deg "
+        f"{(errors < 1.0).sum()}/20, reachable {sum(verdicts)}/20, errors [deg] {errors.round(4)}"
+    )
+    assert (errors < 1.0).sum() >= 18
+    assert all(e < 1.0 for e, ok in zip(errors, verdicts, strict=True) if ok)
