@@ -1,13 +1,22 @@
 """The ``pinhop`` command.
 
-``pinhop demo --out DIR`` (also plain ``pinhop`` and ``python -m pinhop``): a passive drop of the
-acrobot that touches down, rocks on its foot and falls over; prints the hybrid events and
-writes the CoM plot ``demo_com.png`` and the meshcat animation ``demo.html`` to DIR.
+- ``pinhop hop [--cycles N] [--phi-d DEG] [--theta-td DEG,DEG] [--out DIR] [--viewer]``
+  (also plain ``pinhop`` and ``python -m pinhop``): plans and simulates the continuous hopping
+  gait, printing a line per phase and cycle, and writes ``gait.html`` (meshcat animation),
+  Figs. 3-10 (PNG), ``trajectory.npz`` and ``summary.json`` to DIR (default ``out/``).
+- ``pinhop demo [--out DIR]``: a passive drop that touches down, rocks on its foot and falls
+  over; prints the hybrid events and writes ``demo_com.png`` and ``demo.html``.
+
+Angles on the command line are in degrees, in pinhop's convention (theta2 counter-clockwise;
+the paper's theta_td = (120, -30) deg is ours (120, 30)).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -16,7 +25,7 @@ import numpy as np
 
 from pinhop.errors import PinhopError
 
-__all__ = ["main"]
+__all__ = ["default_cache_dir", "main", "run_demo", "run_hop"]
 
 
 class _Passive:
@@ -26,13 +35,17 @@ class _Passive:
         return 0.0
 
 
+def default_cache_dir() -> Path:
+    """Where plans are cached: ``$XDG_CACHE_HOME/pinhop`` or ``~/.cache/pinhop``."""
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "pinhop"
+
+
 def run_demo(out: Path) -> Path:
     """Passive drop-and-fall: simulate, print the events, plot the CoM. Returns the PNG path."""
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    from pinhop.figures import plot_com_path, plot_frames, save_figure
     from pinhop.model import load_acrobot
     from pinhop.simulate import simulate
     from pinhop.viz import write_trajectory_html
@@ -42,35 +55,81 @@ def run_demo(out: Path) -> Path:
     v0 = np.array([0.3, 0.0, 0.5, 0.0])
     print(f"passive drop from foot height {q0[1]} m, theta = ({q0[2]:.2f}, {q0[3]:.2f}) rad")
     traj = simulate(robot, _Passive(), q0, v0, 3.0, phase="flight", mu=1.0, progress=print)
-    com = np.array([robot.com(q) for q in traj.q])
-    out.mkdir(parents=True, exist_ok=True)
-    fig, (ax_path, ax_time) = plt.subplots(1, 2, figsize=(10, 4))
-    ax_path.plot(com[:, 0], com[:, 1], label="CoM path")
-    for q in traj.sample(np.linspace(0.0, traj.t_end, 8))[0]:
-        pts = robot.points(q)
-        ax_path.plot(pts[:, 0], pts[:, 1], "k-", lw=1, alpha=0.5)
-    ax_path.axhline(0.0, color="0.4", lw=1)
-    ax_path.set(xlabel="x [m]", ylabel="z [m]", aspect="equal", title="CoM and frames")
-    ax_time.plot(traj.t, com[:, 1], label="CoM height z")
-    for event in traj.events:
-        ax_time.axvline(event.t, color="r", ls=":", lw=1)
-        ax_time.annotate(event.kind, (event.t, com[:, 1].max()), rotation=90, fontsize=8)
-    ax_time.set(xlabel="t [s]", ylabel="z_com [m]", title="CoM height (events dotted)")
-    fig.tight_layout()
-    path = out / "demo_com.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    figure = Figure(figsize=(10.0, 4.0), layout="constrained")
+    ax_frames, ax_com = figure.subplots(1, 2)
+    plot_frames(robot, traj.q, t=traj.t, count=8, com=True, ax=ax_frames)
+    plot_com_path(robot, traj.q, phase=traj.phase, ax=ax_com)
+    path = save_figure(figure, out / "demo_com.png")
     print(f"wrote {path}")
     html = write_trajectory_html(robot, traj, out / "demo.html", title="pinhop demo: passive drop")
     print(f"wrote {html} (open it in a browser: a self-contained meshcat animation)")
     return path
 
 
+def _angles(text: str) -> tuple[float, float]:
+    try:
+        first, second = (float(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}, expected two angles in degrees separated by a comma, e.g. 120,30"
+        ) from None
+    return math.radians(first), math.radians(second)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}, expected an integer >= 1")
+    return value
+
+
+def run_hop(args: argparse.Namespace) -> dict:
+    """Plan and simulate the gait, write its outputs; returns the summary."""
+    from pinhop.gait import GaitTargets, plan_cycle, run_gait
+    from pinhop.model import load_acrobot
+    from pinhop.report import write_gait_figures
+    from pinhop.viz import play_live, write_trajectory_html
+
+    robot = load_acrobot()
+    targets = GaitTargets(phi_d=math.radians(args.phi_d), theta_td=args.theta_td)
+    cache = None if args.no_cache else args.cache
+    plan = plan_cycle(robot, targets, cache_dir=cache, progress=print)
+    result = run_gait(robot, plan, args.cycles, progress=print)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    result.trajectory.save(out / "trajectory.npz")
+    summary = result.summary()
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    figures = write_gait_figures(robot, result, out)
+    html = write_trajectory_html(robot, result.trajectory, out / "gait.html", title="pinhop gait")
+    for path in (out / "trajectory.npz", out / "summary.json", *figures, html):
+        print(f"wrote {path}")
+    if args.viewer:
+        play_live(robot, result.trajectory, repeat=None)
+    return summary
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pinhop", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command")
+    hop = sub.add_parser("hop", help="continuous hopping gait (the default)")
     demo = sub.add_parser("demo", help="passive drop-and-fall simulation")
-    for p in (parser, demo):
+    for p in (parser, hop):
+        p.add_argument("--cycles", type=_positive_int, default=3, help="gait cycles (default 3)")
+        p.add_argument("--phi-d", type=float, default=60.0, help="lift-off direction [deg]")
+        p.add_argument(
+            "--theta-td",
+            type=_angles,
+            default=(math.radians(120.0), math.radians(30.0)),
+            help="touchdown posture theta1,theta2 [deg] (default 120,30)",
+        )
+        p.add_argument("--viewer", action="store_true", help="play it in meshcat's web viewer")
+        p.add_argument("--cache", type=Path, default=default_cache_dir(), help="plan cache")
+        p.add_argument("--no-cache", action="store_true", help="plan afresh, store nothing")
+    for p in (parser, hop, demo):
         p.add_argument("--out", type=Path, default=Path("out"), help="output folder (default out/)")
     return parser
 
@@ -79,7 +138,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``pinhop`` console script; returns the exit code."""
     args = _parser().parse_args(argv)
     try:
-        run_demo(args.out)
+        if args.command == "demo":
+            run_demo(args.out)
+        else:
+            run_hop(args)
     except PinhopError as exc:
         print(f"pinhop: error: {exc}", file=sys.stderr)
         return 2

@@ -113,7 +113,9 @@ class Trajectory:
     """The log of a hybrid simulation.
 
     Attributes:
-        t: sample times (N,) [s] (the integrator's accepted steps and the event times).
+        t: sample times (N,) [s] (the integrator's accepted steps and the event times; an
+            event time appears twice, as the last sample of one phase and the first of the
+            next, e.g. before and after a touchdown impact).
         q: configurations (N, 4).
         v: velocities (N, 4).
         a: accelerations (N, 4).
