@@ -20,7 +20,6 @@ from pinhop.control.flight import (
     flight_zeroing_torque,
 )
 from pinhop.control.flight_plan import (
-    GRAVITY,
     FlightPlanner,
     NoTouchdownError,
     PlanarMaps,
@@ -76,7 +75,8 @@ def _summary(robot, traj, q0, v0):
     com = np.array([robot.com(traj.q[k]) for k in flight])
     t = traj.t[flight]
     c0, w0 = robot.com(q0), robot.com_velocity(q0, v0)
-    parabola = np.stack([c0[0] + w0[0] * t, c0[1] + w0[1] * t - 0.5 * GRAVITY * t**2], -1)
+    g = robot.model.gravity.linear[2]  # [m/s^2], negative: z is up
+    parabola = np.stack([c0[0] + w0[0] * t, c0[1] + w0[1] * t + 0.5 * g * t**2], -1)
     foot = traj.q[flight, 1]
     above = np.flatnonzero(foot >= 0.005)
     window = foot[above[0] : above[-1] + 1] if above.size else np.array([-1.0])
@@ -152,7 +152,8 @@ def test_landing_time_puts_the_foot_on_the_ground_in_theta_td(robot, liftoff):
     q0, v0 = liftoff
     t_f = landing_time(robot, q0, v0, THETA_TD)
     c0, w0 = robot.com(q0), robot.com_velocity(q0, v0)
-    com_f = c0 + w0 * t_f + np.array([0.0, -0.5 * GRAVITY * t_f**2])
+    g = robot.model.gravity.linear[2]  # [m/s^2], negative: z is up
+    com_f = c0 + w0 * t_f + np.array([0.0, 0.5 * g * t_f**2])
     q_td = np.array([0.0, 0.0, *THETA_TD])
     q_td[:2] = com_f - (robot.com(q_td) - q_td[:2])
     assert abs(q_td[1]) < 1e-12

@@ -14,7 +14,7 @@ import pytest
 from test_flight import perturbed_liftoffs
 
 from pinhop.control.flight import FlightController, PDHoldController
-from pinhop.control.flight_plan import GRAVITY, FlightPlanner
+from pinhop.control.flight_plan import FlightPlanner
 from pinhop.control.liftoff import LiftoffController
 from pinhop.control.liftoff_plan import default_flight_planner, plan_liftoff
 from pinhop.model import AcrobotParams, load_acrobot
@@ -62,7 +62,8 @@ def _flight_checks(robot, traj, t_lo, plan):
     com = np.array([robot.com(traj.q[k]) for k in flight])
     dt = traj.t[flight] - t_lo
     c0, w0 = robot.com(q_lo), robot.com_velocity(q_lo, v_lo)
-    parabola = np.stack([c0[0] + w0[0] * dt, c0[1] + w0[1] * dt - 0.5 * GRAVITY * dt**2], -1)
+    g = robot.model.gravity.linear[2]  # [m/s^2], negative: z is up
+    parabola = np.stack([c0[0] + w0[0] * dt, c0[1] + w0[1] * dt + 0.5 * g * dt**2], -1)
     touchdown = next(e for e in traj.events if e.kind == "touchdown" and e.t > t_lo)
     return {
         "error_deg": np.degrees(touchdown.q[2:] - np.array(THETA_TD)),

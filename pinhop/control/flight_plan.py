@@ -63,7 +63,6 @@ __all__ = [
     "landing_time",
 ]
 
-GRAVITY = 9.81
 _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(48)
 
 
@@ -92,10 +91,14 @@ class PlanarMaps:
     CoM lies at ``rho1 e(theta1) + rho2 e(theta1 + theta2)`` from the foot, with ``e`` the unit
     vector at an angle. The coefficients are read from Pinocchio's centroidal map and CoM at
     two postures and checked at others, so the planner can evaluate them on whole time grids.
+
+    Attributes:
+        gravity: the model's gravitational acceleration g (downwards) [m/s^2].
     """
 
     def __init__(self, robot: Acrobot) -> None:
         self.l1, self.l2 = robot.params.lengths
+        self.gravity = float(-robot.model.gravity.linear[2])
         k_straight = robot.K(np.array([0.0, 0.0, 0.0, 0.0]))
         k_right = robot.K(np.array([0.0, 0.0, 0.0, 0.5 * math.pi]))
         self._k1 = (k_right[0], k_straight[0] - k_right[0])
@@ -188,14 +191,15 @@ def landing_time(
     zdot_c = float(robot.com_velocity(q, v)[1])
     theta1_td, theta2_td = theta_td
     z_r = float(maps.com_offset(theta1_td, theta2_td)[1])
-    disc = zdot_c**2 - 2.0 * GRAVITY * (z_r - z_c)
+    gravity = maps.gravity
+    disc = zdot_c**2 - 2.0 * gravity * (z_r - z_c)
     if disc < 0.0:
-        apex = z_c + zdot_c**2 / (2.0 * GRAVITY)
+        apex = z_c + zdot_c**2 / (2.0 * gravity)
         raise NoTouchdownError(
             f"CoM apex {apex:.4f} m is below the CoM height {z_r:.4f} m of the foot-on-ground "
             f"posture theta_td={np.degrees(theta_td)} deg: no touchdown in that posture exists"
         )
-    duration = (zdot_c + math.sqrt(disc)) / GRAVITY
+    duration = (zdot_c + math.sqrt(disc)) / gravity
     if duration <= 0.0:
         raise NoTouchdownError(
             f"the foot-on-ground time for theta_td={np.degrees(theta_td)} deg is "
@@ -203,7 +207,7 @@ def landing_time(
         )
     k1_td, _ = maps.K(theta2_td)
     rate1_td = robot.angular_momentum(q, v) / float(k1_td)
-    foot_zdot = (zdot_c - GRAVITY * duration) - float(
+    foot_zdot = (zdot_c - gravity * duration) - float(
         maps.com_offset_rate(theta1_td, theta2_td, rate1_td, 0.0)[1]
     )
     if foot_zdot >= 0.0:
@@ -529,9 +533,11 @@ class FlightPlanner:
         dt = grid - path.t0
         com = robot.com(q)
         com_vel = robot.com_velocity(q, v)
-        com_z = com[1] + com_vel[1] * dt - 0.5 * GRAVITY * dt**2
+        com_z = com[1] + com_vel[1] * dt - 0.5 * maps.gravity * dt**2
         com_xz = np.stack([com[0] + com_vel[0] * dt, com_z], axis=-1)
-        com_vel_xz = np.stack([np.full_like(dt, com_vel[0]), com_vel[1] - GRAVITY * dt], axis=-1)
+        com_vel_xz = np.stack(
+            [np.full_like(dt, com_vel[0]), com_vel[1] - maps.gravity * dt], axis=-1
+        )
         foot = com_xz - maps.com_offset(theta1, theta2)
         foot_vel = com_vel_xz - maps.com_offset_rate(theta1, theta2, rate1, rate2)
         heights = maps.heights(foot[:, 1], theta1, theta2)
