@@ -14,7 +14,6 @@ the paper's theta_td = (120, -30) deg is ours (120, 30)).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
@@ -90,26 +89,19 @@ def run_hop(args: argparse.Namespace) -> dict:
     """Plan and simulate the gait, write its outputs; returns the summary."""
     from pinhop.gait import GaitTargets, plan_cycle, run_gait
     from pinhop.model import load_acrobot
-    from pinhop.report import write_gait_figures
-    from pinhop.viz import play_live, write_trajectory_html
+    from pinhop.report import write_gait_outputs
+    from pinhop.viz import play_live
 
     robot = load_acrobot()
     targets = GaitTargets(phi_d=math.radians(args.phi_d), theta_td=args.theta_td)
     cache = None if args.no_cache else args.cache
     plan = plan_cycle(robot, targets, cache_dir=cache, progress=print)
     result = run_gait(robot, plan, args.cycles, progress=print)
-    out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    result.trajectory.save(out / "trajectory.npz")
-    summary = result.summary()
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
-    figures = write_gait_figures(robot, result, out)
-    html = write_trajectory_html(robot, result.trajectory, out / "gait.html", title="pinhop gait")
-    for path in (out / "trajectory.npz", out / "summary.json", *figures, html):
+    for path in write_gait_outputs(robot, result, args.out):
         print(f"wrote {path}")
     if args.viewer:
         play_live(robot, result.trajectory, repeat=None)
-    return summary
+    return result.summary()
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -6,6 +6,7 @@ Fig. 3, which is the planner's t_f(d) sweep. The first cycle supplies the phase 
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -17,7 +18,7 @@ from pinhop.figures import plot_angles, plot_com_path, plot_frames, save_figure
 from pinhop.gait import GaitResult
 from pinhop.model import Acrobot
 
-__all__ = ["write_gait_figures"]
+__all__ = ["write_gait_figures", "write_gait_outputs"]
 
 
 def _window(result: GaitResult, name: str, cycle: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -159,3 +160,19 @@ def write_gait_figures(robot: Acrobot, result: GaitResult, out: str | Path) -> l
         "fig10_gait_com.png": _fig10(robot, result),
     }
     return [save_figure(figure, out / name) for name, figure in figures.items()]
+
+
+def write_gait_outputs(robot: Acrobot, result: GaitResult, out: str | Path) -> list[Path]:
+    """Everything a gait run leaves for the user in ``out``: ``summary.json`` (per-cycle
+    metrics), ``trajectory.npz``, Figs. 3-10 (PNG) and ``gait.html`` (meshcat animation)."""
+    from pinhop.viz import write_trajectory_html
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = out / "summary.json"
+    summary.write_text(json.dumps(result.summary(), indent=2, default=float))
+    trajectory = out / "trajectory.npz"
+    result.trajectory.save(trajectory)
+    figures = write_gait_figures(robot, result, out)
+    html = write_trajectory_html(robot, result.trajectory, out / "gait.html", title="pinhop gait")
+    return [summary, trajectory, *figures, html]
