@@ -6,9 +6,8 @@ Run: ``python benchmarks/flight.py``. Prints median wall times on this machine (
 from __future__ import annotations
 
 import math
-import time
 
-import numpy as np
+from timing import median_us
 
 from pinhop.control.flight import FlightController, flight_zeroing_torque
 from pinhop.control.flight_plan import (
@@ -19,15 +18,6 @@ from pinhop.control.flight_plan import (
 )
 from pinhop.model import load_acrobot
 from pinhop.simulate import simulate
-
-
-def median_us(fun, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fun()
-        times.append(time.perf_counter() - start)
-    return 1e6 * float(np.median(times))
 
 
 def main() -> None:

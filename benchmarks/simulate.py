@@ -9,6 +9,7 @@ import math
 import time
 
 import numpy as np
+from timing import median_us
 
 from pinhop import load_acrobot, stance_dynamics
 from pinhop.simulate import simulate
@@ -17,15 +18,6 @@ from pinhop.simulate import simulate
 class Passive:
     def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
         return 0.0
-
-
-def median_us(fun, repeats: int = 2000) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fun()
-        times.append(time.perf_counter() - start)
-    return 1e6 * float(np.median(times))
 
 
 def main() -> None:
