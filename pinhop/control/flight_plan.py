@@ -527,6 +527,7 @@ class FlightPlanner:
         rate1 = (momentum - k2 * rate2) / k1
         a, b = flight_rotation(robot, path, t_f, maps)
         theta1_f = float(q[2]) + a * momentum + b
+        # theta1 on the grid by trapezoids, its drift (O(h^2)) removed so it ends on theta1_f
         steps = np.diff(grid) * 0.5 * (rate1[1:] + rate1[:-1])
         theta1 = float(q[2]) + np.concatenate([[0.0], np.cumsum(steps)])
         theta1 += (theta1_f - theta1[-1]) * (grid - grid[0]) / (grid[-1] - grid[0])
