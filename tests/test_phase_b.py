@@ -131,7 +131,8 @@ def contact_forces(robot, controller, traj, step=1e-3):
     qs, vs = traj.sample(ts)
     lam = []
     for t, q, v in zip(ts, qs, vs, strict=True):
-        tau = float(np.clip(controller.torque(t, q, v, "stance"), -20.0, 20.0))
+        limit = robot.torque_limit
+        tau = float(np.clip(controller.torque(t, q, v, "stance"), -limit, limit))
         lam.append(stance_dynamics(robot, q, v, tau).lam)
     return np.array(lam)
 
