@@ -33,7 +33,7 @@ import numpy as np
 
 from pinhop.control.flight import FlightController
 from pinhop.control.liftoff import LiftoffController
-from pinhop.control.liftoff_plan import LiftoffPlan, plan_liftoff
+from pinhop.control.liftoff_plan import LiftoffPlan, default_flight_planner, plan_liftoff
 from pinhop.control.phase_b import PhaseBController, PhaseBPlan, plan_phase_b
 from pinhop.errors import PlanningError
 from pinhop.model import Acrobot
@@ -190,7 +190,9 @@ class GaitController:
         self.robot = robot
         self.plan = plan
         self.phase_a = phase_a
-        self.flight = FlightController(robot, plan.targets.theta_td)
+        # the flight flies the path the lift-off's L_d was computed for (the same planner)
+        planner = default_flight_planner(robot, plan.targets.theta_td)
+        self.flight = FlightController(robot, plan.targets.theta_td, planner)
         self.liftoff: LiftoffController | None = None
         self.schedule: list[tuple[float, str, Any]] = []
         self.log: list[tuple[float, str]] = []
