@@ -50,9 +50,6 @@ __all__ = [
     "sub_phase_labels",
 ]
 
-GRAVITY = 9.81
-
-
 @dataclass(frozen=True)
 class GaitTargets:
     """What the gait is asked for.
@@ -86,7 +83,7 @@ class GaitTargets:
 
     def lambda_min(self, robot: Acrobot) -> float:
         """lam_z bound of phases A and B [N]."""
-        return self.lambda_min_fraction * robot.total_mass * GRAVITY
+        return self.lambda_min_fraction * robot.weight
 
 
 @dataclass(frozen=True)
@@ -360,7 +357,7 @@ def _cycle_metrics(
             metrics.impulse = (float(event.info["impulse"][0]), float(event.info["impulse"][1]))
         else:
             metrics.outcome = event.kind
-    weight = robot.total_mass * GRAVITY
+    weight = robot.weight
     for name in ("phase_b", "liftoff", "phase_a"):
         mask = (labels == name) & (traj.phase == "stance")
         if not mask.any():

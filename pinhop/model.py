@@ -180,6 +180,10 @@ class Acrobot:
         visual_model: visual GeometryModel (for meshcat).
         params: parameters read back from the loaded model (not from code).
         urdf_xml: the URDF text the robot was built from (cache keys hash it).
+        total_mass: m1 + m2 [kg].
+        torque_limit: elbow torque limit [N m].
+        g: gravity's magnitude in the model [m/s^2].
+        weight: total_mass * g [N].
     """
 
     def __init__(self, urdf_xml: str, source: str = "<string>") -> None:
@@ -209,6 +213,8 @@ class Acrobot:
         self.params = self._read_params(source)
         self.total_mass = self.params.m1 + self.params.m2
         self.torque_limit = self.params.torque_limit
+        self.g = float(-self.model.gravity.linear[2])
+        self.weight = self.total_mass * self.g
 
     def _read_params(self, source: str) -> AcrobotParams:
         model = self.model
