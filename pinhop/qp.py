@@ -259,6 +259,11 @@ class StanceQP:
         up.append(self.torque_limit)
         return np.array(rows), np.array(low), np.array(up)
 
+    @property
+    def solver(self) -> proxsuite.proxqp.dense.QP:
+        """The proxsuite workspace (for diagnostics: settings, ``results.info``)."""
+        return self._qp
+
     def _bound_names(self) -> tuple[str, ...]:
         return BOUND_NAMES if self._friction else (BOUND_NAMES[0], BOUND_NAMES[3])
 
