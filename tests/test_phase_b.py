@@ -100,10 +100,12 @@ def arc(robot):
 
 @pytest.fixture(scope="module")
 def plan(robot, arc):
-    result = plan_phase_b(robot, arc, mu=MU)
+    # the default first seed (the paper's a = -2.65 in our convention) does not converge here
+    result = plan_phase_b(robot, arc, mu=MU, seeds=((-1.0, 1.4), (-2.65, 1.4)))
     print(
         f"\nphase B plan: J = {result.cost:.3e}, x_g(-T_b) = {result.com_offset:.2e} m, "
-        f"|thetadot(-T_b)| = {result.rate_residual:.2e} rad/s, P = {result.penalty:.2e}; "
+        f"|thetadot(-T_b)| = {result.rate_residual:.2e} rad/s, P = {result.penalty:.2e}, node "
+        f"defect {result.max_defect:.1e}, one-piece backward J {result.single_shooting_cost:.1e}; "
         f"a = {result.a:.4f}, T_b = {result.t_b:.4f} s, s(t) coefficients "
         f"{np.array2string(result.coefficients, precision=4)}, theta_eq = "
         f"{np.array2string(np.degrees(result.theta_eq), precision=3)} deg, x_pl at u = "
@@ -189,6 +191,8 @@ def test_plan_ends_at_rest_with_the_com_above_the_foot(robot, arc, plan):
     assert abs(plan.com_offset) < 1e-6
     assert plan.rate_residual < 1e-6
     assert plan.penalty == 0.0
+    assert plan.max_defect < 1e-8
+    assert plan.single_shooting_cost < 1e-6
     assert arc.range[0] <= plan.arc_parameter <= arc.range[1]
     q_pl, v_pl = arc.state(plan.arc_parameter)
     np.testing.assert_allclose(plan.q[-1], q_pl, atol=1e-12)

@@ -29,9 +29,11 @@ What we changed, and why:
   parameter of x_pl on U_dC; the residuals are x_g(-T_b), thetadot(-T_b), the defects and the
   penalty hinges; scipy's trust-region-reflective least squares (a gradient method with bounds)
   solves it from several seeded starts. With every defect at zero this is the paper's backward
-  integration; the plan is then re-integrated backward from x_pl in one piece with
-  :func:`pinhop.outputs.output_zeroing_torque` and :func:`pinhop.contact.stance_dynamics`, and
-  J is reported from that integration.
+  integration. Each segment is then re-integrated backward from its right node with
+  :func:`pinhop.outputs.output_zeroing_torque` and :func:`pinhop.contact.stance_dynamics` (the
+  plan's reference; node mismatch reported as ``max_defect``), J is reported from it, and
+  J of one backward integration over the whole T_b from the same variables is reported too
+  (``single_shooting_cost``, the paper's formulation).
 - Inside the optimiser the output-zeroed stance dynamics are evaluated in reduced form, from
   Pinocchio's crba and nle with the foot Jacobian [I 0] eliminated (same equations, about 15
   times cheaper than the general output machinery; a test checks they agree).
@@ -89,6 +91,8 @@ DEFAULT_LAMBDA_MIN_FRACTION = 0.05
 PAPER_REFERENCE = (1.1, 1.9, 0.6, 0.0, -1.1, 0.6)
 """The paper's printed s(t) (section 5.3), coefficients lowest degree first [rad, t in s]."""
 PAPER_T_B = 1.4
+COEFFICIENT_BOUND = 100.0
+"""Bound on the free coefficients c4 .. cn of s in u = t / T_b [rad]."""
 
 
 def paper_reference_rate(t: float = -PAPER_T_B) -> float:
@@ -155,6 +159,14 @@ def reference_coefficients(
     return c / t_b**k
 
 
+def _horner(coefficients: list[float], t: float) -> float:
+    """Polynomial value at t, coefficients highest degree first."""
+    value = 0.0
+    for c in coefficients:
+        value = value * t + c
+    return value
+
+
 class _ReducedStance:
     """Output-zeroed stance dynamics of h_tdb in (theta1, theta1dot), from crba and nle.
 
@@ -171,18 +183,23 @@ class _ReducedStance:
 
     def set_output(self, a: float, coefficients: np.ndarray) -> None:
         self.a = a
-        self.s0 = coefficients[::-1].copy()
-        self.s1 = np.polyder(self.s0)
-        self.s2 = np.polyder(self.s1)
+        highest_first = np.asarray(coefficients, dtype=float)[::-1]
+        self.s0 = [float(c) for c in highest_first]
+        self.s1 = [float(c) for c in np.polyder(highest_first)]
+        self.s2 = [float(c) for c in np.polyder(highest_first, 2)]
+
+    def reference(self, t: float) -> tuple[float, float, float]:
+        """(s, sdot, sddot) at t, by Horner's rule on floats (numpy's polyval costs 10 us)."""
+        return _horner(self.s0, t), _horner(self.s1, t), _horner(self.s2, t)
 
     def evaluate(self, t: float, theta1: float, theta1_dot: float) -> tuple[float, float]:
         """(theta1ddot, theta2ddot); leaves q, v, M and h for :meth:`forces`."""
         a = self.a
-        s_ddot = float(np.polyval(self.s2, t))
+        s, s_dot, s_ddot = self.reference(t)
         self.q[2] = theta1
-        self.q[3] = np.polyval(self.s0, t) - a * theta1
+        self.q[3] = s - a * theta1
         self.v[2] = theta1_dot
-        self.v[3] = np.polyval(self.s1, t) - a * theta1_dot
+        self.v[3] = s_dot - a * theta1_dot
         self.mass = pin.crba(self.model, self.data, self.q)
         self.bias = pin.nonLinearEffects(self.model, self.data, self.q, self.v)
         decoupling = self.mass[2, 2] - a * self.mass[2, 3]
@@ -305,11 +322,29 @@ class _Shooting:
             return np.full(3 + 2 * self.n_nodes + 6 * self.n_nodes * self.samples, 1e3)
         theta1_0, rate_0 = nodes[0]
         red.q[2] = theta1_0
-        red.q[3] = np.polyval(red.s0, -t_b) - a * theta1_0
+        red.q[3] = _horner(red.s0, -t_b) - a * theta1_0
         com_offset = pin.centerOfMass(red.model, red.data, red.q)[0]
         return np.concatenate(
             [[com_offset, rate_0, -a * rate_0], defects.ravel(), self.weight * np.ravel(hinges)]
         )
+
+    def sparsity(self) -> np.ndarray:
+        """Which residuals each variable moves (for grouped finite differences)."""
+        n, nf = self.n_nodes, self.n_free
+        n_globals = 2 + nf
+        pattern = np.zeros((3 + 2 * n + 6 * n * self.samples, n_globals + 2 * n + self.arc_free))
+        pattern[:, :n_globals] = 1.0
+        pattern[:, n_globals + 2 * n :] = 1.0
+        pattern[:3, n_globals : n_globals + 2] = 1.0
+        hinge_rows = 6 * self.samples
+        for j in range(n):
+            columns = slice(n_globals + 2 * j, n_globals + 2 * j + 2)
+            pattern[3 + 2 * j : 5 + 2 * j, columns] = 1.0  # segment j ends at node j
+            if j >= 1:  # segment j - 1 starts at node j
+                pattern[3 + 2 * (j - 1) : 5 + 2 * (j - 1), columns] = 1.0
+                first = 3 + 2 * n + hinge_rows * (j - 1)
+                pattern[first : first + hinge_rows, columns] = 1.0
+        return pattern
 
     def seed(self, a: float, t_b: float, free: np.ndarray, arc: float) -> np.ndarray | None:
         """Variables with the nodes on a cubic from an equilibrium of s(-T_b) to x_pl."""
@@ -369,22 +404,25 @@ class PhaseBPlan:
         v_pl: take-off velocity (4,).
         q_eq: equilibrium configuration (4,) (foot at the origin) = q(-T_b).
         theta_eq: (theta1, theta2) of x_eq [rad], our convention.
-        cost: J = |x_g(-T_b)| + |thetadot(-T_b)| + P of the verified backward integration.
+        cost: J = |x_g(-T_b)| + |thetadot(-T_b)| + P of the verified segments.
         com_offset: x_g(-T_b), the CoM's horizontal offset from the foot at x_eq [m].
         rate_residual: |thetadot(-T_b)| [rad/s].
         penalty: P of the verified integration [-].
+        max_defect: largest mismatch at the nodes of the verified segments [rad, rad/s].
+        single_shooting_cost: |x_g| + |thetadot| at -T_b of one backward integration from
+            x_pl over the whole T_b: the amplification of the unstable zero dynamics.
         iterations: optimiser iterations of the successful start.
         evaluations: residual evaluations over all starts.
         planning_time: wall-clock time of :func:`plan_phase_b` [s].
         starts: (seed a, seed T_b, J of the optimiser) for every start tried.
         lambda_min: lam_z bound of the closed loop [N] (the plan keeps a margin above it).
         mu: friction coefficient [-].
-        t: samples of the verified backward integration on [-T_b, 0], 1 ms apart [s].
+        t: samples of the verified segments on [-T_b, 0], at most 1 ms apart [s].
         q: configurations (N, 4).
         v: velocities (N, 4).
         tau: output-zeroing torque (N,) [N m].
         lam: contact force (N, 2) [N].
-        dense: dense output of the verified integration, y(t) = (q, v) (8,).
+        dense: dense output of the verified segments, y(t) = (q, v) (8,).
     """
 
     a: float
@@ -399,6 +437,8 @@ class PhaseBPlan:
     com_offset: float
     rate_residual: float
     penalty: float
+    max_defect: float
+    single_shooting_cost: float
     iterations: int
     evaluations: int
     planning_time: float
@@ -438,16 +478,17 @@ def plan_phase_b(
     lambda_min: float | None = None,
     mu: float = 1.0,
     margin: float = 0.1,
-    clearance: float = 0.05,
+    clearance: float = 0.02,
     degree: int = 5,
     n_nodes: int = 6,
-    samples: int = 8,
+    samples: int = 32,
     t_b_bounds: tuple[float, float] = (0.5, 3.0),
-    seeds: tuple[tuple[float, float], ...] = ((-1.0, 1.4), (0.5, 1.0), (-2.65, 1.4), (1.5, 2.0)),
+    seeds: tuple[tuple[float, float], ...] = ((-2.65, 1.4), (-1.0, 1.4), (0.5, 1.0), (1.5, 2.0)),
     penalty_weight: float = 10.0,
     tolerance: float = 1e-7,
     max_nfev: int = 60,
     rtol: float = 1e-10,
+    sparse: bool = True,
 ) -> PhaseBPlan:
     """Plan phase B (section 5.2.1) from x_eq to a take-off state x_pl.
 
@@ -471,6 +512,8 @@ def plan_phase_b(
         tolerance: J below which a start counts as converged.
         max_nfev: iteration cap of each start.
         rtol: integrator tolerance (relative and absolute).
+        sparse: group the finite differences by the residuals' sparsity (each node moves only
+            its two segments), about a third fewer evaluations per iteration.
 
     Raises:
         PlanningError: bad settings, or no start converged (the message gives the best J).
@@ -494,11 +537,12 @@ def plan_phase_b(
     shooting = _Shooting(robot, target, limits, degree, n_nodes, samples, penalty_weight, rtol)
     a_low, a_high = _decoupling_interval(robot)
     arc_low, arc_high = target.range
-    lower = [a_low, t_b_bounds[0]] + [-50.0] * (degree - 3) + [0.0, -20.0] * n_nodes
-    upper = [a_high, t_b_bounds[1]] + [50.0] * (degree - 3) + [math.pi, 20.0] * n_nodes
+    lower = [a_low, t_b_bounds[0]] + [-COEFFICIENT_BOUND] * (degree - 3) + [0.0, -20.0] * n_nodes
+    upper = [a_high, t_b_bounds[1]] + [COEFFICIENT_BOUND] * (degree - 3) + [math.pi, 20.0] * n_nodes
     if shooting.arc_free:
         lower.append(arc_low)
         upper.append(arc_high)
+    sparsity = shooting.sparsity() if sparse else None
     starts, best = [], None
     for seed_a, seed_t_b in seeds:
         x0 = shooting.seed(
@@ -516,6 +560,7 @@ def plan_phase_b(
             bounds=(lower, upper),
             diff_step=1e-7,
             max_nfev=max_nfev,
+            jac_sparsity=sparsity,
         )
         cost = _cost(result.fun)
         starts.append((seed_a, seed_t_b, cost))
@@ -529,20 +574,12 @@ def plan_phase_b(
             f"phase B did not converge ({detail}, tolerance {tolerance:g}) from the seeds "
             f"{seeds}; starts (a, T_b, J): {starts}"
         )
-    a, t_b, free, _, arc = shooting.unpack(best[1].x)
-    q_pl, v_pl, coefficients = shooting.output(a, t_b, free, arc)
     return _verified_plan(
         robot,
-        limits,
+        shooting,
+        best[1].x,
         penalty_weight,
-        a,
-        coefficients,
-        t_b,
-        arc,
-        q_pl,
-        v_pl,
         iterations=int(best[1].njev),
-        evaluations=shooting.evaluations,
         started=started,
         starts=tuple(starts),
         lambda_min=lambda_min,
@@ -570,20 +607,31 @@ def _cost(residuals: np.ndarray) -> float:
     return float(abs(residuals[0]) + np.linalg.norm(residuals[1:3]) + np.sum(residuals[3:] ** 2))
 
 
+class _PiecewiseDense:
+    """y(t) = (q, v) from the dense outputs of consecutive segments [bounds[k], bounds[k + 1]]."""
+
+    def __init__(self, bounds: np.ndarray, pieces: list[Any]) -> None:
+        self.bounds = bounds
+        self.pieces = pieces
+
+    def __call__(self, t: float) -> np.ndarray:
+        k = int(np.clip(np.searchsorted(self.bounds, t, side="right") - 1, 0, len(self.pieces) - 1))
+        return self.pieces[k](t)
+
+
 def _verified_plan(
     robot: Acrobot,
-    limits: _Limits,
+    shooting: _Shooting,
+    x: np.ndarray,
     penalty_weight: float,
-    a: float,
-    coefficients: np.ndarray,
-    t_b: float,
-    arc: float,
-    q_pl: np.ndarray,
-    v_pl: np.ndarray,
     **info: Any,
 ) -> PhaseBPlan:
-    """Integrate the plan backward from x_pl in one piece with the library's output zeroing."""
+    """Re-integrate every segment backward from its right node with the library's output zeroing
+    and stance dynamics, and sample the plan every 1 ms."""
+    a, t_b, free, nodes, arc = shooting.unpack(x)
+    q_pl, v_pl, coefficients = shooting.output(a, t_b, free, arc)
     output = LinearOutput(a, PolynomialReference(coefficients))
+    reference = output.reference
 
     def torque(t: float, y: np.ndarray) -> float:
         return output_zeroing_torque(robot, output, y[:4], y[4:], t, "stance")
@@ -591,35 +639,47 @@ def _verified_plan(
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
         return np.concatenate([y[4:], stance_dynamics(robot, y[:4], y[4:], torque(t, y)).a])
 
-    sol = solve_ivp(
-        rhs,
-        (0.0, -t_b),
-        np.concatenate([q_pl, v_pl]),
-        method="DOP853",
-        rtol=1e-12,
-        atol=1e-12,
-        dense_output=True,
-    )
-    if sol.status != 0:
-        raise PlanningError(f"verification of the phase-B plan failed: {sol.message}")
-    n = max(2, math.ceil(t_b / 1e-3) + 1)
-    ts = np.linspace(-t_b, 0.0, n)
-    ys = sol.sol(ts).T
+    def node_state(t: float, theta1: float, theta1_dot: float) -> np.ndarray:
+        s, s_dot, _ = reference(t)
+        return np.array(
+            [0.0, 0.0, theta1, s - a * theta1, 0.0, 0.0, theta1_dot, s_dot - a * theta1_dot]
+        )
+
+    bounds = np.linspace(-t_b, 0.0, shooting.n_nodes + 1)
+    states = [node_state(t, *node) for t, node in zip(bounds[:-1], nodes, strict=True)]
+    states.append(np.concatenate([q_pl, v_pl]))
+    pieces, defect = [], 0.0
+    for k in range(shooting.n_nodes):
+        sol = solve_ivp(
+            rhs,
+            (bounds[k + 1], bounds[k]),
+            states[k + 1],
+            method="DOP853",
+            rtol=1e-12,
+            atol=1e-12,
+            dense_output=True,
+        )
+        if sol.status != 0:
+            raise PlanningError(f"verification of phase-B segment {k} failed: {sol.message}")
+        defect = max(defect, float(np.abs(sol.y[:, -1] - states[k]).max()))
+        pieces.append(sol.sol)
+    dense = _PiecewiseDense(bounds, pieces)
+    ts = np.linspace(-t_b, 0.0, max(2, math.ceil(t_b / 1e-3) + 1))
+    ys = np.array([dense(t) for t in ts])
     taus = np.array([torque(t, y) for t, y in zip(ts, ys, strict=True)])
     lams = np.array(
         [stance_dynamics(robot, y[:4], y[4:], tau).lam for y, tau in zip(ys, taus, strict=True)]
     )
-    points = np.array([robot.points(y[:4])[1:, 1] for y in ys])
     hinges = np.array(
         [
-            limits.hinges(tau, lam[0], lam[1], (p[0], p[1]))
-            for tau, lam, p in zip(taus, lams, points, strict=True)
+            shooting.limits.hinges(tau, lam[0], lam[1], shooting.heights(y[2], y[3]))
+            for tau, lam, y in zip(taus, lams, ys, strict=True)
         ]
     )
     penalty = float(penalty_weight**2 * np.mean(np.sum(hinges**2, axis=1)))
-    q_eq = ys[0, :4].copy()
+    q_eq = states[0][:4].copy()
     com_offset = float(robot.com(q_eq)[0] - q_eq[0])
-    rate = float(np.linalg.norm(ys[0, 6:]))
+    rate = float(np.linalg.norm(states[0][6:]))
     return PhaseBPlan(
         a=a,
         coefficients=coefficients,
@@ -633,8 +693,10 @@ def _verified_plan(
         com_offset=com_offset,
         rate_residual=rate,
         penalty=penalty,
+        max_defect=defect,
+        single_shooting_cost=_single_shooting_cost(shooting, a, coefficients, t_b, q_pl, v_pl),
         iterations=info["iterations"],
-        evaluations=info["evaluations"],
+        evaluations=shooting.evaluations,
         planning_time=time.perf_counter() - info["started"],
         starts=info["starts"],
         lambda_min=info["lambda_min"],
@@ -644,8 +706,35 @@ def _verified_plan(
         v=ys[:, 4:],
         tau=taus,
         lam=lams,
-        dense=sol.sol,
+        dense=dense,
     )
+
+
+def _single_shooting_cost(
+    shooting: _Shooting,
+    a: float,
+    coefficients: np.ndarray,
+    t_b: float,
+    q_pl: np.ndarray,
+    v_pl: np.ndarray,
+) -> float:
+    """|x_g| + |thetadot| at -T_b of ONE backward integration from x_pl (the paper's shooting):
+    it shows how much the unstable zero dynamics amplify integration errors (inf if it fails)."""
+    red = shooting.reduced
+    red.set_output(a, coefficients)
+    try:
+        sol = solve_ivp(
+            red.rhs, (0.0, -t_b), [q_pl[2], v_pl[2]], method="DOP853", rtol=1e-12, atol=1e-12
+        )
+    except SingularityError:
+        return math.inf
+    if sol.status != 0:
+        return math.inf
+    theta1, rate1 = sol.y[:, -1]
+    red.q[2] = theta1
+    red.q[3] = _horner(red.s0, -t_b) - a * theta1
+    com_offset = pin.centerOfMass(red.model, red.data, red.q)[0]
+    return float(abs(com_offset) + math.hypot(rate1, a * rate1))
 
 
 class PhaseBController:
