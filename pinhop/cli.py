@@ -1,11 +1,13 @@
 """The ``pinhop`` command.
 
-- ``pinhop hop [--cycles N] [--phi-d DEG] [--theta-td DEG,DEG] [--out DIR] [--viewer]``
-  (also plain ``pinhop`` and ``python -m pinhop``): plans and simulates the continuous hopping
-  gait, printing a line per phase and cycle, and writes ``gait.html`` (meshcat animation),
-  Figs. 3-10 (PNG), ``trajectory.npz`` and ``summary.json`` to DIR (default ``out/``).
-- ``pinhop demo [--out DIR]``: a passive drop that touches down, rocks on its foot and falls
-  over; prints the hybrid events and writes ``demo_com.png`` and ``demo.html``.
+- ``pinhop demo [--out DIR]`` (also plain ``pinhop`` and ``python -m pinhop``, until the gait
+  closes its cycle): a passive drop that touches down, rocks on its foot and falls over;
+  prints the hybrid events and writes ``demo_com.png`` and ``demo.html``.
+- ``pinhop hop [--cycles N] [--phi-d DEG] [--theta-td DEG,DEG] [--out DIR] [--viewer]``:
+  plans and simulates the continuous hopping gait, printing a line per phase and cycle, and
+  writes ``gait.html`` (meshcat animation), Figs. 3-10 (PNG), ``trajectory.npz`` and
+  ``summary.json`` to DIR (default ``out/``). Work in progress (issues 5 and 6): the cycle
+  does not close yet, and the command says where it stops.
 
 Angles on the command line are in degrees, in pinhop's convention (theta2 counter-clockwise;
 the paper's theta_td = (120, -30) deg is ours (120, 30)).
@@ -107,20 +109,19 @@ def run_hop(args: argparse.Namespace) -> dict:
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pinhop", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command")
-    hop = sub.add_parser("hop", help="continuous hopping gait (the default)")
-    demo = sub.add_parser("demo", help="passive drop-and-fall simulation")
-    for p in (parser, hop):
-        p.add_argument("--cycles", type=_positive_int, default=3, help="gait cycles (default 3)")
-        p.add_argument("--phi-d", type=float, default=60.0, help="lift-off direction [deg]")
-        p.add_argument(
-            "--theta-td",
-            type=_angles,
-            default=(math.radians(120.0), math.radians(30.0)),
-            help="touchdown posture theta1,theta2 [deg] (default 120,30)",
-        )
-        p.add_argument("--viewer", action="store_true", help="play it in meshcat's web viewer")
-        p.add_argument("--cache", type=Path, default=default_cache_dir(), help="plan cache")
-        p.add_argument("--no-cache", action="store_true", help="plan afresh, store nothing")
+    hop = sub.add_parser("hop", help="continuous hopping gait (work in progress)")
+    demo = sub.add_parser("demo", help="passive drop-and-fall simulation (the default)")
+    hop.add_argument("--cycles", type=_positive_int, default=3, help="gait cycles (default 3)")
+    hop.add_argument("--phi-d", type=float, default=60.0, help="lift-off direction [deg]")
+    hop.add_argument(
+        "--theta-td",
+        type=_angles,
+        default=(math.radians(120.0), math.radians(30.0)),
+        help="touchdown posture theta1,theta2 [deg] (default 120,30)",
+    )
+    hop.add_argument("--viewer", action="store_true", help="play it in meshcat's web viewer")
+    hop.add_argument("--cache", type=Path, default=default_cache_dir(), help="plan cache")
+    hop.add_argument("--no-cache", action="store_true", help="plan afresh, store nothing")
     for p in (parser, hop, demo):
         p.add_argument("--out", type=Path, default=Path("out"), help="output folder (default out/)")
     return parser
@@ -130,10 +131,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``pinhop`` console script; returns the exit code."""
     args = _parser().parse_args(argv)
     try:
-        if args.command == "demo":
-            run_demo(args.out)
-        else:
+        if args.command == "hop":
             run_hop(args)
+        else:
+            run_demo(args.out)
     except PinhopError as exc:
         print(f"pinhop: error: {exc}", file=sys.stderr)
         return 2

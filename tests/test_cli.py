@@ -18,7 +18,7 @@ def test_demo_writes_plot_and_prints_events(tmp_path, capsys):
 
 def test_python_dash_m_runs(tmp_path):
     result = subprocess.run(
-        [sys.executable, "-m", "pinhop", "demo", "--out", str(tmp_path)],
+        [sys.executable, "-m", "pinhop", "--out", str(tmp_path)],
         capture_output=True,
         text=True,
         timeout=120,
