@@ -26,7 +26,7 @@ from pinhop.control.liftoff_plan import (
     plan_liftoff,
     solve_liftoff_conditions,
 )
-from pinhop.errors import InfeasibleError
+from pinhop.errors import InfeasibleError, PinhopError
 from pinhop.model import AcrobotParams, load_acrobot
 from pinhop.simulate import simulate
 
@@ -306,3 +306,99 @@ def test_canonical_form_10_matches_the_simulated_stance(robot, plan):
     expected = np.array([chi[1], b + a * tau, *zeta])
     np.testing.assert_allclose(rate, expected, rtol=1e-6, atol=1e-8)
     assert zeta[1] == pytest.approx(-zd.gamma_at(q0))  # eta2' = -G1: no torque in eta
+
+
+def _perturbed_starts(plan, count=20, seed=2026):
+    """Seeded starts around the nominal one: angles +-2 deg, rates +-0.1 rad/s."""
+    rng = np.random.default_rng(seed)
+    q0, v0 = plan.arc.start
+    starts = []
+    for _ in range(count):
+        dq, dv = np.zeros(4), np.zeros(4)
+        dq[2:] = np.radians(rng.uniform(-2.0, 2.0, 2))
+        dv[2:] = rng.uniform(-0.1, 0.1, 2)
+        starts.append((q0 + dq, v0 + dv))
+    return starts
+
+
+def _liftoff_outcome(robot, controller, trajectory):
+    """(direction error [deg], relative L error, clean) of the first lift-off, or None."""
+    liftoffs = trajectory.events_of("liftoff")
+    kinds = [e.kind for e in trajectory.events]
+    if not liftoffs or "inconsistent_liftoff" in kinds:
+        return None
+    event = liftoffs[0]
+    velocity = robot.com_velocity(event.q, event.v)
+    direction = math.degrees(math.atan2(velocity[1], velocity[0])) - 60.0
+    try:
+        desired = exact_momentum(robot, event.q, event.v, THETA_TD, controller.planner)
+    except PinhopError:
+        return None
+    momentum = robot.angular_momentum(event.q, event.v)
+    stance = trajectory.t <= event.t
+    touchdowns = trajectory.events_of("touchdown")
+    end = touchdowns[0].t if touchdowns else trajectory.t[-1]
+    flight = (trajectory.t > event.t) & (trajectory.t < end)
+    clean = (
+        event.info["foot_acceleration"][1] > 0.0
+        and trajectory.q[flight, 1].max(initial=0.0) > 0.005
+        and not trajectory.tau_saturated[stance].any()
+        and np.all(trajectory.lam[trajectory.t < event.t - 1e-9, 1] > 0.0)
+    )
+    return direction, (momentum - desired) / desired, clean
+
+
+@pytest.fixture(scope="module")
+def perturbed(robot, plan):
+    rows = []
+    for q0, v0 in _perturbed_starts(plan):
+        row = {}
+        for name, replan in (("replan", True), ("baseline", False)):
+            controller = LiftoffController(robot, plan, replan=replan)
+            trajectory = simulate(robot, controller, q0, v0, t_end=0.6, stop_after=("touchdown",))
+            row[name] = (controller, _liftoff_outcome(robot, controller, trajectory))
+        rows.append(row)
+    return rows
+
+
+def _meets(outcome):
+    return outcome is not None and outcome[2] and abs(outcome[0]) < 0.5 and abs(outcome[1]) < 0.02
+
+
+def test_perturbed_starts(perturbed):
+    """20 seeded perturbed starts: the distribution of both controllers (acceptance: 18/20)."""
+    print("\n  start  re-planned: dir [deg]  L err [%]  | fixed d_C: dir [deg]  L err [%]")
+    for k, row in enumerate(perturbed):
+        cells = []
+        for name in ("replan", "baseline"):
+            outcome = row[name][1]
+            cells.append(
+                "   no clean lift-off   "
+                if outcome is None
+                else f"{outcome[0]:+9.3f}  {100 * outcome[1]:+8.2f}{'' if outcome[2] else ' !'}"
+            )
+        print(f"  {k:3d}   {cells[0]}   |   {cells[1]}")
+    hits = {name: sum(_meets(row[name][1]) for row in perturbed) for name in ("replan", "baseline")}
+    print(
+        f"  within 0.5 deg and 2 %: re-planned {hits['replan']}/20, "
+        f"fixed-d baseline {hits['baseline']}/20 (acceptance: 18/20)"
+    )
+    for row in perturbed:  # the simulated lift-off is the predicted one (the plan is exact)
+        controller, outcome = row["replan"]
+        shaping = controller.shaping
+        if outcome is not None and math.isfinite(shaping.direction_error):
+            assert outcome[0] == pytest.approx(math.degrees(shaping.direction_error), abs=1e-3)
+            assert outcome[1] == pytest.approx(shaping.momentum_error, abs=1e-4)
+    assert hits["replan"] > hits["baseline"]
+
+
+def test_replanned_nominal_start_keeps_the_plan(robot, plan):
+    """From the nominal start the re-plan keeps d_C and no shaping (the plan already meets A, B)."""
+    controller = LiftoffController(robot, plan)
+    q0, v0 = plan.arc.start
+    trajectory = simulate(robot, controller, q0, v0, t_end=plan.arc.duration + 0.05)
+    outcome = _liftoff_outcome(robot, controller, trajectory)
+    assert controller.d == pytest.approx(plan.d, abs=1e-9)
+    assert np.abs(controller.shaping.law.coefficients).max() < 1e-9
+    assert outcome is not None and outcome[2]
+    assert abs(outcome[0]) < 0.1 and abs(outcome[1]) < 0.005

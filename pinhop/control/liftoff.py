@@ -1,42 +1,49 @@
 """Closed-loop lift-off control of the stance phase (paper section 3.3) and the hand-over.
 
 With d fixed and xi = 0 the torque no longer acts on the zero dynamics (12): their state is
-fixed by the conserved quantity E, so a perturbed start lifts off elsewhere on another level
-set, with the wrong L. Instead of the paper's output regulation / backstepping (it gives no
-design), :class:`LiftoffController` re-plans from the actual state:
+fixed by the conserved quantity E, so a perturbed start lifts off elsewhere, with the wrong
+direction and L (fixed-d baseline, ``replan=False``: stabilised output zeroing with d = d_C).
+The paper's output regulation / backstepping gives no design; :class:`LiftoffController`
+re-plans the stance from the actual start state instead and then tracks the plan:
 
-1. the output is h = phi(theta, d) - phi_d - r(t), with r a cubic that starts at the actual
-   error (h0, hdot0) and vanishes after ``blend_fraction`` of the planned arc, so output zeroing
-   (11) keeps h = 0 from the start without a high gain (the decoupling |L_g L_f h_lo| is small,
-   about 0.05..0.2 / (s^2 N m), so a high gain would need hundreds of N m);
-2. d is chosen by shooting: the stance is predicted on the controller's model up to lam_z = 0
-   and d is solved so that L = L_d at that lift-off (scan and bisection on L - L_d(x_lo)), with
-   L_d the exact momentum of the flight planner's nominal path from that lift-off state;
-   predicted lift-offs before the end of the blend (not on the line yet) do not count.
+    tau = c_lo(x; d) + sum_i p_i B_i((t - t0) / T) - (k1 e + k2 edot) / L_g L_f h_lo,
 
-Measured limits (default robot, 80 N m elbow, nominal plan, 20 seeded starts at +-2 deg,
-+-0.1 rad/s, ``examples/liftoff.py --perturbed 20``): re-planning meets 0.5 deg and 2 % in 6 of
-20, the fixed-d baseline in 0 of 20. The stance is a 0.1 s swing at up to 57 N m with
-|L_g L_f h_lo| of 0.05..0.4, so the lift-off state is very sensitive to the start; where no d
-in the window gives L = L_d (the start lifts off early with too much L) the controller keeps
-the baseline. A transverse stabilisation of the arc is the natural next step.
+with c_lo the output-zeroing input (11) of h_lo(theta, d) (hddot = 0: the CoM keeps its
+elevation rate seen from P), B_i Bernstein polynomials that vanish at s = 1 (the shaping ends
+smoothly after T = ``shaping_fraction`` x the planned stance), and e = h_lo - h_planned(t) the
+output's deviation from the predicted stance. The free parameters (d, p_0..p_{n-1}) are found
+by shooting on the model (:func:`shape_liftoff`): the stance is predicted up to lam_z = 0 and a
+Levenberg-Marquardt least-squares drives the two lift-off conditions that matter to zero,
 
-A residual stabilising term -k1 h - k2 hdot corrects model/integration drift. The fixed-d
-baseline (``replan=False``) is plain stabilised output zeroing with d = d_C.
+    direction atan2(zdot_com, xdot_com) = phi_d   and   L = L_d(x_lo),
 
-Hand-over: the lift-off is clean only if the first flight torque makes the foot rise (DESIGN.md,
-Findings). In flight the controller tracks the flight planner's nominal theta2 path, planned at
-the lift-off state (:meth:`FlightPlanner.nominal_path`): its initial theta2 acceleration is the
-one that gives the foot an upward acceleration, and it is the path L_d was computed for.
+with L_d exact for the flight planner's nominal path from the *predicted* lift-off state (the
+lift-off time is free), a penalty on torques beyond ``torque_margin`` of the limit, and a small
+regularisation towards the nominal (d_C, p = 0).
+
+Why not the paper's structure (re-plan d only, keep the CoM on a line): measured on the default
+robot, 1-D shooting on d with the output error blended away meets the acceptance in 6 of 20
+perturbed starts. The decoupling |L_g L_f h_lo| is only 0.05..0.4 rad/s^2 per N m, because the
+elbow torque accelerates the CoM almost along the line (lam_b ~ (0.87, 1.39) N/(N m) at the
+start, 57 deg, against phi_d = 60 deg): forcing the output back to 0 in 0.05 s costs about
+30 N m per 5 mm of d and triggers early lift-offs (lam_z moves ~1 N per N m), which makes the
+miss a discontinuous function of d. Leaving h_lo free (hddot = 0) and shaping the torque
+instead spends it where it is cheap, along the line, and lets the terminal conditions decide
+the rest; d stays a free parameter as in the paper. Re-planning is done once, at the start
+(there is no earlier phase to correct from); the output feedback e corrects the model and
+integration drift during the stance.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 from scipy.integrate import solve_ivp
+from scipy.special import comb
 
 from pinhop.control.flight_plan import (
     FlightPlanner,
@@ -46,21 +53,182 @@ from pinhop.control.flight_plan import (
     landing_time,
 )
 from pinhop.control.liftoff_plan import LiftoffPlan, default_flight_planner
-from pinhop.errors import ControllerError, PinhopError, SingularityError
+from pinhop.errors import ControllerError, SingularityError
 from pinhop.model import Acrobot
-from pinhop.outputs import (
-    BlendReference,
-    ComElevationOutput,
-    JointOutput,
-    OffsetOutput,
-    Output,
-    affine_dynamics_full,
-    lie_derivatives,
-    stabilised_torque,
-)
+from pinhop.outputs import ComElevationOutput, JointOutput, stabilised_torque
 from pinhop.simulate import Event
 
-__all__ = ["LiftoffController", "PathHandover", "PredictedLiftoff", "predict_liftoff"]
+__all__ = [
+    "LiftoffController",
+    "LiftoffShaping",
+    "PathHandover",
+    "PredictedLiftoff",
+    "ShapedLiftoffLaw",
+    "ShapingSettings",
+    "StanceTerms",
+    "predict_liftoff",
+    "shape_liftoff",
+    "stance_terms",
+]
+
+
+_NO_LIFTOFF = 30.0  # residual of a prediction that ends without a lift-off
+_SAMPLES = 40  # torque samples of a prediction (the torque penalty)
+
+
+@dataclass(frozen=True)
+class StanceTerms:
+    """h_lo and its Lie derivatives in stance, with the contact force, at one state.
+
+    Attributes:
+        h: h_lo = phi(theta, d) - phi_d [rad].
+        h_dot: L_f h_lo [rad/s].
+        zeroing: c_lo = -L_f^2 h_lo / L_g L_f h_lo of (11) [N m].
+        decoupling: L_g L_f h_lo [rad/(s^2 N m)].
+        lam0: contact force at zero torque (lam_x, lam_z) [N].
+        lam_b: contact force per unit torque [N/(N m)].
+        a0: (theta1ddot, theta2ddot) at zero torque [rad/s^2].
+        b: (theta1ddot, theta2ddot) per unit torque [rad/(s^2 N m)].
+    """
+
+    h: float
+    h_dot: float
+    zeroing: float
+    decoupling: float
+    lam0: tuple[float, float]
+    lam_b: tuple[float, float]
+    a0: tuple[float, float]
+    b: tuple[float, float]
+
+
+def stance_terms(
+    robot: Acrobot, data: pin.Data, q: np.ndarray, v: np.ndarray, d: float, phi_d: float
+) -> StanceTerms:
+    """:class:`StanceTerms` from one pass of Pinocchio (crba, nle, CoM and its Jacobian).
+
+    With the foot pinned (its Jacobian is [I 0], zero drift) the stance dynamics (6) are the
+    fixed-base acrobot: A thetaddot = (0, tau) - h_theta with A = M[2:, 2:], and
+    lam = M[:2, 2:] thetaddot + h[:2]. The same quantities as
+    :func:`pinhop.outputs.lie_derivatives` for :class:`ComElevationOutput`, without the 6x6
+    KKT solve (this is the controller's and the predictor's hot path).
+
+    Args:
+        robot: the acrobot.
+        data: a Pinocchio Data of ``robot.model`` owned by the caller.
+        q: configuration (4,), foot on the ground.
+        v: velocity (4,), foot at rest.
+        d: ground point offset of h_lo [m].
+        phi_d: line elevation [rad].
+    """
+    model = robot.model
+    mass = pin.crba(model, data, q)
+    bias = pin.nonLinearEffects(model, data, q, v)
+    pin.centerOfMass(model, data, q, v, np.zeros(4))
+    jac = pin.jacobianCenterOfMass(model, data, q, False)
+    com, vcom, acom = data.com[0], data.vcom[0], data.acom[0]
+    a11, a12, a22 = mass[2, 2], mass[2, 3], mass[3, 3]
+    det = a11 * a22 - a12 * a12
+    h1, h2 = bias[2], bias[3]
+    a0 = ((-a22 * h1 + a12 * h2) / det, (a12 * h1 - a11 * h2) / det)
+    b = (-a12 / det, a11 / det)
+    lam0 = (
+        mass[0, 2] * a0[0] + mass[0, 3] * a0[1] + bias[0],
+        mass[1, 2] * a0[0] + mass[1, 3] * a0[1] + bias[1],
+    )
+    lam_b = (mass[0, 2] * b[0] + mass[0, 3] * b[1], mass[1, 2] * b[0] + mass[1, 3] * b[1])
+    rx, rz = com[0] - q[0] - d, com[2] - q[1]
+    rho2 = rx * rx + rz * rz
+    vx, vz = vcom[0], vcom[2]
+    grad1 = (rx * jac[2, 2] - rz * jac[0, 2]) / rho2
+    grad2 = (rx * jac[2, 3] - rz * jac[0, 3]) / rho2
+    h_dot = (rx * vz - rz * vx) / rho2
+    drift = (rx * acom[2] - rz * acom[0]) / rho2 - 2.0 * h_dot * (rx * vx + rz * vz) / rho2
+    decoupling = grad1 * b[0] + grad2 * b[1]
+    free = grad1 * a0[0] + grad2 * a0[1] + drift
+    h = (math.atan2(rz, rx) - phi_d + math.pi) % (2.0 * math.pi) - math.pi
+    return StanceTerms(
+        h=h,
+        h_dot=h_dot,
+        zeroing=-free / decoupling,
+        decoupling=decoupling,
+        lam0=lam0,
+        lam_b=lam_b,
+        a0=a0,
+        b=b,
+    )
+
+
+class ShapedLiftoffLaw:
+    """The stance torque c_lo(x; d) + sum_i p_i B_i(s) - (k1 e + k2 edot) / L_g L_f h_lo.
+
+    B_i(s) = C(n, i) s^i (1 - s)^(n - i), i = 0..n-1, s = (t - t0) / duration, zero for
+    s >= 1: the shaping ends with zero value at s = 1 (continuous torque). e = h_lo - h_ref(t)
+    with h_ref the predicted output; without a reference (prediction) e = 0.
+
+    Args:
+        robot: the acrobot.
+        d: ground point offset of h_lo [m].
+        phi_d: line elevation [rad].
+        coefficients: p_0..p_{n-1} [N m].
+        t0: start of the shaping [s].
+        duration: shaping time T > 0 [s].
+        gains: (k1, k2) of the output tracking [1/s^2, 1/s].
+    """
+
+    def __init__(
+        self,
+        robot: Acrobot,
+        d: float,
+        phi_d: float,
+        coefficients: np.ndarray,
+        t0: float,
+        duration: float,
+        gains: tuple[float, float] = (400.0, 40.0),
+        ramp: float = 0.01,
+    ) -> None:
+        if not (duration > 0.0 and ramp > 0.0):
+            raise ControllerError(f"shaping {duration=} and {ramp=}, expected both > 0 [s]")
+        self.ramp = float(ramp)
+        self.robot, self.d, self.phi_d = robot, float(d), float(phi_d)
+        self.coefficients = np.asarray(coefficients, dtype=float)
+        self.t0, self.duration, self.gains = float(t0), float(duration), gains
+        n = self.coefficients.size
+        self._binomials = np.array([comb(n - 1, i) for i in range(n)])
+        self._powers = np.arange(n)
+        self.data = robot.model.createData()
+        self.reference: Callable[[float], tuple[float, float]] | None = None
+
+    def shaping(self, t: float) -> float:
+        """sum_i p_i B_i(s) for s <= 1, then p_{n-1} faded out over ``ramp`` [N m]."""
+        if self.coefficients.size == 0:
+            return 0.0
+        s = (t - self.t0) / self.duration
+        if s > 1.0:
+            u = (t - self.t0 - self.duration) / self.ramp
+            if u >= 1.0:
+                return 0.0
+            return float(self.coefficients[-1]) * (1.0 - u**3 * (10.0 - 15.0 * u + 6.0 * u * u))
+        s = max(s, 0.0)
+        n = self.coefficients.size
+        basis = self._binomials * s**self._powers * (1.0 - s) ** (n - 1 - self._powers)
+        return float(self.coefficients @ basis)
+
+    def terms(self, q: np.ndarray, v: np.ndarray) -> StanceTerms:
+        """:func:`stance_terms` of this law's h_lo."""
+        return stance_terms(self.robot, self.data, q, v, self.d, self.phi_d)
+
+    def torque_from(self, t: float, terms: StanceTerms) -> float:
+        """The (unclipped) torque [N m] at time t given the stance terms at the state."""
+        tau = terms.zeroing + self.shaping(t)
+        if self.reference is not None:
+            h_ref, h_dot_ref = self.reference(t)
+            k1, k2 = self.gains
+            tau -= (k1 * (terms.h - h_ref) + k2 * (terms.h_dot - h_dot_ref)) / terms.decoupling
+        return tau
+
+    def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> float:
+        """The (unclipped) stance torque [N m]."""
+        return self.torque_from(t, self.terms(q, v))
 
 
 @dataclass(frozen=True)
@@ -68,86 +236,327 @@ class PredictedLiftoff:
     """The end of a predicted stance.
 
     Attributes:
-        t: lift-off time [s] (nan if none before the horizon).
-        q: configuration at lift-off.
-        v: velocity at lift-off.
-        reason: "liftoff", "ground" (elbow or tip touched) or "horizon".
+        t: lift-off time [s] (end of the prediction if there is none).
+        q: configuration at the end.
+        v: velocity at the end.
+        reason: "liftoff", "ground" (elbow or tip touched), "singular" or "horizon".
+        peak_torque: largest |tau| requested on the way (before clipping) [N m].
+        torques: requested torques at ``samples`` instants from the start to the end [N m].
+        output: dense (h_lo, hdot_lo) of the predicted stance, a function of time.
     """
 
     t: float
     q: np.ndarray
     v: np.ndarray
     reason: str
+    peak_torque: float
+    torques: np.ndarray
+    output: Callable[[float], tuple[float, float]] | None = None
 
 
 def predict_liftoff(
     robot: Acrobot,
-    output: Output,
-    gains: tuple[float, float],
+    law: ShapedLiftoffLaw,
     q0: np.ndarray,
     v0: np.ndarray,
     t0: float,
     horizon: float,
+    samples: int = _SAMPLES,
     min_decoupling: float = 1e-3,
+    tolerance: float = 1e-9,
 ) -> PredictedLiftoff:
-    """Predict the stance under the stabilised output-zeroing torque up to lam_z = 0.
+    """Predict the stance under ``law`` (torque clipped to the limit) up to lam_z = 0.
 
     Args:
         robot: the controller's model.
-        output: the stance output.
-        gains: (k1, k2) of the stabilising term.
-        q0: start configuration (4,).
-        v0: start velocity (4,).
+        law: the stance torque law (its reference, if any, is ignored: e = 0 by construction).
+        q0: start configuration (4,), foot on the ground.
+        v0: start velocity (4,), foot at rest.
         t0: start time [s].
         horizon: longest stance to predict [s].
-        min_decoupling: raise SingularityError where |L_g L_f h| falls below this.
+        samples: torque samples returned (peak and torque penalty).
+        min_decoupling: the prediction stops ("singular") where |L_g L_f h_lo| falls below it.
+        tolerance: rtol and atol of DOP853.
     """
     limit = robot.torque_limit
+    reference, law.reference = law.reference, None
+    cache: dict[str, tuple] = {}
 
-    def closed_loop(t: float, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(a, lam) of the stance under the clipped stabilised output-zeroing torque."""
-        q, v = y[:4], y[4:]
-        dyn = affine_dynamics_full(robot, q, v, "stance")
-        grad = output.jacobian(q, t)
-        h_dot = grad @ v + output.dt(q, t)
-        free = grad @ dyn.a0 + output.drift(q, v, t)
-        decoupling = grad @ dyn.b
-        if abs(decoupling) < min_decoupling:
+    def evaluate(t: float, y: np.ndarray) -> tuple[np.ndarray, float, float]:
+        """(thetaddot, lam_z, requested torque) at (t, y), cached for the event functions."""
+        key = (t, y.tobytes())
+        if cache.get("key") == key:
+            return cache["value"]
+        terms = law.terms(y[:4], y[4:])
+        if abs(terms.decoupling) < min_decoupling:
             raise SingularityError(
-                f"predicted stance reaches |L_g L_f h| = {abs(decoupling):.2e} < "
-                f"{min_decoupling} at t={t:.6f} s, q={q}"
+                f"predicted stance reaches |L_g L_f h_lo| = {abs(terms.decoupling):.2e} < "
+                f"{min_decoupling} at t={t:.6f} s, q={y[:4]}"
             )
-        tau = -(free + gains[0] * output.value(q, t) + gains[1] * h_dot) / decoupling
-        tau = float(np.clip(tau, -limit, limit))
-        return dyn.a0 + dyn.b * tau, dyn.lam0 + dyn.lam_b * tau
+        tau = law.torque_from(t, terms)
+        applied = min(max(tau, -limit), limit)
+        accel = np.array(
+            [0.0, 0.0, terms.a0[0] + terms.b[0] * applied, terms.a0[1] + terms.b[1] * applied]
+        )
+        value = (accel, terms.lam0[1] + terms.lam_b[1] * applied, tau)
+        cache["key"], cache["value"] = key, value
+        return value
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
-        return np.concatenate([y[4:], closed_loop(t, y)[0]])
+        return np.concatenate([y[4:], evaluate(t, y)[0]])
 
     def normal_force(t: float, y: np.ndarray) -> float:
-        return float(closed_loop(t, y)[1][1])
+        return evaluate(t, y)[1]
 
     def ground(t: float, y: np.ndarray) -> float:
         return float(robot.points(y[:4])[1:, 1].min())
 
     for event in (normal_force, ground):
         event.terminal, event.direction = True, -1.0
-    sol = solve_ivp(
-        rhs,
-        (t0, t0 + horizon),
-        np.concatenate([q0, v0]),
-        method="DOP853",
-        rtol=1e-9,
-        atol=1e-9,
-        max_step=0.005,
-        events=(normal_force, ground),
+    y0 = np.concatenate([np.asarray(q0, float), np.asarray(v0, float)])
+    y0[4:6] = 0.0
+    try:
+        sol = solve_ivp(
+            rhs,
+            (t0, t0 + horizon),
+            y0,
+            method="DOP853",
+            rtol=tolerance,
+            atol=tolerance,
+            max_step=0.005,
+            events=(normal_force, ground),
+            dense_output=True,
+        )
+        reason, t_end, y_end = "horizon", float(sol.t[-1]), sol.y[:, -1]
+        for kind, times, states in zip(
+            ("liftoff", "ground"), sol.t_events, sol.y_events, strict=True
+        ):
+            if times.size and times[0] <= t_end:
+                reason, t_end, y_end = kind, float(times[0]), states[0]
+        times = np.linspace(t0, t_end, samples)
+        torques = np.array([evaluate(t, sol.sol(t))[2] for t in times])
+    except SingularityError:
+        law.reference = reference
+        return PredictedLiftoff(math.nan, y0[:4], y0[4:], "singular", math.inf, np.array([]))
+    finally:
+        law.reference = reference
+    steps = [abs(evaluate(t, y)[2]) for t, y in zip(sol.t, sol.y.T, strict=True)]
+    peak = max(float(np.abs(torques).max()), max(steps))
+    dense = sol.sol
+    terms_data = robot.model.createData()
+
+    def output(t: float) -> tuple[float, float]:
+        y = dense(min(max(t, t0), t_end))
+        terms = stance_terms(robot, terms_data, y[:4], y[4:], law.d, law.phi_d)
+        return terms.h, terms.h_dot
+
+    return PredictedLiftoff(t_end, y_end[:4], y_end[4:], reason, peak, torques, output)
+
+
+@dataclass(frozen=True)
+class ShapingSettings:
+    """Settings of :func:`shape_liftoff`.
+
+    Attributes:
+        terms: number n of Bernstein shaping terms p_i [-].
+        shaping_fraction: shaping time T as a share of the planned stance (U_dC), where the
+            fixed-d stance from the start does not lift off [-].
+        lead: otherwise T starts this long before that stance's lift-off [s].
+        ramp: time over which the last shaping value fades out after T [s].
+        time_scale: T - T_initial counted as one unit of the parameters [s].
+        torque_margin: share of the torque limit beyond which requested torques are penalised.
+        direction_scale: direction error counted as one unit of the residual [rad].
+        momentum_scale: relative L error counted as one unit of the residual [-].
+        offset_scale: d - d_C counted as one unit of the regularisation [m].
+        torque_scale: p_i counted as one unit of the regularisation [N m].
+        regularisation: weight of the regularisation towards (d_C, 0) [-].
+        goal: both lift-off errors below this many residual units end the search [-].
+        max_evaluations: cap on the residual evaluations (predicted stances).
+        start_offsets: d - d_C of the initial guesses tried (the best seeds the solver) [m].
+    """
+
+    terms: int = 4
+    shaping_fraction: float = 1.0
+    lead: float = 0.005
+    ramp: float = 0.002
+    time_scale: float = 0.01
+    torque_margin: float = 0.95
+    direction_scale: float = math.radians(0.1)
+    momentum_scale: float = 0.004
+    offset_scale: float = 0.01
+    torque_scale: float = 5.0
+    regularisation: float = 0.1
+    goal: float = 0.5
+    max_evaluations: int = 80
+    start_offsets: tuple[float, ...] = (0.0, -0.02, 0.02)
+
+
+@dataclass(frozen=True)
+class LiftoffShaping:
+    """The re-planned stance: the law and its predicted lift-off.
+
+    Attributes:
+        law: the stance torque law (d, p, T).
+        predicted: the predicted stance end.
+        direction_error: predicted atan2(zdot_com, xdot_com) - phi_d at lift-off [rad].
+        momentum_error: predicted (L - L_d) / L_d at lift-off [-].
+        evaluations: predictions made by the solver.
+    """
+
+    law: ShapedLiftoffLaw
+    predicted: PredictedLiftoff
+    direction_error: float
+    momentum_error: float
+    evaluations: int
+
+
+def _levenberg_marquardt(
+    residual: Callable[[np.ndarray], np.ndarray],
+    x: np.ndarray,
+    miss: np.ndarray,
+    settings: ShapingSettings,
+) -> np.ndarray:
+    """Minimise |residual|^2 from x (residual(x) = miss) until the lift-off goal is met."""
+    damping = 1e-2
+    evaluations = 0
+    while evaluations < settings.max_evaluations:
+        if np.all(np.abs(miss[:2]) < settings.goal) and not np.any(miss[2 : 2 + _SAMPLES]):
+            break
+        jac = np.empty((miss.size, x.size))
+        for k in range(x.size):
+            step = np.zeros(x.size)
+            step[k] = _FD_STEP
+            jac[:, k] = (residual(x + step) - miss) / _FD_STEP
+        evaluations += x.size
+        normal = jac.T @ jac
+        gradient = jac.T @ miss
+        while evaluations < settings.max_evaluations:
+            trial = x - np.linalg.solve(
+                normal + damping * (np.diag(np.diag(normal)) + np.eye(x.size)), gradient
+            )
+            trial_miss = residual(trial)
+            evaluations += 1
+            if trial_miss @ trial_miss < miss @ miss:
+                x, miss, damping = trial, trial_miss, max(damping / 3.0, 1e-6)
+                break
+            damping *= 4.0
+    return x
+
+
+_FD_STEP = 1e-3  # forward-difference step in scaled parameters
+
+
+def liftoff_errors(
+    robot: Acrobot, q: np.ndarray, v: np.ndarray, phi_d: float, planner: FlightPlanner
+) -> tuple[float, float]:
+    """(direction error [rad], (L - L_d) / L_d [-]) of a lift-off state, L_d exact.
+
+    Raises:
+        NoTouchdownError: no touchdown in theta_td exists from this lift-off state.
+    """
+    velocity = robot.com_velocity(q, v)
+    direction = math.atan2(velocity[1], velocity[0]) - phi_d
+    desired = exact_momentum(robot, q, v, planner.theta_td, planner)
+    return direction, (robot.angular_momentum(q, v) - desired) / desired
+
+
+def shape_liftoff(
+    robot: Acrobot,
+    plan: LiftoffPlan,
+    planner: FlightPlanner,
+    t0: float,
+    q0: np.ndarray,
+    v0: np.ndarray,
+    settings: ShapingSettings | None = None,
+    gains: tuple[float, float] = (400.0, 40.0),
+) -> LiftoffShaping:
+    """Re-plan (d, p) from the start state so that the predicted lift-off meets A and B.
+
+    Levenberg-Marquardt with a forward-difference Jacobian on the residual (direction error,
+    relative L error, torque excess, regularisation), each scaled by :class:`ShapingSettings`;
+    it stops as soon as both lift-off errors are below ``goal`` residual units with no torque
+    excess. Where a predicted lift-off has no touchdown in theta_td (L_d undefined) the plan's
+    L_d stands in, so that the residual stays continuous; a prediction that ends without a
+    lift-off scores a flat penalty, and the next of ``start_offsets`` is tried as the start.
+
+    Args:
+        robot: the controller's model.
+        plan: the lift-off plan (d_C, phi_d, the planned stance duration).
+        planner: the flight planner whose nominal path defines L_d.
+        t0: start time [s].
+        q0: start configuration (4,).
+        v0: start velocity (4,).
+        settings: shaping settings.
+        gains: (k1, k2) of the law's output tracking.
+    """
+    settings = ShapingSettings() if settings is None else settings
+    phi_d = plan.target.phi_d
+    duration = settings.shaping_fraction * plan.arc.duration
+    horizon = 3.0 * plan.arc.duration + 0.2
+    scale = np.array(
+        [settings.offset_scale, settings.time_scale] + [settings.torque_scale] * settings.terms
     )
-    for reason, times, states in zip(
-        ("liftoff", "ground"), sol.t_events, sol.y_events, strict=True
-    ):
-        if times.size:
-            return PredictedLiftoff(float(times[0]), states[0][:4], states[0][4:], reason)
-    return PredictedLiftoff(math.nan, sol.y[:4, -1], sol.y[4:, -1], "horizon")
+    bound = settings.torque_margin * robot.torque_limit
+    count = [0]
+    baseline = predict_liftoff(
+        robot,
+        ShapedLiftoffLaw(robot, plan.d, phi_d, np.zeros(0), t0, duration),
+        q0,
+        v0,
+        t0,
+        horizon,
+    )
+    if baseline.reason == "liftoff":
+        duration = max(baseline.t - t0 - settings.lead, 0.2 * plan.arc.duration)
+
+    def law_of(x: np.ndarray) -> ShapedLiftoffLaw:
+        values = x * scale
+        length = max(duration + values[1], 0.1 * duration)
+        return ShapedLiftoffLaw(
+            robot, plan.d + values[0], phi_d, values[2:], t0, length, gains, settings.ramp
+        )
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        count[0] += 1
+        end = predict_liftoff(robot, law_of(x), q0, v0, t0, horizon)
+        penalty = settings.regularisation * x
+        if end.reason != "liftoff":
+            return np.concatenate([[_NO_LIFTOFF, _NO_LIFTOFF], np.full(_SAMPLES, 0.0), penalty])
+        try:
+            direction, momentum = liftoff_errors(robot, end.q, end.v, phi_d, planner)
+        except NoTouchdownError:  # L_d undefined there: the plan's L_d stands in
+            velocity = robot.com_velocity(end.q, end.v)
+            direction = math.atan2(velocity[1], velocity[0]) - phi_d
+            momentum = robot.angular_momentum(end.q, end.v) / plan.desired_momentum - 1.0
+        excess = np.maximum(np.abs(end.torques) - bound, 0.0)
+        return np.concatenate(
+            [
+                [direction / settings.direction_scale, momentum / settings.momentum_scale],
+                excess,
+                penalty,
+            ]
+        )
+
+    seeds = [
+        np.concatenate([[offset / settings.offset_scale, 0.0], np.zeros(settings.terms)])
+        for offset in settings.start_offsets
+    ]
+    x, miss = seeds[0], residual(seeds[0])
+    for seed in seeds[1:]:
+        if miss[0] != _NO_LIFTOFF:
+            break
+        x, miss = seed, residual(seed)
+    x = _levenberg_marquardt(residual, x, miss, settings)
+    law = law_of(x)
+    predicted = predict_liftoff(robot, law, q0, v0, t0, horizon)
+    direction, momentum = math.nan, math.nan
+    if predicted.reason == "liftoff":
+        try:
+            direction, momentum = liftoff_errors(robot, predicted.q, predicted.v, phi_d, planner)
+        except NoTouchdownError:
+            pass
+    law.reference = predicted.output
+    return LiftoffShaping(law, predicted, direction, momentum, count[0])
 
 
 class PathHandover:
@@ -204,12 +613,10 @@ class LiftoffController:
     Args:
         robot: the controller's model.
         plan: the lift-off plan (d_C, x_lo, U_dC).
-        gains: (k1, k2) of the residual stabilising term [1/s^2, 1/s].
-        replan: re-plan d from the actual start (else: the fixed-d baseline, stabilised output
-            zeroing with d = d_C).
-        d_window: half-width of the d interval searched when re-planning [m].
-        scan_points: offsets scanned in that interval before the bisection.
-        blend_fraction: share of the planned arc over which the output offset vanishes [-].
+        gains: (k1, k2) of the output stabilisation / tracking [1/s^2, 1/s].
+        replan: re-plan (d, p) from the actual start (:func:`shape_liftoff`); else the fixed-d
+            baseline, stabilised output zeroing of h_lo with d = d_C.
+        settings: shaping settings of the re-plan.
         planner: flight planner (default: one for the plan's theta_td).
     """
 
@@ -219,87 +626,30 @@ class LiftoffController:
         plan: LiftoffPlan,
         gains: tuple[float, float] = (400.0, 40.0),
         replan: bool = True,
-        d_window: float = 0.03,
-        scan_points: int = 13,
-        blend_fraction: float = 0.5,
+        settings: ShapingSettings | None = None,
         planner: FlightPlanner | None = None,
     ) -> None:
         self.robot, self.plan, self.gains = robot, plan, gains
-        self.replan, self.d_window, self.scan_points = replan, d_window, scan_points
-        self.blend_fraction = blend_fraction
+        self.replan = replan
+        self.settings = ShapingSettings() if settings is None else settings
         self.planner = (
             default_flight_planner(robot, plan.target.theta_td) if planner is None else planner
         )
         self.handover = PathHandover(robot, self.planner)
         self.d = plan.d
-        self.output: Output = ComElevationOutput(robot, plan.d, plan.target.phi_d)
+        self.output = ComElevationOutput(robot, plan.d, plan.target.phi_d)
+        self.shaping: LiftoffShaping | None = None
         self.started = False
-        self.predicted: PredictedLiftoff | None = None
-        self.replan_error = ""
-
-    def _blended(self, d: float, t0: float, q: np.ndarray, v: np.ndarray) -> Output:
-        """h_lo(theta, d) - r(t), r a cubic from the actual (h, hdot) at t0 to 0."""
-        base = ComElevationOutput(self.robot, d, self.plan.target.phi_d)
-        lie = lie_derivatives(self.robot, base, q, v, t0, "stance")
-        duration = self.blend_fraction * self.plan.arc.duration
-        return OffsetOutput(base, BlendReference(t0, duration, lie.h, lie.Lf_h))
-
-    def momentum_miss(self, d: float, t0: float, q: np.ndarray, v: np.ndarray) -> float:
-        """L - L_d at the lift-off predicted with offset d (nan if there is none) [kg m^2/s]."""
-        horizon = 3.0 * self.plan.arc.duration + 0.2
-        try:
-            end = predict_liftoff(
-                self.robot, self._blended(d, t0, q, v), self.gains, q, v, t0, horizon
-            )
-            blend_end = t0 + self.blend_fraction * self.plan.arc.duration
-            if end.reason != "liftoff" or end.t < blend_end:
-                return math.nan  # no lift-off, or one before h_lo is back on the line
-            desired = exact_momentum(
-                self.robot, end.q, end.v, self.plan.target.theta_td, self.planner
-            )
-        except PinhopError:  # singular output on the way, or no touchdown in theta_td
-            return math.nan
-        self.predicted = end
-        return self.robot.angular_momentum(end.q, end.v) - desired
 
     def start(self, t0: float, q: np.ndarray, v: np.ndarray) -> None:
-        """Set up the stance output from the actual state.
-
-        With ``replan``: d is scanned over d_C +- ``d_window`` and a sign change of
-        :meth:`momentum_miss` is bisected (a step into an undefined region stops the bisection
-        at the best end). If there is none, the controller keeps the fixed-d baseline and the
-        reason in ``replan_error``.
-        """
+        """Set up the stance from the actual state: with ``replan``, shape it (d, p)."""
         self.started = True
         if not self.replan:
             return
-        grid = self.plan.d + np.linspace(-self.d_window, self.d_window, self.scan_points)
-        values = np.array([self.momentum_miss(d, t0, q, v) for d in grid])
-        finite = np.isfinite(values)
-        brackets = [
-            k
-            for k in range(len(grid) - 1)
-            if finite[k] and finite[k + 1] and values[k] * values[k + 1] <= 0.0
-        ]
-        if not brackets:
-            self.replan_error = (
-                f"no d in [{grid[0]:.3f}, {grid[-1]:.3f}] m makes L = L_d at the predicted "
-                f"lift-off (L - L_d = {np.array2string(values, precision=3)})"
-            )
-            return
-        k = min(brackets, key=lambda k: abs(grid[k] + grid[k + 1] - 2.0 * self.plan.d))
-        (low, f_low), (high, f_high) = (grid[k], values[k]), (grid[k + 1], values[k + 1])
-        while high - low > 1e-6:
-            middle = 0.5 * (low + high)
-            f_middle = self.momentum_miss(middle, t0, q, v)
-            if not math.isfinite(f_middle):
-                break
-            if f_middle * f_low <= 0.0:
-                high, f_high = middle, f_middle
-            else:
-                low, f_low = middle, f_middle
-        self.d = float(low if abs(f_low) < abs(f_high) else high)
-        self.output = self._blended(self.d, t0, q, v)
+        self.shaping = shape_liftoff(
+            self.robot, self.plan, self.planner, t0, q, v, self.settings, self.gains
+        )
+        self.d = self.shaping.law.d
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
         """Elbow torque [N m] in "stance" (lift-off control) or "flight" (hand-over)."""
@@ -309,6 +659,8 @@ class LiftoffController:
             raise ControllerError(f"{phase=}, expected 'stance' or 'flight'")
         if not self.started:
             self.start(t, q, v)
+        if self.shaping is not None:
+            return self.shaping.law.torque(t, q, v)
         return stabilised_torque(self.robot, self.output, q, v, t, "stance", *self.gains)
 
     def on_event(self, event: Event) -> None:
