@@ -37,6 +37,7 @@ THETA_TD = (math.radians(120.0), math.radians(30.0))
 SPEED, DESCENT, MOMENTUM = 2.5, math.radians(-40.0), -3.0
 COM_TOL, RATE_TOL, POSTURE_TOL = 1e-3, 1e-2, math.radians(0.5)
 SAMPLE = 1e-3
+PAPER_THETA2_EQ = math.radians(112.0)  # the paper's theta_eq = (70.2, 248) deg is ours (70.2, 112)
 
 
 @pytest.fixture(scope="module")
@@ -51,15 +52,15 @@ def touchdown(robot):
     return q, v_minus, touchdown_impact(robot, q, v_minus, MU)
 
 
-def _run_phase_a(robot, q, v):
-    controller = PhaseAController(robot, mu=MU)
+def _run_phase_a(robot, q, v, theta2_target=None):
+    controller = PhaseAController(robot, mu=MU, theta2_target=theta2_target)
     controller.start(0.0, q, v)
     traj = simulate(robot, controller, q, v, T_A + 1.0, phase="stance", mu=MU)
     return controller, traj, _assess(robot, controller, traj)
 
 
 def _assess(robot, controller, traj):
-    """Settling time, the contact margins at 1 ms samples and at the integrator's steps."""
+    """Settling time (1 ms samples) and the contact margins (1 ms samples, integrator steps)."""
     times = np.arange(0.0, traj.t_end, SAMPLE)
     qs, vs = traj.sample(times)
     theta_eq = controller.theta_eq
@@ -76,10 +77,13 @@ def _assess(robot, controller, traj):
         settle = math.inf
     else:
         settle = float(times[outside[-1] + 1])  # inside from here to the end (T_a + 1 s)
+    # contact force at the 1 ms samples of the dynamic part (to 1 s after the handover: the
+    # robot is then at rest), and at every integrator step over the whole run
+    dynamic = times <= (controller.t_handover or traj.t_end) + 1.0
     lam = np.array(
         [
             stance_dynamics(robot, q, v, controller.solve(t, q, v).tau).lam
-            for t, q, v in zip(times, qs, vs, strict=True)
+            for t, q, v in zip(times[dynamic], qs[dynamic], vs[dynamic], strict=True)
         ]
     )
     lam = np.vstack([lam, traj.lam])
@@ -97,6 +101,12 @@ def _assess(robot, controller, traj):
 def nominal(robot, touchdown):
     q, _, impact = touchdown
     return _run_phase_a(robot, q, impact.v_plus)
+
+
+@pytest.fixture(scope="module")
+def nominal_to_paper_theta_eq(robot, touchdown):
+    q, _, impact = touchdown
+    return _run_phase_a(robot, q, impact.v_plus, PAPER_THETA2_EQ)
 
 
 # ---------------------------------------------------------------- impact
@@ -148,7 +158,8 @@ def test_flight_nominal_touchdown_impulse_is_compressive_and_in_the_cone(robot):
 
 # ---------------------------------------------------------------- building blocks
 def test_theta2_curve_matches_the_impact_and_ends_at_rest():
-    curve = Theta2Curve(start=0.5, rate=-0.7, end=1.2, duration=0.5)
+    curve = Theta2Curve(start=0.5, rate=-0.7, end=1.2, duration=0.5, bump=0.3)
+    assert curve(0.25)[0] == pytest.approx(Theta2Curve(0.5, -0.7, 1.2, 0.5)(0.25)[0] + 0.3)
     assert curve(0.0)[:2] == pytest.approx((0.5, -0.7), abs=1e-12)
     assert curve(0.5) == (1.2, 0.0, 0.0)
     assert curve(0.5 - 1e-9)[:2] == pytest.approx((1.2, 0.0), abs=1e-7)
@@ -243,19 +254,35 @@ def test_balance_controller_is_zero_in_flight(robot):
 
 
 # ---------------------------------------------------------------- closed loop
-def test_phase_a_nominal_reaches_and_holds_x_eq(robot, nominal):
-    controller, _, s = nominal
+def _report(name, controller, s):
     counts = {}
     for _, names in controller.active_log:
-        for name in names:
-            counts[name] = counts.get(name, 0) + 1
+        for bound in names:
+            counts[bound] = counts.get(bound, 0) + 1
     print(
-        f"\nphase A nominal: theta_eq = {np.degrees(controller.theta_eq)} deg, settled at "
-        f"{s['settle']:.3f} s (handover {controller.t_handover:.3f} s), lam_z - lam_min >= "
+        f"\n{name}: theta_eq = {np.degrees(controller.theta_eq)} deg, T_s = "
+        f"{controller.plan.transition_time} s, bump {controller.plan.curve.bump:.4f} rad, settled "
+        f"at {s['settle']:.3f} s (handover {controller.t_handover:.3f} s), lam_z - lam_min >= "
         f"{s['normal_margin']:.3f} N, max |lam_x|/lam_z = {s['friction_ratio']:.4f}, final "
         f"|x_G - x_O| = {abs(s['final'][0]):.2e} m, |thetadot| = {s['final'][1]:.2e} rad/s; "
         f"active QP bounds: {counts or 'none'}"
     )
+
+
+def test_phase_a_nominal_to_the_papers_theta_eq(robot, nominal_to_paper_theta_eq):
+    controller, _, s = nominal_to_paper_theta_eq
+    _report("phase A nominal, theta2_eq = 112 deg", controller, s)
+    assert controller.theta_eq[1] == PAPER_THETA2_EQ
+    assert math.degrees(controller.theta_eq[0]) == pytest.approx(70.55, abs=0.01)
+    assert s["events"] == []
+    assert s["settle"] <= T_A
+    assert s["normal_margin"] >= -1e-7
+    assert s["friction_ratio"] <= MU
+
+
+def test_phase_a_nominal_reaches_and_holds_x_eq(robot, nominal):
+    controller, _, s = nominal
+    _report("phase A nominal, theta_eq free", controller, s)
     assert s["events"] == []
     assert s["t_end"] == pytest.approx(T_A + 1.0)
     assert s["settle"] <= T_A
@@ -272,13 +299,14 @@ def test_phase_a_disturbed_touchdowns(robot, touchdown):
         v = impact.v_plus.copy()
         q[2:] += np.radians(rng.uniform(-2.0, 2.0, size=2))
         v[2:] += rng.uniform(-0.2, 0.2, size=2)
-        controller, _, s = _run_phase_a(robot, q, v)
+        controller, _, s = _run_phase_a(robot, q, v, PAPER_THETA2_EQ)
         results.append((np.degrees(controller.theta_eq), s))
     reached = sum(1 for _, s in results if s["settle"] <= T_A and not s["events"])
     worst_normal = min(s["normal_margin"] for _, s in results)
     worst_ratio = max(s["friction_ratio"] for _, s in results)
     print(
-        f"\ndisturbed: {reached}/20 reached x_eq within T_a and held it; lam_z - lam_min >= "
+        f"\ndisturbed, theta2_eq = 112 deg: {reached}/20 reached x_eq within T_a and held it; "
+        f"lam_z - lam_min >= "
         f"{worst_normal:.3f} N, max |lam_x|/lam_z = {worst_ratio:.4f}; settling times "
         f"{np.round([s['settle'] for _, s in results], 3)} s"
     )

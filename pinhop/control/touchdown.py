@@ -37,9 +37,27 @@ friction cone throughout, through the QP) and let gravity remove L_O on purpose:
 Both stages compute a desired elbow acceleration and pass it to the stance QP
 (:class:`pinhop.qp.StanceQP`, output theta2) with a friction cone tighter than the physical one
 (``friction_margin``) and lam_z >= lam_min, so the simulated contact keeps a margin; where a
-bound of the QP was active is logged (``active_log``). theta_eq is the equilibrium the vault
-reaches (set by the touchdown's energy); a target chosen elsewhere (phase B's theta_eq) would
-need a further move along the manifold of equilibria, not done here.
+bound of the QP was active is logged (``active_log``).
+
+theta_eq is free by default: the touchdown's energy selects theta2*. To end in an equilibrium
+chosen elsewhere (phase B's theta_eq), theta2* is imposed and the energy condition is met by the
+amplitude of a bump 64 s^3 (1 - s)^3 added to the curve (the free shape), found the same way. A
+set-point moved along the manifold of equilibria after the vault does not work: that is not a
+motion of the robot (L_O would have to change with the CoM above the foot), and the LQR lets
+theta2 lag the set-point by tens of degrees (tried: 69 to 112 deg in 1.5 s). The transition
+times T_s in ``DEFAULT_TRANSITION_TIMES`` are tried in order, the first admissible vault wins.
+
+Which touchdowns allow a phase A. The vault needs momentum about the foot towards the top:
+landing with the CoM behind the foot, L_O must be clockwise (negative), about -4 kg m^2/s for
+the default robot at theta_td = (120, 30) deg. Measured on the default robot (1 kg, 1 m links,
+mu = 1): the touchdown of the flight issue's nominal hop (CoM 2.8 m/s at -64 deg, L = +1.73)
+has a compressive impulse inside the cone, but leaves L_O = +2.79 kg m^2/s (falling backwards)
+and theta2dot = 7.9 rad/s; at that post-impact state no elbow torque keeps lam_z >= 0 and
+|lam_x| <= lam_z at once (lam_z >= 0 needs tau <= -2.47 N m, the cone tau >= 0.91 N m), so no
+stance controller can hold the contact there: it slips at once. A hop that lands with
+L = -3 kg m^2/s and the CoM at 2.5 m/s, 40 deg below the horizontal (L_O = -4.07) vaults to the
+paper's theta_eq = (70.5, 112) deg (ours; the paper's (70.2, 248) deg) in about 1.9 s with
+|lam_x|/lam_z <= 0.36.
 """
 
 from __future__ import annotations
@@ -47,6 +65,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 import pinocchio as pin
@@ -73,22 +92,24 @@ __all__ = [
 GRAVITY = 9.81
 _THETA2_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 _GRID_STEP = math.radians(10.0)  # bracketing step of the energy-gap roots [rad]
-DEFAULT_TRANSITION_TIMES = (0.5, 0.75, 1.0)
+DEFAULT_TRANSITION_TIMES = (0.5, 0.75, 1.0, 1.25, 1.5)
 """Transition times T_s [s] the planner tries, in order."""
+_BUMP_GRID = np.linspace(-3.0, 3.0, 25)  # bracketing grid of the bump amplitude [rad]
 
 
-def _stance_terms(robot: Acrobot, theta: np.ndarray, theta_dot: np.ndarray):
-    """M(q) and h(q, v) of the pinned robot (foot at the origin, at rest) from Pinocchio."""
-    q = np.array([0.0, 0.0, theta[0], theta[1]])
-    v = np.array([0.0, 0.0, theta_dot[0], theta_dot[1]])
-    mass = pin.crba(robot.model, robot.data, q)
-    mass = np.triu(mass) + np.triu(mass, 1).T
-    return mass, pin.nonLinearEffects(robot.model, robot.data, q, v)
+def _stance_terms(robot: Acrobot, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Upper triangle of M(q) (Pinocchio's crba) and h(q, v) of the pinned robot at state x.
+
+    x = (theta1, theta2, theta1dot, theta2dot), the foot at the origin and at rest.
+    """
+    q = np.array([0.0, 0.0, x[0], x[1]])
+    v = np.array([0.0, 0.0, x[2], x[3]])
+    return pin.crba(robot.model, robot.data, q), pin.nonLinearEffects(robot.model, robot.data, q, v)
 
 
 def _collocated_rhs(robot: Acrobot, x: np.ndarray, u: float) -> np.ndarray:
     """d/dt (theta1, theta2, theta1dot, theta2dot) in stance with theta2ddot = u imposed."""
-    mass, bias = _stance_terms(robot, x[:2], x[2:])
+    mass, bias = _stance_terms(robot, x)
     return np.array([x[2], x[3], -(mass[2, 3] * u + bias[2]) / mass[2, 2], u])
 
 
@@ -143,20 +164,26 @@ def _pivot_distance(robot: Acrobot, theta2: float) -> float:
 class Theta2Curve:
     """The paper's quadratic from theta2_td to theta2* in T_s, with a rate-matching correction.
 
-    r(t) = theta2* + (theta2_td - theta2*)(1 - s)^2 + (rate_td - rdot_q(0)) t (1 - s)^3,
-    s = t / T_s, and r = theta2* after T_s.
+    r(t) = theta2* + (theta2_td - theta2*)(1 - s)^2 + (rate_td - rdot_q(0)) t (1 - s)^3
+           + bump 64 s^3 (1 - s)^3,
+    s = t / T_s, and r = theta2* after T_s. The bump (zero value and rate at both ends, peak
+    ``bump`` at s = 1/2) is the free shape when theta2* is imposed (a target posture).
 
     Args:
         start: theta2 just after the impact [rad].
         rate: theta2dot just after the impact [rad/s].
         end: theta2* [rad].
         duration: T_s [s].
+        bump: amplitude of the bump [rad].
     """
 
-    def __init__(self, start: float, rate: float, end: float, duration: float) -> None:
+    def __init__(
+        self, start: float, rate: float, end: float, duration: float, bump: float = 0.0
+    ) -> None:
         if not (math.isfinite(duration) and duration > 0):
             raise PlanningError(f"transition duration={duration}, expected a time > 0 [s]")
         self.start, self.rate, self.end, self.duration = start, rate, end, duration
+        self.bump = bump
         self._correction = rate + 2.0 * (start - end) / duration
 
     def __call__(self, t: float) -> tuple[float, float, float]:
@@ -167,9 +194,18 @@ class Theta2Curve:
         s = t / T
         d = self.start - self.end
         c = self._correction
-        value = self.end + d * (1 - s) ** 2 + c * t * (1 - s) ** 3
-        rate = -2 * d * (1 - s) / T + c * ((1 - s) ** 3 - 3 * s * (1 - s) ** 2)
-        accel = 2 * d / T**2 + c * (-6 * (1 - s) ** 2 + 6 * s * (1 - s)) / T
+        b = 64.0 * self.bump
+        value = self.end + d * (1 - s) ** 2 + c * t * (1 - s) ** 3 + b * s**3 * (1 - s) ** 3
+        rate = (
+            -2 * d * (1 - s) / T
+            + c * ((1 - s) ** 3 - 3 * s * (1 - s) ** 2)
+            + b * 3 * s**2 * (1 - s) ** 2 * (1 - 2 * s) / T
+        )
+        accel = (
+            2 * d / T**2
+            + c * (-6 * (1 - s) ** 2 + 6 * s * (1 - s)) / T
+            + b * 6 * s * (1 - s) * (1 - 5 * s + 5 * s**2) / T**2
+        )
         return (value, rate, accel)
 
 
@@ -207,8 +243,8 @@ class _Transition:
         self.theta_dot = theta_dot
         self.duration = duration
 
-    def run(self, end: float, dense: bool = False):
-        curve = Theta2Curve(self.theta[1], self.theta_dot[1], end, self.duration)
+    def run(self, end: float, bump: float = 0.0, dense: bool = False, rtol: float = 1e-10):
+        curve = Theta2Curve(self.theta[1], self.theta_dot[1], end, self.duration, bump)
 
         def rhs(t: float, y: np.ndarray) -> list[float]:
             r, rdot, rddot = curve(t)
@@ -220,19 +256,30 @@ class _Transition:
             (0.0, self.duration),
             [self.theta[0], self.theta_dot[0]],
             method="DOP853",
-            rtol=1e-10,
-            atol=1e-11,
+            rtol=rtol,
+            atol=0.1 * rtol,
             dense_output=dense,
         )
         return curve, sol
 
-    def energy_gap(self, end: float) -> float:
-        _, sol = self.run(end)
+    def energy_gap(self, end: float, bump: float = 0.0, rtol: float = 1e-10) -> float:
+        """E(T_s) - m g rho(theta2*) [J]: zero when the vault ends at rest above the foot."""
+        _, sol = self.run(end, bump, rtol=rtol)
         theta1, theta1_dot = sol.y[:, -1]
         q = np.array([0.0, 0.0, theta1, end])
         v = np.array([0.0, 0.0, theta1_dot, 0.0])
         top = self.robot.total_mass * GRAVITY * _pivot_distance(self.robot, end)
         return self.robot.energy(q, v) - top
+
+
+def _roots(fun, grid: np.ndarray) -> list[float]:
+    """Roots of fun(x, rtol) bracketed on a grid (at rtol 1e-7), refined by Brent's method."""
+    values = [fun(g, rtol=1e-7) for g in grid]
+    return [
+        brentq(fun, a, b, xtol=1e-13)
+        for a, b, fa, fb in zip(grid[:-1], grid[1:], values[:-1], values[1:], strict=True)
+        if fa * fb <= 0
+    ]
 
 
 def plan_phase_a(
@@ -243,11 +290,14 @@ def plan_phase_a(
     lambda_min: float | None = None,
     mu: float = 1.0,
     friction_margin: float = 0.9,
+    theta2_target: float | None = None,
 ) -> PhaseAPlan:
     """Plan the vault from a post-impact stance state (see the module docstring).
 
-    Tries each transition time in order and, for each, the roots theta2* of the energy gap from
-    the nearest to theta2_td on; returns the first admissible vault.
+    Without a target the unknown is theta2* (no bump): the roots of the energy gap are tried
+    from the nearest to theta2_td on. With ``theta2_target`` (e.g. phase B's theta_eq),
+    theta2* is imposed and the unknown is the bump amplitude, tried from the smallest on. Each
+    transition time is tried in order; the first admissible vault is returned.
 
     Args:
         robot: the acrobot.
@@ -257,11 +307,11 @@ def plan_phase_a(
         lambda_min: lam_z bound [N]; default a fraction of the weight (as the QP).
         mu: friction coefficient; the plan must keep |lam_x| <= friction_margin mu lam_z.
         friction_margin: fraction of the cone the plan (and the QP) may use.
+        theta2_target: theta2 of the equilibrium to end in [rad]; default free.
 
     Raises:
-        InfeasibleError: no posture theta2* makes the vault end at rest above the foot, or
-            every such transition leaves the contact bounds, the torque limit or the ground
-            clearance.
+        InfeasibleError: no vault ends at rest above the foot, or every one leaves the contact
+            bounds, the torque limit or the ground clearance.
     """
     q = robot.check_q(q)
     v = robot.check_v(v)
@@ -271,24 +321,22 @@ def plan_phase_a(
     rejected = []
     for duration in transition_times:
         transition = _Transition(robot, theta, theta_dot, duration)
-        grid = theta[1] + np.arange(-math.pi + _GRID_STEP, math.pi, _GRID_STEP)
-        gaps = [transition.energy_gap(g) for g in grid]
-        roots = [
-            brentq(transition.energy_gap, a, b, xtol=1e-13)
-            for a, b, ga, gb in zip(grid[:-1], grid[1:], gaps[:-1], gaps[1:], strict=True)
-            if ga * gb <= 0
-        ]
-        if not roots:
-            rejected.append(
-                f"T_s={duration} s: energy gap E(T_s) - m g rho(theta2*) in "
-                f"[{min(gaps):.3f}, {max(gaps):.3f}] J, no root"
-            )
-        for end in sorted(roots, key=lambda root: abs(root - theta[1])):
-            plan, problems = _vault(robot, transition, end, lam_min, friction_margin * mu)
+        if theta2_target is None:
+            grid = theta[1] + np.arange(-math.pi + _GRID_STEP, math.pi, _GRID_STEP)
+            roots = _roots(transition.energy_gap, grid)
+            candidates = [(end, 0.0) for end in sorted(roots, key=lambda e: abs(e - theta[1]))]
+        else:
+            roots = _roots(partial(transition.energy_gap, theta2_target), _BUMP_GRID)
+            candidates = [(theta2_target, bump) for bump in sorted(roots, key=abs)]
+        if not candidates:
+            rejected.append(f"T_s={duration} s: the energy gap has no root")
+        for end, bump in candidates:
+            plan, problems = _vault(robot, transition, end, bump, lam_min, friction_margin * mu)
             if not problems:
                 return plan
             rejected.append(
-                f"T_s={duration} s, theta2*={math.degrees(end):.2f} deg: {'; '.join(problems)}"
+                f"T_s={duration} s, theta2*={math.degrees(end):.2f} deg, bump={bump:.3f} rad: "
+                f"{'; '.join(problems)}"
             )
     raise InfeasibleError(
         f"no admissible vault from theta={np.degrees(theta)} deg, thetadot={theta_dot} rad/s "
@@ -298,10 +346,15 @@ def plan_phase_a(
 
 
 def _vault(
-    robot: Acrobot, transition: _Transition, end: float, lam_min: float, max_ratio: float
+    robot: Acrobot,
+    transition: _Transition,
+    end: float,
+    bump: float,
+    lam_min: float,
+    max_ratio: float,
 ) -> tuple[PhaseAPlan, list[str]]:
     """The vault to theta2* = end and the list of the bounds it breaks (empty: admissible)."""
-    curve, sol = transition.run(end, dense=True)
+    curve, sol = transition.run(end, bump, dense=True)
     limits = _transition_margins(robot, curve, sol, transition.duration)
     theta1_end, theta1_dot_end = sol.y[:, -1]
     offset = _com_offset(robot, theta1_end, end)
@@ -309,7 +362,7 @@ def _vault(
         theta_eq=np.array([equilibrium_theta1(robot, end), end]),
         curve=curve,
         transition_time=transition.duration,
-        energy_gap=transition.energy_gap(end),
+        energy_gap=transition.energy_gap(end, bump),
         **limits,
     )
     problems = []
@@ -333,7 +386,8 @@ def _transition_margins(robot: Acrobot, curve: Theta2Curve, sol, duration: float
         theta1, theta1_dot = sol.sol(t)
         r, rdot, rddot = curve(t)
         x = np.array([theta1, r, theta1_dot, rdot])
-        mass, bias = _stance_terms(robot, x[:2], x[2:])
+        mass, bias = _stance_terms(robot, x)
+        mass = np.triu(mass) + np.triu(mass, 1).T
         acc = np.array([0.0, 0.0, _collocated_rhs(robot, x, rddot)[2], rddot])
         force = mass @ acc + bias  # = (lam_x, lam_z, 0, tau): J^T lam with J = [I 0]
         normal = min(normal, force[1])
@@ -429,6 +483,8 @@ class PhaseAController:
         transition_times: candidate T_s of the theta2 curve [s] (see :func:`plan_phase_a`).
         handover_distance: |x_G - x_O| below which the balance controller takes over [m].
         tracking_gains: (k1 [1/s^2], k2 [1/s]) of the theta2 tracking during the vault.
+        theta2_target: theta2 of the equilibrium to end in (e.g. phase B's theta_eq) [rad];
+            default the posture the touchdown's energy selects (:func:`plan_phase_a`).
     """
 
     def __init__(
@@ -440,6 +496,7 @@ class PhaseAController:
         transition_times: Sequence[float] = DEFAULT_TRANSITION_TIMES,
         handover_distance: float = 0.03,
         tracking_gains: tuple[float, float] = (400.0, 40.0),
+        theta2_target: float | None = None,
     ) -> None:
         if not 0 < friction_margin <= 1:
             raise ControllerError(f"{friction_margin=}, expected a fraction in (0, 1]")
@@ -451,6 +508,7 @@ class PhaseAController:
         self.transition_times = tuple(transition_times)
         self.handover_distance = handover_distance
         self.tracking_gains = tracking_gains
+        self.theta2_target = theta2_target
         self.qp = StanceQP(robot, lambda_min=lambda_min, mu=friction_margin * mu)
         self.lambda_min = self.qp.lambda_min
         self.plan: PhaseAPlan | None = None
@@ -469,6 +527,7 @@ class PhaseAController:
             lambda_min=self.lambda_min,
             mu=self.mu,
             friction_margin=self.friction_margin,
+            theta2_target=self.theta2_target,
         )
         self.balance = BalanceController(self.robot, self.plan.theta_eq, self.qp)
         self.t_start = t
@@ -484,6 +543,7 @@ class PhaseAController:
 
     @property
     def theta_eq(self) -> np.ndarray:
+        """The posture phase A ends in (theta1_eq, theta2*) [rad]."""
         if self.plan is None:
             raise ControllerError("phase A has no plan yet: call start() or simulate it first")
         return self.plan.theta_eq
