@@ -255,6 +255,26 @@ def test_transversal_correction_reduces_the_error_from_a_disturbed_equilibrium(r
     assert errors["corrected"] < 0.5 * errors["output only"]
 
 
+def test_qp_keeps_contact_and_cone_from_a_large_disturbance(robot, plan):
+    # phase A's acceptance bounds: posture within 0.5 deg, rates within 1e-2 rad/s
+    q0 = plan.q_eq.copy()
+    q0[2:] += np.radians([0.5, -0.5])
+    v0 = np.array([0.0, 0.0, 1e-2, -1e-2])
+    controller = PhaseBController(robot, plan)
+    traj = simulate(robot, controller, q0, v0, plan.t_b, phase="stance", mu=MU)
+    assert traj.events == []
+    q_end, v_end = traj.sample(plan.t_b)
+    lam = contact_forces(robot, controller, traj)
+    print(
+        f"\nfrom x_eq + (0.5 deg, 1e-2 rad/s): |dtheta(x_pl)| = "
+        f"{np.degrees(np.abs(q_end[2:] - plan.q_pl[2:]).max()):.3f} deg, |dthetadot| = "
+        f"{np.abs(v_end[2:] - plan.v_pl[2:]).max():.3f} rad/s; QP bounds active at "
+        f"{len(controller.active_log)} evaluations, e.g. {controller.active_log[:1]}"
+    )
+    assert lam[:, 1].min() >= plan.lambda_min
+    assert np.all(np.abs(lam[:, 0]) <= MU * lam[:, 1])
+
+
 def test_controller_hands_over_after_t_b(robot, plan):
     class Successor:
         def __init__(self):

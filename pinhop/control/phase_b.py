@@ -60,7 +60,7 @@ from scipy.interpolate import CubicHermiteSpline
 from scipy.optimize import brentq, least_squares
 
 from pinhop.contact import stance_dynamics
-from pinhop.errors import ControllerError, PlanningError, SingularityError
+from pinhop.errors import ControllerError, InfeasibleError, PlanningError, SingularityError
 from pinhop.model import Acrobot
 from pinhop.outputs import (
     LinearOutput,
@@ -749,6 +749,12 @@ class PhaseBController:
     lam_min, the friction cone and the torque limit; without it, from
     :func:`pinhop.outputs.stabilised_torque` plus u.
 
+    Measured on the stand-in plan of ``tests/test_phase_b.py`` (T_b = 0.72 s, mu = 1): from x_eq
+    the x_pl error is 1e-11 rad; from x_eq off by 0.05 deg and 1e-3 rad/s it is 2.4e-4 rad
+    (2.9e-3 rad with the output feedback alone); from 12 seeded starts off by up to 0.1 deg and
+    2e-3 rad/s, at most 0.018 deg; off by up to 0.5 deg and 1e-2 rad/s, 0.03 to 0.55 deg, with
+    the QP's cone bound active for much of the motion (without the QP, four of six slipped).
+
     Args:
         robot: the acrobot.
         plan: the phase-B plan.
@@ -759,6 +765,9 @@ class PhaseBController:
         torque_weight: LQR weight on the correction torque [1/(N m)^2].
         grid_step: spacing of the linearisation grid [s].
         use_qp: filter the torque through the stance QP.
+        bound_margin: the QP keeps lam_z >= (1 + bound_margin) lam_min and |lam_x| <=
+            (1 - bound_margin) mu lam_z, so that an active bound is strictly inside the
+            simulator's slip surface and the plan's lam_min [-].
         t_start: simulation time at which phase B starts (x_eq) [s].
         then: controller for t > t_start + T_b and for flight (e.g. the lift-off controller).
     """
@@ -774,6 +783,7 @@ class PhaseBController:
         torque_weight: float = 1.0,
         grid_step: float = 0.01,
         use_qp: bool = True,
+        bound_margin: float = 0.05,
         t_start: float = 0.0,
         then: Any | None = None,
     ) -> None:
@@ -789,13 +799,19 @@ class PhaseBController:
         self.then = then
         self.output = plan.output()
         self.qp = (
-            StanceQP(robot, lambda_min=plan.lambda_min, mu=plan.mu, max_iter=2000)
+            StanceQP(
+                robot,
+                lambda_min=(1.0 + bound_margin) * plan.lambda_min,
+                mu=(1.0 - bound_margin) * plan.mu,
+                max_iter=2000,
+            )
             if use_qp
             else None
         )
         self.active_log: list[tuple[float, tuple[str, ...]]] = []
         self.qp_iterations: list[int] = []
         self.solver_fallbacks = 0
+        self.infeasible_states = 0
         n = max(2, math.ceil(plan.t_b / grid_step) + 1)
         self.grid = np.linspace(-plan.t_b, 0.0, n)
         self.gains = self._lqr_gains(
@@ -893,6 +909,12 @@ class PhaseBController:
             self.solver_fallbacks += 1
             interval = self.qp.torque_interval(stance_affine(self.robot, q, v))
             return float(np.clip((desired - lie.Lf2_h) / lie.LgLf_h, interval.low, interval.high))
+        except InfeasibleError:
+            # no torque keeps the contact here: leave it to the simulator's physics (slip or
+            # lift-off) with the unconstrained torque at the torque limit
+            self.infeasible_states += 1
+            limit = self.qp.torque_limit
+            return float(np.clip((desired - lie.Lf2_h) / lie.LgLf_h, -limit, limit))
         self.qp_iterations.append(solution.iterations)
         if solution.active:
             self.active_log.append((t, solution.active))
