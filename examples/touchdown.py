@@ -4,8 +4,10 @@ The robot lands in the paper's posture theta_td = (120, -30) deg, which is (120,
 pinhop's convention, with its CoM moving forward and down (``--speed`` at ``--descent`` deg
 below the horizontal) and angular momentum ``--momentum`` about the CoM. The inelastic impact
 maps the velocity; phase A (:class:`pinhop.control.touchdown.PhaseAController`) vaults the CoM
-over the foot, letting gravity remove the momentum about the foot, and the balance controller
-holds the equilibrium. Everything runs in the real Pinocchio simulation with friction ``--mu``.
+over the foot, letting gravity remove the momentum about the foot, into the equilibrium with
+theta2 = ``--theta2-eq`` (default 112 deg, the paper's theta_eq = (70.2, 248) deg in its
+convention; ``--free`` lets the touchdown's energy choose), and the balance controller holds it.
+Everything runs in the real Pinocchio simulation with friction ``--mu``.
 
 Writes to ``--out`` (default ``out/``):
     fig9_phase_a_frames.png     stroboscopic frames of phase A with the CoM path (Fig. 9)
@@ -44,6 +46,8 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--momentum", type=float, default=-3.0, help="L at touchdown [kg m^2/s]")
     parser.add_argument("--mu", type=float, default=1.0, help="friction coefficient")
     parser.add_argument("--duration", type=float, default=5.0, help="simulated time [s]")
+    parser.add_argument("--theta2-eq", type=float, default=112.0, help="target theta2 [deg]")
+    parser.add_argument("--free", action="store_true", help="theta_eq chosen by the energy")
     return parser.parse_args(argv)
 
 
@@ -74,7 +78,7 @@ def _angles_figure(times, qs, controller, path: Path) -> None:
     ax.plot(times, np.degrees(qs[:, 3]), label="θ2 (relative)")
     window = times[times <= plan.transition_time]
     curve = np.array([plan.curve(t)[0] for t in window])
-    ax.plot(window, np.degrees(curve), "--", label="θ2 curve (quadratic + rate match)")
+    ax.plot(window, np.degrees(curve), "--", label="θ2 curve (quadratic, rate match, bump)")
     for k, name in enumerate(("θ1_eq", "θ2_eq")):
         ax.axhline(math.degrees(plan.theta_eq[k]), color=f"C{k}", ls=":", lw=1, label=name)
     if controller.t_handover is not None:
@@ -98,11 +102,12 @@ def main(argv: list[str] | None = None) -> dict:
         f"{impact.check.friction_ratio:.3f}), momentum about the foot "
         f"{robot.angular_momentum_about_foot(q, v_minus):.3f} kg m^2/s"
     )
-    controller = PhaseAController(robot, mu=args.mu)
+    target = None if args.free else math.radians(args.theta2_eq)
+    controller = PhaseAController(robot, mu=args.mu, theta2_target=target)
     plan = controller.start(0.0, q, impact.v_plus)
     print(
         f"phase A plan: theta_eq = {np.degrees(plan.theta_eq).round(3)} deg, "
-        f"T_s = {plan.transition_time} s"
+        f"T_s = {plan.transition_time} s, bump {plan.curve.bump:.4f} rad"
     )
     traj = simulate(robot, controller, q, impact.v_plus, args.duration, phase="stance", mu=args.mu)
     times = np.arange(0.0, traj.t_end, SAMPLE)
@@ -133,6 +138,7 @@ def main(argv: list[str] | None = None) -> dict:
         "impulse_friction_ratio": impact.check.friction_ratio,
         "theta_eq_deg": np.degrees(plan.theta_eq).tolist(),
         "transition_time": plan.transition_time,
+        "bump": plan.curve.bump,
         "handover_time": controller.t_handover,
         "events": [e.kind for e in traj.events],
         "final_com_offset": float(offsets[-1]),
