@@ -6,7 +6,8 @@ Run: ``python benchmarks/qp.py``. Prints wall times on this machine (one core):
   and its iterations along the nominal phase-A closed loop (the states the simulator visits);
 - the same on 200 seeded random stance states and targets (active set changing every call);
 - the proxsuite solve alone (``results.info.solve_time``) on those calls;
-- the phase-A planning time (:func:`pinhop.control.touchdown.plan_phase_a`).
+- the phase-A planning time (:func:`pinhop.control.touchdown.plan_phase_a`), free and to the
+  paper's theta_eq.
 """
 
 from __future__ import annotations
@@ -54,14 +55,16 @@ def main() -> None:
     q, v_minus = pre_impact_state(robot, THETA_TD, velocity, -3.0)
     v_plus = touchdown_impact(robot, q, v_minus, 1.0).v_plus
 
-    start = time.perf_counter()
-    plan = plan_phase_a(robot, q, v_plus)
-    print(
-        f"phase A planning: {time.perf_counter() - start:.3f} s, theta_eq = "
-        f"{np.degrees(plan.theta_eq).round(3)} deg, T_s = {plan.transition_time} s"
-    )
+    for name, target in (("free", None), ("theta2_eq = 112 deg", math.radians(112.0))):
+        start = time.perf_counter()
+        plan = plan_phase_a(robot, q, v_plus, theta2_target=target)
+        print(
+            f"phase A planning ({name}): {time.perf_counter() - start:.3f} s, theta_eq = "
+            f"{np.degrees(plan.theta_eq).round(3)} deg, T_s = {plan.transition_time} s, "
+            f"bump {plan.curve.bump:.4f} rad"
+        )
 
-    controller = PhaseAController(robot)
+    controller = PhaseAController(robot, theta2_target=math.radians(112.0))
     controller.start(0.0, q, v_plus)
     traj = simulate(robot, controller, q, v_plus, 3.0, phase="stance", mu=1.0)
     desired = [
