@@ -305,6 +305,11 @@ def test_bad_settings_and_unreachable_targets_raise(robot, arc):
         plan_phase_b(robot, (q, v), degree=3)
     with pytest.raises(PlanningError, match="lambda_min="):
         plan_phase_b(robot, TakeoffPoint(q, v), lambda_min=-1.0)
+    with pytest.raises(PlanningError, match="expected a take-off arc"):
+        plan_phase_b(robot, q)
+    lifted = q + np.array([0.0, 0.1, 0.0, 0.0])
+    with pytest.raises(PlanningError, match="stance state"):
+        plan_phase_b(robot, (lifted, v))
     fast = q.copy(), 10.0 * v  # 33 rad/s: no rest point within the bounds
     with pytest.raises(PlanningError, match="did not converge"):
         plan_phase_b(robot, fast, seeds=((-1.0, 1.4),), max_nfev=3)

@@ -522,6 +522,7 @@ def plan_phase_b(
     if isinstance(target, tuple):
         target = TakeoffPoint(*target)
     _check_settings(mu, margin, degree, n_nodes, t_b_bounds)
+    _check_target(robot, target)
     weight = robot.total_mass * GRAVITY
     lambda_min = DEFAULT_LAMBDA_MIN_FRACTION * weight if lambda_min is None else lambda_min
     if not (math.isfinite(lambda_min) and lambda_min >= 0.0):
@@ -600,6 +601,25 @@ def _check_settings(
     for name, (value, ok, expected) in checks.items():
         if not ok:
             raise PlanningError(f"{name}={value!r}, expected {expected}")
+
+
+def _check_target(robot: Acrobot, target: TakeoffArc) -> None:
+    """Raise PlanningError unless target is an arc of stance states (foot pinned at the origin)."""
+    if not (hasattr(target, "range") and callable(getattr(target, "state", None))):
+        raise PlanningError(
+            f"target of type {type(target).__name__}, expected a take-off arc (range, state(u)) "
+            "such as the lift-off plan's arc, or a state (q, v)"
+        )
+    low, high = target.range
+    if not (math.isfinite(low) and math.isfinite(high) and low <= high):
+        raise PlanningError(f"arc range ({low}, {high}), expected finite low <= high")
+    q, v = target.state(low)
+    q, v = robot.check_q(q), robot.check_v(v)
+    if np.abs(q[:2]).max() > 1e-9 or np.abs(v[:2]).max() > 1e-9:
+        raise PlanningError(
+            f"take-off state with foot at {q[:2]} moving at {v[:2]}, expected a stance state "
+            "with the foot at rest at the origin"
+        )
 
 
 def _cost(residuals: np.ndarray) -> float:
