@@ -486,7 +486,7 @@ def plan_phase_b(
     seeds: tuple[tuple[float, float], ...] = ((-2.65, 1.4), (-1.0, 1.4), (0.5, 1.0), (1.5, 2.0)),
     penalty_weight: float = 10.0,
     tolerance: float = 1e-7,
-    max_nfev: int = 60,
+    max_nfev: int = 40,
     rtol: float = 1e-10,
     sparse: bool = True,
 ) -> PhaseBPlan:
