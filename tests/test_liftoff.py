@@ -389,7 +389,7 @@ def test_perturbed_starts(perturbed):
         if outcome is not None and math.isfinite(shaping.direction_error):
             assert outcome[0] == pytest.approx(math.degrees(shaping.direction_error), abs=1e-3)
             assert outcome[1] == pytest.approx(shaping.momentum_error, abs=1e-4)
-    assert hits["replan"] > hits["baseline"]
+    assert hits["replan"] >= 18
 
 
 def test_replanned_nominal_start_keeps_the_plan(robot, plan):

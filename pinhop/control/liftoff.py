@@ -6,14 +6,16 @@ direction and L (fixed-d baseline, ``replan=False``: stabilised output zeroing w
 The paper's output regulation / backstepping gives no design; :class:`LiftoffController`
 re-plans the stance from the actual start state instead and then tracks the plan:
 
-    tau = c_lo(x; d) + sum_i p_i B_i((t - t0) / T) - (k1 e + k2 edot) / L_g L_f h_lo,
+    tau = c_lo(x; d) + sum_i p_i B_i(s) - (k1 e + k2 edot) / L_g L_f h_lo,   s = (t - t0) / T,
 
 with c_lo the output-zeroing input (11) of h_lo(theta, d) (hddot = 0: the CoM keeps its
-elevation rate seen from P), B_i Bernstein polynomials that vanish at s = 1 (the shaping ends
-smoothly after T = ``shaping_fraction`` x the planned stance), and e = h_lo - h_planned(t) the
-output's deviation from the predicted stance. The free parameters (d, p_0..p_{n-1}) are found
-by shooting on the model (:func:`shape_liftoff`): the stance is predicted up to lam_z = 0 and a
-Levenberg-Marquardt least-squares drives the two lift-off conditions that matter to zero,
+elevation rate seen from P), B_i the Bernstein polynomials of degree n - 1 on s in [0, 1]
+(after s = 1 the last value p_{n-1} fades out over ``ramp`` = 2 ms with a C2 smoothstep), and
+e = h_lo - h_planned(t) the output's deviation from the predicted stance (zero on the model; it
+corrects integration and model drift). The free parameters (d, p_0..p_{n-1}) are found by
+shooting on the model (:func:`shape_liftoff`): the stance is predicted up to lam_z = 0 and a
+least-squares (``scipy.optimize.least_squares``, trust region) drives the two lift-off
+conditions that matter to zero,
 
     direction atan2(zdot_com, xdot_com) = phi_d   and   L = L_d(x_lo),
 
@@ -23,15 +25,18 @@ regularisation towards the nominal (d_C, p = 0).
 
 Why not the paper's structure (re-plan d only, keep the CoM on a line): measured on the default
 robot, 1-D shooting on d with the output error blended away meets the acceptance in 6 of 20
-perturbed starts. The decoupling |L_g L_f h_lo| is only 0.05..0.4 rad/s^2 per N m, because the
-elbow torque accelerates the CoM almost along the line (lam_b ~ (0.87, 1.39) N/(N m) at the
-start, 57 deg, against phi_d = 60 deg): forcing the output back to 0 in 0.05 s costs about
-30 N m per 5 mm of d and triggers early lift-offs (lam_z moves ~1 N per N m), which makes the
-miss a discontinuous function of d. Leaving h_lo free (hddot = 0) and shaping the torque
-instead spends it where it is cheap, along the line, and lets the terminal conditions decide
-the rest; d stays a free parameter as in the paper. Re-planning is done once, at the start
-(there is no earlier phase to correct from); the output feedback e corrects the model and
-integration drift during the stance.
+perturbed starts. The decoupling |L_g L_f h_lo| is only 0.05..0.4 rad/s^2 per N m: forcing the
+output back to 0 in 0.05 s costs about 30 N m per 5 mm of d and triggers early lift-offs (lam_z
+moves 0.6..1.4 N per N m), so the miss is a discontinuous function of d. With h_lo left free
+(hddot = 0) a torque shaping spends the torque where it is cheap; but every smooth shaping that
+ends before the lift-off moves (direction, L) along one line only (measured: the Jacobian rows
+are parallel to 1e-2, the direction is locked by the start's h and hdot). Two mechanisms give
+the second dimension: an early torque (when |L_g L_f h_lo| is largest) with a longer stance,
+and the fade of p_{n-1} after T, which pulls lam_z to 0 while the torque is still off c_lo: the
+plan chooses the lift-off state, the simulation finds the lift-off by lam_z = 0 during the
+fade (not by a timer: lam_z reaches 0 continuously). Re-planning is done once, at the start
+(there is no earlier phase to correct from); the plan is exact on the model, so the simulated
+lift-off is the predicted one.
 """
 
 from __future__ import annotations
@@ -43,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 from scipy.integrate import solve_ivp
+from scipy.optimize import least_squares
 from scipy.special import comb
 
 from pinhop.control.flight_plan import (
@@ -74,6 +80,7 @@ __all__ = [
 
 _NO_LIFTOFF = 30.0  # residual of a prediction that ends without a lift-off
 _SAMPLES = 40  # torque samples of a prediction (the torque penalty)
+_FD_STEP = 1e-3  # relative finite-difference step of the least-squares Jacobian
 
 
 @dataclass(frozen=True)
@@ -161,9 +168,10 @@ def stance_terms(
 class ShapedLiftoffLaw:
     """The stance torque c_lo(x; d) + sum_i p_i B_i(s) - (k1 e + k2 edot) / L_g L_f h_lo.
 
-    B_i(s) = C(n, i) s^i (1 - s)^(n - i), i = 0..n-1, s = (t - t0) / duration, zero for
-    s >= 1: the shaping ends with zero value at s = 1 (continuous torque). e = h_lo - h_ref(t)
-    with h_ref the predicted output; without a reference (prediction) e = 0.
+    B_i(s) = C(n-1, i) s^i (1 - s)^(n-1-i), i = 0..n-1, s = (t - t0) / duration; after s = 1
+    the last value p_{n-1} fades out over ``ramp`` with the smoothstep 10u^3 - 15u^4 + 6u^5
+    (the torque stays continuous). e = h_lo - h_ref(t) with h_ref the predicted output;
+    without a reference (prediction) e = 0.
 
     Args:
         robot: the acrobot.
@@ -173,6 +181,7 @@ class ShapedLiftoffLaw:
         t0: start of the shaping [s].
         duration: shaping time T > 0 [s].
         gains: (k1, k2) of the output tracking [1/s^2, 1/s].
+        ramp: fade-out time of the last shaping value after T [s].
     """
 
     def __init__(
@@ -361,7 +370,6 @@ class ShapingSettings:
         terms: number n of Bernstein shaping terms p_i [-].
         shaping_fraction: shaping time T as a share of the planned stance (U_dC), where the
             fixed-d stance from the start does not lift off [-].
-        lead: otherwise T starts this long before that stance's lift-off [s].
         ramp: time over which the last shaping value fades out after T [s].
         time_scale: T - T_initial counted as one unit of the parameters [s].
         torque_margin: share of the torque limit beyond which requested torques are penalised.
@@ -370,14 +378,16 @@ class ShapingSettings:
         offset_scale: d - d_C counted as one unit of the regularisation [m].
         torque_scale: p_i counted as one unit of the regularisation [N m].
         regularisation: weight of the regularisation towards (d_C, 0) [-].
-        goal: both lift-off errors below this many residual units end the search [-].
-        max_evaluations: cap on the residual evaluations (predicted stances).
+        goal: both lift-off errors below this many residual units at the initial guess: no
+            search [-].
+        tolerance: ftol and xtol of the least squares [-].
+        max_evaluations: cap on the least-squares iterations' residual evaluations (the
+            finite-difference Jacobians come on top).
         start_offsets: d - d_C of the initial guesses tried (the best seeds the solver) [m].
     """
 
     terms: int = 4
-    shaping_fraction: float = 1.0
-    lead: float = 0.005
+    shaping_fraction: float = 1.2
     ramp: float = 0.002
     time_scale: float = 0.01
     torque_margin: float = 0.95
@@ -387,7 +397,8 @@ class ShapingSettings:
     torque_scale: float = 5.0
     regularisation: float = 0.1
     goal: float = 0.5
-    max_evaluations: int = 80
+    tolerance: float = 1e-4
+    max_evaluations: int = 60
     start_offsets: tuple[float, ...] = (0.0, -0.02, 0.02)
 
 
@@ -408,42 +419,6 @@ class LiftoffShaping:
     direction_error: float
     momentum_error: float
     evaluations: int
-
-
-def _levenberg_marquardt(
-    residual: Callable[[np.ndarray], np.ndarray],
-    x: np.ndarray,
-    miss: np.ndarray,
-    settings: ShapingSettings,
-) -> np.ndarray:
-    """Minimise |residual|^2 from x (residual(x) = miss) until the lift-off goal is met."""
-    damping = 1e-2
-    evaluations = 0
-    while evaluations < settings.max_evaluations:
-        if np.all(np.abs(miss[:2]) < settings.goal) and not np.any(miss[2 : 2 + _SAMPLES]):
-            break
-        jac = np.empty((miss.size, x.size))
-        for k in range(x.size):
-            step = np.zeros(x.size)
-            step[k] = _FD_STEP
-            jac[:, k] = (residual(x + step) - miss) / _FD_STEP
-        evaluations += x.size
-        normal = jac.T @ jac
-        gradient = jac.T @ miss
-        while evaluations < settings.max_evaluations:
-            trial = x - np.linalg.solve(
-                normal + damping * (np.diag(np.diag(normal)) + np.eye(x.size)), gradient
-            )
-            trial_miss = residual(trial)
-            evaluations += 1
-            if trial_miss @ trial_miss < miss @ miss:
-                x, miss, damping = trial, trial_miss, max(damping / 3.0, 1e-6)
-                break
-            damping *= 4.0
-    return x
-
-
-_FD_STEP = 1e-3  # forward-difference step in scaled parameters
 
 
 def liftoff_errors(
@@ -472,12 +447,13 @@ def shape_liftoff(
 ) -> LiftoffShaping:
     """Re-plan (d, p) from the start state so that the predicted lift-off meets A and B.
 
-    Levenberg-Marquardt with a forward-difference Jacobian on the residual (direction error,
-    relative L error, torque excess, regularisation), each scaled by :class:`ShapingSettings`;
-    it stops as soon as both lift-off errors are below ``goal`` residual units with no torque
-    excess. Where a predicted lift-off has no touchdown in theta_td (L_d undefined) the plan's
-    L_d stands in, so that the residual stays continuous; a prediction that ends without a
-    lift-off scores a flat penalty, and the next of ``start_offsets`` is tried as the start.
+    Trust-region least squares (``scipy.optimize.least_squares``, forward-difference Jacobian)
+    on the residual (direction error, relative L error, torque excess, regularisation), each
+    scaled by :class:`ShapingSettings`; skipped where the initial guess already has both
+    lift-off errors below ``goal`` residual units and no torque excess. Where a predicted
+    lift-off has no touchdown in theta_td (L_d undefined) the plan's L_d stands in, so that the
+    residual stays continuous; a prediction that ends without a lift-off scores a flat penalty,
+    and the next of ``start_offsets`` is tried as the start.
 
     Args:
         robot: the controller's model.
@@ -493,27 +469,14 @@ def shape_liftoff(
     phi_d = plan.target.phi_d
     duration = settings.shaping_fraction * plan.arc.duration
     horizon = 3.0 * plan.arc.duration + 0.2
-    scale = np.array(
-        [settings.offset_scale, settings.time_scale] + [settings.torque_scale] * settings.terms
-    )
+    scale = np.array([settings.offset_scale] + [settings.torque_scale] * settings.terms)
     bound = settings.torque_margin * robot.torque_limit
     count = [0]
-    baseline = predict_liftoff(
-        robot,
-        ShapedLiftoffLaw(robot, plan.d, phi_d, np.zeros(0), t0, duration),
-        q0,
-        v0,
-        t0,
-        horizon,
-    )
-    if baseline.reason == "liftoff":
-        duration = max(baseline.t - t0 - settings.lead, 0.2 * plan.arc.duration)
 
     def law_of(x: np.ndarray) -> ShapedLiftoffLaw:
         values = x * scale
-        length = max(duration + values[1], 0.1 * duration)
         return ShapedLiftoffLaw(
-            robot, plan.d + values[0], phi_d, values[2:], t0, length, gains, settings.ramp
+            robot, plan.d + values[0], phi_d, values[1:], t0, duration, gains, settings.ramp
         )
 
     def residual(x: np.ndarray) -> np.ndarray:
@@ -538,7 +501,7 @@ def shape_liftoff(
         )
 
     seeds = [
-        np.concatenate([[offset / settings.offset_scale, 0.0], np.zeros(settings.terms)])
+        np.concatenate([[offset / settings.offset_scale], np.zeros(settings.terms)])
         for offset in settings.start_offsets
     ]
     x, miss = seeds[0], residual(seeds[0])
@@ -546,7 +509,15 @@ def shape_liftoff(
         if miss[0] != _NO_LIFTOFF:
             break
         x, miss = seed, residual(seed)
-    x = _levenberg_marquardt(residual, x, miss, settings)
+    if not (np.all(np.abs(miss[:2]) < settings.goal) and not np.any(miss[2 : 2 + _SAMPLES])):
+        x = least_squares(
+            residual,
+            x,
+            diff_step=_FD_STEP,
+            max_nfev=settings.max_evaluations,
+            ftol=settings.tolerance,
+            xtol=settings.tolerance,
+        ).x
     law = law_of(x)
     predicted = predict_liftoff(robot, law, q0, v0, t0, horizon)
     direction, momentum = math.nan, math.nan
