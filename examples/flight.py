@@ -10,7 +10,8 @@ Writes to ``--out`` (default ``out/``):
     fig8_flight_frames.png  stroboscopic frames with the CoM parabola (Fig. 8)
     flight_summary.json     L, t_f, reachable interval, touchdown errors, peak torque
 
-Usage: python examples/flight.py --out out/
+Usage: python examples/flight.py --out out/ [--viewer]  (--viewer: play it in meshcat's web
+viewer; the URL is printed)
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from pinhop.control.flight_plan import FlightPlanner, ballistic_liftoff_state
 from pinhop.figures import plot_frames, save_figure
 from pinhop.model import load_acrobot
 from pinhop.simulate import simulate
+from pinhop.viz import play_live
 
 THETA_TD_DEG = (120.0, 30.0)  # ours; the paper's (120, -30) deg
 PHI_D_DEG = 60.0
@@ -80,6 +82,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--out", type=Path, default=Path("out"), help="output folder")
     parser.add_argument("--speed", type=float, default=2.5, help="CoM speed at lift-off [m/s]")
     parser.add_argument("--theta1-lo", type=float, default=90.0, help="theta1 at lift-off [deg]")
+    parser.add_argument("--viewer", action="store_true", help="play it in meshcat's web viewer")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
 
@@ -137,6 +140,8 @@ def main(argv: list[str] | None = None) -> dict:
     }
     (args.out / "flight_summary.json").write_text(json.dumps(summary, indent=2))
     print(f"figures: {args.out}/fig7_flight_angles.png, {args.out}/fig8_flight_frames.png")
+    if args.viewer:
+        play_live(robot, traj, repeat=None)
     return summary
 
 
