@@ -57,7 +57,9 @@ and theta2dot = 7.9 rad/s; at that post-impact state no elbow torque keeps lam_z
 stance controller can hold the contact there: it slips at once. A hop that lands with
 L = -3 kg m^2/s and the CoM at 2.5 m/s, 40 deg below the horizontal (L_O = -4.07) vaults to the
 paper's theta_eq = (70.5, 112) deg (ours; the paper's (70.2, 248) deg) in about 1.9 s with
-|lam_x|/lam_z <= 0.36.
+|lam_x|/lam_z <= 0.36. A scan of touchdowns at theta_td (theta2dot = 0 before the impact, CoM at
+2 to 3 m/s, 30 to 60 deg below the horizontal, L from -5 to +1) found admissible vaults only for
+L_O between about -4.5 and -3.3 kg m^2/s and descents of 30 to 50 deg, none at 60 deg.
 """
 
 from __future__ import annotations
