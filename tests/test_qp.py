@@ -14,7 +14,7 @@ from pinhop.qp import BOUND_NAMES, StanceQP
 
 THETA2_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 # (lambda_min [N], mu, torque_limit [N m]) of the workspaces the random states cycle through
-CONFIGS = ((0.4, 1.0, 20.0), (2.0, 0.5, 6.0), (5.0, 0.8, 3.0), (8.0, 3.0, 20.0))
+CONFIGS = ((0.4, 1.0, 20.0), (2.0, 0.5, 6.0), (5.0, 0.8, 3.0), (8.0, 3.0, 20.0), (12.0, 5.0, 40.0))
 
 
 @pytest.fixture(scope="module")
