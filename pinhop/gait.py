@@ -50,6 +50,7 @@ __all__ = [
     "sub_phase_labels",
 ]
 
+
 @dataclass(frozen=True)
 class GaitTargets:
     """What the gait is asked for.
@@ -382,19 +383,18 @@ def _cycle_metrics(
 
 
 def default_phase_a(robot: Acrobot, plan: CyclePlan, t: float, q: np.ndarray, v: np.ndarray):
-    """The library's phase-A controller (section 5.2.2) from the post-impact state."""
+    """The library's phase-A controller (section 5.2.2: vault over the foot, then balance)
+    from the post-impact state, aimed at phase B's theta2_eq."""
     from pinhop.control.touchdown import PhaseAController
 
-    return PhaseAController(
+    controller = PhaseAController(
         robot,
-        q,
-        v,
-        plan.theta_eq,
-        t_start=t,
-        duration=plan.targets.t_a,
-        lambda_min=plan.targets.lambda_min(robot),
         mu=plan.targets.mu,
+        lambda_min=plan.targets.lambda_min(robot),
+        theta2_target=float(plan.theta_eq[1]),
     )
+    controller.start(t, q, v)
+    return controller
 
 
 def run_gait(
