@@ -83,6 +83,14 @@ _SAMPLES = 40  # torque samples of a prediction (the torque penalty)
 _FD_STEP = 1e-3  # relative finite-difference step of the least-squares Jacobian
 
 
+class _GoalMetError(Exception):
+    """Raised by the shaping residual at parameters whose lift-off meets the goal."""
+
+    def __init__(self, x: np.ndarray) -> None:
+        super().__init__("lift-off goal met")
+        self.x = np.array(x, dtype=float)
+
+
 @dataclass(frozen=True)
 class StanceTerms:
     """h_lo and its Lie derivatives in stance, with the contact force, at one state.
@@ -378,8 +386,7 @@ class ShapingSettings:
         offset_scale: d - d_C counted as one unit of the regularisation [m].
         torque_scale: p_i counted as one unit of the regularisation [N m].
         regularisation: weight of the regularisation towards (d_C, 0) [-].
-        goal: both lift-off errors below this many residual units at the initial guess: no
-            search [-].
+        goal: both lift-off errors below this many residual units end the search [-].
         tolerance: ftol and xtol of the least squares [-].
         max_evaluations: cap on the least-squares iterations' residual evaluations (the
             finite-difference Jacobians come on top).
@@ -398,7 +405,7 @@ class ShapingSettings:
     regularisation: float = 0.1
     goal: float = 0.5
     tolerance: float = 1e-4
-    max_evaluations: int = 60
+    max_evaluations: int = 100
     start_offsets: tuple[float, ...] = (0.0, -0.02, 0.02)
 
 
@@ -449,8 +456,8 @@ def shape_liftoff(
 
     Trust-region least squares (``scipy.optimize.least_squares``, forward-difference Jacobian)
     on the residual (direction error, relative L error, torque excess, regularisation), each
-    scaled by :class:`ShapingSettings`; skipped where the initial guess already has both
-    lift-off errors below ``goal`` residual units and no torque excess. Where a predicted
+    scaled by :class:`ShapingSettings`; it stops at the first parameters whose lift-off has both
+    errors below ``goal`` residual units and no torque excess. Where a predicted
     lift-off has no touchdown in theta_td (L_d undefined) the plan's L_d stands in, so that the
     residual stays continuous; a prediction that ends without a lift-off scores a flat penalty,
     and the next of ``start_offsets`` is tried as the start.
@@ -485,31 +492,30 @@ def shape_liftoff(
         penalty = settings.regularisation * x
         if end.reason != "liftoff":
             return np.concatenate([[_NO_LIFTOFF, _NO_LIFTOFF], np.full(_SAMPLES, 0.0), penalty])
+        exact = True
         try:
             direction, momentum = liftoff_errors(robot, end.q, end.v, phi_d, planner)
         except NoTouchdownError:  # L_d undefined there: the plan's L_d stands in
             velocity = robot.com_velocity(end.q, end.v)
             direction = math.atan2(velocity[1], velocity[0]) - phi_d
             momentum = robot.angular_momentum(end.q, end.v) / plan.desired_momentum - 1.0
+            exact = False
+        errors = [direction / settings.direction_scale, momentum / settings.momentum_scale]
         excess = np.maximum(np.abs(end.torques) - bound, 0.0)
-        return np.concatenate(
-            [
-                [direction / settings.direction_scale, momentum / settings.momentum_scale],
-                excess,
-                penalty,
-            ]
-        )
+        if exact and max(abs(errors[0]), abs(errors[1])) < settings.goal and not excess.any():
+            raise _GoalMetError(x)
+        return np.concatenate([errors, excess, penalty])
 
     seeds = [
         np.concatenate([[offset / settings.offset_scale], np.zeros(settings.terms)])
         for offset in settings.start_offsets
     ]
-    x, miss = seeds[0], residual(seeds[0])
-    for seed in seeds[1:]:
-        if miss[0] != _NO_LIFTOFF:
-            break
-        x, miss = seed, residual(seed)
-    if not (np.all(np.abs(miss[:2]) < settings.goal) and not np.any(miss[2 : 2 + _SAMPLES])):
+    try:
+        x, miss = seeds[0], residual(seeds[0])
+        for seed in seeds[1:]:
+            if miss[0] != _NO_LIFTOFF:
+                break
+            x, miss = seed, residual(seed)
         x = least_squares(
             residual,
             x,
@@ -518,6 +524,8 @@ def shape_liftoff(
             ftol=settings.tolerance,
             xtol=settings.tolerance,
         ).x
+    except _GoalMetError as met:
+        x = met.x
     law = law_of(x)
     predicted = predict_liftoff(robot, law, q0, v0, t0, horizon)
     direction, momentum = math.nan, math.nan
