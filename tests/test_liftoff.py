@@ -15,7 +15,7 @@ from scipy.integrate import solve_ivp
 
 from pinhop.contact import stance_dynamics
 from pinhop.control.flight_plan import exact_momentum
-from pinhop.control.liftoff import LiftoffController
+from pinhop.control.liftoff import LiftoffController, stance_terms
 from pinhop.control.liftoff_plan import (
     ARC_STOPS,
     LiftoffTarget,
@@ -28,6 +28,7 @@ from pinhop.control.liftoff_plan import (
 )
 from pinhop.errors import InfeasibleError, PinhopError
 from pinhop.model import AcrobotParams, load_acrobot
+from pinhop.outputs import ComElevationOutput, lie_derivatives
 from pinhop.simulate import simulate
 
 PHI_D = math.radians(60.0)
@@ -402,3 +403,25 @@ def test_replanned_nominal_start_keeps_the_plan(robot, plan):
     assert np.abs(controller.shaping.law.coefficients).max() < 1e-9
     assert outcome is not None and outcome[2]
     assert abs(outcome[0]) < 0.1 and abs(outcome[1]) < 0.005
+
+
+def test_stance_terms_match_the_output_and_contact_modules(robot, plan):
+    """The controller's fast stance kernel against outputs.lie_derivatives and stance_dynamics."""
+    data = robot.model.createData()
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q, v = plan.arc.state(rng.uniform(0.0, plan.arc.duration))
+        v = v + np.concatenate([np.zeros(2), rng.uniform(-1.0, 1.0, 2)])
+        d = plan.d + rng.uniform(-0.05, 0.05)
+        terms = stance_terms(robot, data, q, v, d, PHI_D)
+        lie = lie_derivatives(robot, ComElevationOutput(robot, d, PHI_D), q, v, 0.0, "stance")
+        assert terms.h == pytest.approx(lie.h, abs=1e-12)
+        assert terms.h_dot == pytest.approx(lie.Lf_h, rel=1e-10, abs=1e-12)
+        assert terms.decoupling == pytest.approx(lie.LgLf_h, rel=1e-10)
+        assert terms.zeroing == pytest.approx(-lie.Lf2_h / lie.LgLf_h, rel=1e-9)
+        tau = rng.uniform(-20.0, 20.0)
+        stance = stance_dynamics(robot, q, v, tau)
+        lam = np.array(terms.lam0) + tau * np.array(terms.lam_b)
+        np.testing.assert_allclose(lam, stance.lam, rtol=1e-10, atol=1e-10)
+        accel = np.array(terms.a0) + tau * np.array(terms.b)
+        np.testing.assert_allclose(accel, stance.a[2:], rtol=1e-10, atol=1e-10)

@@ -80,6 +80,7 @@ __all__ = [
 
 _NO_LIFTOFF = 30.0  # residual of a prediction that ends without a lift-off
 _SAMPLES = 40  # torque samples of a prediction (the torque penalty)
+_ZERO4 = np.zeros(4)
 _FD_STEP = 1e-3  # relative finite-difference step of the least-squares Jacobian
 
 
@@ -136,26 +137,24 @@ def stance_terms(
         phi_d: line elevation [rad].
     """
     model = robot.model
-    mass = pin.crba(model, data, q)
-    bias = pin.nonLinearEffects(model, data, q, v)
-    pin.centerOfMass(model, data, q, v, np.zeros(4))
-    jac = pin.jacobianCenterOfMass(model, data, q, False)
-    com, vcom, acom = data.com[0], data.vcom[0], data.acom[0]
-    a11, a12, a22 = mass[2, 2], mass[2, 3], mass[3, 3]
+    mass = pin.crba(model, data, q).tolist()
+    bias = pin.nonLinearEffects(model, data, q, v).tolist()
+    pin.centerOfMass(model, data, q, v, _ZERO4)
+    jac = pin.jacobianCenterOfMass(model, data, q, False).tolist()
+    com, vcom, acom = data.com[0].tolist(), data.vcom[0].tolist(), data.acom[0].tolist()
+    (m02, m03), (m12, m13) = mass[0][2:], mass[1][2:]
+    a11, a12, a22 = mass[2][2], mass[2][3], mass[3][3]
     det = a11 * a22 - a12 * a12
     h1, h2 = bias[2], bias[3]
     a0 = ((-a22 * h1 + a12 * h2) / det, (a12 * h1 - a11 * h2) / det)
     b = (-a12 / det, a11 / det)
-    lam0 = (
-        mass[0, 2] * a0[0] + mass[0, 3] * a0[1] + bias[0],
-        mass[1, 2] * a0[0] + mass[1, 3] * a0[1] + bias[1],
-    )
-    lam_b = (mass[0, 2] * b[0] + mass[0, 3] * b[1], mass[1, 2] * b[0] + mass[1, 3] * b[1])
-    rx, rz = com[0] - q[0] - d, com[2] - q[1]
+    lam0 = (m02 * a0[0] + m03 * a0[1] + bias[0], m12 * a0[0] + m13 * a0[1] + bias[1])
+    lam_b = (m02 * b[0] + m03 * b[1], m12 * b[0] + m13 * b[1])
+    rx, rz = com[0] - float(q[0]) - d, com[2] - float(q[1])
     rho2 = rx * rx + rz * rz
     vx, vz = vcom[0], vcom[2]
-    grad1 = (rx * jac[2, 2] - rz * jac[0, 2]) / rho2
-    grad2 = (rx * jac[2, 3] - rz * jac[0, 3]) / rho2
+    grad1 = (rx * jac[2][2] - rz * jac[0][2]) / rho2
+    grad2 = (rx * jac[2][3] - rz * jac[0][3]) / rho2
     h_dot = (rx * vz - rz * vx) / rho2
     drift = (rx * acom[2] - rz * acom[0]) / rho2 - 2.0 * h_dot * (rx * vx + rz * vz) / rho2
     decoupling = grad1 * b[0] + grad2 * b[1]
