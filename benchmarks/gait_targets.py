@@ -1,0 +1,227 @@
+"""Gait targets for which the hopping cycle can close: one real hop, then phases A and B.
+
+Run: ``python benchmarks/gait_targets.py [--targets PHI,T1,T2 ...] [--phase-b] [--elbow-rates]``
+(angles in degrees, our convention: the paper's theta_td = (120, -30) deg is ours (120, 30)).
+
+For each target set (phi_d, theta_td) it plans the lift-off (d_C, x_lo, t_f, L_d, U_dC), runs
+one hop in the real Pinocchio simulation from the earliest point of U_dC (lift-off controller,
+flight controller, stop at the touchdown, as ``examples/hop.py``) and prints what decides
+whether the cycle closes:
+
+- the touchdown: impulse and |Lambda_x| / Lambda_z (inside the cone for mu = 1 needs <= 1);
+- the post-impact state: the momentum about the foot L_O (its rate is -m g (x_G - x_O), so a
+  phase A over the foot needs L_O < 0 with the CoM behind the foot, x_G - x_O < 0), the CoM
+  offset, the joint rates, the energy E above the top of the posture, E - m g rho(theta2_td),
+  and the closed-form torque interval of the stance QP there (lam_z >= 5 % m g, |lam_x| <=
+  0.9 lam_z, |tau| <= tau_max): empty means no elbow torque keeps the contact at that instant;
+- phase A's planner (:func:`pinhop.control.touchdown.plan_phase_a`): ok with theta_eq, or the
+  bounds its candidate vaults break;
+- the arc U_dC phase B must reach: its start (theta, thetadot, tip height) and duration;
+- with ``--phase-b``, phase B's planner (:func:`pinhop.control.phase_b.plan_phase_b`, mu = 1)
+  aimed at U_dC: J, or the best J when it does not converge (slow: up to a minute a target);
+- with ``--elbow-rates``, the same touchdown (posture, L and CoM velocity of the hop) landed
+  with other pre-impact elbow rates (the flight controller lands with theta2dot = 0): the
+  impulse ratio, the torque interval, the post-impact rates and phase A for each.
+
+The table printed by the default targets is the one quoted in the exploration report (issues 5
+and 6); each lift-off plan costs 4-15 s on one core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import time
+
+import numpy as np
+
+from pinhop.contact import touchdown_impact
+from pinhop.control.flight import FlightController
+from pinhop.control.liftoff import LiftoffController
+from pinhop.control.liftoff_plan import LiftoffPlan, default_flight_planner, plan_liftoff
+from pinhop.control.phase_b import plan_phase_b
+from pinhop.control.touchdown import equilibrium_theta1, plan_phase_a, pre_impact_state
+from pinhop.errors import PinhopError
+from pinhop.model import Acrobot, load_acrobot
+from pinhop.qp import StanceQP, stance_affine
+from pinhop.simulate import Event, simulate
+
+DEFAULT_TARGETS = ("60,120,30", "50,100,30", "50,100,0", "50,110,0", "50,90,60", "60,100,30")
+"""(phi_d, theta1_td, theta2_td) [deg], our convention; the first is the paper's."""
+OFFSETS = np.arange(-0.45, 0.101, 0.025)
+"""Coarse lift-off offsets d [m] (the feasible d lie in about [-0.27, -0.1] m)."""
+LAMBDA_MIN_FRACTION = 0.05
+FRICTION_MARGIN = 0.9
+MU = 1.0
+_REASONS = re.compile(
+    r"(moving away|lam_z down|\|lam_x\|/lam_z up|\|tau\| up|below the ground|has no root)"
+)
+
+
+class _Hop:
+    """The lift-off controller in stance, the flight controller in flight."""
+
+    def __init__(self, liftoff: LiftoffController, flight: FlightController) -> None:
+        self.liftoff, self.flight = liftoff, flight
+
+    def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
+        controller = self.liftoff if phase == "stance" else self.flight
+        return controller.torque(t, q, v, phase)
+
+    def on_event(self, event: Event) -> None:
+        self.liftoff.on_event(event)
+        self.flight.on_event(event)
+
+
+def _top_energy(robot: Acrobot, theta2: float) -> float:
+    """m g rho(theta2): the energy of the posture theta2 at rest with the CoM above the foot [J]."""
+    q = np.array([0.0, 0.0, equilibrium_theta1(robot, theta2), theta2])
+    return robot.potential_energy(q)
+
+
+def _phase_a_verdict(robot: Acrobot, q: np.ndarray, v_plus: np.ndarray) -> str:
+    """'ok theta_eq=(..) T_s=..' or 'no: <bounds broken by the candidate vaults>'."""
+    try:
+        plan = plan_phase_a(robot, q, v_plus, mu=MU, friction_margin=FRICTION_MARGIN)
+    except PinhopError as error:
+        return "no: " + ", ".join(sorted(set(_REASONS.findall(str(error)))))
+    theta_eq = np.degrees(plan.theta_eq)
+    return (
+        f"ok theta_eq=({theta_eq[0]:.1f}, {theta_eq[1]:.1f}) deg T_s={plan.transition_time} s "
+        f"lam_z>={plan.min_normal_force:.2f} N |lam_x|/lam_z<={plan.max_friction_ratio:.2f}"
+    )
+
+
+def _post_impact(robot: Acrobot, qp: StanceQP, q: np.ndarray, v_minus: np.ndarray) -> dict:
+    """Impact at (q, v_minus) with the foot at the origin: impulse, L_O, rates, energy, interval."""
+    q = q.copy()
+    q[1] = 0.0
+    impact = touchdown_impact(robot, q, v_minus, MU)
+    v_plus = impact.v_plus
+    interval = qp.torque_interval(stance_affine(robot, q, v_plus))
+    impulse = impact.impulse
+    return {
+        "q": q,
+        "v_plus": v_plus,
+        "impulse": impulse,
+        "ratio": abs(impulse[0]) / impulse[1] if impulse[1] > 0 else math.inf,
+        "L_O": robot.angular_momentum_about_foot(q, v_plus),
+        "x_G": float(robot.com(q)[0] - q[0]),
+        "energy_gap": robot.energy(q, v_plus) - _top_energy(robot, float(q[3])),
+        "interval": (interval.low, interval.high),
+    }
+
+
+def _format_impact(row: dict) -> str:
+    low, high = row["interval"]
+    interval = f"[{low:.1f}, {high:.1f}] N m" if low <= high else "empty"
+    rates = row["v_plus"][2:]
+    return (
+        f"impulse ({row['impulse'][0]:+.2f}, {row['impulse'][1]:+.2f}) N s ratio "
+        f"{row['ratio']:.2f}; L_O {row['L_O']:+.2f} kg m^2/s, x_G {row['x_G']:+.2f} m, "
+        f"thetadot+ ({rates[0]:+.2f}, {rates[1]:+.2f}) rad/s, E - E_top "
+        f"{row['energy_gap']:+.2f} J, tau interval {interval}"
+    )
+
+
+def _arc_line(robot: Acrobot, plan: LiftoffPlan) -> str:
+    q, v = plan.arc.start
+    return (
+        f"U_dC: {plan.arc.duration:.3f} s ({plan.arc.stop}), start theta "
+        f"({math.degrees(q[2]):.1f}, {math.degrees(q[3]):.1f}) deg, thetadot "
+        f"({v[2]:+.2f}, {v[3]:+.2f}) rad/s, tip {robot.tip_position(q)[1]:.3f} m"
+    )
+
+
+def _phase_b_line(robot: Acrobot, plan: LiftoffPlan) -> str:
+    started = time.perf_counter()
+    try:
+        result = plan_phase_b(robot, plan.arc, mu=MU)
+    except PinhopError as error:
+        best = re.search(r"best J = ([0-9.e+-]+)", str(error))
+        found = best.group(1) if best else str(error)[:120]
+        return f"phase B: no ({time.perf_counter() - started:.0f} s), best J = {found}"
+    theta_eq = np.degrees(result.theta_eq)
+    return (
+        f"phase B: J = {result.cost:.2e}, a = {result.a:.3f}, T_b = {result.t_b:.3f} s, "
+        f"theta_eq = ({theta_eq[0]:.1f}, {theta_eq[1]:.1f}) deg, x_pl at u = "
+        f"{result.arc_parameter:.3f} s ({time.perf_counter() - started:.0f} s)"
+    )
+
+
+def _elbow_rates(robot: Acrobot, qp: StanceQP, touchdown: Event) -> None:
+    """The same touchdown landed with other pre-impact elbow rates (L, CoM velocity kept)."""
+    q = touchdown.q.copy()
+    q[1] = 0.0
+    momentum = robot.angular_momentum(q, touchdown.v)
+    com_velocity = robot.com_velocity(q, touchdown.v)
+    for rate in np.arange(-12.0, 12.1, 3.0):
+        q_minus, v_minus = pre_impact_state(robot, q[2:], com_velocity, momentum, rate)
+        if v_minus[1] >= 0.0:
+            continue
+        row = _post_impact(robot, qp, q_minus, v_minus)
+        verdict = ""
+        low, high = row["interval"]
+        if row["ratio"] <= MU and low <= high:
+            verdict = "; phase A " + _phase_a_verdict(robot, row["q"], row["v_plus"])
+        print(f"    theta2dot- {rate:+5.1f} rad/s: {_format_impact(row)}{verdict}")
+
+
+def evaluate(robot: Acrobot, qp: StanceQP, target: str, phase_b: bool, elbow: bool) -> None:
+    """Plan, hop and judge one target set 'phi_d,theta1_td,theta2_td' [deg]."""
+    phi_d, theta1_td, theta2_td = (float(x) for x in target.split(","))
+    theta_td = (math.radians(theta1_td), math.radians(theta2_td))
+    print(f"phi_d {phi_d:.0f} deg, theta_td ({theta1_td:.0f}, {theta2_td:.0f}) deg:")
+    try:
+        plan = plan_liftoff(robot, math.radians(phi_d), theta_td, ds=OFFSETS)
+    except PinhopError as error:
+        print(f"  lift-off plan: no ({str(error)[:160]})")
+        return
+    print(
+        f"  lift-off: d_C {plan.d:+.4f} m ({plan.limit}), t_f {plan.t_f:.3f} s, L_d "
+        f"{plan.desired_momentum:.3f} kg m^2/s; {_arc_line(robot, plan)}"
+    )
+    controller = _Hop(
+        LiftoffController(robot, plan),
+        FlightController(robot, theta_td, default_flight_planner(robot, theta_td)),
+    )
+    q0, v0 = plan.arc.start
+    try:
+        hop = simulate(robot, controller, q0, v0, 3.0, stop_after=("touchdown",))
+    except PinhopError as error:
+        print(f"  hop: {str(error)[:160]}")
+        return
+    touchdown = hop.events[-1] if hop.events else None
+    if touchdown is None or "v_plus" not in touchdown.info:
+        print(f"  hop: ended with {[e.kind for e in hop.events]}, no touchdown")
+        return
+    row = _post_impact(robot, qp, touchdown.q, touchdown.v)
+    error = np.degrees(touchdown.q[2:]) - (theta1_td, theta2_td)
+    print(
+        f"  touchdown ({touchdown.kind}) at {touchdown.t:.3f} s, posture error "
+        f"({error[0]:+.3f}, {error[1]:+.3f}) deg: {_format_impact(row)}"
+    )
+    print("  phase A " + _phase_a_verdict(robot, row["q"], row["v_plus"]))
+    if phase_b:
+        print("  " + _phase_b_line(robot, plan))
+    if elbow:
+        _elbow_rates(robot, qp, touchdown)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--targets", nargs="+", default=list(DEFAULT_TARGETS), help="PHI,T1,T2 in degrees"
+    )
+    parser.add_argument("--phase-b", action="store_true", help="also plan phase B (slow)")
+    parser.add_argument("--elbow-rates", action="store_true", help="vary the landing elbow rate")
+    args = parser.parse_args(argv)
+    robot = load_acrobot()
+    qp = StanceQP(robot, lambda_min=LAMBDA_MIN_FRACTION * robot.weight, mu=FRICTION_MARGIN * MU)
+    for target in args.targets:
+        evaluate(robot, qp, target, args.phase_b, args.elbow_rates)
+
+
+if __name__ == "__main__":
+    main()
