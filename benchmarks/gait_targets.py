@@ -21,10 +21,19 @@ whether the cycle closes:
   aimed at U_dC: J, or the best J when it does not converge (slow: up to a minute a target);
 - with ``--elbow-rates``, the same touchdown (posture, L and CoM velocity of the hop) landed
   with other pre-impact elbow rates (the flight controller lands with theta2dot = 0): the
-  impulse ratio, the torque interval, the post-impact rates and phase A for each.
+  impulse ratio, the torque interval, the post-impact rates and phase A for each (an estimate:
+  the impact is applied to the modified pre-impact state, no flight is simulated);
+- with ``--landing-rate W``, the hop itself lands with theta2dot = W [rad/s]: over the last
+  ``LANDING_WINDOW`` s of the planned flight the elbow tracks (computed torque on the flight
+  dynamics) theta2_td + W T s^3 (s - 1), s = (t - t_f + T) / T, which leaves theta2 = theta2_td
+  and theta2dot = W at t_f (theta1(t_f) barely moves: the rotation of a theta2 excursion
+  depends on its end points only). A stand-in for a flight planner with an end-rate condition;
+- with ``--phase-a-sim``, phase A (:class:`pinhop.control.touchdown.PhaseAController`, mu = 1)
+  is simulated from the touchdown for T_a + 1 s and the issue's acceptance numbers printed.
 
-The table printed by the default targets is the one quoted in the exploration report (issues 5
-and 6); each lift-off plan costs 4-15 s on one core.
+The default run prints the table quoted in the exploration report (issues 5 and 6); each
+lift-off plan costs 4-15 s on one core. The positive case of that report:
+``--targets 55,105,-10 --landing-rate -3 --phase-a-sim``.
 """
 
 from __future__ import annotations
@@ -41,7 +50,12 @@ from pinhop.control.flight import FlightController
 from pinhop.control.liftoff import LiftoffController
 from pinhop.control.liftoff_plan import LiftoffPlan, default_flight_planner, plan_liftoff
 from pinhop.control.phase_b import plan_phase_b
-from pinhop.control.touchdown import equilibrium_theta1, plan_phase_a, pre_impact_state
+from pinhop.control.touchdown import (
+    PhaseAController,
+    equilibrium_theta1,
+    plan_phase_a,
+    pre_impact_state,
+)
 from pinhop.errors import PinhopError
 from pinhop.model import Acrobot, load_acrobot
 from pinhop.qp import StanceQP, stance_affine
@@ -54,6 +68,9 @@ OFFSETS = np.arange(-0.45, 0.101, 0.025)
 LAMBDA_MIN_FRACTION = 0.05
 FRICTION_MARGIN = 0.9
 MU = 1.0
+T_A = 4.0
+LANDING_WINDOW = 0.1
+"""Time over which the landing elbow rate is built up before t_f [s]."""
 _REASONS = re.compile(
     r"(moving away|lam_z down|\|lam_x\|/lam_z up|\|tau\| up|below the ground|has no root)"
 )
@@ -71,6 +88,68 @@ class _Hop:
 
     def on_event(self, event: Event) -> None:
         self.liftoff.on_event(event)
+        self.flight.on_event(event)
+
+
+class _LandingRate:
+    """The flight controller, except over the last ``window`` s before t_f: theta2 -> theta2_td
+    with rate ``rate`` at t_f, by computed torque (see the module docstring).
+
+    Args:
+        flight: the flight controller used before the window.
+        robot: the acrobot.
+        theta2_td: touchdown elbow angle [rad].
+        t_f: planned flight time [s].
+        rate: elbow rate at t_f [rad/s].
+        window: duration T of the end manoeuvre [s].
+        gains: (k_p [1/s^2], k_d [1/s]) of the elbow tracking.
+    """
+
+    def __init__(
+        self,
+        flight: FlightController,
+        robot: Acrobot,
+        theta2_td: float,
+        t_f: float,
+        rate: float,
+        window: float = LANDING_WINDOW,
+        gains: tuple[float, float] = (900.0, 60.0),
+    ) -> None:
+        self.flight, self.robot = flight, robot
+        self.theta2_td, self.t_f, self.rate, self.window, self.gains = (
+            theta2_td,
+            t_f,
+            rate,
+            window,
+            gains,
+        )
+        self.t_liftoff: float | None = None
+
+    def reference(self, t: float) -> tuple[float, float, float]:
+        """(r, rdot, rddot) at time t [rad, rad/s, rad/s^2]."""
+        T = self.window
+        s = (t - self.t_liftoff - self.t_f + T) / T
+        if s >= 1.0:  # touchdown later than planned: keep the rate
+            return self.theta2_td + self.rate * T * (s - 1.0), self.rate, 0.0
+        amplitude = self.rate * T
+        return (
+            self.theta2_td + amplitude * s**3 * (s - 1.0),
+            amplitude * (4.0 * s**3 - 3.0 * s**2) / T,
+            amplitude * (12.0 * s**2 - 6.0 * s) / T**2,
+        )
+
+    def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
+        if self.t_liftoff is None or t - self.t_liftoff < self.t_f - self.window:
+            return self.flight.torque(t, q, v, phase)
+        r, r_dot, r_ddot = self.reference(t)
+        free = self.robot.flight_acceleration(q, v, 0.0)[3]
+        per_unit = self.robot.flight_acceleration(q, v, 1.0)[3] - free
+        k_p, k_d = self.gains
+        return (r_ddot + k_p * (r - q[3]) + k_d * (r_dot - v[3]) - free) / per_unit
+
+    def on_event(self, event: Event) -> None:
+        if event.kind == "liftoff":
+            self.t_liftoff = event.t
         self.flight.on_event(event)
 
 
@@ -150,6 +229,37 @@ def _phase_b_line(robot: Acrobot, plan: LiftoffPlan) -> str:
     )
 
 
+def _simulate_phase_a(robot: Acrobot, touchdown: Event) -> str:
+    """Phase A in the simulator (mu = 1) from the post-impact state, judged at T_a and T_a + 1 s."""
+    q = touchdown.q.copy()
+    q[1] = 0.0
+    v_plus = touchdown.info["v_plus"]
+    controller = PhaseAController(robot, mu=MU)
+    try:
+        plan = controller.start(touchdown.t, q, v_plus)
+    except PinhopError:
+        return "phase A simulation: no plan"
+    t0 = touchdown.t
+    run = simulate(robot, controller, q, v_plus, t0 + T_A + 1.0, "stance", mu=MU, t0=t0)
+    offsets = np.array([robot.com(x)[0] - x[0] for x in run.q])
+    ratio = np.abs(run.lam[:, 0]) / np.maximum(run.lam[:, 1], 1e-12)
+    lines = []
+    for t in (t0 + T_A, run.t[-1]):
+        k = min(int(np.searchsorted(run.t, t)), run.t.size - 1)
+        error = np.degrees(np.abs(run.q[k, 2:] - plan.theta_eq)).max()
+        lines.append(
+            f"t - t_td = {run.t[k] - t0:.2f} s: |x_G - x_O| {abs(offsets[k]):.1e} m, "
+            f"|thetadot| {np.abs(run.v[k, 2:]).max():.1e} rad/s, posture error {error:.1e} deg"
+        )
+    events = [e.kind for e in run.events] or "none"
+    return (
+        f"phase A simulation (mu = {MU}): events {events}; {'; '.join(lines)}; lam_z >= "
+        f"{run.lam[:, 1].min():.2f} N (lam_min {controller.lambda_min:.2f}), |lam_x|/lam_z <= "
+        f"{ratio.max():.2f}, |tau| <= {np.abs(run.tau).max():.1f} N m, handover at "
+        f"{(controller.t_handover or math.nan) - t0:.2f} s"
+    )
+
+
 def _elbow_rates(robot: Acrobot, qp: StanceQP, touchdown: Event) -> None:
     """The same touchdown landed with other pre-impact elbow rates (L, CoM velocity kept)."""
     q = touchdown.q.copy()
@@ -168,7 +278,7 @@ def _elbow_rates(robot: Acrobot, qp: StanceQP, touchdown: Event) -> None:
         print(f"    theta2dot- {rate:+5.1f} rad/s: {_format_impact(row)}{verdict}")
 
 
-def evaluate(robot: Acrobot, qp: StanceQP, target: str, phase_b: bool, elbow: bool) -> None:
+def evaluate(robot: Acrobot, qp: StanceQP, target: str, args: argparse.Namespace) -> None:
     """Plan, hop and judge one target set 'phi_d,theta1_td,theta2_td' [deg]."""
     phi_d, theta1_td, theta2_td = (float(x) for x in target.split(","))
     theta_td = (math.radians(theta1_td), math.radians(theta2_td))
@@ -182,10 +292,10 @@ def evaluate(robot: Acrobot, qp: StanceQP, target: str, phase_b: bool, elbow: bo
         f"  lift-off: d_C {plan.d:+.4f} m ({plan.limit}), t_f {plan.t_f:.3f} s, L_d "
         f"{plan.desired_momentum:.3f} kg m^2/s; {_arc_line(robot, plan)}"
     )
-    controller = _Hop(
-        LiftoffController(robot, plan),
-        FlightController(robot, theta_td, default_flight_planner(robot, theta_td)),
-    )
+    flight = FlightController(robot, theta_td, default_flight_planner(robot, theta_td))
+    if args.landing_rate is not None:
+        flight = _LandingRate(flight, robot, theta_td[1], plan.t_f, args.landing_rate)
+    controller = _Hop(LiftoffController(robot, plan), flight)
     q0, v0 = plan.arc.start
     try:
         hop = simulate(robot, controller, q0, v0, 3.0, stop_after=("touchdown",))
@@ -198,14 +308,22 @@ def evaluate(robot: Acrobot, qp: StanceQP, target: str, phase_b: bool, elbow: bo
         return
     row = _post_impact(robot, qp, touchdown.q, touchdown.v)
     error = np.degrees(touchdown.q[2:]) - (theta1_td, theta2_td)
+    liftoff = hop.events[0]
+    velocity = robot.com_velocity(liftoff.q, liftoff.v)
     print(
-        f"  touchdown ({touchdown.kind}) at {touchdown.t:.3f} s, posture error "
-        f"({error[0]:+.3f}, {error[1]:+.3f}) deg: {_format_impact(row)}"
+        f"  lift-off direction {math.degrees(math.atan2(velocity[1], velocity[0])):.3f} deg, "
+        f"L - L_d {robot.angular_momentum(liftoff.q, liftoff.v) - plan.desired_momentum:+.1e}; "
+        f"touchdown ({touchdown.kind}) after {touchdown.t - liftoff.t:.3f} s with thetadot2- "
+        f"{touchdown.v[3]:+.2f} rad/s, foot zdot- {touchdown.v[1]:+.2f} m/s, posture error "
+        f"({error[0]:+.3f}, {error[1]:+.3f}) deg"
     )
+    print(f"  impact: {_format_impact(row)}")
     print("  phase A " + _phase_a_verdict(robot, row["q"], row["v_plus"]))
-    if phase_b:
+    if args.phase_a_sim and touchdown.kind == "touchdown":
+        print("  " + _simulate_phase_a(robot, touchdown))
+    if args.phase_b:
         print("  " + _phase_b_line(robot, plan))
-    if elbow:
+    if args.elbow_rates:
         _elbow_rates(robot, qp, touchdown)
 
 
@@ -216,11 +334,15 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--phase-b", action="store_true", help="also plan phase B (slow)")
     parser.add_argument("--elbow-rates", action="store_true", help="vary the landing elbow rate")
+    parser.add_argument(
+        "--landing-rate", type=float, default=None, help="land with this elbow rate [rad/s]"
+    )
+    parser.add_argument("--phase-a-sim", action="store_true", help="simulate phase A (mu = 1)")
     args = parser.parse_args(argv)
     robot = load_acrobot()
     qp = StanceQP(robot, lambda_min=LAMBDA_MIN_FRACTION * robot.weight, mu=FRICTION_MARGIN * MU)
     for target in args.targets:
-        evaluate(robot, qp, target, args.phase_b, args.elbow_rates)
+        evaluate(robot, qp, target, args)
 
 
 if __name__ == "__main__":
