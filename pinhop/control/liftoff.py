@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
@@ -255,7 +255,9 @@ class PredictedLiftoff:
         t: lift-off time [s] (end of the prediction if there is none).
         q: configuration at the end.
         v: velocity at the end.
-        reason: "liftoff", "ground" (elbow or tip touched), "singular" or "horizon".
+        reason: "liftoff", "ground" (elbow or tip touched), "singular", "horizon", or "pull"
+            (lam_z <= 0 at a sample before the lift-off, e.g. from the start: the normal-force
+            event only sees lam_z falling through 0).
         peak_torque: largest |tau| requested on the way (before clipping) [N m].
         torques: requested torques at ``samples`` instants from the start to the end [N m].
         output: dense (h_lo, hdot_lo) of the predicted stance, a function of time.
@@ -280,6 +282,7 @@ def predict_liftoff(
     samples: int = _SAMPLES,
     min_decoupling: float = 1e-3,
     tolerance: float = 1e-9,
+    max_step: float = 0.005,
 ) -> PredictedLiftoff:
     """Predict the stance under ``law`` (torque clipped to the limit) up to lam_z = 0.
 
@@ -293,6 +296,7 @@ def predict_liftoff(
         samples: torque samples returned (peak and torque penalty).
         min_decoupling: the prediction stops ("singular") where |L_g L_f h_lo| falls below it.
         tolerance: rtol and atol of DOP853.
+        max_step: largest integration step [s].
     """
     limit = robot.torque_limit
     reference, law.reference = law.reference, None
@@ -339,7 +343,7 @@ def predict_liftoff(
             method="DOP853",
             rtol=tolerance,
             atol=tolerance,
-            max_step=0.005,
+            max_step=max_step,
             events=(normal_force, ground),
             dense_output=True,
         )
@@ -350,7 +354,10 @@ def predict_liftoff(
             if times.size and times[0] <= t_end:
                 reason, t_end, y_end = kind, float(times[0]), states[0]
         times = np.linspace(t0, t_end, samples)
-        torques = np.array([evaluate(t, sol.sol(t))[2] for t in times])
+        rows = [evaluate(t, sol.sol(t)) for t in times]
+        torques = np.array([row[2] for row in rows])
+        if reason == "liftoff" and min(row[1] for row in rows[:-1]) <= 0.0:
+            reason = "pull"  # lam_z <= 0 before the lift-off: the ground would have to pull
     except SingularityError:
         law.reference = reference
         return PredictedLiftoff(math.nan, y0[:4], y0[4:], "singular", math.inf, np.array([]))
@@ -389,10 +396,12 @@ class ShapingSettings:
         tolerance: ftol and xtol of the least squares [-].
         max_evaluations: cap on the least-squares iterations' residual evaluations (the
             finite-difference Jacobians come on top).
-        start_offsets: d - d_C of the initial guesses tried (the best seeds the solver) [m].
+        prediction: keyword arguments of :func:`predict_liftoff` in the search (the final
+            prediction, whose output the controller tracks, uses its defaults).
+        start_offsets: d - d_C of the initial guesses, tried in turn [m].
     """
 
-    terms: int = 4
+    terms: int = 6
     shaping_fraction: float = 1.2
     ramp: float = 0.002
     time_scale: float = 0.01
@@ -405,6 +414,9 @@ class ShapingSettings:
     goal: float = 0.5
     tolerance: float = 1e-4
     max_evaluations: int = 100
+    prediction: dict[str, float] = field(
+        default_factory=lambda: {"tolerance": 1e-8, "max_step": 0.01}
+    )
     start_offsets: tuple[float, ...] = (0.0, -0.02, 0.02)
 
 
@@ -425,6 +437,34 @@ class LiftoffShaping:
     direction_error: float
     momentum_error: float
     evaluations: int
+
+
+def _search(residual: Callable[[np.ndarray], np.ndarray], settings: ShapingSettings) -> np.ndarray:
+    """Least squares from each seed of ``start_offsets`` in turn until the goal is met.
+
+    A seed whose prediction has no lift-off is skipped (the residual is flat there); where no
+    run meets the goal, the parameters with the smallest lift-off errors are returned.
+    """
+    best, best_miss = np.zeros(settings.terms + 1), math.inf
+    for offset in settings.start_offsets:
+        seed = np.concatenate([[offset / settings.offset_scale], np.zeros(settings.terms)])
+        try:
+            if residual(seed)[0] == _NO_LIFTOFF:
+                continue
+            x = least_squares(
+                residual,
+                seed,
+                diff_step=_FD_STEP,
+                max_nfev=settings.max_evaluations,
+                ftol=settings.tolerance,
+                xtol=settings.tolerance,
+            ).x
+        except _GoalMetError as met:
+            return met.x
+        miss = residual(x)
+        if float(miss[:2] @ miss[:2]) < best_miss:
+            best, best_miss = x, float(miss[:2] @ miss[:2])
+    return best
 
 
 def liftoff_errors(
@@ -456,10 +496,10 @@ def shape_liftoff(
     Trust-region least squares (``scipy.optimize.least_squares``, forward-difference Jacobian)
     on the residual (direction error, relative L error, torque excess, regularisation), each
     scaled by :class:`ShapingSettings`; it stops at the first parameters whose lift-off has both
-    errors below ``goal`` residual units and no torque excess. Where a predicted
-    lift-off has no touchdown in theta_td (L_d undefined) the plan's L_d stands in, so that the
-    residual stays continuous; a prediction that ends without a lift-off scores a flat penalty,
-    and the next of ``start_offsets`` is tried as the start.
+    errors below ``goal`` residual units with every requested torque inside the limit. Where a
+    predicted lift-off has no touchdown in theta_td (L_d undefined) the plan's L_d stands in, so
+    that the residual stays continuous; a prediction that ends without a lift-off scores a flat
+    penalty, and the search runs from each of ``start_offsets`` in turn until one meets the goal.
 
     Args:
         robot: the controller's model.
@@ -487,7 +527,7 @@ def shape_liftoff(
 
     def residual(x: np.ndarray) -> np.ndarray:
         count[0] += 1
-        end = predict_liftoff(robot, law_of(x), q0, v0, t0, horizon)
+        end = predict_liftoff(robot, law_of(x), q0, v0, t0, horizon, **settings.prediction)
         penalty = settings.regularisation * x
         if end.reason != "liftoff":
             return np.concatenate([[_NO_LIFTOFF, _NO_LIFTOFF], np.full(_SAMPLES, 0.0), penalty])
@@ -501,30 +541,12 @@ def shape_liftoff(
             exact = False
         errors = [direction / settings.direction_scale, momentum / settings.momentum_scale]
         excess = np.maximum(np.abs(end.torques) - bound, 0.0)
-        if exact and max(abs(errors[0]), abs(errors[1])) < settings.goal and not excess.any():
+        met = max(abs(errors[0]), abs(errors[1])) < settings.goal
+        if exact and met and end.peak_torque < robot.torque_limit:
             raise _GoalMetError(x)
         return np.concatenate([errors, excess, penalty])
 
-    seeds = [
-        np.concatenate([[offset / settings.offset_scale], np.zeros(settings.terms)])
-        for offset in settings.start_offsets
-    ]
-    try:
-        x, miss = seeds[0], residual(seeds[0])
-        for seed in seeds[1:]:
-            if miss[0] != _NO_LIFTOFF:
-                break
-            x, miss = seed, residual(seed)
-        x = least_squares(
-            residual,
-            x,
-            diff_step=_FD_STEP,
-            max_nfev=settings.max_evaluations,
-            ftol=settings.tolerance,
-            xtol=settings.tolerance,
-        ).x
-    except _GoalMetError as met:
-        x = met.x
+    x = _search(residual, settings)
     law = law_of(x)
     predicted = predict_liftoff(robot, law, q0, v0, t0, horizon)
     direction, momentum = math.nan, math.nan
