@@ -61,7 +61,7 @@ from pinhop.model import Acrobot, load_acrobot
 from pinhop.qp import StanceQP, stance_affine
 from pinhop.simulate import Event, simulate
 
-DEFAULT_TARGETS = ("60,120,30", "50,100,30", "50,100,0", "50,110,0", "50,90,60", "60,100,30")
+DEFAULT_TARGETS = ("60,120,30", "50,110,0", "55,105,-10", "60,110,0", "80,120,0")
 """(phi_d, theta1_td, theta2_td) [deg], our convention; the first is the paper's."""
 OFFSETS = np.arange(-0.45, 0.101, 0.025)
 """Coarse lift-off offsets d [m] (the feasible d lie in about [-0.27, -0.1] m)."""
