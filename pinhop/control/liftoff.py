@@ -382,10 +382,9 @@ class ShapingSettings:
 
     Attributes:
         terms: number n of Bernstein shaping terms p_i [-].
-        shaping_fraction: shaping time T as a share of the planned stance (U_dC), where the
-            fixed-d stance from the start does not lift off [-].
+        attempts: (T as a share of the planned stance U_dC, d - d_C [m]) of the initial
+            guesses, tried in turn until one meets the goal.
         ramp: time over which the last shaping value fades out after T [s].
-        time_scale: T - T_initial counted as one unit of the parameters [s].
         torque_margin: share of the torque limit beyond which requested torques are penalised.
         direction_scale: direction error counted as one unit of the residual [rad].
         momentum_scale: relative L error counted as one unit of the residual [-].
@@ -398,13 +397,11 @@ class ShapingSettings:
             finite-difference Jacobians come on top).
         prediction: keyword arguments of :func:`predict_liftoff` in the search (the final
             prediction, whose output the controller tracks, uses its defaults).
-        start_offsets: d - d_C of the initial guesses, tried in turn [m].
     """
 
     terms: int = 6
-    shaping_fraction: float = 1.2
+    attempts: tuple[tuple[float, float], ...] = ((1.2, 0.0), (1.2, -0.02), (1.2, 0.02), (2.0, 0.0))
     ramp: float = 0.002
-    time_scale: float = 0.01
     torque_margin: float = 0.95
     direction_scale: float = math.radians(0.1)
     momentum_scale: float = 0.004
@@ -417,7 +414,6 @@ class ShapingSettings:
     prediction: dict[str, float] = field(
         default_factory=lambda: {"tolerance": 1e-8, "max_step": 0.01}
     )
-    start_offsets: tuple[float, ...] = (0.0, -0.02, 0.02)
 
 
 @dataclass(frozen=True)
@@ -439,14 +435,18 @@ class LiftoffShaping:
     evaluations: int
 
 
-def _search(residual: Callable[[np.ndarray], np.ndarray], settings: ShapingSettings) -> np.ndarray:
-    """Least squares from each seed of ``start_offsets`` in turn until the goal is met.
+def _search(
+    residual_for: Callable[[float], Callable[[np.ndarray], np.ndarray]],
+    settings: ShapingSettings,
+) -> tuple[np.ndarray, float]:
+    """(x, T share) by least squares from each of ``attempts`` in turn until the goal is met.
 
-    A seed whose prediction has no lift-off is skipped (the residual is flat there); where no
+    A guess whose prediction has no lift-off is skipped (the residual is flat there); where no
     run meets the goal, the parameters with the smallest lift-off errors are returned.
     """
-    best, best_miss = np.zeros(settings.terms + 1), math.inf
-    for offset in settings.start_offsets:
+    best, best_miss = (np.zeros(settings.terms + 1), settings.attempts[0][0]), math.inf
+    for fraction, offset in settings.attempts:
+        residual = residual_for(fraction)
         seed = np.concatenate([[offset / settings.offset_scale], np.zeros(settings.terms)])
         try:
             if residual(seed)[0] == _NO_LIFTOFF:
@@ -460,10 +460,10 @@ def _search(residual: Callable[[np.ndarray], np.ndarray], settings: ShapingSetti
                 xtol=settings.tolerance,
             ).x
         except _GoalMetError as met:
-            return met.x
+            return met.x, fraction
         miss = residual(x)
         if float(miss[:2] @ miss[:2]) < best_miss:
-            best, best_miss = x, float(miss[:2] @ miss[:2])
+            best, best_miss = (x, fraction), float(miss[:2] @ miss[:2])
     return best
 
 
@@ -499,7 +499,7 @@ def shape_liftoff(
     errors below ``goal`` residual units with every requested torque inside the limit. Where a
     predicted lift-off has no touchdown in theta_td (L_d undefined) the plan's L_d stands in, so
     that the residual stays continuous; a prediction that ends without a lift-off scores a flat
-    penalty, and the search runs from each of ``start_offsets`` in turn until one meets the goal.
+    penalty, and the search runs from each of ``attempts`` in turn until one meets the goal.
 
     Args:
         robot: the controller's model.
@@ -513,41 +513,46 @@ def shape_liftoff(
     """
     settings = ShapingSettings() if settings is None else settings
     phi_d = plan.target.phi_d
-    duration = settings.shaping_fraction * plan.arc.duration
     horizon = 3.0 * plan.arc.duration + 0.2
     scale = np.array([settings.offset_scale] + [settings.torque_scale] * settings.terms)
     bound = settings.torque_margin * robot.torque_limit
     count = [0]
 
-    def law_of(x: np.ndarray) -> ShapedLiftoffLaw:
+    def law_of(x: np.ndarray, fraction: float) -> ShapedLiftoffLaw:
         values = x * scale
+        duration = fraction * plan.arc.duration
         return ShapedLiftoffLaw(
             robot, plan.d + values[0], phi_d, values[1:], t0, duration, gains, settings.ramp
         )
 
-    def residual(x: np.ndarray) -> np.ndarray:
-        count[0] += 1
-        end = predict_liftoff(robot, law_of(x), q0, v0, t0, horizon, **settings.prediction)
-        penalty = settings.regularisation * x
-        if end.reason != "liftoff":
-            return np.concatenate([[_NO_LIFTOFF, _NO_LIFTOFF], np.full(_SAMPLES, 0.0), penalty])
-        exact = True
-        try:
-            direction, momentum = liftoff_errors(robot, end.q, end.v, phi_d, planner)
-        except NoTouchdownError:  # L_d undefined there: the plan's L_d stands in
-            velocity = robot.com_velocity(end.q, end.v)
-            direction = math.atan2(velocity[1], velocity[0]) - phi_d
-            momentum = robot.angular_momentum(end.q, end.v) / plan.desired_momentum - 1.0
-            exact = False
-        errors = [direction / settings.direction_scale, momentum / settings.momentum_scale]
-        excess = np.maximum(np.abs(end.torques) - bound, 0.0)
-        met = max(abs(errors[0]), abs(errors[1])) < settings.goal
-        if exact and met and end.peak_torque < robot.torque_limit:
-            raise _GoalMetError(x)
-        return np.concatenate([errors, excess, penalty])
+    def residual_for(fraction: float) -> Callable[[np.ndarray], np.ndarray]:
+        def residual(x: np.ndarray) -> np.ndarray:
+            count[0] += 1
+            law = law_of(x, fraction)
+            end = predict_liftoff(robot, law, q0, v0, t0, horizon, **settings.prediction)
+            penalty = settings.regularisation * x
+            if end.reason != "liftoff":
+                flat = [_NO_LIFTOFF, _NO_LIFTOFF]
+                return np.concatenate([flat, np.full(_SAMPLES, 0.0), penalty])
+            exact = True
+            try:
+                direction, momentum = liftoff_errors(robot, end.q, end.v, phi_d, planner)
+            except NoTouchdownError:  # L_d undefined there: the plan's L_d stands in
+                velocity = robot.com_velocity(end.q, end.v)
+                direction = math.atan2(velocity[1], velocity[0]) - phi_d
+                momentum = robot.angular_momentum(end.q, end.v) / plan.desired_momentum - 1.0
+                exact = False
+            errors = [direction / settings.direction_scale, momentum / settings.momentum_scale]
+            excess = np.maximum(np.abs(end.torques) - bound, 0.0)
+            met = max(abs(errors[0]), abs(errors[1])) < settings.goal
+            if exact and met and end.peak_torque < robot.torque_limit:
+                raise _GoalMetError(x)
+            return np.concatenate([errors, excess, penalty])
 
-    x = _search(residual, settings)
-    law = law_of(x)
+        return residual
+
+    x, fraction = _search(residual_for, settings)
+    law = law_of(x, fraction)
     predicted = predict_liftoff(robot, law, q0, v0, t0, horizon)
     direction, momentum = math.nan, math.nan
     if predicted.reason == "liftoff":
