@@ -36,7 +36,16 @@ and the fade of p_{n-1} after T, which pulls lam_z to 0 while the torque is stil
 plan chooses the lift-off state, the simulation finds the lift-off by lam_z = 0 during the
 fade (not by a timer: lam_z reaches 0 continuously). Re-planning is done once, at the start
 (there is no earlier phase to correct from); the plan is exact on the model, so the simulated
-lift-off is the predicted one.
+lift-off is the predicted one. Predictions with lam_z <= 0 before the lift-off are rejected
+(the normal-force event only sees lam_z falling through 0).
+
+Measured (default robot, 80 N m elbow, nominal plan, the 20 seeded starts of the test, angles
++-2 deg, rates +-0.1 rad/s): 19 of 20 clean lift-offs within 0.5 deg and 2 % (18 of them within
+0.05 deg and 0.2 %), peak torque <= 77 N m, stances of 0.10..0.19 s; the fixed-d baseline meets
+0 of 20 (L errors -64 %..+143 %, most with a saturated torque). The one miss (-2.0 deg) needs an
+early negative torque that would pull the foot off the ground (lam_z at the start is ~40 N and
+falls ~1.4 N per N m): the contact, not the search, limits it. A re-plan costs 0.4..16 s of
+Python (50..1300 predicted stances of ~20 ms); a stance tick ~35 us (benchmarks/liftoff.py).
 """
 
 from __future__ import annotations
