@@ -6,7 +6,8 @@ exact L_d of the planned flight, and the arc U_dC of the zero dynamics. It then 
 closed loop from the earliest point of U_dC in the Pinocchio hybrid simulation, through the
 lift-off (lam_z = 0) and the hand-over flight to the touchdown. With ``--perturbed N`` it also
 runs N seeded perturbed starts (angles +-2 deg, rates +-0.1 rad/s) with the re-planning
-controller and the fixed-d baseline.
+controller (d and a torque shaping re-planned from the actual start by shooting) and the
+fixed-d baseline.
 
 U_d needs 30-70 N m of elbow torque: a 20 N m elbow cannot realise this lift-off (the default
 robot has 80 N m; ``--torque-limit`` overrides it).
@@ -218,7 +219,9 @@ def main(argv: list[str] | None = None) -> dict:
             for name, replan in (("replan", True), ("baseline", False)):
                 runner = LiftoffController(robot, plan, replan=replan)
                 try:
-                    run = simulate(robot, runner, q0 + dq, v0 + dv, t_end=0.6)
+                    run = simulate(
+                        robot, runner, q0 + dq, v0 + dv, t_end=0.6, stop_after=("touchdown",)
+                    )
                     row[name] = _liftoff_metrics(robot, runner, run)
                 except PinhopError as exc:
                     row[name] = {"liftoff": False, "error": str(exc)}
