@@ -34,6 +34,23 @@ whether the cycle closes:
 The default run prints the table quoted in the exploration report (issues 5 and 6); each
 lift-off plan costs 4-15 s on one core. The positive case of that report:
 ``--targets 55,105,-10 --landing-rate -3 --phase-a-sim``.
+
+Measured on the default robot (1 kg, 1 m uniform links, 80 N m elbow):
+
+- Touchdowns of the flight as on main (theta2dot- = 0): none of 60 hops over phi_d 50-85 deg,
+  theta_td (80-120, -20..90) deg admits phase A. The impact excites the elbow (theta2dot+ = 5 to
+  11 rad/s); at most of them the torque interval is empty (no torque keeps lam_z >= 0 and the
+  cone at once: the contact is lost at the first instant); steep hops (phi_d >= 65) land with
+  L_O > 0 and the CoM behind the foot (a fall backwards).
+- phi_d 55, theta_td (105, -10) deg landed with theta2dot- = -1 .. -4 rad/s: impulse ratio 0.74 ..
+  0.85, L_O = -1.60, theta2dot+ 3.5 .. 5.1 rad/s, phase A plans and, simulated at mu = 1, reaches
+  |x_G - x_O| < 1e-5 m, |thetadot| < 3e-5 rad/s, posture within 1e-3 deg at T_a = 4 s and holds
+  it 1 s more, lam_z >= 4.9 N, |lam_x|/lam_z <= 0.83 (0 rad/s: rejected).
+- Phase B to U_dC does not converge for any arc that starts at the ground (phi_d <= 70): the
+  path must swing link 2 through the bottom, where the tip of a 1 m link 2 on a 1 m link 1
+  meets the ground (best J 7e-4 .. 3e-2 with the tip 2 cm too low and the cone at its margin;
+  9e-5 with no clearance and no margin). phi_d 75-80 at d = -0.21 m gives an arc that starts at
+  rest with the tip 0.58 m up; phase B then breaks no bound (P = 0) but stalls at J = 5e-3.
 """
 
 from __future__ import annotations
