@@ -37,11 +37,13 @@ lift-off plan costs 4-15 s on one core. The positive case of that report:
 
 Measured on the default robot (1 kg, 1 m uniform links, 80 N m elbow):
 
-- Touchdowns of the flight as on main (theta2dot- = 0): none of 60 hops over phi_d 50-85 deg,
-  theta_td (80-120, -20..90) deg admits phase A. The impact excites the elbow (theta2dot+ = 5 to
-  11 rad/s); at most of them the torque interval is empty (no torque keeps lam_z >= 0 and the
-  cone at once: the contact is lost at the first instant); steep hops (phi_d >= 65) land with
-  L_O > 0 and the CoM behind the foot (a fall backwards).
+- Touchdowns of the flight as on main (theta2dot- = 0): of 118 target sets (phi_d 45-85 deg,
+  theta_td (80-120, -20..90) deg), 106 have a lift-off plan and 64 a simulated touchdown (the
+  others: the flight's fold breaks a limit); 35 of these land with L_O > 0 and the CoM behind the
+  foot (a fall backwards: all with phi_d >= 65 deg), 28 leave an empty torque interval (the
+  impact excites the elbow, theta2dot+ = 5 to 11 rad/s, and no torque keeps lam_z >= 0 and the
+  cone at once), 7 an impulse outside the cone; phase A plans for one only (phi_d 50, theta_td
+  (90, 60) deg), whose impulse ratio is 1.54 (a slip at the impact).
 - phi_d 55, theta_td (105, -10) deg landed with theta2dot- = -1 .. -4 rad/s: impulse ratio 0.74 ..
   0.85, L_O = -1.60, theta2dot+ 3.5 .. 5.1 rad/s, phase A plans and, simulated at mu = 1, reaches
   |x_G - x_O| < 1e-5 m, |thetadot| < 3e-5 rad/s, posture within 1e-3 deg at T_a = 4 s and holds
