@@ -40,7 +40,7 @@ Measured on the default robot (1 kg, 1 m uniform links, 80 N m elbow):
 - Touchdowns of the flight as on main (theta2dot- = 0): of 118 target sets (phi_d 45-85 deg,
   theta_td (80-120, -20..90) deg), 106 have a lift-off plan and 64 a simulated touchdown (the
   others: the flight's fold breaks a limit); 35 of these land with L_O > 0 and the CoM behind the
-  foot (a fall backwards: all with phi_d >= 65 deg), 28 leave an empty torque interval (the
+  foot (a fall backwards; every one with phi_d >= 70 deg), 28 leave an empty torque interval (the
   impact excites the elbow, theta2dot+ = 5 to 11 rad/s, and no torque keeps lam_z >= 0 and the
   cone at once), 7 an impulse outside the cone; phase A plans for one only (phi_d 50, theta_td
   (90, 60) deg), whose impulse ratio is 1.54 (a slip at the impact).
