@@ -76,6 +76,7 @@ from pinhop.control.touchdown import (
     pre_impact_state,
 )
 from pinhop.errors import PinhopError
+from pinhop.gait import HopController
 from pinhop.model import Acrobot, load_acrobot
 from pinhop.qp import StanceQP, stance_affine
 from pinhop.simulate import Event, simulate
@@ -93,21 +94,6 @@ LANDING_WINDOW = 0.1
 _REASONS = re.compile(
     r"(moving away|lam_z down|\|lam_x\|/lam_z up|\|tau\| up|below the ground|has no root)"
 )
-
-
-class _Hop:
-    """The lift-off controller in stance, the flight controller in flight."""
-
-    def __init__(self, liftoff: LiftoffController, flight: FlightController) -> None:
-        self.liftoff, self.flight = liftoff, flight
-
-    def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
-        controller = self.liftoff if phase == "stance" else self.flight
-        return controller.torque(t, q, v, phase)
-
-    def on_event(self, event: Event) -> None:
-        self.liftoff.on_event(event)
-        self.flight.on_event(event)
 
 
 class _LandingRate:
@@ -314,7 +300,7 @@ def evaluate(robot: Acrobot, qp: StanceQP, target: str, args: argparse.Namespace
     flight = FlightController(robot, theta_td, default_flight_planner(robot, theta_td))
     if args.landing_rate is not None:
         flight = _LandingRate(flight, robot, theta_td[1], plan.t_f, args.landing_rate)
-    controller = _Hop(LiftoffController(robot, plan), flight)
+    controller = HopController(LiftoffController(robot, plan), flight)
     q0, v0 = plan.arc.start
     try:
         hop = simulate(robot, controller, q0, v0, 3.0, stop_after=("touchdown",))

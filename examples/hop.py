@@ -24,23 +24,9 @@ from pinhop.control.flight import FlightController
 from pinhop.control.liftoff import LiftoffController
 from pinhop.control.liftoff_plan import default_flight_planner, plan_liftoff
 from pinhop.figures import plot_com_path, plot_frames, save_figure
-from pinhop.simulate import Event, simulate
+from pinhop.gait import HopController
+from pinhop.simulate import simulate
 from pinhop.viz import play_live, write_trajectory_html
-
-
-class Hop:
-    """Lift-off controller in stance, flight controller in flight."""
-
-    def __init__(self, liftoff: LiftoffController, flight: FlightController) -> None:
-        self.liftoff, self.flight = liftoff, flight
-
-    def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
-        controller = self.liftoff if phase == "stance" else self.flight
-        return controller.torque(t, q, v, phase)
-
-    def on_event(self, event: Event) -> None:
-        self.liftoff.on_event(event)
-        self.flight.on_event(event)
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -53,7 +39,7 @@ def main(argv: list[str] | None = None) -> dict:
     print("planning the lift-off (d_C, x_lo, t_f, L_d, U_dC) ...")
     plan = plan_liftoff(robot, phi_d, theta_td)
     print(f"d_C = {plan.d:.4f} m, t_f = {plan.t_f:.4f} s, L_d = {plan.desired_momentum:.4f}")
-    controller = Hop(
+    controller = HopController(
         LiftoffController(robot, plan),
         FlightController(robot, theta_td, default_flight_planner(robot, theta_td)),
     )

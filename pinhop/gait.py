@@ -45,6 +45,7 @@ __all__ = [
     "GaitController",
     "GaitResult",
     "GaitTargets",
+    "HopController",
     "plan_cycle",
     "run_gait",
     "sub_phase_labels",
@@ -165,6 +166,28 @@ def plan_cycle(
         with path.open("wb") as f:
             pickle.dump(plan, f)
     return plan
+
+
+class HopController:
+    """One hop: the lift-off controller in stance, the flight controller in flight.
+
+    Args:
+        liftoff: the lift-off controller (section 3).
+        flight: the flight controller (section 4), e.g. with the lift-off plan's planner.
+    """
+
+    def __init__(self, liftoff: Any, flight: Any) -> None:
+        self.liftoff, self.flight = liftoff, flight
+
+    def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
+        controller = self.liftoff if phase == "stance" else self.flight
+        return controller.torque(t, q, v, phase)
+
+    def on_event(self, event: Event) -> None:
+        for controller in (self.liftoff, self.flight):
+            hook = getattr(controller, "on_event", None)
+            if callable(hook):
+                hook(event)
 
 
 PhaseAFactory = Callable[[Acrobot, CyclePlan, float, np.ndarray, np.ndarray], Any]
