@@ -217,6 +217,9 @@ class Trajectory:
             ts = samples["t"][mask]
             y = np.hstack([samples["q"][mask], samples["v"][mask]])
             dy = np.hstack([samples["v"][mask], samples["a"][mask]])
+            if ts.size < 2:  # a phase of zero duration (e.g. a stance that could not start)
+                segments.append(_Segment(phase, t0, t1, _constant(y[0])))
+                continue
             spline = CubicHermiteSpline(ts, y, dy, axis=0)
             segments.append(_Segment(phase, t0, t1, lambda s, f=spline: f(s).T))
         return cls(samples, events, segments)
@@ -430,33 +433,41 @@ def simulate(
         dyn = _PhaseDynamics(robot, controller, phase, friction)
         funs, kinds = _event_functions(dyn, on_surface, friction_is_ideal)
         y0 = np.concatenate([q, v])
-        sol = solve_ivp(
-            dyn.rhs,
-            (t, t_end),
-            y0,
-            method="DOP853",
-            rtol=rtol,
-            atol=atol,
-            max_step=max_step,
-            events=funs,
-            dense_output=True,
-        )
-        if sol.status == -1:
-            raise SimulationError(f"integrator failed in {phase} at t={sol.t[-1]}: {sol.message}")
-        hit = [(float(te[0]), k) for k, te in enumerate(sol.t_events) if te.size]
-        ts, ys = sol.t, sol.y
-        if hit:
-            t_hit, k_hit = min(hit)
-            ys_hit = sol.y_events[k_hit][0]
-            ts = np.append(ts[ts < t_hit], t_hit)
-            ys = np.hstack([ys[:, sol.t < t_hit], ys_hit[:, None]])
-        _log_samples(logs, dyn, ts, ys)
-        segments.append(_Segment(phase, float(ts[0]), float(ts[-1]), sol.sol))
-        if not hit:
-            break
-        t = t_hit
-        q, v = ys_hit[:4].copy(), ys_hit[4:].copy()
-        kind = kinds[k_hit]
+        if phase == "stance" and dyn.lam(t, y0)[1] + (_HYSTERESIS_LAM if on_surface else 0.0) < 0:
+            # the ground would have to pull from the start: there is no stance to integrate
+            _log_samples(logs, dyn, np.array([t]), y0[:, None])
+            segments.append(_Segment(phase, t, t, _constant(y0)))
+            kind = "liftoff"
+        else:
+            sol = solve_ivp(
+                dyn.rhs,
+                (t, t_end),
+                y0,
+                method="DOP853",
+                rtol=rtol,
+                atol=atol,
+                max_step=max_step,
+                events=funs,
+                dense_output=True,
+            )
+            if sol.status == -1:
+                raise SimulationError(
+                    f"integrator failed in {phase} at t={sol.t[-1]}: {sol.message}"
+                )
+            hit = [(float(te[0]), k) for k, te in enumerate(sol.t_events) if te.size]
+            ts, ys = sol.t, sol.y
+            if hit:
+                t_hit, k_hit = min(hit)
+                ys_hit = sol.y_events[k_hit][0]
+                ts = np.append(ts[ts < t_hit], t_hit)
+                ys = np.hstack([ys[:, sol.t < t_hit], ys_hit[:, None]])
+            _log_samples(logs, dyn, ts, ys)
+            segments.append(_Segment(phase, float(ts[0]), float(ts[-1]), sol.sol))
+            if not hit:
+                break
+            t = t_hit
+            q, v = ys_hit[:4].copy(), ys_hit[4:].copy()
+            kind = kinds[k_hit]
         event, next_phase = _handle_event(robot, dyn, kind, t, q, v, friction(t))
         events.append(event)
         if progress is not None:
@@ -480,6 +491,11 @@ def simulate(
     traj = Trajectory(samples, events, segments)
     traj.final = (phase, q.copy(), v.copy())
     return traj
+
+
+def _constant(y: np.ndarray) -> Callable[[np.ndarray | float], np.ndarray]:
+    """Dense output of a phase of zero duration: y at any time."""
+    return lambda s: np.repeat(y[:, None], np.size(s), axis=1)
 
 
 def _log_samples(

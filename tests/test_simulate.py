@@ -223,3 +223,15 @@ def test_run_stopped_after_touchdown_continues_from_post_impact_state(robot):
     assert joined.events[-1].t == pytest.approx(whole.events[-1].t, abs=1e-9)
     ts = np.linspace(0.0, min(joined.t_end, whole.t_end), 50)
     assert np.abs(joined.sample(ts)[0] - whole.sample(ts)[0]).max() < 1e-8
+
+
+@pytest.mark.parametrize(("flight_torque", "kind"), [(80.0, "liftoff"), (-80.0, None)])
+def test_stance_that_would_pull_from_the_start_lifts_off_at_once(robot, flight_torque, kind):
+    # +80 N m on the bent upright robot needs lam_z < 0 at t = 0: no stance can be integrated
+    q0 = np.array([0.0, 0.0, math.pi / 2, 0.3])
+    traj = simulate(robot, StanceFlight(80.0, flight_torque), q0, np.zeros(4), 0.05)
+    first = traj.events[0]
+    assert first.t == 0.0
+    assert first.kind == (kind or "inconsistent_liftoff")
+    assert (first.info["foot_acceleration"][1] > 0) == (kind == "liftoff")
+    assert traj.lam[0, 1] < 0  # logged, so the pull is visible
