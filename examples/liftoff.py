@@ -19,7 +19,7 @@ Writes to ``--out`` (default ``out/``):
     fig6_frames.png        stroboscopic frames of the stance and lift-off (Fig. 6)
     liftoff_summary.json   d_C, x_lo, t_f, L_d, errors, friction, peak torque, perturbed runs
 
-Usage: python examples/liftoff.py --out out/ [--perturbed 20]
+Usage: python examples/liftoff.py --out out/ [--perturbed 20] [--viewer]
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ from pinhop.errors import PinhopError
 from pinhop.figures import plot_com_path, plot_frames, save_figure
 from pinhop.model import AcrobotParams, load_acrobot
 from pinhop.simulate import simulate
+from pinhop.viz import play_live
 
 PHI_D_DEG = 60.0
 THETA_TD_DEG = (120.0, 30.0)  # ours; the paper's (120, -30) deg
@@ -167,6 +168,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--perturbed", type=int, default=0, help="seeded perturbed starts")
     parser.add_argument("--seed", type=int, default=2026, help="seed of the perturbed starts")
     parser.add_argument("--sweep", type=int, default=17, help="offsets of the Fig. 3 sweep")
+    parser.add_argument("--viewer", action="store_true", help="play it in meshcat's web viewer")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     robot = (
@@ -264,6 +266,8 @@ def main(argv: list[str] | None = None) -> dict:
     }
     (args.out / "liftoff_summary.json").write_text(json.dumps(summary, indent=2, default=float))
     print(f"wrote {len(paths)} figures and liftoff_summary.json to {args.out}")
+    if args.viewer:
+        play_live(robot, trajectory, repeat=None)
     return summary
 
 

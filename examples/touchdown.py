@@ -15,7 +15,7 @@ Writes to ``--out`` (default ``out/``):
     touchdown_angles.png        theta1, theta2, the theta2 curve, theta_eq and the handover
     touchdown_summary.json      impulse, theta_eq, settling, margins, active QP bounds
 
-Usage: python examples/touchdown.py --out out/
+Usage: python examples/touchdown.py --out out/ [--viewer]
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ from pinhop.control.touchdown import PhaseAController, pre_impact_state
 from pinhop.figures import plot_frames, save_figure
 from pinhop.model import load_acrobot
 from pinhop.simulate import simulate
+from pinhop.viz import play_live
 
 THETA_TD_DEG = (120.0, 30.0)  # ours; the paper's (120, -30) deg
 SAMPLE = 1e-3  # [s]
@@ -48,6 +49,7 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--duration", type=float, default=5.0, help="simulated time [s]")
     parser.add_argument("--theta2-eq", type=float, default=112.0, help="target theta2 [deg]")
     parser.add_argument("--free", action="store_true", help="theta_eq chosen by the energy")
+    parser.add_argument("--viewer", action="store_true", help="play it in meshcat's web viewer")
     return parser.parse_args(argv)
 
 
@@ -149,6 +151,8 @@ def main(argv: list[str] | None = None) -> dict:
     }
     (args.out / "touchdown_summary.json").write_text(json.dumps(summary, indent=2))
     print(f"figures and summary in {args.out}/")
+    if args.viewer:
+        play_live(robot, traj, repeat=None)
     return summary
 
 
