@@ -172,11 +172,11 @@ class HopController:
     """One hop: the lift-off controller in stance, the flight controller in flight.
 
     Args:
-        liftoff: the lift-off controller (section 3).
+        liftoff: the lift-off controller (section 3); None before the first lift-off stance.
         flight: the flight controller (section 4), e.g. with the lift-off plan's planner.
     """
 
-    def __init__(self, liftoff: Any, flight: Any) -> None:
+    def __init__(self, liftoff: Any | None, flight: Any) -> None:
         self.liftoff, self.flight = liftoff, flight
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
@@ -214,15 +214,15 @@ class GaitController:
         # the flight flies the path the lift-off's L_d was computed for (the same planner)
         planner = default_flight_planner(robot, plan.targets.theta_td)
         self.flight = FlightController(robot, plan.targets.theta_td, planner)
-        self.liftoff: LiftoffController | None = None
+        self.hop = HopController(None, self.flight)
         self.schedule: list[tuple[float, str, Any]] = []
         self.log: list[tuple[float, str]] = []
 
     def start_phase_b(self, t: float) -> None:
         """Phase B from x_eq at time t, then the lift-off stance (a fresh lift-off controller)."""
-        self.liftoff = LiftoffController(self.robot, self.plan.liftoff)
-        phase_b = PhaseBController(self.robot, self.plan.phase_b, t_start=t, then=self.liftoff)
-        self.schedule = [(t, "phase_b", phase_b), (phase_b.t_end, "liftoff", self.liftoff)]
+        self.hop = HopController(LiftoffController(self.robot, self.plan.liftoff), self.flight)
+        phase_b = PhaseBController(self.robot, self.plan.phase_b, t_start=t, then=self.hop)
+        self.schedule = [(t, "phase_b", phase_b), (phase_b.t_end, "liftoff", self.hop)]
         self.log += [(t, "phase_b"), (phase_b.t_end, "liftoff")]
 
     def start_phase_a(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
@@ -251,10 +251,7 @@ class GaitController:
         return self.stance_phase(t)[1].torque(t, q, v, phase)
 
     def on_event(self, event: Event) -> None:
-        for controller in (self.flight, self.liftoff):
-            hook = getattr(controller, "on_event", None)
-            if callable(hook):
-                hook(event)
+        self.hop.on_event(event)
 
 
 @dataclass
