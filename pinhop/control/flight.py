@@ -11,7 +11,10 @@ ends on (17) at t_s < t_f and whose swing makes theta1 arrive at theta1_td at th
 landing time t_f; the tracking torque is the stabilised output-zeroing input of the time-varying
 output theta2 - r(t) (eq. (18) with a moving reference). It re-plans from the current state
 (re-computing t_f from the actual CoM) when its prediction of the landing posture or time
-drifts. :class:`PDHoldController` is the baseline: a PD hold of theta2_td from lift-off.
+drifts. With a planner that lands with the elbow moving (``FlightPlanner(...,
+theta2_rate_td=w)``) the path's tail takes theta2 to (theta2_td, w) at t_f and the same tracking
+lands with that rate (after t_f, if the touchdown is late, the reference keeps the rate w).
+:class:`PDHoldController` is the baseline: a PD hold of theta2_td from lift-off.
 """
 
 from __future__ import annotations
@@ -25,7 +28,6 @@ from pinhop.control.flight_plan import (
     FlightPlan,
     FlightPlanner,
     flight_rotation,
-    landing_time,
 )
 from pinhop.errors import ControllerError, InfeasibleError
 from pinhop.model import Acrobot
@@ -184,8 +186,7 @@ class FlightController:
         # the path's B starts from theta2_ref(t); the actual theta2 differs by the tracking error
         b -= float(k2 / k1) * (theta2_ref - float(q[3]))
         theta1_f = float(q[2]) + a * self.robot.angular_momentum(q, v) + b
-        t_f = landing_time(self.robot, q, v, self.theta_td, t, self.planner.maps)
-        return theta1_f, t_f
+        return theta1_f, self.planner.landing_time(q, v, t)
 
     def _check(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         self._next_check = t + self.check_period

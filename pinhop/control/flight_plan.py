@@ -21,7 +21,24 @@ theta2ddot) to (theta2_td, 0, 0) at the switch time t_s, plus a fold bump ``a s^
 (zero value, rate and acceleration at both ends, peak ``a`` [rad] at s = 5/8, late enough not
 to pull the just-lifted foot back to the ground), then the
 hold theta2 = theta2_td until t_f: the last part is the zero dynamics of h_fl = theta2 - theta2_td,
-the paper's reference (17). The bump amplitude ``a`` is the one planning parameter: the planner
+the paper's reference (17).
+
+Landing with the elbow moving (``FlightPlanner(..., theta2_rate_td=w)``): the phase after the
+touchdown (phase A of section 5) may need the elbow still moving at the impact (with
+theta2dot = 0 the impact of some gaits leaves no feasible phase A). The hold is then replaced by
+the tail ``theta2_td + w T sigma^3 (sigma - 1)``, sigma = (t - t_s) / T, T = t_f - t_s: it
+leaves t_s at (theta2_td, 0, 0), so the manoeuvre is unchanged, and reaches t_f at
+(theta2_td, w), after t_f the rate w is kept (a late touchdown). The tail is a small excursion
+(its largest is 0.105 |w| T, at sigma = 3/4) with a rate step to be built up, and the paper's
+(17) becomes the zero dynamics of the time-varying output theta2 - r(t) there. Everything that
+fixed the landing still holds: the posture at t_f is theta_td, so t_f (the foot height at t_f
+depends on the posture only) is unchanged except for the check that the foot descends, which
+uses the landing rates; theta1(t_f) stays affine in L, with A integrated over the tail as well
+(B still depends on the end points only, so the tail adds nothing to it until t_f), so
+:func:`exact_momentum` and the lift-off plan made with the same planner are exact for the rate
+landed with. ``w = 0`` is the hold, bit for bit.
+
+The bump amplitude ``a`` is the one planning parameter: the planner
 (:class:`FlightPlanner`) finds the interval of theta1(t_f) reachable over the amplitudes whose
 path respects the torque limit and keeps elbow and tip off the ground, and solves for the
 amplitude that lands in theta1_td (then checks that the foot stays above the ground until t_f).
@@ -39,6 +56,7 @@ h_fl = 0 the torque has no say over theta1), hence the planned swing.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -62,6 +80,9 @@ __all__ = [
     "flight_rotation",
     "landing_time",
 ]
+
+_FloatOrArray = float | np.ndarray
+_Triple = tuple[_FloatOrArray, _FloatOrArray, _FloatOrArray]
 
 _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(48)
 
@@ -163,12 +184,14 @@ def landing_time(
     theta_td: tuple[float, float],
     t: float = 0.0,
     maps: PlanarMaps | None = None,
+    theta2_rate_td: float = 0.0,
 ) -> float:
     """Time t_f at which the foot reaches the ground in the posture theta_td.
 
     The CoM height follows z_c(t) + zdot_c (s - t) - g (s - t)^2 / 2 whatever the torque; the foot
     is on the ground in posture theta_td when that height equals the CoM offset z_r(theta_td).
-    The later (descending) root is t_f.
+    The later (descending) root is t_f; the foot must descend there with the landing rates
+    theta2dot = ``theta2_rate_td`` and theta1dot = (L - K2 theta2dot) / K1 (eq. (7)).
 
     Args:
         robot: the acrobot.
@@ -177,6 +200,7 @@ def landing_time(
         theta_td: touchdown posture (theta1_td, theta2_td) [rad].
         t: current time [s].
         maps: the robot's :class:`PlanarMaps` (built if omitted).
+        theta2_rate_td: elbow rate at touchdown [rad/s].
 
     Returns:
         t_f [s], > t.
@@ -205,10 +229,11 @@ def landing_time(
             f"the foot-on-ground time for theta_td={np.degrees(theta_td)} deg is "
             f"{duration:.4f} s from now (t={t}), expected a landing in the future"
         )
-    k1_td, _ = maps.K(theta2_td)
-    rate1_td = robot.angular_momentum(q, v) / float(k1_td)
+    k1_td, k2_td = maps.K(theta2_td)
+    rate2_td = float(theta2_rate_td)
+    rate1_td = (robot.angular_momentum(q, v) - float(k2_td) * rate2_td) / float(k1_td)
     foot_zdot = (zdot_c - gravity * duration) - float(
-        maps.com_offset_rate(theta1_td, theta2_td, rate1_td, 0.0)[1]
+        maps.com_offset_rate(theta1_td, theta2_td, rate1_td, rate2_td)[1]
     )
     if foot_zdot >= 0.0:
         raise NoTouchdownError(
@@ -234,13 +259,19 @@ def _horner(coefficients: tuple[float, ...], s: float) -> float:
 class Theta2Path:
     """A planned theta2 path: quintic plus fold bump on [t0, t_s], then the hold of theta2_td.
 
+    With a landing rate w != 0 the hold is the tail ``theta2_td + w T sigma^3 (sigma - 1)``,
+    sigma = (t - t_s) / T, T = t_f - t_s, which ends at (theta2_td, w) at t_f and keeps the rate
+    w after t_f (module docstring).
+
     Attributes:
         t0: start time [s].
-        t_s: end of the manoeuvre, start of the hold (17) [s].
+        t_s: end of the manoeuvre, start of the hold (17) or of the tail [s].
         coefficients: the path's polynomial in s = (t - t0)/(t_s - t0), lowest degree first
             (quintic plus ``fold`` times the bump) [rad].
         fold: bump amplitude a [rad].
-        theta2_td: held value after t_s [rad].
+        theta2_td: held value after t_s, the value at t_f [rad].
+        rate_td: theta2dot at t_f, w [rad/s] (0: the hold).
+        t_f: landing time the tail ends at [s] (needed only when ``rate_td`` != 0).
     """
 
     t0: float
@@ -248,10 +279,19 @@ class Theta2Path:
     coefficients: tuple[float, ...]
     fold: float
     theta2_td: float
+    rate_td: float = 0.0
+    t_f: float = math.inf
     _rate: tuple[float, ...] = field(init=False, repr=False, compare=False)
     _accel: tuple[float, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        if not math.isfinite(self.rate_td):
+            raise PlanningError(f"rate_td={self.rate_td}, expected a finite rate [rad/s]")
+        if self.rate_td != 0.0 and not (math.isfinite(self.t_f) and self.t_f > self.t_s):
+            raise PlanningError(
+                f"t_f={self.t_f} with t_s={self.t_s}: a landing rate {self.rate_td} rad/s needs "
+                "a finite t_f > t_s for its tail"
+            )
         duration = self.t_s - self.t0
         rate = npoly.polyder(self.coefficients) / duration
         object.__setattr__(self, "_rate", tuple(map(float, rate)))
@@ -265,8 +305,14 @@ class Theta2Path:
         start: tuple[float, float, float],
         theta2_td: float,
         fold: float = 0.0,
+        rate_td: float = 0.0,
+        t_f: float = math.inf,
     ) -> Theta2Path:
-        """The path from start = (theta2, theta2dot, theta2ddot) [rad, rad/s, rad/s^2] at t0."""
+        """The path from start = (theta2, theta2dot, theta2ddot) [rad, rad/s, rad/s^2] at t0.
+
+        ``rate_td`` [rad/s] and ``t_f`` [s] set the tail (class docstring); the manoeuvre on
+        [t0, t_s] does not depend on them.
+        """
         duration = t_s - t0
         if not duration > 0.0:
             raise PlanningError(f"manoeuvre duration t_s - t0 = {duration}, expected > 0")
@@ -277,12 +323,23 @@ class Theta2Path:
         quintic = np.zeros(_BUMP.size)
         quintic[:6] = (p0, p1, p2 / 2.0, *high)
         coefficients = tuple(map(float, quintic + fold * _BUMP))
-        return cls(float(t0), float(t_s), coefficients, float(fold), float(theta2_td))
+        return cls(
+            float(t0),
+            float(t_s),
+            coefficients,
+            float(fold),
+            float(theta2_td),
+            float(rate_td),
+            float(t_f),
+        )
 
     def __call__(self, t: float) -> tuple[float, float, float]:
         """(theta2, theta2dot, theta2ddot) at time t, the reference of the output theta2 - r(t)."""
         if t >= self.t_s:
-            return self.theta2_td, 0.0, 0.0
+            if self.rate_td == 0.0:
+                return self.theta2_td, 0.0, 0.0
+            sigma = min((t - self.t_s) / (self.t_f - self.t_s), 1.0)
+            return self._tail(sigma, max(t - self.t_f, 0.0), float(t < self.t_f))
         s = max(t - self.t0, 0.0) / (self.t_s - self.t0)
         return (
             _horner(self.coefficients, s),
@@ -290,15 +347,35 @@ class Theta2Path:
             _horner(self._accel, s),
         )
 
+    def _tail(self, sigma: _FloatOrArray, late: _FloatOrArray, before: _FloatOrArray) -> _Triple:
+        """The tail (theta2, theta2dot, theta2ddot) [rad, rad/s, rad/s^2] after t_s.
+
+        Args:
+            sigma: (t - t_s) / (t_f - t_s) clipped to [0, 1] (floats or arrays).
+            late: max(t - t_f, 0) [s].
+            before: 1 before t_f, 0 after it.
+        """
+        w, span = self.rate_td, self.t_f - self.t_s
+        return (
+            self.theta2_td + w * span * sigma**3 * (sigma - 1.0) + w * late,
+            w * sigma**2 * (4.0 * sigma - 3.0),
+            before * w * sigma * (12.0 * sigma - 6.0) / span,
+        )
+
     def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """theta2, theta2dot, theta2ddot at times t >= t0 [rad, rad/s, rad/s^2], vectorised."""
         t = np.asarray(t, dtype=float)
         s = np.clip((t - self.t0) / (self.t_s - self.t0), 0.0, 1.0)
         held = t >= self.t_s
+        if self.rate_td == 0.0:
+            tail = (self.theta2_td, 0.0, 0.0)
+        else:
+            sigma = np.clip((t - self.t_s) / (self.t_f - self.t_s), 0.0, 1.0)
+            tail = self._tail(sigma, np.maximum(t - self.t_f, 0.0), (t < self.t_f).astype(float))
         return (
-            np.where(held, self.theta2_td, npoly.polyval(s, self.coefficients)),
-            np.where(held, 0.0, npoly.polyval(s, self._rate)),
-            np.where(held, 0.0, npoly.polyval(s, self._accel)),
+            np.where(held, tail[0], npoly.polyval(s, self.coefficients)),
+            np.where(held, tail[1], npoly.polyval(s, self._rate)),
+            np.where(held, tail[2], npoly.polyval(s, self._accel)),
         )
 
 
@@ -320,23 +397,39 @@ def flight_rotation(
 
     Returns:
         (A [s/(kg m^2)], B [rad]): A = int dt / K1, B = -int K2/K1 theta2dot dt, by 48-point
-        Gauss-Legendre on the manoeuvre (a smooth polynomial path) and exactly on the hold.
+        Gauss-Legendre on each smooth piece of the path (manoeuvre; with a landing rate the
+        tail up to the path's t_f and the constant rate after it) and exactly on the hold.
     """
     maps = PlanarMaps(robot) if maps is None else maps
-    if t_f < theta2_path.t_s:
-        raise PlanningError(f"{t_f=} is before the path's t_s={theta2_path.t_s}, expected later")
-    start = theta2_path.t0 if t_start is None else max(float(t_start), theta2_path.t0)
-    k1_td, _ = maps.K(theta2_path.theta2_td)
-    hold = (t_f - max(start, theta2_path.t_s)) / float(k1_td)
-    if start >= theta2_path.t_s:
-        return hold, 0.0
-    half = 0.5 * (theta2_path.t_s - start)
-    t = start + half * (1.0 + _GAUSS_NODES)
-    theta2, rate2, _ = theta2_path.evaluate(t)
+    path = theta2_path
+    if t_f < path.t_s:
+        raise PlanningError(f"{t_f=} is before the path's t_s={path.t_s}, expected later")
+    start = path.t0 if t_start is None else max(float(t_start), path.t0)
+    landing = max(start, path.t_s)  # (A, B) of the hold or tail after t_s
+    if path.rate_td == 0.0:
+        k1_td, _ = maps.K(path.theta2_td)
+        a_landing, b_landing = (t_f - landing) / float(k1_td), 0.0
+    else:
+        breaks = np.clip([landing, path.t_f, t_f], landing, t_f)
+        pieces = [_rotation_integrals(maps, path, *ends) for ends in itertools.pairwise(breaks)]
+        a_landing, b_landing = (sum(piece) for piece in zip(*pieces, strict=True))
+    if start >= path.t_s:
+        return a_landing, b_landing
+    a, b = _rotation_integrals(maps, path, start, path.t_s)
+    return a + a_landing, b + b_landing
+
+
+def _rotation_integrals(
+    maps: PlanarMaps, path: Theta2Path, t_a: float, t_b: float
+) -> tuple[float, float]:
+    """(int dt / K1, -int K2/K1 theta2dot dt) over [t_a, t_b] on a smooth piece of the path."""
+    half = 0.5 * (t_b - t_a)
+    t = t_a + half * (1.0 + _GAUSS_NODES)
+    theta2, rate2, _ = path.evaluate(t)
     k1, k2 = maps.K(theta2)
-    a = half * float(_GAUSS_WEIGHTS @ (1.0 / k1)) + hold
-    b = -half * float(_GAUSS_WEIGHTS @ (k2 / k1 * rate2))
-    return a, b
+    return half * float(_GAUSS_WEIGHTS @ (1.0 / k1)), -half * float(
+        _GAUSS_WEIGHTS @ (k2 / k1 * rate2)
+    )
 
 
 @dataclass(frozen=True)
@@ -412,6 +505,9 @@ class FlightPlanner:
         liftoff_foot_acceleration: upward foot acceleration the first torque must give at a
             lift-off (clean lift-off, DESIGN.md findings) [m/s^2].
         samples: time samples for the torque and clearance checks.
+        theta2_rate_td: elbow rate theta2dot at touchdown [rad/s]; 0 holds theta2_td on (17),
+            else the hold is the tail that builds the rate up (module docstring), which then
+            needs ``hold_fraction`` > 0.
     """
 
     def __init__(
@@ -425,9 +521,17 @@ class FlightPlanner:
         torque_margin: float = 0.8,
         liftoff_foot_acceleration: float = 3.0,
         samples: int = 121,
+        theta2_rate_td: float = 0.0,
     ) -> None:
         if not 0.0 <= hold_fraction < 1.0:
             raise PlanningError(f"{hold_fraction=}, expected 0 <= hold_fraction < 1")
+        if not math.isfinite(theta2_rate_td):
+            raise PlanningError(f"{theta2_rate_td=}, expected a finite rate [rad/s]")
+        if theta2_rate_td != 0.0 and hold_fraction == 0.0:
+            raise PlanningError(
+                f"{theta2_rate_td=} rad/s with {hold_fraction=}: the landing rate is built up "
+                "in the hold, expected hold_fraction > 0"
+            )
         if nominal_fold is not None and not fold_range[0] <= nominal_fold <= fold_range[1]:
             raise PlanningError(f"{nominal_fold=} outside {fold_range=}, expected inside")
         if not 0.0 < torque_margin <= 1.0:
@@ -443,8 +547,13 @@ class FlightPlanner:
         self.torque_bound = torque_margin * robot.torque_limit
         self.liftoff_foot_acceleration = liftoff_foot_acceleration
         self.samples = samples
+        self.theta2_rate_td = float(theta2_rate_td)
 
     # ------------------------------------------------------------------ pieces
+    def landing_time(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> float:
+        """:func:`landing_time` in posture theta_td with this planner's landing rate [s]."""
+        return landing_time(self.robot, q, v, self.theta_td, t, self.maps, self.theta2_rate_td)
+
     def liftoff_torque(self, q: np.ndarray, v: np.ndarray) -> tuple[float, float]:
         """(tau [N m], theta2ddot [rad/s^2]) that give the foot the clean lift-off acceleration.
 
@@ -484,7 +593,7 @@ class FlightPlanner:
         start = (float(q[3]), float(v[3]), float(theta2ddot))
         if fold is None:
             fold = self.nominal_fold_for(t, t_s, start, t_f)
-        return Theta2Path.plan(t, t_s, start, self.theta_td[1], fold)
+        return Theta2Path.plan(t, t_s, start, self.theta_td[1], fold, self.theta2_rate_td, t_f)
 
     def nominal_fold_for(
         self, t: float, t_s: float, start: tuple[float, float, float], t_f: float
@@ -595,7 +704,7 @@ class FlightPlanner:
             InfeasibleError: no path of the family respects the torque limit and the ground.
         """
         q, v = self.robot.check_q(q), self.robot.check_v(v)
-        t_f = landing_time(self.robot, q, v, self.theta_td, t, self.maps)
+        t_f = self.landing_time(q, v, t)
         if theta2ddot is None:
             tau, theta2ddot = self.liftoff_torque(q, v)
             if abs(tau) > self.torque_bound:
@@ -744,7 +853,8 @@ def exact_momentum(
     """The exact L_d that lands in theta_td along the nominal flight path from a lift-off state.
 
     The paper's (16) approximates A by t_f / K1(theta_td); here A and B come from the nominal
-    path itself (:func:`flight_rotation`), so L_d = (theta1_td - theta1_lo - B) / A.
+    path itself (:func:`flight_rotation`), so L_d = (theta1_td - theta1_lo - B) / A, also with
+    the planner's landing rate (its tail is part of the path).
 
     Args:
         robot: the acrobot.
@@ -755,7 +865,7 @@ def exact_momentum(
         planner: planner whose path family to use (default settings if omitted).
     """
     planner = FlightPlanner(robot, theta_td) if planner is None else planner
-    t_f = landing_time(robot, q, v, planner.theta_td, 0.0, planner.maps)
+    t_f = planner.landing_time(q, v)
     path = planner.nominal_path(0.0, robot.check_q(q), robot.check_v(v), t_f)
     a, b = flight_rotation(robot, path, t_f, planner.maps)
     return (planner.theta_td[0] - float(q[2]) - b) / a
