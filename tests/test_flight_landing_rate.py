@@ -17,8 +17,14 @@ import pytest
 from scipy.integrate import quad
 
 from pinhop.contact import stance_dynamics
-from pinhop.control.flight import FlightController
-from pinhop.control.flight_plan import FlightPlanner, Theta2Path, exact_momentum, flight_rotation
+from pinhop.control.flight import FlightController, PDHoldController
+from pinhop.control.flight_plan import (
+    FlightPlanner,
+    NoTouchdownError,
+    Theta2Path,
+    exact_momentum,
+    flight_rotation,
+)
 from pinhop.control.liftoff import LiftoffController
 from pinhop.control.liftoff_plan import NOMINAL_FOLD, plan_liftoff
 from pinhop.control.touchdown import PhaseAController
@@ -160,6 +166,22 @@ def test_bad_landing_rate_raises(robot, kwargs, match):
 def test_path_with_a_rate_needs_its_t_f():
     with pytest.raises(PlanningError, match="t_f"):
         Theta2Path.plan(0.0, 0.3, (0.0, 0.0, 0.0), 0.1, 0.0, -2.0)
+
+
+@pytest.mark.parametrize("strict", [True, False])
+def test_no_touchdown_ahead_holds_theta2_unless_strict(robot, planner, strict):
+    """A flight that starts on the ground, descending in theta_td: its landing is now."""
+    q = np.array([0.0, 0.0, *THETA_TD])
+    v = np.array([0.0, -1.0, 0.0, 0.5])
+    controller = FlightController(robot, THETA_TD, planner, strict=strict)
+    if strict:
+        with pytest.raises(NoTouchdownError):
+            controller.torque(0.0, q, v, "flight")
+        return
+    hold = PDHoldController(THETA_TD[1]).torque(0.0, q, v, "flight")
+    assert controller.torque(0.0, q, v, "flight") == hold
+    assert controller.torque(0.001, q, v, "flight") == hold
+    assert len(controller.replan_errors) == 1 and controller.plan is None
 
 
 # ---------------------------------------------------------------- the real hop and phase A

@@ -27,6 +27,7 @@ import numpy as np
 from pinhop.control.flight_plan import (
     FlightPlan,
     FlightPlanner,
+    NoTouchdownError,
     flight_rotation,
 )
 from pinhop.errors import ControllerError, InfeasibleError
@@ -107,7 +108,8 @@ class FlightController:
         time_tolerance: change of the predicted t_f that triggers a re-plan [s].
         min_replan_time: no re-plan when less flight than this is left [s].
         strict: raise when the first plan finds theta_td unreachable; else fly the plan that
-            lands nearest to it.
+            lands nearest to it, or hold theta2_td by PD while no touchdown in theta_td lies
+            ahead (e.g. a flight that starts on the ground, or a landing long overdue).
     """
 
     def __init__(
@@ -140,6 +142,7 @@ class FlightController:
         self._next_check = -math.inf
         self._stance_hold = PDHoldController(self.theta_td[1])
         self._phase: str | None = None
+        self._holding = False  # no touchdown in theta_td ahead: PD hold (strict=False)
 
     @property
     def plan(self) -> FlightPlan | None:
@@ -169,7 +172,16 @@ class FlightController:
         if self._flight and (previous == "stance" or t > self.plan.t_f + STALE_AFTER):
             self._flight = []
         if not self._flight:
-            self._replan(t, q, v, None, self.strict)
+            try:
+                self._replan(t, q, v, None, self.strict)
+            except NoTouchdownError as exc:
+                if self.strict:
+                    raise
+                if not self._holding:  # the first failed plan of this hold is kept
+                    self.replan_errors.append((t, str(exc)))
+                self._holding = True
+                return self._stance_hold.torque(t, q, v, phase)
+            self._holding = False
         elif t >= self._next_check:
             self._check(t, q, v)
         output = next(
