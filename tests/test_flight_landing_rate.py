@@ -1,7 +1,8 @@
 """Flight that lands with a chosen elbow rate, then phase A from the real touchdown (issues 4/5).
 
 With phi_d = 55 deg and theta_td = (105, -10) deg (ours) the impact of a landing with
-theta2dot = 0 leaves no phase A; landed with the elbow moving it does (benchmarks/gait_targets.py).
+theta2dot = 0 leaves no phase A; landed with the elbow moving it does (benchmarks/gait_targets.py),
+here for theta2dot = -2 (the brief's), -1 and -4 rad/s.
 The flight planner's ``theta2_rate_td`` plans that landing; the lift-off is planned with the same
 planner so that L_d is exact for it. Everything runs in the real Pinocchio simulation: lift-off
 controller from the start of U_dC, flight controller to the touchdown (default 80 N m elbow),
@@ -36,7 +37,8 @@ from pinhop.simulate import simulate
 
 PHI_D = math.radians(55.0)
 THETA_TD = (math.radians(105.0), math.radians(-10.0))
-RATE_TD = -2.0  # [rad/s] elbow rate at touchdown
+RATE_TD = -2.0  # [rad/s] elbow rate at touchdown (the brief's)
+LANDING_RATES = (RATE_TD, -1.0, -4.0)  # [rad/s] the band where the exploration found phase A
 DS = np.arange(-0.45, 0.101, 0.025)  # lift-off offsets d [m], as benchmarks/gait_targets.py
 MU, T_A, T_HOLD, SAMPLE = 1.0, 4.0, 1.0, 1e-3
 POSTURE_TOL, TIMING_TOL, RATE_TOL = math.radians(0.2), 2e-3, 0.1
@@ -48,9 +50,14 @@ def robot():
     return load_acrobot()
 
 
+@pytest.fixture(scope="module", params=LANDING_RATES, ids=lambda w: f"rate{w:+g}")
+def rate(request):
+    return request.param
+
+
 @pytest.fixture(scope="module")
-def planner(robot):
-    return FlightPlanner(robot, THETA_TD, nominal_fold=NOMINAL_FOLD, theta2_rate_td=RATE_TD)
+def planner(robot, rate):
+    return FlightPlanner(robot, THETA_TD, nominal_fold=NOMINAL_FOLD, theta2_rate_td=rate)
 
 
 @pytest.fixture(scope="module")
@@ -128,7 +135,7 @@ def test_rotation_with_the_tail_matches_quadrature_of_pinocchio_k(robot):
     assert abs(b_tail) < 1e-12
 
 
-def test_landing_rate_keeps_t_f_and_the_manoeuvre(robot, planner, liftoff_plan):
+def test_landing_rate_keeps_t_f_and_the_manoeuvre(robot, rate, planner, liftoff_plan):
     q, v = liftoff_plan.liftoff.q, liftoff_plan.liftoff.v
     still = FlightPlanner(robot, THETA_TD, nominal_fold=NOMINAL_FOLD)
     assert planner.landing_time(q, v) == still.landing_time(q, v)
@@ -136,7 +143,7 @@ def test_landing_rate_keeps_t_f_and_the_manoeuvre(robot, planner, liftoff_plan):
     moving, held = planner.nominal_path(0.0, q, v, t_f), still.nominal_path(0.0, q, v, t_f)
     assert moving.coefficients == held.coefficients
     assert held(t_f) == (THETA_TD[1], 0.0, 0.0)
-    assert moving(t_f)[1] == pytest.approx(RATE_TD, abs=1e-12)
+    assert moving(t_f)[1] == pytest.approx(rate, abs=1e-12)
     # L_d is exact for the rate landed with: theta1(t_f) = theta1_td along the rate's path
     momentum = exact_momentum(robot, q, v, THETA_TD, planner)
     a, b = flight_rotation(robot, moving, t_f, planner.maps)
@@ -169,10 +176,11 @@ def test_path_with_a_rate_needs_its_t_f():
 
 
 @pytest.mark.parametrize("strict", [True, False])
-def test_no_touchdown_ahead_holds_theta2_unless_strict(robot, planner, strict):
+def test_no_touchdown_ahead_holds_theta2_unless_strict(robot, strict):
     """A flight that starts on the ground, descending in theta_td: its landing is now."""
     q = np.array([0.0, 0.0, *THETA_TD])
     v = np.array([0.0, -1.0, 0.0, 0.5])
+    planner = FlightPlanner(robot, THETA_TD, theta2_rate_td=RATE_TD)
     controller = FlightController(robot, THETA_TD, planner, strict=strict)
     if strict:
         with pytest.raises(NoTouchdownError):
@@ -185,7 +193,7 @@ def test_no_touchdown_ahead_holds_theta2_unless_strict(robot, planner, strict):
 
 
 # ---------------------------------------------------------------- the real hop and phase A
-def test_hop_lands_in_theta_td_with_the_planned_rate(robot, liftoff_plan, hop):
+def test_hop_lands_in_theta_td_with_the_planned_rate(robot, rate, liftoff_plan, hop):
     traj, flight = hop
     assert [e.kind for e in traj.events] == ["liftoff", "touchdown"]
     liftoff, touchdown = traj.events
@@ -196,13 +204,13 @@ def test_hop_lands_in_theta_td_with_the_planned_rate(robot, liftoff_plan, hop):
     print(
         f"\nlift-off L - L_d {momentum_error:+.1e} kg m^2/s; touchdown posture error "
         f"{np.degrees(error)} deg, timing {timing:+.2e} s, "
-        f"theta2dot- {touchdown.v[3]:+.6f} rad/s (asked {RATE_TD}), theta1dot- "
+        f"theta2dot- {touchdown.v[3]:+.6f} rad/s (asked {rate}), theta1dot- "
         f"{touchdown.v[2]:+.4f} rad/s, {len(flight.plans)} flight plan(s), peak flight torque "
         f"{np.abs(traj.tau[in_flight]).max():.2f} N m"
     )
     assert np.abs(error).max() < POSTURE_TOL
     assert abs(timing) < TIMING_TOL
-    assert abs(touchdown.v[3] - RATE_TD) < RATE_TOL
+    assert abs(touchdown.v[3] - rate) < RATE_TOL
     assert np.abs(traj.tau).max() <= robot.torque_limit
     impulse = touchdown.info["impulse"]
     assert impulse[1] > 0.0 and abs(impulse[0]) <= MU * impulse[1]
