@@ -36,7 +36,9 @@ depends on the posture only) is unchanged except for the check that the foot des
 uses the landing rates; theta1(t_f) stays affine in L, with A integrated over the tail as well
 (B still depends on the end points only, so the tail adds nothing to it until t_f), so
 :func:`exact_momentum` and the lift-off plan made with the same planner are exact for the rate
-landed with. ``w = 0`` is the hold, bit for bit.
+landed with. ``w = 0`` is the hold, bit for bit. A re-plan in flight builds its tail over its
+own hold share of the time left, so a late re-plan asks for a larger elbow acceleration (6 w / T
+at t_f); the torque check rejects it past the bound and the controller keeps the current plan.
 
 The bump amplitude ``a`` is the one planning parameter: the planner
 (:class:`FlightPlanner`) finds the interval of theta1(t_f) reachable over the amplitudes whose
