@@ -119,7 +119,9 @@ def test_flight_after_the_liftoff_controller(robot, planner, liftoff_plan):
     flight = FlightController(robot, THETA_TD, planner, strict=False)
     q0, v0 = liftoff_plan.arc.start
     t_end = liftoff_plan.arc.duration + liftoff_plan.t_f + 0.05
-    traj = simulate(robot, _StanceThenFlight(stance, flight), q0, v0, t_end)
+    traj = simulate(
+        robot, _StanceThenFlight(stance, flight), q0, v0, t_end, stop_after=("touchdown",)
+    )
     liftoff = traj.events_of("liftoff")[0]
     plan = flight.plans[0]
     s = _flight_checks(robot, traj, liftoff.t, plan)
