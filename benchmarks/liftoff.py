@@ -12,32 +12,12 @@ import math
 import time
 
 import numpy as np
+from timing import median_us
 
+from pinhop.analysis import perturbed_starts
 from pinhop.control.liftoff import LiftoffController, predict_liftoff
 from pinhop.control.liftoff_plan import evaluate_offset, plan_liftoff
 from pinhop.model import load_acrobot
-
-
-def median_us(fun, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fun()
-        times.append(time.perf_counter() - start)
-    return 1e6 * float(np.median(times))
-
-
-def perturbed_starts(plan, count: int, seed: int = 2026):
-    """The seeded starts of the perturbed-start test (angles +-2 deg, rates +-0.1 rad/s)."""
-    rng = np.random.default_rng(seed)
-    q0, v0 = plan.arc.start
-    starts = []
-    for _ in range(count):
-        dq, dv = np.zeros(4), np.zeros(4)
-        dq[2:] = np.radians(rng.uniform(-2.0, 2.0, 2))
-        dv[2:] = rng.uniform(-0.1, 0.1, 2)
-        starts.append((q0 + dq, v0 + dv))
-    return starts
 
 
 def main() -> None:
@@ -57,7 +37,7 @@ def main() -> None:
         lambda: evaluate_offset(robot, plan.target, plan.d, baseline.planner, plan.settings), 3
     )
     replans, ticks, evaluations = [], [], []
-    for q, v in perturbed_starts(plan, 5):
+    for q, v in perturbed_starts(*plan.arc.start, count=5):
         controller = LiftoffController(robot, plan)
         start = time.perf_counter()
         controller.start(0.0, q, v)

@@ -35,7 +35,7 @@ matplotlib.use("Agg")
 import numpy as np
 from matplotlib.figure import Figure
 
-from pinhop.contact import stance_dynamics
+from pinhop.analysis import perturbed_starts, stance_friction
 from pinhop.control.flight_plan import exact_momentum
 from pinhop.control.liftoff import LiftoffController
 from pinhop.control.liftoff_plan import evaluate_offset, plan_liftoff
@@ -71,27 +71,6 @@ def _liftoff_metrics(robot, controller, trajectory) -> dict:
         "desired_momentum": desired,
         "momentum_error": (momentum - desired) / desired,
         "d": controller.d,
-    }
-
-
-def _friction(robot, controller, trajectory, t_lo: float) -> dict:
-    """max |lam_x|/lam_z while lam_z >= 5% of the weight; lam_z where mu = 1 first slips."""
-    times = np.concatenate(
-        [np.linspace(0.0, t_lo - 0.01, 200), t_lo - np.geomspace(0.01, 1e-7, 400)]
-    )
-    lam = []
-    for t in times:
-        q, v = trajectory.sample(t)
-        tau = np.clip(controller.torque(t, q, v, "stance"), -robot.torque_limit, robot.torque_limit)
-        lam.append(stance_dynamics(robot, q, v, tau).lam)
-    lam = np.array(lam)
-    weight = robot.total_mass * 9.81
-    loaded = lam[:, 1] >= 0.05 * weight
-    slipping = np.abs(lam[:, 0]) > lam[:, 1]
-    return {
-        "max_ratio_above_5pct_weight": float(np.max(np.abs(lam[loaded, 0]) / lam[loaded, 1])),
-        "lam_z_first_slip_mu1": float(lam[np.argmax(slipping), 1]) if slipping.any() else None,
-        "lam_x_at_liftoff": float(lam[-1, 0]),
     }
 
 
@@ -205,24 +184,25 @@ def main(argv: list[str] | None = None) -> dict:
         evaluate_offset(robot, plan.target, float(d), controller.planner, plan.settings)
         for d in np.linspace(plan.d - 0.05, plan.d + 0.15, args.sweep)
     ]
-    friction = _friction(robot, controller, trajectory, t_lo)
+    needed = stance_friction(robot, controller, trajectory, t_lo)
+    friction = {
+        "max_ratio_above_5pct_weight": needed.max_ratio_loaded,
+        "lam_z_first_slip_mu1": needed.lam_z_first_slip,
+        "lam_x_at_liftoff": needed.lam_x_at_liftoff,
+    }
     paths = _figures(robot, plan, sweep, controller, trajectory, t_lo, args.out)
 
     perturbed = []
     if args.perturbed:
         print(f"perturbed starts: {args.perturbed} seeded, re-planning and fixed-d baseline")
-        rng = np.random.default_rng(args.seed)
-        for k in range(args.perturbed):
-            dq = np.zeros(4)
-            dv = np.zeros(4)
-            dq[2:] = np.radians(rng.uniform(-2.0, 2.0, 2))
-            dv[2:] = rng.uniform(-0.1, 0.1, 2)
+        starts = perturbed_starts(q0, v0, args.perturbed, args.seed)
+        for k, (q_start, v_start) in enumerate(starts):
             row = {}
             for name, replan in (("replan", True), ("baseline", False)):
                 runner = LiftoffController(robot, plan, replan=replan)
                 try:
                     run = simulate(
-                        robot, runner, q0 + dq, v0 + dv, t_end=0.6, stop_after=("touchdown",)
+                        robot, runner, q_start, v_start, t_end=0.6, stop_after=("touchdown",)
                     )
                     row[name] = _liftoff_metrics(robot, runner, run)
                 except PinhopError as exc:

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from pinhop.analysis import perturbed_starts, stance_friction
 from pinhop.contact import stance_dynamics
 from pinhop.control.flight_plan import exact_momentum
 from pinhop.control.liftoff import LiftoffController, stance_terms
@@ -224,30 +225,18 @@ def test_friction_needed_by_the_stance(robot, nominal):
     """Contact force on a fine grid of the dense output, with the controller's own torque."""
     controller, trajectory = nominal
     liftoff, _ = _first_stance(trajectory)
-    times = np.concatenate(
-        [np.linspace(0.0, liftoff.t - 0.01, 200), liftoff.t - np.geomspace(0.01, 1e-7, 400)]
-    )
-    lam = []
-    for t in times:
-        q, v = trajectory.sample(t)
-        tau = np.clip(controller.torque(t, q, v, "stance"), -robot.torque_limit, robot.torque_limit)
-        lam.append(stance_dynamics(robot, q, v, tau).lam)
-    lam = np.array(lam)
-    weight = robot.total_mass * 9.81
-    loaded = lam[:, 1] >= 0.05 * weight
-    ratio = np.abs(lam[loaded, 0]) / lam[loaded, 1]
-    slipping = np.abs(lam[:, 0]) > lam[:, 1]
-    first_slip = lam[np.argmax(slipping), 1]
-    lead = liftoff.t - times[np.argmax(slipping)]
+    friction = stance_friction(robot, controller, trajectory, liftoff.t)
+    weight = robot.weight
+    first_slip, lead = friction.lam_z_first_slip, friction.lead_first_slip
     print(
-        f"\n  max |lam_x|/lam_z = {ratio.max():.3f} while lam_z >= 5% of the weight; "
+        f"\n  max |lam_x|/lam_z = {friction.max_ratio_loaded:.3f} while lam_z >= 5% of the weight; "
         f"mu = 1 would first slip at lam_z = {first_slip:.3f} N "
         f"({first_slip / weight:.3f} of the weight), {lead:.2e} s before lift-off"
     )
     # lam_x -> -m g cot(phi_d) while lam_z -> 0: just before lift-off no finite mu suffices
-    assert slipping.any() and first_slip > 0.0
-    assert ratio.max() > 1.0
-    assert lam[-1, 0] == pytest.approx(-weight / math.tan(PHI_D), rel=1e-3)
+    assert first_slip > 0.0  # nan (no slip at all) fails too
+    assert friction.max_ratio_loaded > 1.0
+    assert friction.lam_x_at_liftoff == pytest.approx(-weight / math.tan(PHI_D), rel=1e-3)
 
 
 def test_a_20_n_m_elbow_is_too_small():
@@ -309,19 +298,6 @@ def test_canonical_form_10_matches_the_simulated_stance(robot, plan):
     assert zeta[1] == pytest.approx(-zd.gamma_at(q0))  # eta2' = -G1: no torque in eta
 
 
-def _perturbed_starts(plan, count=20, seed=2026):
-    """Seeded starts around the nominal one: angles +-2 deg, rates +-0.1 rad/s."""
-    rng = np.random.default_rng(seed)
-    q0, v0 = plan.arc.start
-    starts = []
-    for _ in range(count):
-        dq, dv = np.zeros(4), np.zeros(4)
-        dq[2:] = np.radians(rng.uniform(-2.0, 2.0, 2))
-        dv[2:] = rng.uniform(-0.1, 0.1, 2)
-        starts.append((q0 + dq, v0 + dv))
-    return starts
-
-
 def _liftoff_outcome(robot, controller, trajectory):
     """(direction error [deg], relative L error, clean) of the first lift-off, or None."""
     liftoffs = trajectory.events_of("liftoff")
@@ -352,7 +328,7 @@ def _liftoff_outcome(robot, controller, trajectory):
 @pytest.fixture(scope="module")
 def perturbed(robot, plan):
     rows = []
-    for q0, v0 in _perturbed_starts(plan):
+    for q0, v0 in perturbed_starts(*plan.arc.start):
         row = {}
         for name, replan in (("replan", True), ("baseline", False)):
             controller = LiftoffController(robot, plan, replan=replan)
