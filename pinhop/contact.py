@@ -35,6 +35,7 @@ __all__ = [
     "foot_drift",
     "foot_jacobian",
     "stance_dynamics",
+    "stance_kkt",
     "touchdown_impact",
 ]
 
@@ -54,6 +55,27 @@ def foot_drift(robot: Acrobot, q: np.ndarray, v: np.ndarray) -> np.ndarray:
     pin.forwardKinematics(robot.model, robot.data, robot.check_q(q), robot.check_v(v), np.zeros(4))
     acc = pin.getFrameClassicalAcceleration(robot.model, robot.data, robot.foot_frame, _LWA)
     return acc.linear[[0, 2]].copy()
+
+
+def stance_kkt(
+    mass: np.ndarray, bias: np.ndarray, jac: np.ndarray, drift: np.ndarray, selection: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. (6) as an affine map of the torque, a = a0 + a1 tau and lam = l0 + l1 tau.
+
+    Solves the KKT system [M -J^T; J 0] [a; lam] = [S tau - h; -Jdot v] for tau = 0 and the
+    unit torque at once. Returns (a0, a1, l0, l1).
+    """
+    n = mass.shape[0]
+    kkt = np.zeros((n + 2, n + 2))
+    kkt[:n, :n] = mass
+    kkt[:n, n:] = -jac.T
+    kkt[n:, :n] = jac
+    rhs = np.zeros((n + 2, 2))
+    rhs[:n, 0] = -bias
+    rhs[n:, 0] = -drift
+    rhs[:n, 1] = selection
+    sol = np.linalg.solve(kkt, rhs)
+    return sol[:n, 0], sol[:n, 1], sol[n:, 0], sol[n:, 1]
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 import pinocchio as pin
 
-from pinhop.contact import foot_drift, foot_jacobian
+from pinhop.contact import foot_drift, foot_jacobian, stance_kkt
 from pinhop.errors import PinhopError, SingularityError
 from pinhop.model import NQ, Acrobot
 
@@ -344,17 +344,8 @@ def affine_dynamics_full(robot: Acrobot, q: np.ndarray, v: np.ndarray, mode: str
         return AffineDynamics(solution[:, 0], solution[:, 1], zeros, zeros.copy())
     if mode != "stance":
         raise OutputError(f"{mode=}, expected one of {MODES}")
-    jac = foot_jacobian(robot, q)
-    kkt = np.zeros((NQ + 2, NQ + 2))
-    kkt[:NQ, :NQ] = mass
-    kkt[:NQ, NQ:] = -jac.T
-    kkt[NQ:, :NQ] = jac
-    rhs = np.zeros((NQ + 2, 2))
-    rhs[:NQ, 0] = -bias
-    rhs[NQ:, 0] = -foot_drift(robot, q, v)
-    rhs[:NQ, 1] = selection
-    solution = np.linalg.solve(kkt, rhs)
-    return AffineDynamics(solution[:NQ, 0], solution[:NQ, 1], solution[NQ:, 0], solution[NQ:, 1])
+    jac, drift = foot_jacobian(robot, q), foot_drift(robot, q, v)
+    return AffineDynamics(*stance_kkt(mass, bias, jac, drift, selection))
 
 
 def affine_dynamics(

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 import proxsuite
 
-from pinhop.contact import foot_drift, foot_jacobian
+from pinhop.contact import foot_drift, foot_jacobian, stance_kkt
 from pinhop.errors import InfeasibleError, PinhopError
 from pinhop.model import NQ, Acrobot
 
@@ -59,7 +59,6 @@ _NZ = NQ + 3
 _TAU = NQ
 _LAM_X = NQ + 1
 _LAM_Z = NQ + 2
-_GRAVITY = 9.81
 
 
 class SolverError(PinhopError):
@@ -93,16 +92,8 @@ def _stance_terms(
 def _affine_from_terms(
     robot: Acrobot, mass: np.ndarray, bias: np.ndarray, jac: np.ndarray, drift: np.ndarray
 ) -> StanceAffine:
-    kkt = np.zeros((NQ + 2, NQ + 2))
-    kkt[:NQ, :NQ] = mass
-    kkt[:NQ, NQ:] = -jac.T
-    kkt[NQ:, :NQ] = jac
-    rhs = np.zeros((NQ + 2, 2))
-    rhs[:NQ, 0] = -bias
-    rhs[NQ:, 0] = -drift
-    rhs[:NQ, 1] = robot.actuation()
-    sol = np.linalg.solve(kkt, rhs)
-    return StanceAffine(a0=sol[:NQ, 0], a1=sol[:NQ, 1], l0=sol[NQ:, 0], l1=sol[NQ:, 1])
+    a0, a1, l0, l1 = stance_kkt(mass, bias, jac, drift, robot.actuation())
+    return StanceAffine(a0=a0, a1=a1, l0=l0, l1=l1)
 
 
 def stance_affine(robot: Acrobot, q: np.ndarray, v: np.ndarray) -> StanceAffine:
@@ -203,7 +194,7 @@ class StanceQP:
     ) -> None:
         if not (isinstance(n_outputs, int) and n_outputs >= 1):
             raise PinhopError(f"{n_outputs=}, expected an integer >= 1")
-        weight_mg = robot.total_mass * _GRAVITY
+        weight_mg = robot.weight
         if lambda_min is None:
             lambda_min = DEFAULT_LAMBDA_MIN_FRACTION * weight_mg
         if torque_limit is None:

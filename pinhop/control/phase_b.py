@@ -84,7 +84,6 @@ __all__ = [
     "reference_coefficients",
 ]
 
-GRAVITY = 9.81
 DEFAULT_LAMBDA_MIN_FRACTION = 0.05
 """Default lam_min of phase B as a fraction of the robot's weight m g."""
 
@@ -523,7 +522,7 @@ def plan_phase_b(
         target = TakeoffPoint(*target)
     _check_settings(mu, margin, degree, n_nodes, t_b_bounds)
     _check_target(robot, target)
-    weight = robot.total_mass * GRAVITY
+    weight = robot.weight
     lambda_min = DEFAULT_LAMBDA_MIN_FRACTION * weight if lambda_min is None else lambda_min
     if not (math.isfinite(lambda_min) and lambda_min >= 0.0):
         raise PlanningError(f"{lambda_min=}, expected a finite bound >= 0 [N]")

@@ -91,7 +91,6 @@ __all__ = [
     "pre_impact_state",
 ]
 
-GRAVITY = 9.81
 _THETA2_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 _GRID_STEP = math.radians(10.0)  # bracketing step of the energy-gap roots [rad]
 DEFAULT_TRANSITION_TIMES = (0.5, 0.75, 1.0, 1.25, 1.5)
@@ -270,7 +269,7 @@ class _Transition:
         theta1, theta1_dot = sol.y[:, -1]
         q = np.array([0.0, 0.0, theta1, end])
         v = np.array([0.0, 0.0, theta1_dot, 0.0])
-        top = self.robot.total_mass * GRAVITY * _pivot_distance(self.robot, end)
+        top = self.robot.weight * _pivot_distance(self.robot, end)
         return self.robot.energy(q, v) - top
 
 
@@ -317,7 +316,7 @@ def plan_phase_a(
     """
     q = robot.check_q(q)
     v = robot.check_v(v)
-    weight = robot.total_mass * GRAVITY
+    weight = robot.weight
     lam_min = DEFAULT_LAMBDA_MIN_FRACTION * weight if lambda_min is None else lambda_min
     theta, theta_dot = q[2:], v[2:]
     rejected = []
