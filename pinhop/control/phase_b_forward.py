@@ -1,0 +1,483 @@
+"""Phase B by forward shooting (section 5.2.1, method changed): x_eq at rest -> x_pl -> lift-off.
+
+Purpose kept from the paper: from the balanced equilibrium x_eq = (theta_eq, 0) reach, with
+lam_z >= lam_min and |lam_x| <= mu lam_z, a state x_pl from which the lift-off stance lifts off
+with the CoM velocity at phi_d and L = L_d(x_lo) (conditions A and B of section 3), so that
+the flight lands in theta_td.
+
+Why not the paper's formulation (:mod:`pinhop.control.phase_b`, h_tdb = a theta1 + theta2 -
+s(t) integrated backward from x_pl on U_dC): on the default robot every U_dC arc starts with
+link 2 folded back along link 1, its tip 5 cm above the ground and the elbow already turning
+at 5 to 6 rad/s; reaching it from rest needs link 2 to pass under the elbow, where the tip of a
+1 m link 2 on a 1 m link 1 meets the ground. Measured (phi_d = 55 deg, theta_td = (105, -10)
+deg, landing rate -2 rad/s): no start of that planner converges, best J = 6.4e-3 (2 cm
+clearance, T_b <= 0.8 s) and 2.4e-4 even with no clearance and no margin.
+
+Method. The elbow torque of the whole stance from x_eq is one Bernstein polynomial of degree
+n - 1 in s = t / T, tau(t) = sum_i p_i B_i(s), held at p_{n-1} after T, with p_0 = G2(theta_eq)
+(the balance torque at x_eq, so the torque is continuous at the start). The stance dynamics
+(6) with the foot pinned (Pinocchio's crba and nle, foot Jacobian [I 0]) are integrated
+forward until lam_z = 0; trust-region least squares on (T, p_1 .. p_{n-1}) drive the direction
+error and (L - L_d) / L_d at the predicted lift-off to zero, L_d exact for the flight planner's
+path from that lift-off state, with smooth hinge penalties sampled along the stance: |tau| <=
+(1 - margin) tau_max, elbow and tip at least ``clearance`` above the ground, and during phase
+B (t <= t_pl = t_lo - tail) lam_z >= (1 + margin) lam_min, |lam_x| <= (1 - margin) mu lam_z and
+t_pl >= ``min_duration``. x_pl is the predicted state at t_pl: the last ``tail`` seconds are
+the lift-off stance, which runs with the paper's ideal no-slip contact (at lam_z = 0 the CoM
+still accelerates sideways, so no finite cone holds there). Seeds are drawn from a seeded
+generator and tried in turn until one converges.
+
+Closed loop (:class:`ForwardPhaseBController`): the planned torque plus a finite-horizon
+time-varying LQR on the linearised pinned-foot stance dynamics along the plan, passed through
+the stance QP (:class:`pinhop.qp.StanceQP`) during phase B (lam_z >= lam_min, the cone, the
+torque limit), clipped to the torque limit in the lift-off stance. The lift-off itself is the
+simulator's lam_z = 0 event, not a timer.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from scipy.integrate import solve_ivp
+from scipy.interpolate import CubicHermiteSpline
+from scipy.optimize import least_squares
+from scipy.special import comb
+
+from pinhop.control.flight_plan import FlightPlanner, NoTouchdownError, exact_momentum
+from pinhop.control.touchdown import equilibrium_theta1
+from pinhop.errors import ControllerError, PlanningError
+from pinhop.model import Acrobot
+from pinhop.qp import StanceQP, stance_affine
+
+__all__ = ["ForwardPhaseBController", "ForwardPhaseBPlan", "plan_phase_b_forward"]
+
+_NO_LIFTOFF = 30.0  # residual of a prediction without a lift-off
+_SAMPLES = 80  # penalty samples along a predicted stance
+_HORIZON = 2.5  # longest predicted stance [s]
+_THETA2_ROW = np.array([0.0, 0.0, 0.0, 1.0])
+
+
+def _bernstein(coefficients: np.ndarray, s: float) -> float:
+    """sum_i p_i B_i(s) of degree n - 1, s clipped to [0, 1]."""
+    s = min(max(s, 0.0), 1.0)
+    n = coefficients.size
+    k = np.arange(n)
+    basis = np.array([comb(n - 1, i) for i in k]) * s**k * (1.0 - s) ** (n - 1 - k)
+    return float(coefficients @ basis)
+
+
+class _PinnedStance:
+    """Stance dynamics (6) with the foot pinned: theta, thetadot -> thetaddot and lam."""
+
+    def __init__(self, robot: Acrobot) -> None:
+        self.robot, self.data = robot, robot.model.createData()
+
+    def evaluate(self, y: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
+        """(thetaddot (2,), lam (2,)) at y = (theta1, theta2, theta1dot, theta2dot)."""
+        q = np.array([0.0, 0.0, y[0], y[1]])
+        v = np.array([0.0, 0.0, y[2], y[3]])
+        mass = pin.crba(self.robot.model, self.data, q)
+        mass = np.triu(mass) + np.triu(mass, 1).T
+        bias = pin.nonLinearEffects(self.robot.model, self.data, q, v)
+        accel = np.linalg.solve(mass[2:, 2:], np.array([0.0, tau]) - bias[2:])
+        return accel, mass[:2, 2:] @ accel + bias[:2]
+
+    def rhs(self, y: np.ndarray, tau: float) -> np.ndarray:
+        return np.concatenate([y[2:], self.evaluate(y, tau)[0]])
+
+
+@dataclass(frozen=True)
+class ForwardPhaseBPlan:
+    """The planned stance from x_eq to the lift-off.
+
+    Attributes:
+        theta_eq: equilibrium posture (theta1, theta2) [rad].
+        duration: T of the torque polynomial [s].
+        coefficients: p_0 .. p_{n-1} [N m].
+        t_pl: end of phase B, time of x_pl from the start [s].
+        t_lo: predicted lift-off time from the start [s].
+        times: sample times of the predicted stance [s].
+        states: (theta, thetadot) at ``times`` (k, 4).
+        rates: their time derivatives (k, 4).
+        direction_error: predicted lift-off direction - phi_d [rad].
+        momentum_error: predicted (L - L_d) / L_d [-].
+        lambda_margin: smallest lam_z - lam_min in phase B [N].
+        friction_ratio: largest |lam_x| / lam_z in phase B [-].
+        peak_torque: largest |tau| of the stance [N m].
+        lambda_min: lam_z bound [N].
+        mu: friction coefficient of phase B [-].
+        iterations: least-squares iterations of the converged start.
+        evaluations: predicted stances in total.
+        planning_time: wall-clock time [s].
+    """
+
+    theta_eq: np.ndarray
+    duration: float
+    coefficients: np.ndarray
+    t_pl: float
+    t_lo: float
+    times: np.ndarray
+    states: np.ndarray
+    rates: np.ndarray
+    direction_error: float
+    momentum_error: float
+    lambda_margin: float
+    friction_ratio: float
+    peak_torque: float
+    lambda_min: float
+    mu: float
+    iterations: int
+    evaluations: int
+    planning_time: float
+
+    @property
+    def q_eq(self) -> np.ndarray:
+        """x_eq's configuration, foot at the origin."""
+        return np.array([0.0, 0.0, *self.theta_eq])
+
+    def torque(self, t: float) -> float:
+        """Planned elbow torque at time t from the start [N m]."""
+        return _bernstein(self.coefficients, t / self.duration)
+
+    def state(self, t: float) -> np.ndarray:
+        """Planned (theta, thetadot) at time t from the start, cubic Hermite (4,)."""
+        return _spline(self)(min(max(t, 0.0), self.t_lo))
+
+    def x_pl(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q, v) at the end of phase B, foot at the origin."""
+        y = self.state(self.t_pl)
+        return np.array([0.0, 0.0, y[0], y[1]]), np.array([0.0, 0.0, y[2], y[3]])
+
+
+_SPLINES: dict[int, CubicHermiteSpline] = {}
+
+
+def _spline(plan: ForwardPhaseBPlan) -> CubicHermiteSpline:
+    """The plan's Hermite interpolant, built once per plan object."""
+    key = id(plan)
+    if key not in _SPLINES:
+        _SPLINES[key] = CubicHermiteSpline(plan.times, plan.states, plan.rates, axis=0)
+    return _SPLINES[key]
+
+
+class _Problem:
+    """Residuals of the shooting problem (module docstring)."""
+
+    def __init__(
+        self,
+        robot: Acrobot,
+        theta_eq: np.ndarray,
+        phi_d: float,
+        planner: FlightPlanner,
+        lambda_min: float,
+        mu: float,
+        margin: float,
+        clearance: float,
+        tail: float,
+        min_duration: float,
+        rtol: float,
+    ) -> None:
+        self.robot, self.phi_d, self.planner = robot, phi_d, planner
+        self.stance = _PinnedStance(robot)
+        self.y0 = np.array([theta_eq[0], theta_eq[1], 0.0, 0.0])
+        q_eq = np.array([0.0, 0.0, *theta_eq])
+        self.p0 = float(pin.computeGeneralizedGravity(robot.model, robot.data, q_eq)[3])
+        self.lambda_min, self.mu = float(lambda_min), float(mu)
+        self.lambda_bound, self.mu_bound = (1.0 + margin) * lambda_min, (1.0 - margin) * mu
+        self.torque_bound = (1.0 - margin) * robot.torque_limit
+        self.clearance, self.tail, self.min_duration, self.rtol = (
+            clearance,
+            tail,
+            min_duration,
+            rtol,
+        )
+        self.evaluations = 0
+
+    def coefficients(self, x: np.ndarray) -> np.ndarray:
+        return np.concatenate([[self.p0], x[1:]])
+
+    def predict(self, x: np.ndarray, rtol: float | None = None, dense: bool = False):
+        """Integrate the stance under the torque of x until lam_z = 0 or a link meets the ground."""
+        self.evaluations += 1
+        duration, p = float(x[0]), self.coefficients(x)
+
+        def tau(t: float) -> float:
+            return _bernstein(p, t / duration)
+
+        def rhs(t: float, y: np.ndarray) -> np.ndarray:
+            return self.stance.rhs(y, tau(t))
+
+        def normal_force(t: float, y: np.ndarray) -> float:
+            return float(self.stance.evaluate(y, tau(t))[1][1])
+
+        def ground(t: float, y: np.ndarray) -> float:
+            return float(self.robot.points(np.array([0.0, 0.0, y[0], y[1]]))[1:, 1].min())
+
+        for event in (normal_force, ground):
+            event.terminal, event.direction = True, -1.0
+        tol = self.rtol if rtol is None else rtol
+        return solve_ivp(
+            rhs,
+            (0.0, _HORIZON),
+            self.y0,
+            method="DOP853",
+            rtol=tol,
+            atol=tol,
+            max_step=0.01,
+            events=(normal_force, ground),
+            dense_output=True,
+        ), tau
+
+    def residuals(self, x: np.ndarray) -> np.ndarray:
+        sol, tau = self.predict(x)
+        lifted = sol.status == 1 and sol.t_events[0].size > 0
+        t_lo = float(sol.t[-1])
+        hinges = []
+        for t in np.linspace(0.0, t_lo, _SAMPLES):
+            y = sol.sol(t)
+            torque = tau(t)
+            lam = self.stance.evaluate(y, torque)[1]
+            height = float(self.robot.points(np.array([0.0, 0.0, y[0], y[1]]))[1:, 1].min())
+            hinges += [max(abs(torque) - self.torque_bound, 0.0) / 5.0]
+            hinges += [max(self.clearance - height, 0.0) / 0.005]
+            in_phase_b = t <= t_lo - self.tail
+            hinges += [max(self.lambda_bound - lam[1], 0.0) if in_phase_b else 0.0]
+            hinges += [max(abs(lam[0]) - self.mu_bound * lam[1], 0.0) if in_phase_b else 0.0]
+        hinges.append(max(self.min_duration + self.tail - t_lo, 0.0) / 0.01)
+        if not lifted:
+            return np.concatenate([[_NO_LIFTOFF, _NO_LIFTOFF], hinges])
+        direction, momentum = self.liftoff_errors(sol.y_events[0][0])
+        return np.concatenate([[direction / math.radians(0.1), momentum / 0.004], hinges])
+
+    def liftoff_errors(self, y: np.ndarray) -> tuple[float, float]:
+        q = np.array([0.0, 0.0, y[0], y[1]])
+        v = np.array([0.0, 0.0, y[2], y[3]])
+        velocity = self.robot.com_velocity(q, v)
+        direction = math.atan2(velocity[1], velocity[0]) - self.phi_d
+        try:
+            desired = exact_momentum(self.robot, q, v, self.planner.theta_td, self.planner)
+        except NoTouchdownError:
+            return direction, 3.0  # no touchdown in theta_td from there: flat, large
+        return direction, (self.robot.angular_momentum(q, v) - desired) / desired
+
+
+def plan_phase_b_forward(
+    robot: Acrobot,
+    theta2_eq: float,
+    phi_d: float,
+    planner: FlightPlanner,
+    lambda_min: float,
+    mu: float = 1.0,
+    terms: int = 9,
+    margin: float = 0.1,
+    clearance: float = 0.02,
+    tail: float = 0.1,
+    min_duration: float = 0.1,
+    starts: int = 12,
+    seed: int = 3,
+    max_nfev: int = 120,
+    goal: float = 1e-6,
+    rtol: float = 1e-8,
+) -> ForwardPhaseBPlan:
+    """Plan phase B and the lift-off stance from x_eq (module docstring).
+
+    Args:
+        robot: the acrobot.
+        theta2_eq: elbow angle of x_eq [rad]; theta1_eq puts the CoM above the foot.
+        phi_d: lift-off direction [rad].
+        planner: the flight planner whose path defines L_d (its theta_td is the landing).
+        lambda_min: lam_z bound of phase B [N].
+        mu: friction coefficient of phase B [-].
+        terms: number n of torque coefficients (p_0 fixed).
+        margin: the plan keeps lam_z >= (1 + margin) lam_min, |lam_x| <= (1 - margin) mu lam_z
+            and |tau| <= (1 - margin) tau_max [-].
+        clearance: elbow and tip height kept above the ground [m].
+        tail: duration of the lift-off stance after x_pl [s].
+        min_duration: shortest phase B [s].
+        starts: random starts tried in turn until one converges.
+        seed: seed of the starts' generator.
+        max_nfev: residual evaluations of one start.
+        goal: the residual's squared norm below which a start counts as converged.
+        rtol: integration tolerance of the search (the final plan uses 1e-10).
+
+    Raises:
+        PlanningError: bad settings, or no start converged (the message gives the best cost).
+    """
+    started = time.perf_counter()
+    if not (isinstance(terms, int) and terms >= 3):
+        raise PlanningError(f"{terms=}, expected an integer >= 3")
+    for name, value in (("tail", tail), ("min_duration", min_duration), ("mu", mu)):
+        if not (value > 0.0):
+            raise PlanningError(f"{name}={value!r}, expected a value > 0")
+    if not (math.isfinite(lambda_min) and lambda_min >= 0.0):
+        raise PlanningError(f"{lambda_min=}, expected a finite bound >= 0 [N]")
+    theta_eq = np.array([equilibrium_theta1(robot, theta2_eq), float(theta2_eq)])
+    problem = _Problem(
+        robot, theta_eq, phi_d, planner, lambda_min, mu, margin, clearance, tail, min_duration, rtol
+    )
+    limit = robot.torque_limit
+    lower = np.array([0.05] + [-limit] * (terms - 1))
+    upper = np.array([2.0] + [limit] * (terms - 1))
+    rng = np.random.default_rng(seed)
+    best = None
+    for _ in range(starts):
+        x0 = np.concatenate([[rng.uniform(0.2, 0.8)], problem.p0 + rng.uniform(-60, 60, terms - 1)])
+        x0 = np.clip(x0, lower, upper)
+        result = least_squares(
+            problem.residuals, x0, diff_step=1e-4, max_nfev=max_nfev, bounds=(lower, upper)
+        )
+        cost = float(result.fun @ result.fun)
+        if best is None or cost < best[0]:
+            best = (cost, result)
+        if cost < goal:
+            break
+    if best is None or best[0] >= goal:
+        raise PlanningError(
+            f"phase B (forward) did not converge from x_eq theta = {np.degrees(theta_eq)} deg: "
+            f"best cost {best[0]:.3e} >= {goal:g} after {starts} starts"
+        )
+    return _verified(problem, best[1], started)
+
+
+def _verified(problem: _Problem, result, started: float) -> ForwardPhaseBPlan:
+    """Re-integrate the converged torque at 1e-10 and measure the plan's margins."""
+    x = result.x
+    sol, tau = problem.predict(x, rtol=1e-10)
+    if not (sol.status == 1 and sol.t_events[0].size):
+        raise PlanningError("phase B (forward): the verified stance does not lift off")
+    t_lo = float(sol.t_events[0][0])
+    t_pl = t_lo - problem.tail
+    times = np.unique(np.concatenate([np.arange(0.0, t_lo, 1e-3), [t_pl, t_lo]]))
+    states = np.array([sol.sol(t) for t in times])
+    rates = np.array([problem.stance.rhs(y, tau(t)) for t, y in zip(times, states, strict=True)])
+    forces = np.array(
+        [problem.stance.evaluate(y, tau(t))[1] for t, y in zip(times, states, strict=True)]
+    )
+    phase_b = times <= t_pl
+    direction, momentum = problem.liftoff_errors(sol.y_events[0][0])
+    return ForwardPhaseBPlan(
+        theta_eq=problem.y0[:2].copy(),
+        duration=float(x[0]),
+        coefficients=problem.coefficients(x),
+        t_pl=t_pl,
+        t_lo=t_lo,
+        times=times,
+        states=states,
+        rates=rates,
+        direction_error=direction,
+        momentum_error=momentum,
+        lambda_margin=float(forces[phase_b, 1].min() - problem.lambda_min),
+        friction_ratio=float(np.max(np.abs(forces[phase_b, 0]) / forces[phase_b, 1])),
+        peak_torque=float(max(abs(tau(t)) for t in times)),
+        lambda_min=problem.lambda_min,
+        mu=problem.mu,
+        iterations=int(result.njev or 0),
+        evaluations=problem.evaluations,
+        planning_time=time.perf_counter() - started,
+    )
+
+
+def _lqr_gains(
+    stance: _PinnedStance,
+    plan: ForwardPhaseBPlan,
+    step: float,
+    weights: np.ndarray,
+    torque_weight: float,
+) -> np.ndarray:
+    """Finite-horizon discrete LQR gains K_k on the plan's grid t_k = k step (k, 4)."""
+    grid = np.arange(0.0, plan.t_lo + step, step)
+    eps = 1e-6
+    gains = np.zeros((grid.size, 4))
+    cost = np.diag(weights)
+    value = cost.copy()
+    for k in range(grid.size - 1, -1, -1):
+        y, tau = plan.state(grid[k]), plan.torque(grid[k])
+        f0 = stance.rhs(y, tau)
+        a = np.empty((4, 4))
+        for j in range(4):
+            dy = np.zeros(4)
+            dy[j] = eps
+            a[:, j] = (stance.rhs(y + dy, tau) - stance.rhs(y - dy, tau)) / (2 * eps)
+        b = (stance.rhs(y, tau + eps) - f0) / eps
+        ad = np.eye(4) + a * step + 0.5 * (a @ a) * step**2
+        bd = b * step
+        gain = (bd @ value @ ad) / (torque_weight + bd @ value @ bd)
+        gains[k] = gain
+        value = cost * step + ad.T @ value @ (ad - np.outer(bd, gain))
+        value = 0.5 * (value + value.T)
+    return gains
+
+
+class ForwardPhaseBController:
+    """Tracks a :class:`ForwardPhaseBPlan` from x_eq to the lift-off (module docstring).
+
+    tau = tau_plan(t) - K(t) (x - x_plan(t)), through the stance QP up to t_pl (phase B), then
+    clipped to the torque limit in the lift-off stance. In flight it hands over to ``then``.
+
+    Args:
+        robot: the controller's model.
+        plan: the plan.
+        t_start: time at which the plan starts (x_eq) [s].
+        then: the flight controller after the lift-off (``torque(t, q, v, "flight")``).
+        friction_margin: the QP's cone is friction_margin * mu [-].
+        step: grid of the LQR gains [s].
+        weights: state weights of the LQR (theta [1/rad^2], thetadot [s^2/rad^2]).
+        torque_weight: torque weight of the LQR [1/(N m)^2].
+    """
+
+    def __init__(
+        self,
+        robot: Acrobot,
+        plan: ForwardPhaseBPlan,
+        t_start: float,
+        then=None,
+        friction_margin: float = 0.95,
+        step: float = 2e-3,
+        weights: tuple[float, float, float, float] = (1e4, 1e4, 1e2, 1e2),
+        torque_weight: float = 1e-2,
+    ) -> None:
+        self.robot, self.plan, self.t_start, self.then = robot, plan, float(t_start), then
+        self.step = step
+        self.gains = _lqr_gains(
+            _PinnedStance(robot), plan, step, np.asarray(weights, float), torque_weight
+        )
+        self.qp = StanceQP(robot, lambda_min=plan.lambda_min, mu=friction_margin * plan.mu)
+        self.active_log: list[tuple[float, tuple[str, ...]]] = []
+
+    @property
+    def t_pl(self) -> float:
+        """Absolute time of x_pl, the end of phase B [s]."""
+        return self.t_start + self.plan.t_pl
+
+    def desired_torque(self, t: float, q: np.ndarray, v: np.ndarray) -> float:
+        """Planned torque plus the LQR correction, before the QP [N m]."""
+        elapsed = t - self.t_start
+        k = min(max(round(elapsed / self.step), 0), self.gains.shape[0] - 1)
+        error = np.array([q[2], q[3], v[2], v[3]]) - self.plan.state(elapsed)
+        return self.plan.torque(elapsed) - float(self.gains[k] @ error)
+
+    def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
+        """Elbow torque [N m]."""
+        if phase == "flight":
+            if self.then is None:
+                raise ControllerError("phase B (forward) has no flight controller to hand over to")
+            return self.then.torque(t, q, v, phase)
+        tau = self.desired_torque(t, q, v)
+        limit = self.robot.torque_limit
+        if t >= self.t_pl:
+            return min(max(tau, -limit), limit)
+        affine = stance_affine(self.robot, q, v)
+        desired = float(affine.a0[3] + affine.a1[3] * tau)
+        solution = self.qp.solve(q, v, _THETA2_ROW, 0.0, desired)
+        if solution.active:
+            self.active_log.append((t, solution.active))
+        return solution.tau
+
+    def on_event(self, event) -> None:
+        hook = getattr(self.then, "on_event", None)
+        if callable(hook):
+            hook(event)
