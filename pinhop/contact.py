@@ -15,6 +15,11 @@ The touchdown is inelastic with no slip (the paper's assumption, section 2.1): a
     M (v+ - v-) = J^T Lambda,    J v+ = 0.
 
 It is physical only if it pushes (``Lambda_z >= 0``) and lies in the friction cone.
+
+Two routes to eq. (6): :func:`stance_dynamics` is the general one (Pinocchio's
+``forwardDynamics`` on the KKT system, with the foot Jacobian and drift from Pinocchio) and the
+reference the tests hold the other to; :class:`PinnedStance` is the fast one of the simulator and
+the stance QP, which uses that the foot sits on the planar base (J = [I2 0], Jdot v = 0).
 """
 
 from __future__ import annotations
@@ -25,11 +30,13 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from pinhop.errors import ModelError
 from pinhop.model import Acrobot
 
 __all__ = [
     "ContactCheck",
     "Impact",
+    "PinnedStance",
     "StanceDynamics",
     "check_contact_force",
     "foot_drift",
@@ -106,6 +113,94 @@ def stance_dynamics(robot: Acrobot, q: np.ndarray, v: np.ndarray, tau: float) ->
     drift = foot_drift(robot, q, v)
     a = pin.forwardDynamics(robot.model, robot.data, q, v, robot.actuation() * tau, jac, drift)
     return StanceDynamics(a=a.copy(), lam=robot.data.lambda_c.copy())
+
+
+class PinnedStance:
+    """Eq. (6) with the foot pinned, as the fixed-base acrobot on (theta1, theta2): the fast path.
+
+    The foot is the body frame of link 1, which sits on the PZ joint of the planar base, so its
+    Jacobian is exactly [I2 0] and its drift Jdot v is zero (checked at construction, at seeded
+    states, against :func:`foot_jacobian` and :func:`foot_drift`). The contact then reads
+    a[:2] = 0 and eq. (6) splits into
+
+        A thetaddot = (0, tau) - h[2:],   A = M[2:, 2:],
+        lam = M[:2, 2:] thetaddot + h[:2],
+
+    from one ``crba`` and one ``nonLinearEffects`` pass on the kernel's own Data and 2x2
+    arithmetic on Python floats (no 6x6 KKT solve). It agrees with :func:`stance_dynamics` to
+    rounding; that general route stays the reference.
+
+    The hot-path methods :meth:`affine` and :meth:`solve` take q and v as float arrays of shape
+    (4,) and do not check them; :meth:`dynamics` does. Each call leaves M(q) and h(q, v) of
+    that state in ``mass`` (4x4) and ``bias`` (4,) (fresh arrays, for the stance QP).
+
+    Args:
+        robot: the acrobot.
+
+    Raises:
+        ModelError: the foot Jacobian is not [I2 0] or its drift is not zero.
+    """
+
+    def __init__(self, robot: Acrobot) -> None:
+        self.robot = robot
+        self.model = robot.model
+        self.data = robot.model.createData()
+        self.mass = np.zeros((4, 4))
+        self.bias = np.zeros(4)
+        rng = np.random.default_rng(0)
+        for _ in range(3):
+            q = np.concatenate([rng.normal(size=2), rng.uniform(-math.pi, math.pi, size=2)])
+            v = rng.normal(scale=3.0, size=4)
+            jac = foot_jacobian(robot, q)
+            drift = foot_drift(robot, q, v)
+            if np.max(np.abs(jac - np.eye(2, 4))) > 1e-14 or np.max(np.abs(drift)) > 1e-12:
+                raise ModelError(
+                    f"foot Jacobian {jac.tolist()} and drift {drift.tolist()} at q={q}, v={v}, "
+                    "expected [I2 0] and 0 (the foot on the planar base)"
+                )
+
+    def affine(self, q: np.ndarray, v: np.ndarray) -> tuple[float, ...]:
+        """Eq. (6) as affine maps of the torque, thetaddot = a0 + b tau and lam = l0 + l1 tau.
+
+        Returns:
+            (a0_1, a0_2, b_1, b_2, l0_x, l0_z, l1_x, l1_z) as floats [rad/s^2, rad/(s^2 N m),
+            N, N/(N m)]; the base accelerations are 0.
+        """
+        model, data = self.model, self.data
+        self.mass = pin.crba(model, data, q)
+        self.bias = pin.nonLinearEffects(model, data, q, v)
+        mass = self.mass.tolist()
+        bias = self.bias.tolist()
+        m0, m1, m2, m3 = mass
+        a11, a12, a22 = m2[2], m2[3], m3[3]
+        det = a11 * a22 - a12 * a12
+        h2, h3 = bias[2], bias[3]
+        a0_1 = (a12 * h3 - a22 * h2) / det
+        a0_2 = (a12 * h2 - a11 * h3) / det
+        b_1 = -a12 / det
+        b_2 = a11 / det
+        return (
+            a0_1,
+            a0_2,
+            b_1,
+            b_2,
+            m0[2] * a0_1 + m0[3] * a0_2 + bias[0],
+            m1[2] * a0_1 + m1[3] * a0_2 + bias[1],
+            m0[2] * b_1 + m0[3] * b_2,
+            m1[2] * b_1 + m1[3] * b_2,
+        )
+
+    def solve(self, q: np.ndarray, v: np.ndarray, tau: float) -> tuple[float, float, float, float]:
+        """(theta1ddot, theta2ddot, lam_x, lam_z) under elbow torque tau [N m]."""
+        a0_1, a0_2, b_1, b_2, l0_x, l0_z, l1_x, l1_z = self.affine(q, v)
+        return a0_1 + b_1 * tau, a0_2 + b_2 * tau, l0_x + l1_x * tau, l0_z + l1_z * tau
+
+    def dynamics(self, q: np.ndarray, v: np.ndarray, tau: float) -> StanceDynamics:
+        """The same result as :func:`stance_dynamics` (inputs checked)."""
+        q = self.robot.check_q(q)
+        v = self.robot.check_v(v)
+        dd1, dd2, lam_x, lam_z = self.solve(q, v, float(tau))
+        return StanceDynamics(a=np.array([0.0, 0.0, dd1, dd2]), lam=np.array([lam_x, lam_z]))
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,9 @@
 
 The simulator integrates the true Pinocchio dynamics, never a controller's own model:
 
-- stance: the foot pinned, eq. (6), through :func:`pinhop.contact.stance_dynamics`;
+- stance: the foot pinned, eq. (6), through :class:`pinhop.contact.PinnedStance` (the fixed-base
+  acrobot from Pinocchio's crba and nle; equal to :func:`pinhop.contact.stance_dynamics`, the
+  general KKT route, to rounding);
 - flight: the free robot, eq. (4), through Pinocchio's ABA.
 
 Events, each located by root finding on the dense output of the integrator:
@@ -35,10 +37,11 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
+import pinocchio as pin
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicHermiteSpline
 
-from pinhop.contact import foot_drift, foot_jacobian, stance_dynamics, touchdown_impact
+from pinhop.contact import PinnedStance, foot_drift, foot_jacobian, touchdown_impact
 from pinhop.errors import ControllerError, SimulationError, StateError
 from pinhop.model import Acrobot
 
@@ -226,18 +229,39 @@ class Trajectory:
 
 
 class _PhaseDynamics:
-    """Right-hand side and event functions of one phase, with the controller in the loop."""
+    """Right-hand side and event functions of one phase, with the controller in the loop.
+
+    Each state (t, y) the integrator or an event function asks for is evaluated once (the
+    controller's torque and the dynamics) and kept in a short memo keyed on (t, y bytes): the
+    event functions at the end of a step see the state of the step's last stage, after the
+    three stages of DOP853's dense output. The evaluations at step ends are also kept for the
+    log (``samples``), so that logging does not call the controller again.
+    """
+
+    _MEMO = 16  # evaluations kept: more than DOP853's 12 stages + 3 dense-output stages
 
     def __init__(
-        self, robot: Acrobot, controller: Controller, phase: str, mu: Callable[[float], float]
+        self,
+        robot: Acrobot,
+        controller: Controller,
+        phase: str,
+        mu: Callable[[float], float],
+        stance: PinnedStance,
+        data: pin.Data,
     ):
         self.robot = robot
         self.controller = controller
         self.phase = phase
         self.mu = mu
         self.limit = robot.torque_limit
-        self._cache_key: tuple[float, bytes] | None = None
-        self._cache_val: tuple[float, bool, np.ndarray, np.ndarray] | None = None
+        self._stance = stance
+        self._model = robot.model
+        self._data = data
+        self._tau = np.zeros(4)  # S tau for ABA
+        self._memo: dict[tuple[float, bytes], tuple[float, bool, np.ndarray, np.ndarray]] = {}
+        self.samples: dict[tuple[float, bytes], tuple[float, bool, np.ndarray, np.ndarray]] = {}
+        self._heights_key: bytes | None = None
+        self._heights = (0.0, 0.0)
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> tuple[float, bool]:
         """The controller's torque, checked and clipped: (tau, saturated)."""
@@ -258,27 +282,59 @@ class _PhaseDynamics:
         return tau, False
 
     def evaluate(self, t: float, y: np.ndarray) -> tuple[float, bool, np.ndarray, np.ndarray]:
-        """(tau, saturated, a, lam) at (t, y), memoised for the last state."""
+        """(tau, saturated, a, lam) at (t, y), memoised for the last few states."""
         key = (t, y.tobytes())
-        if key == self._cache_key and self._cache_val is not None:
-            return self._cache_val
+        memo = self._memo
+        val = memo.get(key)
+        if val is not None:
+            return val
         q, v = y[:4], y[4:]
-        if not np.all(np.isfinite(y)):
+        if not (math.isfinite(sum(y.tolist())) or np.all(np.isfinite(y))):
             raise SimulationError(f"state became non-finite at t={t}: q={q}, v={v}")
         tau, saturated = self.torque(t, q, v, self.phase)
         if self.phase == "stance":
-            sol = stance_dynamics(self.robot, q, v, tau)
-            a, lam = sol.a, sol.lam
+            dd1, dd2, lam_x, lam_z = self._stance.solve(q, v, tau)
+            a, lam = np.array([0.0, 0.0, dd1, dd2]), np.array([lam_x, lam_z])
         else:
-            a, lam = self.robot.flight_acceleration(q, v, tau), np.zeros(2)
-        self._cache_key, self._cache_val = key, (tau, saturated, a, lam)
-        return self._cache_val
+            self._tau[3] = tau
+            a = pin.aba(self._model, self._data, q, v, self._tau).copy()
+            lam = np.zeros(2)
+        val = (tau, saturated, a, lam)
+        if len(memo) >= self._MEMO:
+            del memo[next(iter(memo))]
+        memo[key] = val
+        return val
+
+    def mark_sample(self, t: float, y: np.ndarray) -> None:
+        """Keep the evaluation at (t, y), a step end, for the log."""
+        key = (t, y.tobytes())
+        val = self._memo.get(key)
+        if val is not None:
+            self.samples[key] = val
+
+    def sample(self, t: float, y: np.ndarray) -> tuple[float, bool, np.ndarray, np.ndarray]:
+        """(tau, saturated, a, lam) for the log: a kept step end, else a new evaluation."""
+        val = self.samples.get((t, y.tobytes()))
+        return val if val is not None else self.evaluate(t, y)
 
     def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
         return np.concatenate([y[4:], self.evaluate(t, y)[2]])
 
     def lam(self, t: float, y: np.ndarray) -> np.ndarray:
         return self.evaluate(t, y)[3]
+
+    def heights(self, y: np.ndarray) -> tuple[float, float]:
+        """Heights of the elbow and the tip [m], from one kinematics pass per configuration."""
+        key = y[:4].tobytes()
+        if key != self._heights_key:
+            model, data, robot = self._model, self._data, self.robot
+            pin.forwardKinematics(model, data, y[:4])
+            self._heights = (
+                float(pin.updateFramePlacement(model, data, robot.elbow_frame).translation[2]),
+                float(pin.updateFramePlacement(model, data, robot.tip_frame).translation[2]),
+            )
+            self._heights_key = key
+        return self._heights
 
 
 def _terminal(direction: float) -> Callable[[Callable], Callable]:
@@ -294,15 +350,15 @@ def _event_functions(
     dyn: _PhaseDynamics, on_surface: bool, friction_is_ideal: bool
 ) -> tuple[list[Callable], list[str]]:
     """Event functions of a phase and their kinds."""
-    robot = dyn.robot
 
     @_terminal(-1.0)
     def elbow_ground(t: float, y: np.ndarray) -> float:
-        return float(robot.elbow_position(y[:4])[1])
+        dyn.mark_sample(t, y)  # scipy calls the events first at each step end, with y = y(t)
+        return dyn.heights(y)[0]
 
     @_terminal(-1.0)
     def tip_ground(t: float, y: np.ndarray) -> float:
-        return float(robot.tip_position(y[:4])[1])
+        return dyn.heights(y)[1]
 
     funs: list[Callable] = [elbow_ground, tip_ground]
     kinds = ["fall:elbow", "fall:tip"]
@@ -429,8 +485,9 @@ def simulate(
     events: list[Event] = []
     segments: list[_Segment] = []
     t, on_surface = float(t0), False
+    stance, data = PinnedStance(robot), robot.model.createData()
     while True:
-        dyn = _PhaseDynamics(robot, controller, phase, friction)
+        dyn = _PhaseDynamics(robot, controller, phase, friction, stance, data)
         funs, kinds = _event_functions(dyn, on_surface, friction_is_ideal)
         y0 = np.concatenate([q, v])
         if phase == "stance" and dyn.lam(t, y0)[1] + (_HYSTERESIS_LAM if on_surface else 0.0) < 0:
@@ -502,7 +559,7 @@ def _log_samples(
     logs: dict[str, list], dyn: _PhaseDynamics, ts: np.ndarray, ys: np.ndarray
 ) -> None:
     for k in range(ts.size):
-        tau, saturated, a, lam = dyn.evaluate(float(ts[k]), ys[:, k])
+        tau, saturated, a, lam = dyn.sample(float(ts[k]), ys[:, k])
         logs["t"].append(float(ts[k]))
         logs["q"].append(ys[:4, k].copy())
         logs["v"].append(ys[4:, k].copy())

@@ -26,12 +26,14 @@ from two_link_reference import (
 
 from pinhop import load_acrobot
 from pinhop.contact import (
+    PinnedStance,
     check_contact_force,
     foot_drift,
     foot_jacobian,
     stance_dynamics,
     touchdown_impact,
 )
+from pinhop.errors import StateError
 
 GRAVITY = np.array([0.0, -G])
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -131,6 +133,37 @@ def test_agrees_with_pinocchio_constraint_dynamics(robot):
         assert_rel(a, sol.a, rtol=1e-9, what="constraintDynamics a")
         assert_rel(lam3[[0, 2]], sol.lam, rtol=1e-9, what="constraintDynamics lam")
         assert abs(lam3[1]) <= 1e-9 * np.linalg.norm(sol.lam)
+
+
+def test_pinned_fast_path_matches_pinocchio_forward_dynamics(robot):
+    """PinnedStance (crba + nle, 2x2 solve) against pin.forwardDynamics on the KKT system, 200
+    seeded states (any posture, joint rates up to 6 rad/s, torques up to the limit), to 1e-12
+    relative to the size of each quantity; the affine maps against two general solves."""
+    kernel = PinnedStance(robot)
+    rng = np.random.default_rng(17)
+    limit = robot.torque_limit
+    for _ in range(200):
+        q = np.array([rng.uniform(-2, 2), 0.0, *rng.uniform(-math.pi, math.pi, 2)])
+        v = np.array([0.0, 0.0, *rng.uniform(-6, 6, 2)])
+        tau = float(rng.uniform(-limit, limit))
+        jac, drift = foot_jacobian(robot, q), foot_drift(robot, q, v)
+        a = pin.forwardDynamics(robot.model, robot.data, q, v, robot.actuation() * tau, jac, drift)
+        lam = robot.data.lambda_c.copy()
+        fast = kernel.dynamics(q, v, tau)
+        assert_rel(fast.a, a, rtol=1e-12, what="pinned fast path a")
+        assert_rel(fast.lam, lam, rtol=1e-12, what="pinned fast path lam")
+        assert fast.a[0] == 0.0 and fast.a[1] == 0.0
+        a0_1, a0_2, b_1, b_2, l0_x, l0_z, l1_x, l1_z = kernel.affine(q, v)
+        s0, s1 = stance_dynamics(robot, q, v, 0.0), stance_dynamics(robot, q, v, 1.0)
+        assert_rel(np.array([a0_1, a0_2]), s0.a[2:], rtol=1e-12, what="a0")
+        assert_rel(np.array([b_1, b_2]), s1.a[2:] - s0.a[2:], rtol=1e-11, what="a1")
+        assert_rel(np.array([l0_x, l0_z]), s0.lam, rtol=1e-12, what="l0")
+        assert_rel(np.array([l1_x, l1_z]), s1.lam - s0.lam, rtol=1e-11, what="l1")
+
+
+def test_pinned_fast_path_checks_its_inputs(robot):
+    with pytest.raises(StateError, match=r"q\.shape"):
+        PinnedStance(robot).dynamics(np.zeros(3), np.zeros(4), 0.0)
 
 
 def test_check_contact_force_margins():

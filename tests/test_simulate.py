@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from pinhop import load_acrobot
+from pinhop.contact import stance_dynamics
 from pinhop.errors import ControllerError, SimulationError, StateError
 from pinhop.simulate import Trajectory, simulate
 
@@ -86,6 +87,41 @@ def test_tipping_stance_ends_in_fall_when_a_point_reaches_ground(robot, theta, p
     qs, _ = traj.sample(np.linspace(0.0, fall.t - 1e-3, 100))
     assert min(heights[point](q)[1] for q in qs) > 0
     assert traj.lam[:, 1].min() > 0
+
+
+class Recording:
+    """A smooth feedback torque that records every state it is asked about."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[float, bytes, bytes, str]] = []
+
+    def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
+        self.calls.append((t, q.tobytes(), v.tobytes(), phase))
+        return -8.0 * (q[3] - 0.6) - 0.8 * v[3] + 3.0 * math.sin(5.0 * t)
+
+
+def test_log_matches_the_general_pinocchio_route(robot):
+    """The simulator's fast dynamics (pinned-foot stance, ABA flight) against stance_dynamics
+    (pin.forwardDynamics on the KKT system) and the flight ABA, at every logged sample of a run
+    with a flight, a touchdown and a stance; each state is asked of the controller once."""
+    controller = Recording()
+    q0 = np.array([0.0, 0.4, 1.9, 0.4])
+    v0 = np.array([0.3, 0.5, -0.5, 0.2])
+    traj = simulate(robot, controller, q0, v0, 2.0, phase="flight")
+    assert [e.kind for e in traj.events][:1] == ["touchdown"]
+    assert {"stance", "flight"} <= set(traj.phase)
+    for q, v, a, lam, tau, phase in zip(
+        traj.q, traj.v, traj.a, traj.lam, traj.tau, traj.phase, strict=True
+    ):
+        if phase == "stance":
+            ref = stance_dynamics(robot, q, v, tau)
+            ref_a, ref_lam = ref.a, ref.lam
+        else:
+            ref_a, ref_lam = robot.flight_acceleration(q, v, tau), np.zeros(2)
+        scale = max(1.0, np.abs(ref_a).max(), np.abs(ref_lam).max())
+        assert np.abs(a - ref_a).max() <= 1e-12 * scale
+        assert np.abs(lam - ref_lam).max() <= 1e-12 * scale
+    assert len(controller.calls) == len(set(controller.calls))
 
 
 class StanceFlight:
