@@ -27,13 +27,13 @@ one to the interval).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import proxsuite
 
-from pinhop.contact import foot_drift, foot_jacobian, stance_kkt
+from pinhop.contact import PinnedStance, foot_drift, foot_jacobian, stance_kkt
 from pinhop.errors import InfeasibleError, PinhopError
 from pinhop.model import NQ, Acrobot
 
@@ -231,6 +231,18 @@ class StanceQP:
         self._qp.settings.eps_dual_inf = 1e-14
         self._qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START
         self._initialised = False
+        self._stance = PinnedStance(robot)
+        # the problem data, updated in place: with the foot Jacobian J = [I2 0] (checked by
+        # PinnedStance) only M in A, h in b, g and (when the output rows change) H vary
+        self._rows = np.empty((0, NQ))
+        self._weighted = np.zeros((NQ, n_outputs))
+        self._hessian = self.regularization * np.eye(_NZ)
+        self._gradient = np.zeros(_NZ)
+        self._eq = np.zeros((NQ + 2, _NZ))
+        self._eq[:NQ, _TAU] = -robot.actuation()
+        self._eq[:NQ, _LAM_X:] = -np.eye(2, NQ).T
+        self._eq[NQ:, :NQ] = np.eye(2, NQ)
+        self._rhs = np.zeros(NQ + 2)
 
     def _inequalities(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Rows of l <= C z <= u in the order of :data:`BOUND_NAMES` (cone rows if mu < inf)."""
@@ -261,19 +273,23 @@ class StanceQP:
     def torque_interval(self, affine: StanceAffine) -> TorqueInterval:
         """The closed-form set of torques meeting every inequality (may be empty)."""
         lam0, lam1 = affine.l0, affine.l1
-        scale = max(1.0, float(np.max(np.abs(lam0))), self.torque_limit)
-        per_bound = {"lambda_min": _halfline(lam0[1] - self.lambda_min, lam1[1], scale)}
+        return self._interval(float(lam0[0]), float(lam0[1]), float(lam1[0]), float(lam1[1]))
+
+    def _interval(self, l0_x: float, l0_z: float, l1_x: float, l1_z: float) -> TorqueInterval:
+        """:meth:`torque_interval` from lam = (l0_x, l0_z) + (l1_x, l1_z) tau, on floats."""
+        limit = self.torque_limit
+        scale = max(1.0, abs(l0_x), abs(l0_z), limit)
+        per_bound = {"lambda_min": _halfline(l0_z - self.lambda_min, l1_z, scale)}
+        low, high = per_bound["lambda_min"]
         if self._friction:
-            per_bound["friction_forward"] = _halfline(
-                self.mu * lam0[1] - lam0[0], self.mu * lam1[1] - lam1[0], scale
-            )
-            per_bound["friction_backward"] = _halfline(
-                self.mu * lam0[1] + lam0[0], self.mu * lam1[1] + lam1[0], scale
-            )
-        per_bound["torque_limit"] = (-self.torque_limit, self.torque_limit)
-        low = max(lo for lo, _ in per_bound.values())
-        high = min(hi for _, hi in per_bound.values())
-        return TorqueInterval(low=low, high=high, per_bound=per_bound)
+            mu = self.mu
+            forward = _halfline(mu * l0_z - l0_x, mu * l1_z - l1_x, scale)
+            backward = _halfline(mu * l0_z + l0_x, mu * l1_z + l1_x, scale)
+            per_bound["friction_forward"] = forward
+            per_bound["friction_backward"] = backward
+            low, high = max(low, forward[0], backward[0]), min(high, forward[1], backward[1])
+        per_bound["torque_limit"] = (-limit, limit)
+        return TorqueInterval(low=max(low, -limit), high=min(high, limit), per_bound=per_bound)
 
     def solve(
         self,
@@ -296,8 +312,9 @@ class StanceQP:
             InfeasibleError: no torque meets lam_z >= lam_min, the cone and the torque limit.
             SolverError: proxsuite failed on a feasible problem.
         """
-        q = self.robot.check_q(q)
-        v = self.robot.check_v(v)
+        robot = self.robot
+        q = _checked(q, robot.check_q)
+        v = _checked(v, robot.check_v)
         rows = np.atleast_2d(np.asarray(jacobian, dtype=float))
         drift = np.atleast_1d(np.asarray(drift, dtype=float))
         desired = np.atleast_1d(np.asarray(desired, dtype=float))
@@ -307,11 +324,14 @@ class StanceQP:
                 f"jacobian.shape={rows.shape}, drift.shape={drift.shape}, "
                 f"desired.shape={desired.shape}, expected ({k}, {NQ}), ({k},), ({k},)"
             )
-        for name, arr in (("jacobian", rows), ("drift", drift), ("desired", desired)):
-            if not np.all(np.isfinite(arr)):
-                raise PinhopError(f"{name}={arr} is not finite, expected finite values")
-        terms = _stance_terms(self.robot, q, v)
-        interval = self.torque_interval(_affine_from_terms(self.robot, *terms))
+        task = rows.ravel().tolist() + drift.tolist() + desired.tolist()
+        if not math.isfinite(sum(task)):
+            for name, arr in (("jacobian", rows), ("drift", drift), ("desired", desired)):
+                if not np.all(np.isfinite(arr)):
+                    raise PinhopError(f"{name}={arr} is not finite, expected finite values")
+        stance = self._stance
+        *_, l0_x, l0_z, l1_x, l1_z = stance.affine(q, v)
+        interval = self._interval(l0_x, l0_z, l1_x, l1_z)
         if interval.empty:
             raise InfeasibleError(
                 f"no elbow torque keeps the stance contact at q={q}, v={v}: the bounds "
@@ -319,54 +339,83 @@ class StanceQP:
                 f"N m allow tau in {interval.per_bound} (intersection empty: "
                 f"[{interval.low}, {interval.high}])"
             )
-        self._set_problem(terms, rows, drift, desired)
-        info = self._qp.results.info
+        self._set_problem(stance.mass, stance.bias, rows, drift, desired)
+        res = self._qp.results
+        info = res.info
         if info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED:
             raise SolverError(
                 f"proxsuite status {info.status} after {info.iter} iterations at q={q}, v={v} "
                 f"(feasible torques [{interval.low}, {interval.high}] N m), expected PROXQP_SOLVED"
             )
-        z = self._qp.results.x.copy()
-        slack = self._c @ z
-        lower_gap = slack - self._l
-        upper_gap = self._u - slack
-        near = np.minimum(lower_gap, upper_gap) <= self.active_tol
-        active = tuple(name for name, hit in zip(self._bound_names(), near, strict=True) if hit)
+        z = res.x.copy()
+        tau, lam_x, lam_z = z[_TAU:].tolist()
+        tol = self.active_tol
+        active = []
+        if lam_z - self.lambda_min <= tol:
+            active.append(BOUND_NAMES[0])
+        if self._friction:
+            if self.mu * lam_z - lam_x <= tol:
+                active.append(BOUND_NAMES[1])
+            if self.mu * lam_z + lam_x <= tol:
+                active.append(BOUND_NAMES[2])
+        if self.torque_limit - abs(tau) <= tol:
+            active.append(BOUND_NAMES[3])
         vdot = z[:NQ]
         return QPSolution(
             vdot=vdot,
-            tau=float(z[_TAU]),
-            lam=z[[_LAM_X, _LAM_Z]],
+            tau=tau,
+            lam=z[_LAM_X:],
             output_acceleration=rows @ vdot + drift,
-            active=active,
+            active=tuple(active),
             interval=interval,
             iterations=int(info.iter),
         )
 
     def _set_problem(
         self,
-        terms: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+        mass: np.ndarray,
+        bias: np.ndarray,
         rows: np.ndarray,
         drift: np.ndarray,
         desired: np.ndarray,
     ) -> None:
-        """Build H, g, A, b from the stance terms and run proxsuite (init once, then update)."""
-        mass, bias, jac, foot_acc = terms
-        weighted = rows.T * self.weights
-        hessian = self.regularization * np.eye(_NZ)
-        hessian[:NQ, :NQ] += weighted @ rows
-        gradient = np.zeros(_NZ)
-        gradient[:NQ] = weighted @ (drift - desired)
-        eq = np.zeros((NQ + 2, _NZ))
-        eq[:NQ, :NQ] = mass
-        eq[:NQ, _TAU] = -self.robot.actuation()
-        eq[:NQ, _LAM_X:] = -jac.T
-        eq[NQ:, :NQ] = jac
-        rhs = np.concatenate([-bias, -foot_acc])
+        """Update H, g, A, b in place and run proxsuite (init once, then update).
+
+        Only the M block of A and the h block of b change with the state (the foot Jacobian is
+        the constant [I2 0] with zero drift, :class:`pinhop.contact.PinnedStance`); H changes
+        only with the output rows.
+        """
+        hessian = None
+        if rows.shape != self._rows.shape or not np.array_equal(rows, self._rows):
+            self._rows = rows.copy()
+            self._weighted = rows.T * self.weights
+            hessian = self._hessian
+            hessian[:NQ, :NQ] = self._weighted @ rows
+            hessian[:NQ, :NQ] += self.regularization * np.eye(NQ)
+        self._gradient[:NQ] = self._weighted @ (drift - desired)
+        self._eq[:NQ, :NQ] = mass
+        np.negative(bias, out=self._rhs[:NQ])
+        qp = self._qp
         if self._initialised:
-            self._qp.update(H=hessian, g=gradient, A=eq, b=rhs)
+            # the previous solution, taken before update(), which resets results.x, y and z
+            res = qp.results
+            warm = (res.x.copy(), res.y.copy(), res.z.copy())
+            qp.update(H=hessian, g=self._gradient, A=self._eq, b=self._rhs)
+            qp.solve(*warm)
         else:
-            self._qp.init(hessian, gradient, eq, rhs, self._c, self._l, self._u)
+            qp.init(self._hessian, self._gradient, self._eq, self._rhs, self._c, self._l, self._u)
             self._initialised = True
-        res = self._qp.results
-        self._qp.solve(res.x.copy(), res.y.copy(), res.z.copy())
+            res = qp.results
+            qp.solve(res.x.copy(), res.y.copy(), res.z.copy())
+
+
+def _checked(x: np.ndarray, check: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+    """x itself if it is already a finite float array of shape (4,), else ``check(x)``."""
+    if (
+        type(x) is np.ndarray
+        and x.dtype == np.float64
+        and x.shape == (NQ,)
+        and math.isfinite(sum(x.tolist()))
+    ):
+        return x
+    return check(x)
