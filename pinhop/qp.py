@@ -162,9 +162,14 @@ class QPSolution:
 class StanceQP:
     """A proxsuite dense workspace, set up once and warm started, for the stance QP above.
 
-    Each solve starts from the previous primal and dual solution (``InitialGuess.WARM_START``).
-    ``WARM_START_WITH_PREVIOUS_RESULT`` also reuses the previous proximal parameters; on random
-    states it stalled at mu_eq = 1e-9 until ``max_iter`` in 5 of 200 solves, this never did.
+    Each solve warm starts proxsuite (``InitialGuess.WARM_START``) from the closed-form optimum
+    and its multipliers: the torque is the clip of the reduced problem's minimiser to the
+    feasible interval, the multiplier of the binding bound follows from the reduced stationarity
+    and the equality multipliers from the full one (:meth:`_kkt_guess`). proxsuite checks that
+    point against its tolerances and iterates only where it falls short (0 iterations on the
+    seeded test states); a wrong guess costs iterations, never a wrong answer.
+    ``WARM_START_WITH_PREVIOUS_RESULT`` would also reuse the previous proximal parameters; on
+    random states it stalled at mu_eq = 1e-9 until ``max_iter`` in 5 of 200 solves.
 
     Args:
         robot: the acrobot.
@@ -234,7 +239,9 @@ class StanceQP:
         self._stance = PinnedStance(robot)
         # the problem data, updated in place: with the foot Jacobian J = [I2 0] (checked by
         # PinnedStance) only M in A, h in b, g and (when the output rows change) H vary
-        self._rows = np.empty((0, NQ))
+        self._rows_key: bytes | None = None
+        self._weight_list = self.weights.tolist()
+        self._bound_names = BOUND_NAMES if self._friction else (BOUND_NAMES[0], BOUND_NAMES[3])
         self._weighted = np.zeros((NQ, n_outputs))
         self._hessian = self.regularization * np.eye(_NZ)
         self._gradient = np.zeros(_NZ)
@@ -266,9 +273,6 @@ class StanceQP:
     def solver(self) -> proxsuite.proxqp.dense.QP:
         """The proxsuite workspace (for diagnostics: settings, ``results.info``)."""
         return self._qp
-
-    def _bound_names(self) -> tuple[str, ...]:
-        return BOUND_NAMES if self._friction else (BOUND_NAMES[0], BOUND_NAMES[3])
 
     def torque_interval(self, affine: StanceAffine) -> TorqueInterval:
         """The closed-form set of torques meeting every inequality (may be empty)."""
@@ -330,8 +334,8 @@ class StanceQP:
                 if not np.all(np.isfinite(arr)):
                     raise PinhopError(f"{name}={arr} is not finite, expected finite values")
         stance = self._stance
-        *_, l0_x, l0_z, l1_x, l1_z = stance.affine(q, v)
-        interval = self._interval(l0_x, l0_z, l1_x, l1_z)
+        affine = stance.affine(q, v)
+        interval = self._interval(*affine[4:])
         if interval.empty:
             raise InfeasibleError(
                 f"no elbow torque keeps the stance contact at q={q}, v={v}: the bounds "
@@ -340,6 +344,7 @@ class StanceQP:
                 f"[{interval.low}, {interval.high}])"
             )
         self._set_problem(stance.mass, stance.bias, rows, drift, desired)
+        self._qp.solve(*self._kkt_guess(affine, interval, task, stance.mass))
         res = self._qp.results
         info = res.info
         if info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED:
@@ -379,15 +384,16 @@ class StanceQP:
         drift: np.ndarray,
         desired: np.ndarray,
     ) -> None:
-        """Update H, g, A, b in place and run proxsuite (init once, then update).
+        """Update H, g, A, b in place and hand them to proxsuite (init once, then update).
 
         Only the M block of A and the h block of b change with the state (the foot Jacobian is
         the constant [I2 0] with zero drift, :class:`pinhop.contact.PinnedStance`); H changes
         only with the output rows.
         """
         hessian = None
-        if rows.shape != self._rows.shape or not np.array_equal(rows, self._rows):
-            self._rows = rows.copy()
+        key = rows.tobytes()
+        if key != self._rows_key:
+            self._rows_key = key
             self._weighted = rows.T * self.weights
             hessian = self._hessian
             hessian[:NQ, :NQ] = self._weighted @ rows
@@ -395,18 +401,100 @@ class StanceQP:
         self._gradient[:NQ] = self._weighted @ (drift - desired)
         self._eq[:NQ, :NQ] = mass
         np.negative(bias, out=self._rhs[:NQ])
-        qp = self._qp
         if self._initialised:
-            # the previous solution, taken before update(), which resets results.x, y and z
-            res = qp.results
-            warm = (res.x.copy(), res.y.copy(), res.z.copy())
-            qp.update(H=hessian, g=self._gradient, A=self._eq, b=self._rhs)
-            qp.solve(*warm)
+            self._qp.update(H=hessian, g=self._gradient, A=self._eq, b=self._rhs)
         else:
-            qp.init(self._hessian, self._gradient, self._eq, self._rhs, self._c, self._l, self._u)
+            self._qp.init(
+                self._hessian, self._gradient, self._eq, self._rhs, self._c, self._l, self._u
+            )
             self._initialised = True
-            res = qp.results
-            qp.solve(res.x.copy(), res.y.copy(), res.z.copy())
+
+    def _kkt_guess(
+        self,
+        affine: tuple[float, ...],
+        interval: TorqueInterval,
+        task: list[float],
+        mass: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The optimum (x, y, z) in closed form, in proxsuite's convention
+        H x + g + A^T y + C^T z = 0 (z > 0 at an upper bound, < 0 at a lower one).
+
+        On the line z(tau) = z0 + z1 tau that the equalities leave, the objective is
+        f(tau) = 1/2 sum_k w_k (e0_k + e1_k tau)^2 + eps/2 |z0 + z1 tau|^2 with e_k the output
+        error; its minimiser clipped to the interval is the optimum. Along z1 (A z1 = 0)
+        stationarity reads f'(tau) + (C z1)_i z_i = 0 for the binding row i; the other rows
+        give y, with A^T y = (M y1 + E^T y2, -y1[3], -y1[:2]) for E = [I2 0].
+
+        Args:
+            affine: :meth:`pinhop.contact.PinnedStance.affine` at the state.
+            interval: the feasible torques (not empty).
+            task: the output rows (row-major), drifts and desired accelerations as one list.
+            mass: M(q).
+        """
+        a0_1, a0_2, b_1, b_2, l0_x, l0_z, l1_x, l1_z = affine
+        eps, mu = self.regularization, self.mu
+        k = self.n_outputs
+        outputs = [
+            (w, task[4 * i : 4 * i + 4], task[4 * k + i] - task[5 * k + i])
+            for i, w in enumerate(self._weight_list)
+        ]
+        # e_k = e0_k + e1_k tau, f'(tau) = den tau + num
+        errors = [
+            (w, row, row[2] * a0_1 + row[3] * a0_2 + c, row[2] * b_1 + row[3] * b_2)
+            for w, row, c in outputs
+        ]
+        num = eps * (b_1 * a0_1 + b_2 * a0_2 + l1_x * l0_x + l1_z * l0_z)
+        den = eps * (b_1 * b_1 + b_2 * b_2 + 1.0 + l1_x * l1_x + l1_z * l1_z)
+        for w, _, e0, e1 in errors:
+            num += w * e1 * e0
+            den += w * e1 * e1
+        free = -num / den
+        low, high = interval.low, interval.high
+        tau = low if free < low else high if free > high else free
+        dd1, dd2 = a0_1 + b_1 * tau, a0_2 + b_2 * tau
+        lam_x, lam_z = l0_x + l1_x * tau, l0_z + l1_z * tau
+        # H x + g
+        r = [0.0, 0.0, eps * dd1, eps * dd2, eps * tau, eps * lam_x, eps * lam_z]
+        for w, row, e0, e1 in errors:
+            we = w * (e0 + e1 * tau)
+            for j in range(NQ):
+                r[j] += we * row[j]
+        z = [0.0] * self._c.shape[0]
+        if tau != free:
+            side = 0 if tau == low else 1
+            name = next(n for n, b in interval.per_bound.items() if b[side] == tau)
+            row = self._bound_names.index(name)
+            # (C z1)_i and C_i^T for the rows of BOUND_NAMES: lam_z; lam_x - mu lam_z;
+            # -lam_x - mu lam_z; tau
+            if name == "lambda_min":
+                z[row] = -(den * tau + num) / l1_z
+                r[_LAM_Z] += z[row]
+            elif name == "friction_forward":
+                z[row] = -(den * tau + num) / (l1_x - mu * l1_z)
+                r[_LAM_X] += z[row]
+                r[_LAM_Z] -= mu * z[row]
+            elif name == "friction_backward":
+                z[row] = -(den * tau + num) / (-l1_x - mu * l1_z)
+                r[_LAM_X] -= z[row]
+                r[_LAM_Z] -= mu * z[row]
+            else:
+                z[row] = -(den * tau + num)
+                r[_TAU] += z[row]
+        # A^T y = -r
+        m = mass.tolist()
+        y3 = r[_TAU]
+        y0, y1 = r[_LAM_X], r[_LAM_Z]
+        y2 = (-r[2] - m[2][0] * y0 - m[2][1] * y1 - m[2][3] * y3) / m[2][2]
+        y = [
+            y0,
+            y1,
+            y2,
+            y3,
+            -r[0] - (m[0][0] * y0 + m[0][1] * y1 + m[0][2] * y2 + m[0][3] * y3),
+            -r[1] - (m[1][0] * y0 + m[1][1] * y1 + m[1][2] * y2 + m[1][3] * y3),
+        ]
+        x = [0.0, 0.0, dd1, dd2, tau, lam_x, lam_z]
+        return np.array(x), np.array(y), np.array(z)
 
 
 def _checked(x: np.ndarray, check: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import proxsuite
 import pytest
 
 from pinhop import load_acrobot
@@ -114,6 +115,39 @@ def test_active_bounds_are_reported_where_the_clip_binds(random_cases):
     for *_, sol, expected, (low, high) in random_cases:
         at_bound = min(abs(expected - low), abs(expected - high)) < 1e-7
         assert bool(sol.active) == at_bound
+
+
+def test_closed_form_warm_start_is_the_solvers_optimum(robot):
+    """The warm start (closed-form primal and multipliers) against a cold proxsuite solve of the
+    same H, g, A, b, C, l, u: proxsuite accepts it as it is (0 iterations) on the seeded states,
+    and it is the optimum proxsuite finds from scratch, multipliers included."""
+    rng = np.random.default_rng(23)
+    workspaces = [StanceQP(robot, lambda_min=c[0], mu=c[1], torque_limit=c[2]) for c in CONFIGS]
+    workspaces.append(StanceQP(robot, mu=math.inf))
+    solved = 0
+    while solved < 60:
+        q, v = _random_state(rng)
+        row, drift, desired = _random_task(rng)
+        qp = workspaces[solved % len(workspaces)]
+        try:
+            sol = qp.solve(q, v, row, drift, desired)
+        except InfeasibleError:
+            continue
+        assert sol.iterations == 0
+        cold = proxsuite.proxqp.dense.QP(7, 6, qp._c.shape[0])
+        cold.settings.eps_abs = 1e-12
+        cold.settings.eps_rel = 0.0
+        cold.init(qp._hessian, qp._gradient, qp._eq, qp._rhs, qp._c, qp._l, qp._u)
+        cold.solve()
+        assert cold.results.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+        warm = qp.solver.results
+        scale = max(1.0, np.abs(cold.results.x).max())
+        np.testing.assert_allclose(warm.x, cold.results.x, rtol=0, atol=1e-8 * scale)
+        for name in ("y", "z"):
+            expected = getattr(cold.results, name)
+            atol = 1e-7 * max(1.0, np.abs(expected).max())
+            np.testing.assert_allclose(getattr(warm, name), expected, rtol=0, atol=atol)
+        solved += 1
 
 
 def test_unconstrained_optimum_is_output_zeroing(robot):
