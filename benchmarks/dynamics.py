@@ -2,6 +2,9 @@
 
 Run: ``python benchmarks/dynamics.py [--repeats N]``. Prints the median wall time of one call
 [us] on this machine, over N calls at a fixed state (a single core, Python overhead included).
+The stance dynamics appear twice: the general route (``stance_dynamics``: foot Jacobian, drift
+and ``pin.forwardDynamics``, the tests' reference) and the simulator's and the QP's fast path
+(``PinnedStance``: crba, nle and a 2x2 solve).
 """
 
 from __future__ import annotations
@@ -14,7 +17,13 @@ import numpy as np
 import pinocchio as pin
 
 from pinhop import load_acrobot
-from pinhop.contact import stance_dynamics, touchdown_impact
+from pinhop.contact import (
+    PinnedStance,
+    foot_drift,
+    foot_jacobian,
+    stance_dynamics,
+    touchdown_impact,
+)
 
 
 def median_us(fun: Callable[[], object], repeats: int) -> float:
@@ -41,6 +50,8 @@ def main() -> None:
     v_minus = np.array([0.3, -1.5, 0.8, -0.4])
     tau = 1.0
     tau_vec = robot.actuation() * tau
+    jac, drift = foot_jacobian(robot, q), foot_drift(robot, q, v)
+    pinned = PinnedStance(robot)
 
     cases: dict[str, Callable[[], object]] = {
         "pin.crba": lambda: pin.crba(model, data, q),
@@ -60,7 +71,13 @@ def main() -> None:
         "Acrobot.angular_momentum": lambda: robot.angular_momentum(q, v),
         "Acrobot.angular_momentum_about_foot": lambda: robot.angular_momentum_about_foot(q, v),
         "Acrobot.K": lambda: robot.K(q),
-        "stance_dynamics (eq. (6))": lambda: stance_dynamics(robot, q, v, tau),
+        "pin.forwardDynamics (KKT, given J)": lambda: pin.forwardDynamics(
+            model, data, q, v, tau_vec, jac, drift
+        ),
+        "stance_dynamics (eq. (6), general)": lambda: stance_dynamics(robot, q, v, tau),
+        "PinnedStance.solve (eq. (6), fast)": lambda: pinned.solve(q, v, tau),
+        "PinnedStance.dynamics (checked)": lambda: pinned.dynamics(q, v, tau),
+        "PinnedStance.affine": lambda: pinned.affine(q, v),
         "touchdown_impact": lambda: touchdown_impact(robot, q, v_minus),
     }
     print(f"median of {args.repeats} calls, one core, pin {pin.__version__}")

@@ -1,6 +1,14 @@
-"""Cost of one dynamics evaluation and of one simulated second of passive motion.
+"""Cost of one dynamics evaluation and of one simulated second, open and closed loop.
 
-Run: ``python benchmarks/simulate.py``. Prints median wall times on this machine (one core).
+Run: ``python benchmarks/simulate.py``. Prints median wall times on this machine (one core):
+
+- one evaluation of the flight dynamics (ABA) and of the stance dynamics, by the general route
+  (``stance_dynamics``, the tests' reference) and by the simulator's fast path
+  (``PinnedStance``);
+- one right-hand side evaluation of the simulator in each phase (controller, dynamics, memo);
+- the real-time factor (simulated s per wall s) of passive flight and stance, and of the
+  phase-A closed loop (the stance QP at every evaluation), at the simulator's defaults (DOP853,
+  rtol = atol = 1e-10, the tests' setting), with the evaluations per simulated second.
 """
 
 from __future__ import annotations
@@ -12,7 +20,9 @@ import numpy as np
 from timing import median_us
 
 from pinhop import load_acrobot, stance_dynamics
-from pinhop.simulate import simulate
+from pinhop.contact import PinnedStance, touchdown_impact
+from pinhop.control.touchdown import PhaseAController, pre_impact_state
+from pinhop.simulate import _PhaseDynamics, simulate
 
 
 class Passive:
@@ -20,40 +30,89 @@ class Passive:
         return 0.0
 
 
+class Counting:
+    """Counts the controller calls of the wrapped controller (one per evaluated state)."""
+
+    def __init__(self, inner) -> None:
+        self.inner, self.calls = inner, 0
+        self.on_event = getattr(inner, "on_event", None)
+
+    def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
+        self.calls += 1
+        return self.inner.torque(t, q, v, phase)
+
+
+def real_time_factor(name: str, robot, make_controller, q0, v0, phase, t_end, **kwargs) -> None:
+    walls = []
+    for _ in range(3):
+        controller = Counting(make_controller())
+        start = time.perf_counter()
+        traj = simulate(robot, controller, q0, v0, t_end, phase=phase, **kwargs)
+        walls.append(time.perf_counter() - start)
+    simulated = traj.t_end - traj.t[0]
+    wall = float(np.median(walls)) / simulated
+    print(
+        f"{name:<34s}{wall * 1e3:7.1f} ms per simulated s, real-time factor {1 / wall:5.1f} "
+        f"({traj.t.size / simulated:.0f} steps/s, {controller.calls / simulated:.0f} "
+        "evaluations/s)"
+    )
+
+
 def main() -> None:
     robot = load_acrobot()
     q = np.array([0.0, 0.0, 1.2, 0.7])
     v = np.array([0.0, 0.0, 0.8, -0.4])
-    flight_us = median_us(lambda: robot.flight_acceleration(q, v, 1.0))
-    stance_us = median_us(lambda: stance_dynamics(robot, q, v, 1.0))
-    print(f"flight dynamics (aba)        {flight_us:7.1f} us")
-    print(f"stance dynamics (eq. (6))    {stance_us:7.1f} us")
-    cases = {
-        "flight (ballistic, rotating)": (
-            np.array([0.0, 2.0, 1.0, 0.5]),
-            np.array([1, 3, 2, -1.0]),
-            "flight",
-            1.0,
+    pinned = PinnedStance(robot)
+    single = {
+        "flight dynamics (Acrobot.flight_acceleration)": lambda: robot.flight_acceleration(
+            q, v, 1.0
         ),
-        "stance (passive swing)": (
-            np.array([0.0, 0.0, math.pi / 3, 2.0]),
-            np.zeros(4),
-            "stance",
-            0.35,
-        ),
+        "stance dynamics, general (stance_dynamics)": lambda: stance_dynamics(robot, q, v, 1.0),
+        "stance dynamics, fast (PinnedStance.solve)": lambda: pinned.solve(q, v, 1.0),
     }
-    for name, (q0, v0, phase, t_end) in cases.items():
-        walls = []
-        for _ in range(5):
-            start = time.perf_counter()
-            traj = simulate(robot, Passive(), q0, v0, t_end, phase=phase)
-            walls.append(time.perf_counter() - start)
-        wall = float(np.median(walls)) / traj.t_end
-        print(
-            f"{name:<29s}{wall * 1e3:7.1f} ms per simulated second "
-            f"(real-time factor {1 / wall:5.1f}, {traj.t.size / traj.t_end:.0f} steps/s, "
-            "DOP853 rtol=atol=1e-10)"
-        )
+    for name, fun in single.items():
+        print(f"{name:<46s}{median_us(fun):7.1f} us")
+    y = np.concatenate([q, v])
+    data = robot.model.createData()
+    for phase in ("flight", "stance"):
+        dyn = _PhaseDynamics(robot, Passive(), phase, lambda t: math.inf, pinned, data)
+        clock = iter(range(10**9))  # a new time each call: no memo hits
+        rhs_us = median_us(lambda dyn=dyn, clock=clock: dyn.rhs(float(next(clock)), y))
+        print(f"{'simulator right-hand side, ' + phase:<46s}{rhs_us:7.1f} us")
+
+    real_time_factor(
+        "passive flight (ballistic, rotating)",
+        robot,
+        Passive,
+        np.array([0.0, 2.0, 1.0, 0.5]),
+        np.array([1, 3, 2, -1.0]),
+        "flight",
+        1.0,
+    )
+    real_time_factor(
+        "passive stance (swing)",
+        robot,
+        Passive,
+        np.array([0.0, 0.0, math.pi / 3, 2.0]),
+        np.zeros(4),
+        "stance",
+        0.35,
+    )
+    descent = math.radians(-40.0)
+    theta_td = (math.radians(120.0), math.radians(30.0))
+    q_td, v_minus = pre_impact_state(
+        robot, theta_td, (2.5 * math.cos(descent), 2.5 * math.sin(descent)), -3.0
+    )
+    v_plus = touchdown_impact(robot, q_td, v_minus, 1.0).v_plus
+
+    def phase_a() -> PhaseAController:  # planned here, outside the timed run
+        controller = PhaseAController(robot, theta2_target=math.radians(112.0))
+        controller.start(0.0, q_td, v_plus)
+        return controller
+
+    real_time_factor(
+        "phase A closed loop (stance QP)", robot, phase_a, q_td, v_plus, "stance", 3.0, mu=1.0
+    )
 
 
 if __name__ == "__main__":
