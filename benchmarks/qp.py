@@ -2,10 +2,13 @@
 
 Run: ``python benchmarks/qp.py``. Prints wall times on this machine (one core):
 
-- the median warm-started ``StanceQP.solve`` (Pinocchio terms, closed-form interval, proxsuite)
-  and its iterations along the nominal phase-A closed loop (the states the simulator visits);
+- the median ``StanceQP.solve`` (stance terms from ``PinnedStance``, closed-form interval and
+  warm start, proxsuite update and solve) and its proxsuite iterations along the nominal phase-A
+  closed loop (the states the simulator visits);
 - the same on 200 seeded random stance states and targets (active set changing every call);
 - the proxsuite solve alone (``results.info.solve_time``) on those calls;
+- the phase-A controller tick (``PhaseAController.torque``, QP included) over every call the
+  simulator makes in that closed loop, and the loop's real-time factor;
 - the phase-A planning time (:func:`pinhop.control.touchdown.plan_phase_a`), free and to the
   paper's theta_eq.
 """
@@ -66,7 +69,24 @@ def main() -> None:
 
     controller = PhaseAController(robot, theta2_target=math.radians(112.0))
     controller.start(0.0, q, v_plus)
+    ticks = []
+    torque = controller.torque
+
+    def timed(t: float, q_k: np.ndarray, v_k: np.ndarray, phase: str) -> float:
+        begin = time.perf_counter()
+        tau = torque(t, q_k, v_k, phase)
+        ticks.append(time.perf_counter() - begin)
+        return tau
+
+    controller.torque = timed
+    start = time.perf_counter()
     traj = simulate(robot, controller, q, v_plus, 3.0, phase="stance", mu=1.0)
+    wall = time.perf_counter() - start
+    print(
+        f"phase A controller tick: median {1e6 * np.median(ticks):.1f} us over {len(ticks)} calls; "
+        f"closed loop {traj.t_end:.1f} s simulated in {wall:.2f} s (real-time factor "
+        f"{traj.t_end / wall:.1f}, {len(ticks) / traj.t_end:.0f} ticks per simulated s)"
+    )
     desired = [
         controller.solve(t, q_k, v_k) for t, q_k, v_k in zip(traj.t, traj.q, traj.v, strict=True)
     ]

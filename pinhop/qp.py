@@ -56,6 +56,7 @@ BOUND_NAMES = ("lambda_min", "friction_forward", "friction_backward", "torque_li
 |tau| <= tau_max (the torque row is active at either end)."""
 
 _NZ = NQ + 3
+_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 _TAU = NQ
 _LAM_X = NQ + 1
 _LAM_Z = NQ + 2
@@ -242,7 +243,6 @@ class StanceQP:
         self._rows_key: bytes | None = None
         self._weight_list = self.weights.tolist()
         self._bound_names = BOUND_NAMES if self._friction else (BOUND_NAMES[0], BOUND_NAMES[3])
-        self._weighted = np.zeros((NQ, n_outputs))
         self._hessian = self.regularization * np.eye(_NZ)
         self._gradient = np.zeros(_NZ)
         self._eq = np.zeros((NQ + 2, _NZ))
@@ -319,10 +319,22 @@ class StanceQP:
         robot = self.robot
         q = _checked(q, robot.check_q)
         v = _checked(v, robot.check_v)
-        rows = np.atleast_2d(np.asarray(jacobian, dtype=float))
-        drift = np.atleast_1d(np.asarray(drift, dtype=float))
-        desired = np.atleast_1d(np.asarray(desired, dtype=float))
         k = self.n_outputs
+        if (
+            k == 1
+            and type(jacobian) is np.ndarray
+            and jacobian.shape == (NQ,)
+            and jacobian.dtype == np.float64
+            and isinstance(drift, (float, int))
+            and isinstance(desired, (float, int))
+        ):  # the common single-output call, without the generic conversions
+            rows = jacobian.reshape(1, NQ)
+            drift = np.array([drift], dtype=float)
+            desired = np.array([desired], dtype=float)
+        else:
+            rows = np.atleast_2d(np.asarray(jacobian, dtype=float))
+            drift = np.atleast_1d(np.asarray(drift, dtype=float))
+            desired = np.atleast_1d(np.asarray(desired, dtype=float))
         if rows.shape != (k, NQ) or drift.shape != (k,) or desired.shape != (k,):
             raise PinhopError(
                 f"jacobian.shape={rows.shape}, drift.shape={drift.shape}, "
@@ -343,11 +355,11 @@ class StanceQP:
                 f"N m allow tau in {interval.per_bound} (intersection empty: "
                 f"[{interval.low}, {interval.high}])"
             )
-        self._set_problem(stance.mass, stance.bias, rows, drift, desired)
+        self._set_problem(stance.mass, stance.bias, rows, task)
         self._qp.solve(*self._kkt_guess(affine, interval, task, stance.mass))
         res = self._qp.results
         info = res.info
-        if info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED:
+        if info.status != _SOLVED:
             raise SolverError(
                 f"proxsuite status {info.status} after {info.iter} iterations at q={q}, v={v} "
                 f"(feasible torques [{interval.low}, {interval.high}] N m), expected PROXQP_SOLVED"
@@ -381,8 +393,7 @@ class StanceQP:
         mass: np.ndarray,
         bias: np.ndarray,
         rows: np.ndarray,
-        drift: np.ndarray,
-        desired: np.ndarray,
+        task: list[float],
     ) -> None:
         """Update H, g, A, b in place and hand them to proxsuite (init once, then update).
 
@@ -394,11 +405,17 @@ class StanceQP:
         key = rows.tobytes()
         if key != self._rows_key:
             self._rows_key = key
-            self._weighted = rows.T * self.weights
             hessian = self._hessian
-            hessian[:NQ, :NQ] = self._weighted @ rows
+            hessian[:NQ, :NQ] = (rows.T * self.weights) @ rows
             hessian[:NQ, :NQ] += self.regularization * np.eye(NQ)
-        self._gradient[:NQ] = self._weighted @ (drift - desired)
+        # g[:4] = sum_k w_k (jdot_k v - xi_ddot_d,k) j_k
+        k = self.n_outputs
+        gradient = [0.0] * NQ
+        for i, w in enumerate(self._weight_list):
+            c = w * (task[4 * k + i] - task[5 * k + i])
+            for j in range(NQ):
+                gradient[j] += c * task[4 * i + j]
+        self._gradient[:NQ] = gradient
         self._eq[:NQ, :NQ] = mass
         np.negative(bias, out=self._rhs[:NQ])
         if self._initialised:
