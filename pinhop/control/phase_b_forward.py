@@ -16,7 +16,7 @@ clearance, T_b <= 0.8 s) and 2.4e-4 even with no clearance and no margin.
 Method. The elbow torque of the whole stance from x_eq is one Bernstein polynomial of degree
 n - 1 in s = t / T, tau(t) = sum_i p_i B_i(s), held at p_{n-1} after T, with p_0 = G2(theta_eq)
 (the balance torque at x_eq, so the torque is continuous at the start). The stance dynamics
-(6) with the foot pinned (Pinocchio's crba and nle, foot Jacobian [I 0]) are integrated
+(6) with the foot pinned (:class:`pinhop.contact.PinnedStance`) are integrated
 forward until lam_z = 0; trust-region least squares on (T, p_1 .. p_{n-1}) drive the direction
 error and (L - L_d) / L_d at the predicted lift-off to zero, L_d exact for the flight planner's
 path from that lift-off state, with smooth hinge penalties sampled along the stance: |tau| <=
@@ -47,6 +47,7 @@ from scipy.interpolate import CubicHermiteSpline
 from scipy.optimize import least_squares
 from scipy.special import comb
 
+from pinhop.contact import PinnedStance
 from pinhop.control.flight_plan import FlightPlanner, NoTouchdownError, exact_momentum
 from pinhop.control.touchdown import equilibrium_theta1
 from pinhop.errors import ControllerError, PlanningError
@@ -71,20 +72,17 @@ def _bernstein(coefficients: np.ndarray, s: float) -> float:
 
 
 class _PinnedStance:
-    """Stance dynamics (6) with the foot pinned: theta, thetadot -> thetaddot and lam."""
+    """:class:`pinhop.contact.PinnedStance` on y = (theta1, theta2, theta1dot, theta2dot)."""
 
     def __init__(self, robot: Acrobot) -> None:
-        self.robot, self.data = robot, robot.model.createData()
+        self.kernel = PinnedStance(robot)
+        self.q, self.v = np.zeros(4), np.zeros(4)
 
     def evaluate(self, y: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
-        """(thetaddot (2,), lam (2,)) at y = (theta1, theta2, theta1dot, theta2dot)."""
-        q = np.array([0.0, 0.0, y[0], y[1]])
-        v = np.array([0.0, 0.0, y[2], y[3]])
-        mass = pin.crba(self.robot.model, self.data, q)
-        mass = np.triu(mass) + np.triu(mass, 1).T
-        bias = pin.nonLinearEffects(self.robot.model, self.data, q, v)
-        accel = np.linalg.solve(mass[2:, 2:], np.array([0.0, tau]) - bias[2:])
-        return accel, mass[:2, 2:] @ accel + bias[:2]
+        """(thetaddot (2,), lam (2,)) under elbow torque tau."""
+        self.q[2:], self.v[2:] = y[:2], y[2:]
+        dd1, dd2, lam_x, lam_z = self.kernel.solve(self.q, self.v, tau)
+        return np.array([dd1, dd2]), np.array([lam_x, lam_z])
 
     def rhs(self, y: np.ndarray, tau: float) -> np.ndarray:
         return np.concatenate([y[2:], self.evaluate(y, tau)[0]])
@@ -105,6 +103,8 @@ class ForwardPhaseBPlan:
         rates: their time derivatives (k, 4).
         direction_error: predicted lift-off direction - phi_d [rad].
         momentum_error: predicted (L - L_d) / L_d [-].
+        touchdown_momentum_error: predicted momentum about the foot at the touchdown minus
+            the target (empty without a target) [kg m^2/s].
         lambda_margin: smallest lam_z - lam_min in phase B [N].
         friction_ratio: largest |lam_x| / lam_z in phase B [-].
         peak_torque: largest |tau| of the stance [N m].
@@ -125,6 +125,7 @@ class ForwardPhaseBPlan:
     rates: np.ndarray
     direction_error: float
     momentum_error: float
+    touchdown_momentum_error: np.ndarray
     lambda_margin: float
     friction_ratio: float
     peak_torque: float
@@ -180,8 +181,10 @@ class _Problem:
         tail: float,
         min_duration: float,
         rtol: float,
+        touchdown_momentum: float | None,
     ) -> None:
         self.robot, self.phi_d, self.planner = robot, phi_d, planner
+        self.touchdown_momentum = touchdown_momentum
         self.stance = _PinnedStance(robot)
         self.y0 = np.array([theta_eq[0], theta_eq[1], 0.0, 0.0])
         q_eq = np.array([0.0, 0.0, *theta_eq])
@@ -248,21 +251,45 @@ class _Problem:
             hinges += [max(self.lambda_bound - lam[1], 0.0) if in_phase_b else 0.0]
             hinges += [max(abs(lam[0]) - self.mu_bound * lam[1], 0.0) if in_phase_b else 0.0]
         hinges.append(max(self.min_duration + self.tail - t_lo, 0.0) / 0.01)
-        if not lifted:
-            return np.concatenate([[_NO_LIFTOFF, _NO_LIFTOFF], hinges])
-        direction, momentum = self.liftoff_errors(sol.y_events[0][0])
-        return np.concatenate([[direction / math.radians(0.1), momentum / 0.004], hinges])
+        errors = self.liftoff_errors(sol.y_events[0][0]) if lifted else None
+        if errors is None:
+            return np.concatenate([[_NO_LIFTOFF] * (2 + self.n_touchdown), hinges, np.zeros(3)])
+        direction, momentum, touchdown, flight = errors
+        scaled = [direction / math.radians(0.1), momentum / 0.004, *(touchdown / 0.01)]
+        return np.concatenate([scaled, hinges, flight])
 
-    def liftoff_errors(self, y: np.ndarray) -> tuple[float, float]:
+    @property
+    def n_touchdown(self) -> int:
+        return 0 if self.touchdown_momentum is None else 1
+
+    def liftoff_errors(self, y: np.ndarray) -> tuple[float, float, np.ndarray, np.ndarray]:
+        """(direction error [rad], (L - L_d) / L_d, touchdown momentum error [kg m^2/s],
+        hinges of the nominal flight path: torque, elbow/tip and foot clearance)."""
         q = np.array([0.0, 0.0, y[0], y[1]])
         v = np.array([0.0, 0.0, y[2], y[3]])
         velocity = self.robot.com_velocity(q, v)
         direction = math.atan2(velocity[1], velocity[0]) - self.phi_d
+        touchdown = np.zeros(self.n_touchdown)
         try:
             desired = exact_momentum(self.robot, q, v, self.planner.theta_td, self.planner)
-        except NoTouchdownError:
-            return direction, 3.0  # no touchdown in theta_td from there: flat, large
-        return direction, (self.robot.angular_momentum(q, v) - desired) / desired
+            peak, body, foot = self.planner.nominal_margins(q, v)
+            flight = np.array(
+                [
+                    max(peak - 0.9 * self.planner.torque_bound, 0.0) / 5.0,
+                    max(self.clearance - body, 0.0) / 0.005,
+                    max(0.5 * self.clearance - foot, 0.0) / 0.005,
+                ]
+            )
+            if self.touchdown_momentum is not None:
+                t_f = self.planner.landing_time(q, v)
+                landing = velocity + np.array([0.0, -self.robot.g * t_f])
+                offset = self.robot.com(np.array([0.0, 0.0, *self.planner.theta_td]))
+                moment = self.robot.total_mass * (offset[0] * landing[1] - offset[1] * landing[0])
+                touchdown = np.array([desired + moment - self.touchdown_momentum])
+        except NoTouchdownError:  # no touchdown in theta_td: flat, large
+            return direction, 3.0, touchdown + 3.0, np.full(3, 3.0)
+        momentum = (self.robot.angular_momentum(q, v) - desired) / desired
+        return direction, momentum, touchdown, flight
 
 
 def plan_phase_b_forward(
@@ -282,6 +309,7 @@ def plan_phase_b_forward(
     max_nfev: int = 120,
     goal: float = 1e-6,
     rtol: float = 1e-8,
+    touchdown_momentum: float | None = None,
 ) -> ForwardPhaseBPlan:
     """Plan phase B and the lift-off stance from x_eq (module docstring).
 
@@ -303,6 +331,10 @@ def plan_phase_b_forward(
         max_nfev: residual evaluations of one start.
         goal: the residual's squared norm below which a start counts as converged.
         rtol: integration tolerance of the search (the final plan uses 1e-10).
+        touchdown_momentum: if given, the angular momentum about the foot at the touchdown
+            the lift-off leads to (L_d plus the ballistic CoM's moment at the landing time in
+            theta_td; the impact conserves it) must equal it [kg m^2/s]: phase A can only
+            vault from some touchdowns, so the gait asks for the one it was planned for.
 
     Raises:
         PlanningError: bad settings, or no start converged (the message gives the best cost).
@@ -317,7 +349,18 @@ def plan_phase_b_forward(
         raise PlanningError(f"{lambda_min=}, expected a finite bound >= 0 [N]")
     theta_eq = np.array([equilibrium_theta1(robot, theta2_eq), float(theta2_eq)])
     problem = _Problem(
-        robot, theta_eq, phi_d, planner, lambda_min, mu, margin, clearance, tail, min_duration, rtol
+        robot,
+        theta_eq,
+        phi_d,
+        planner,
+        lambda_min,
+        mu,
+        margin,
+        clearance,
+        tail,
+        min_duration,
+        rtol,
+        None if touchdown_momentum is None else float(touchdown_momentum),
     )
     limit = robot.torque_limit
     lower = np.array([0.05] + [-limit] * (terms - 1))
@@ -358,7 +401,7 @@ def _verified(problem: _Problem, result, started: float) -> ForwardPhaseBPlan:
         [problem.stance.evaluate(y, tau(t))[1] for t, y in zip(times, states, strict=True)]
     )
     phase_b = times <= t_pl
-    direction, momentum = problem.liftoff_errors(sol.y_events[0][0])
+    direction, momentum, touchdown, _ = problem.liftoff_errors(sol.y_events[0][0])
     return ForwardPhaseBPlan(
         theta_eq=problem.y0[:2].copy(),
         duration=float(x[0]),
@@ -370,6 +413,7 @@ def _verified(problem: _Problem, result, started: float) -> ForwardPhaseBPlan:
         rates=rates,
         direction_error=direction,
         momentum_error=momentum,
+        touchdown_momentum_error=touchdown,
         lambda_margin=float(forces[phase_b, 1].min() - problem.lambda_min),
         friction_ratio=float(np.max(np.abs(forces[phase_b, 0]) / forces[phase_b, 1])),
         peak_torque=float(max(abs(tau(t)) for t in times)),
