@@ -520,7 +520,8 @@ def simulate(
                 ys = np.hstack([ys[:, sol.t < t_hit], ys_hit[:, None]])
             _log_samples(logs, dyn, ts, ys)
             segments.append(_Segment(phase, float(ts[0]), float(ts[-1]), sol.sol))
-            if not hit:
+            if not hit:  # ran to t_end: the final state is the last sample
+                q, v = ys[:4, -1].copy(), ys[4:, -1].copy()
                 break
             t = t_hit
             q, v = ys_hit[:4].copy(), ys_hit[4:].copy()

@@ -271,3 +271,19 @@ def test_stance_that_would_pull_from_the_start_lifts_off_at_once(robot, flight_t
     assert first.kind == (kind or "inconsistent_liftoff")
     assert (first.info["foot_acceleration"][1] > 0) == (kind == "liftoff")
     assert traj.lam[0, 1] < 0  # logged, so the pull is visible
+
+
+def test_final_is_the_last_state_when_no_event_ends_the_run():
+    robot = load_acrobot()
+
+    class Passive:
+        def torque(self, t, q, v, phase):
+            return 0.0
+
+    q0, v0 = np.array([0.0, 2.0, 1.3, 0.4]), np.array([0.5, 1.0, 0.2, -0.3])
+    traj = simulate(robot, Passive(), q0, v0, 0.2, "flight")
+    assert not traj.events
+    phase, q, v = traj.final
+    assert phase == "flight"
+    assert np.allclose(q, traj.q[-1], atol=1e-12) and np.allclose(v, traj.v[-1], atol=1e-12)
+    assert not np.allclose(q, q0)
