@@ -11,10 +11,19 @@ The lift-off stance runs with the paper's ideal no-slip contact (``mu = inf``; a
 respects a finite cone is the paper's future work, DESIGN.md Findings); phases A and B run with
 the finite friction ``mu`` of the targets, and the simulator stops on any slip.
 
-The plan of a cycle (:func:`plan_cycle`) is d_C, x_lo, t_f and L_d of the lift-off
-(:func:`pinhop.control.liftoff_plan.plan_liftoff`), and phase B's (a, s(t), T_b, x_pl on U_dC,
-theta_eq) (:func:`pinhop.control.phase_b.plan_phase_b`); it is cached on disk, keyed by the
+The plan of a cycle (:func:`plan_cycle`) is phase B's: the stance from x_eq at rest to the
+lift-off, planned by forward shooting so that the lift-off has direction phi_d and the exact
+L_d of the flight planner's path (:func:`pinhop.control.phase_b_forward.plan_phase_b_forward`;
+the paper's backward h_tdb cannot reach any U_dC arc on this robot, see that module). phase A
+ends in the same x_eq (``theta2_eq``), so the cycle closes. It is cached on disk, keyed by the
 targets, the URDF text and the package version.
+
+Nominal targets (ours): phi_d = 55 deg, theta_td = (93, -10) deg, landing elbow rate -2 rad/s,
+flight path without fold, theta_eq = (105.33, -67.8) deg. The paper's phi_d = 60 deg,
+theta_td = (120, 30) deg (ours) lands with L_O = +2.13 kg m^2/s about the foot (falling
+backwards) and no elbow torque keeps the contact after that impact (benchmarks/gait_targets.py);
+a hop from rest at x_eq is a small one on this robot (about 0.1 s of flight), so the landing
+posture is chosen near the balanced one, where phase A has little momentum to remove.
 """
 
 from __future__ import annotations
@@ -32,9 +41,13 @@ from typing import Any
 import numpy as np
 
 from pinhop.control.flight import FlightController
-from pinhop.control.liftoff import LiftoffController
-from pinhop.control.liftoff_plan import LiftoffPlan, default_flight_planner, plan_liftoff
-from pinhop.control.phase_b import PhaseBController, PhaseBPlan, plan_phase_b
+from pinhop.control.flight_plan import FlightPlanner
+from pinhop.control.phase_b_forward import (
+    ForwardPhaseBController,
+    ForwardPhaseBPlan,
+    plan_phase_b_forward,
+)
+from pinhop.control.touchdown import PhaseAController
 from pinhop.errors import PlanningError
 from pinhop.model import Acrobot
 from pinhop.simulate import Event, Trajectory, simulate
@@ -57,17 +70,23 @@ class GaitTargets:
     """What the gait is asked for.
 
     Attributes:
-        phi_d: lift-off direction of the CoM velocity [rad] (paper: 60 deg).
+        phi_d: lift-off direction of the CoM velocity [rad] (paper: 60 deg; ours 55 deg).
         theta_td: touchdown posture (theta1, theta2) [rad], our convention (the paper's
-            (120 deg, -30 deg) is ours (120 deg, +30 deg)).
+            (120 deg, -30 deg) is ours (120 deg, +30 deg); ours (105, -10) deg).
+        theta2_rate_td: elbow rate at the touchdown [rad/s] (the flight lands with it).
+        flight_fold: fold amplitude of the flight planner's nominal path, which defines L_d [rad].
+        theta2_eq: elbow angle of x_eq, where phase A ends and phase B starts [rad].
         t_a: duration of phase A [s] (paper: 4 s).
         t_hold: balance at x_eq between phase A and phase B [s].
         mu: friction coefficient of phases A and B [-].
         lambda_min_fraction: lam_z bound of phases A and B, as a fraction of the weight [-].
     """
 
-    phi_d: float = math.radians(60.0)
-    theta_td: tuple[float, float] = (math.radians(120.0), math.radians(30.0))
+    phi_d: float = math.radians(55.0)
+    theta_td: tuple[float, float] = (math.radians(93.0), math.radians(-10.0))
+    theta2_rate_td: float = -2.0
+    flight_fold: float = 0.0
+    theta2_eq: float = math.radians(-67.8)
     t_a: float = 4.0
     t_hold: float = 0.5
     mu: float = 1.0
@@ -87,6 +106,12 @@ class GaitTargets:
         """lam_z bound of phases A and B [N]."""
         return self.lambda_min_fraction * robot.weight
 
+    def flight_planner(self, robot: Acrobot) -> FlightPlanner:
+        """The flight planner of the gait: its path defines L_d and lands with the elbow rate."""
+        return FlightPlanner(
+            robot, self.theta_td, nominal_fold=self.flight_fold, theta2_rate_td=self.theta2_rate_td
+        )
+
 
 @dataclass(frozen=True)
 class CyclePlan:
@@ -94,14 +119,12 @@ class CyclePlan:
 
     Attributes:
         targets: the targets it was planned for.
-        liftoff: d_C, x_lo, t_f, L_d and U_dC (section 3).
-        phase_b: a, s(t), T_b, x_pl and theta_eq (section 5.2.1).
+        phase_b: the stance from x_eq to the lift-off, x_pl and theta_eq (section 5.2.1).
         planning_time: wall-clock time of the cold planning [s].
     """
 
     targets: GaitTargets
-    liftoff: LiftoffPlan
-    phase_b: PhaseBPlan
+    phase_b: ForwardPhaseBPlan
     planning_time: float
 
     @property
@@ -147,20 +170,25 @@ def plan_cycle(
             say(f"plan: cached ({path})")
             return plan
     start = time.perf_counter()
-    say("plan: lift-off (d_C, x_lo, t_f, L_d, U_dC) ...")
-    liftoff = plan_liftoff(robot, targets.phi_d, targets.theta_td)
     say(
-        f"plan: d_C = {liftoff.d:.4f} m, t_f = {liftoff.t_f:.3f} s, "
-        f"L_d = {liftoff.desired_momentum:.3f} kg m^2/s; phase B (a, s(t), T_b, x_pl) ..."
+        f"plan: phase B from x_eq (theta2_eq = {math.degrees(targets.theta2_eq):.2f} deg) to the "
+        "lift-off ..."
     )
-    phase_b = plan_phase_b(robot, liftoff.arc, lambda_min=targets.lambda_min(robot), mu=targets.mu)
+    phase_b = plan_phase_b_forward(
+        robot,
+        targets.theta2_eq,
+        targets.phi_d,
+        targets.flight_planner(robot),
+        targets.lambda_min(robot),
+        targets.mu,
+    )
     elapsed = time.perf_counter() - start
     say(
-        f"plan: T_b = {phase_b.t_b:.3f} s, a = {phase_b.a:.3f}, theta_eq = "
-        f"({math.degrees(phase_b.theta_eq[0]):.1f}, {math.degrees(phase_b.theta_eq[1]):.1f}) deg"
-        f", J = {phase_b.cost:.2e} ({elapsed:.1f} s)"
+        f"plan: phase B {phase_b.t_pl:.3f} s, lift-off at {phase_b.t_lo:.3f} s, theta_eq = "
+        f"({math.degrees(phase_b.theta_eq[0]):.2f}, {math.degrees(phase_b.theta_eq[1]):.2f}) deg"
+        f", {phase_b.iterations} iterations ({elapsed:.1f} s)"
     )
-    plan = CyclePlan(targets, liftoff, phase_b, elapsed)
+    plan = CyclePlan(targets, phase_b, elapsed)
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         with path.open("wb") as f:
@@ -212,18 +240,17 @@ class GaitController:
         self.plan = plan
         self.phase_a = phase_a
         # the flight flies the path the lift-off's L_d was computed for (the same planner)
-        planner = default_flight_planner(robot, plan.targets.theta_td)
-        self.flight = FlightController(robot, plan.targets.theta_td, planner)
-        self.hop = HopController(None, self.flight)
+        self.planner = plan.targets.flight_planner(robot)
+        self.flight = FlightController(robot, plan.targets.theta_td, self.planner)
         self.schedule: list[tuple[float, str, Any]] = []
         self.log: list[tuple[float, str]] = []
 
     def start_phase_b(self, t: float) -> None:
-        """Phase B from x_eq at time t, then the lift-off stance (a fresh lift-off controller)."""
-        self.hop = HopController(LiftoffController(self.robot, self.plan.liftoff), self.flight)
-        phase_b = PhaseBController(self.robot, self.plan.phase_b, t_start=t, then=self.hop)
-        self.schedule = [(t, "phase_b", phase_b), (phase_b.t_end, "liftoff", self.hop)]
-        self.log += [(t, "phase_b"), (phase_b.t_end, "liftoff")]
+        """Phase B from x_eq at time t, then the lift-off stance (the same planned stance)."""
+        phase_b = ForwardPhaseBController(self.robot, self.plan.phase_b, t_start=t)
+        self.flight = FlightController(self.robot, self.plan.targets.theta_td, self.planner)
+        self.schedule = [(t, "phase_b", phase_b), (phase_b.t_pl, "liftoff", phase_b)]
+        self.log += [(t, "phase_b"), (phase_b.t_pl, "liftoff")]
 
     def start_phase_a(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         """Phase A (and its balance) from the post-impact state (q, v) at time t."""
@@ -251,7 +278,7 @@ class GaitController:
         return self.stance_phase(t)[1].torque(t, q, v, phase)
 
     def on_event(self, event: Event) -> None:
-        self.hop.on_event(event)
+        self.flight.on_event(event)
 
 
 @dataclass
@@ -329,12 +356,13 @@ class GaitResult:
                 "mu": plan.targets.mu,
             },
             "plan": {
-                "d_C": plan.liftoff.d,
-                "t_f": plan.liftoff.t_f,
-                "L_d": plan.liftoff.desired_momentum,
-                "T_b": plan.phase_b.t_b,
-                "a": plan.phase_b.a,
-                "s_coefficients": list(map(float, plan.phase_b.coefficients)),
+                "T_b": plan.phase_b.t_pl,
+                "t_liftoff_planned": plan.phase_b.t_lo,
+                "torque_duration": plan.phase_b.duration,
+                "torque_coefficients": list(map(float, plan.phase_b.coefficients)),
+                "lambda_z_margin_phase_b": plan.phase_b.lambda_margin,
+                "friction_ratio_phase_b": plan.phase_b.friction_ratio,
+                "peak_torque_planned": plan.phase_b.peak_torque,
                 "theta_eq_deg": [math.degrees(a) for a in plan.theta_eq],
                 "planning_time_s": plan.planning_time,
             },
@@ -356,7 +384,6 @@ def _cycle_metrics(
 ) -> CycleMetrics:
     """Metrics of one cycle from its trajectory (samples and events)."""
     from pinhop.control.flight_plan import exact_momentum
-    from pinhop.control.liftoff_plan import default_flight_planner
 
     traj, targets = result_part, plan.targets
     metrics = CycleMetrics(index=index, t_start=float(traj.t[0]), t_end=float(traj.t[-1]))
@@ -366,7 +393,7 @@ def _cycle_metrics(
             vcom = robot.com_velocity(event.q, event.v)
             direction = math.atan2(vcom[1], vcom[0])
             metrics.liftoff_direction_error = math.degrees(direction - targets.phi_d)
-            planner = default_flight_planner(robot, targets.theta_td)
+            planner = targets.flight_planner(robot)
             desired = exact_momentum(robot, event.q, event.v, targets.theta_td, planner)
             momentum = robot.angular_momentum(event.q, event.v)
             metrics.momentum_error = momentum - desired
@@ -405,8 +432,6 @@ def _cycle_metrics(
 def default_phase_a(robot: Acrobot, plan: CyclePlan, t: float, q: np.ndarray, v: np.ndarray):
     """The library's phase-A controller (section 5.2.2: vault over the foot, then balance)
     from the post-impact state, aimed at phase B's theta2_eq."""
-    from pinhop.control.touchdown import PhaseAController
-
     controller = PhaseAController(
         robot,
         mu=plan.targets.mu,
@@ -455,7 +480,7 @@ def run_gait(
     for k in range(cycles):
         say(f"cycle {k + 1}/{cycles}: phase B from t = {t:.3f} s")
         controller.start_phase_b(t)
-        horizon = t + plan.phase_b.t_b + 2.0 + 3.0 * plan.liftoff.t_f
+        horizon = t + plan.phase_b.t_lo + 3.0
         hop = simulate(
             robot, controller, q, v, horizon, "stance", t0=t, stop_after=("touchdown",), **options
         )

@@ -1,7 +1,7 @@
 """Figures of a gait run, numbered as the paper's (Figs. 3-10), written as PNG files.
 
 Each figure is drawn from what the run actually did (its trajectory and events), except
-Fig. 3, which is the planner's t_f(d) sweep. The first cycle supplies the phase figures.
+Fig. 3, which is the planned stance. The first cycle supplies the phase figures.
 """
 
 from __future__ import annotations
@@ -42,19 +42,25 @@ def _sub_phase_start(result: GaitResult, name: str, after: float) -> float:
 
 
 def _fig3(result: GaitResult) -> Figure:
-    sweep = result.plan.liftoff.sweep
-    figure = Figure(figsize=(6.0, 3.5), layout="constrained")
-    ax = figure.subplots()
-    d = np.array([p.d for p in sweep])
-    t_f = np.array([p.t_f for p in sweep])
-    feasible = np.array([p.feasible for p in sweep])
-    ax.plot(d, t_f, color="0.6", label="solutions of (13)")
-    ax.plot(d[feasible], t_f[feasible], "o", color="C0", label="feasible (torque, singular set)")
-    ax.axvline(
-        result.plan.liftoff.d, color="C3", ls="--", label=f"d_C = {result.plan.liftoff.d:.3f} m"
-    )
-    ax.set(xlabel="d [m]", ylabel="t_f [s]", title="Fig. 3: flight time t_f(d)")
-    ax.legend(fontsize="small")
+    """The planned stance (phase B, then the lift-off stance): torque and contact force.
+
+    The paper's Fig. 3 is the t_f(d) sweep of section 3; the gait's stance is planned by
+    forward shooting from x_eq instead (:mod:`pinhop.control.phase_b_forward`).
+    """
+    plan = result.plan.phase_b
+    figure = Figure(figsize=(6.0, 4.5), layout="constrained")
+    top, bottom = figure.subplots(2, 1, sharex=True)
+    top.plot(plan.times, [plan.torque(t) for t in plan.times], color="C2", label="planned τ")
+    top.set(ylabel="τ [N m]", title="Fig. 3 (ours): planned stance from x_eq to the lift-off")
+    forces = plan.forces
+    bottom.plot(plan.times, forces[:, 1], color="C0", label="λz")
+    bottom.plot(plan.times, np.abs(forces[:, 0]), color="C1", label="|λx|")
+    bottom.axhline(plan.lambda_min, color="C0", ls=":", label="λ_min")
+    for ax in (top, bottom):
+        ax.axvline(plan.t_pl, color="0.5", ls="--", label="x_pl (phase B ends)")
+    bottom.set(xlabel="t from x_eq [s]", ylabel="force [N]")
+    top.legend(fontsize="small")
+    bottom.legend(fontsize="small")
     return figure
 
 
@@ -63,17 +69,15 @@ def _fig4(robot: Acrobot, result: GaitResult) -> Figure:
     figure = Figure(figsize=(6.0, 4.0), layout="constrained")
     ax = figure.subplots()
     plot_com_path(robot, q, ax=ax)
-    plan = result.plan.liftoff
-    foot = q[0, 0]
-    base = foot + plan.d
-    reach = np.linspace(0.0, 2.0, 2)
-    phi = plan.target.phi_d
+    phi = result.plan.targets.phi_d
+    com = robot.com(q[-1])
+    reach = np.linspace(0.0, 0.5, 2)
     ax.plot(
-        base + reach * math.cos(phi),
-        reach * math.sin(phi),
+        com[0] + reach * math.cos(phi),
+        com[1] + reach * math.sin(phi),
         ":",
         color="C3",
-        label=f"line l ({math.degrees(phi):.0f} deg from d = {plan.d:.3f} m)",
+        label=f"φd = {math.degrees(phi):.0f} deg at the lift-off",
     )
     ax.legend(fontsize="small")
     ax.set_title("Fig. 4: CoM during the lift-off stance")
@@ -82,12 +86,11 @@ def _fig4(robot: Acrobot, result: GaitResult) -> Figure:
 
 def _fig5(robot: Acrobot, result: GaitResult) -> Figure:
     from pinhop.control.flight_plan import exact_momentum
-    from pinhop.control.liftoff_plan import default_flight_planner
 
     t, q = _window(result, "liftoff")
     _, v = result.trajectory.sample(t)
     targets = result.plan.targets
-    planner = default_flight_planner(robot, targets.theta_td)
+    planner = targets.flight_planner(robot)
     stride = max(1, len(t) // 60)
     momentum = np.array([robot.angular_momentum(qk, vk) for qk, vk in zip(q, v, strict=True)])
     desired = []

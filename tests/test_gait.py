@@ -29,7 +29,7 @@ def test_cache_key_follows_targets_and_robot():
     robot = load_acrobot()
     key = _cache_key(robot, GaitTargets())
     assert key == _cache_key(load_acrobot(), GaitTargets())
-    assert key != _cache_key(robot, GaitTargets(phi_d=math.radians(55.0)))
+    assert key != _cache_key(robot, GaitTargets(phi_d=math.radians(60.0)))
     assert key != _cache_key(load_acrobot(params=AcrobotParams(m2=1.1)), GaitTargets())
 
 

@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
@@ -101,6 +102,7 @@ class ForwardPhaseBPlan:
         times: sample times of the predicted stance [s].
         states: (theta, thetadot) at ``times`` (k, 4).
         rates: their time derivatives (k, 4).
+        forces: contact force (lam_x, lam_z) at ``times`` (k, 2) [N].
         direction_error: predicted lift-off direction - phi_d [rad].
         momentum_error: predicted (L - L_d) / L_d [-].
         touchdown_momentum_error: predicted momentum about the foot at the touchdown minus
@@ -123,6 +125,7 @@ class ForwardPhaseBPlan:
     times: np.ndarray
     states: np.ndarray
     rates: np.ndarray
+    forces: np.ndarray
     direction_error: float
     momentum_error: float
     touchdown_momentum_error: np.ndarray
@@ -146,23 +149,17 @@ class ForwardPhaseBPlan:
 
     def state(self, t: float) -> np.ndarray:
         """Planned (theta, thetadot) at time t from the start, cubic Hermite (4,)."""
-        return _spline(self)(min(max(t, 0.0), self.t_lo))
+        return self._spline(min(max(t, 0.0), self.t_lo))
+
+    @cached_property
+    def _spline(self) -> CubicHermiteSpline:
+        """Hermite interpolant of the predicted stance, built once."""
+        return CubicHermiteSpline(self.times, self.states, self.rates, axis=0)
 
     def x_pl(self) -> tuple[np.ndarray, np.ndarray]:
         """(q, v) at the end of phase B, foot at the origin."""
         y = self.state(self.t_pl)
         return np.array([0.0, 0.0, y[0], y[1]]), np.array([0.0, 0.0, y[2], y[3]])
-
-
-_SPLINES: dict[int, CubicHermiteSpline] = {}
-
-
-def _spline(plan: ForwardPhaseBPlan) -> CubicHermiteSpline:
-    """The plan's Hermite interpolant, built once per plan object."""
-    key = id(plan)
-    if key not in _SPLINES:
-        _SPLINES[key] = CubicHermiteSpline(plan.times, plan.states, plan.rates, axis=0)
-    return _SPLINES[key]
 
 
 class _Problem:
@@ -277,7 +274,7 @@ class _Problem:
                 [
                     max(peak - 0.9 * self.planner.torque_bound, 0.0) / 5.0,
                     max(self.clearance - body, 0.0) / 0.005,
-                    max(0.5 * self.clearance - foot, 0.0) / 0.005,
+                    max(-foot, 0.0) / 0.001,  # the foot leaves the ground at 0
                 ]
             )
             if self.touchdown_momentum is not None:
@@ -411,6 +408,7 @@ def _verified(problem: _Problem, result, started: float) -> ForwardPhaseBPlan:
         times=times,
         states=states,
         rates=rates,
+        forces=forces,
         direction_error=direction,
         momentum_error=momentum,
         touchdown_momentum_error=touchdown,
