@@ -1,13 +1,12 @@
 """The ``pinhop`` command.
 
-- ``pinhop demo [--out DIR]`` (also plain ``pinhop`` and ``python -m pinhop``, until the gait
-  closes its cycle): a passive drop that touches down, rocks on its foot and falls over;
-  prints the hybrid events and writes ``demo_com.png`` and ``demo.html``.
-- ``pinhop hop [--cycles N] [--phi-d DEG] [--theta-td DEG,DEG] [--out DIR] [--viewer]``:
-  plans and simulates the continuous hopping gait, printing a line per phase and cycle, and
-  writes ``gait.html`` (meshcat animation), Figs. 3-10 (PNG), ``trajectory.npz`` and
-  ``summary.json`` to DIR (default ``out/``). Work in progress (issues 5 and 6): the cycle
-  does not close yet, and the command says where it stops.
+- ``pinhop hop [--cycles N] [--phi-d DEG] [--theta-td DEG,DEG] [--out DIR] [--viewer]``
+  (also plain ``pinhop [--out DIR]`` and ``python -m pinhop``): plans (or loads from the plan
+  cache) and simulates the nominal continuous hopping gait, printing a line per phase and
+  cycle, and writes ``gait.html`` (meshcat animation), Figs. 3-10 (PNG), ``trajectory.npz``
+  and ``summary.json`` to DIR (default ``out/``).
+- ``pinhop demo [--out DIR]``: a passive drop that touches down, rocks on its foot and falls
+  over; prints the hybrid events and writes ``demo_com.png`` and ``demo.html``.
 
 Angles on the command line are in degrees, in pinhop's convention (theta2 counter-clockwise;
 the paper's theta_td = (120, -30) deg is ours (120, 30)).
@@ -95,7 +94,8 @@ def run_hop(args: argparse.Namespace) -> dict:
     from pinhop.viz import play_live
 
     robot = load_acrobot()
-    targets = GaitTargets(phi_d=math.radians(args.phi_d), theta_td=args.theta_td)
+    theta_td = GaitTargets().theta_td if args.theta_td is None else args.theta_td
+    targets = GaitTargets(phi_d=math.radians(args.phi_d), theta_td=theta_td)
     cache = None if args.no_cache else args.cache
     plan = plan_cycle(robot, targets, cache_dir=cache, progress=print)
     result = run_gait(robot, plan, args.cycles, progress=print)
@@ -109,15 +109,17 @@ def run_hop(args: argparse.Namespace) -> dict:
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pinhop", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command")
-    hop = sub.add_parser("hop", help="continuous hopping gait (work in progress)")
-    demo = sub.add_parser("demo", help="passive drop-and-fall simulation (the default)")
+    hop = sub.add_parser("hop", help="continuous hopping gait (the default)")
+    demo = sub.add_parser("demo", help="passive drop-and-fall simulation")
     hop.add_argument("--cycles", type=_positive_int, default=3, help="gait cycles (default 3)")
-    hop.add_argument("--phi-d", type=float, default=60.0, help="lift-off direction [deg]")
+    hop.add_argument(
+        "--phi-d", type=float, default=55.0, help="lift-off direction [deg] (default 55)"
+    )
     hop.add_argument(
         "--theta-td",
         type=_angles,
-        default=(math.radians(120.0), math.radians(30.0)),
-        help="touchdown posture theta1,theta2 [deg] (default 120,30)",
+        default=None,
+        help="touchdown posture theta1,theta2 [deg] (default 93,-10)",
     )
     hop.add_argument("--viewer", action="store_true", help="play it in meshcat's web viewer")
     hop.add_argument("--cache", type=Path, default=default_cache_dir(), help="plan cache")
@@ -131,10 +133,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``pinhop`` console script; returns the exit code."""
     args = _parser().parse_args(argv)
     try:
-        if args.command == "hop":
-            run_hop(args)
-        else:
+        if args.command == "demo":
             run_demo(args.out)
+        else:  # plain ``pinhop``: the nominal gait
+            if args.command is None:
+                args = _parser().parse_args(["hop", "--out", str(args.out)])
+            run_hop(args)
     except PinhopError as exc:
         print(f"pinhop: error: {exc}", file=sys.stderr)
         return 2

@@ -18,7 +18,7 @@ def test_demo_writes_plot_and_prints_events(tmp_path, capsys):
 
 def test_python_dash_m_runs(tmp_path):
     result = subprocess.run(
-        [sys.executable, "-m", "pinhop", "--out", str(tmp_path)],
+        [sys.executable, "-m", "pinhop", "demo", "--out", str(tmp_path)],
         capture_output=True,
         text=True,
         timeout=120,
@@ -26,3 +26,13 @@ def test_python_dash_m_runs(tmp_path):
     )
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "demo_com.png").is_file()
+
+
+def test_hop_writes_the_gait_outputs(tmp_path, capsys, gait_plan, gait_cache):
+    out = tmp_path / "out"
+    code = main(["hop", "--cycles", "1", "--cache", str(gait_cache), "--out", str(out)])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "plan: cached" in printed and "cycle 1/1: ok" in printed
+    for name in ("gait.html", "summary.json", "trajectory.npz", "fig10_gait_com.png"):
+        assert (out / name).is_file(), name

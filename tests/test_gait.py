@@ -1,7 +1,13 @@
-"""Gait plumbing that does not need a closed cycle: targets, cache keys, sub-phase labels.
+"""The continuous gait (issue 6): 10 closed-loop cycles, the plan cache, and the plumbing.
 
-The closed-loop acceptance of issue 6 (10 cycles) waits for phases A and B to connect on the
-gait's own touchdown and lift-off arc (see the issue notes)."""
+The 10 cycles run in the real Pinocchio hybrid simulation from x_eq, each from the state the
+last one ended in (tests/conftest.py): phase B and phase A at mu = 1 (the simulator stops on
+any slip), the lift-off stance with the paper's ideal contact.
+
+Budget of the cycle-to-cycle error: after the first cycle, each cycle's lift-off direction
+error, relative L error and touchdown posture error stay within the perturbed-start
+tolerances (0.5 deg, 2 %, 1 deg) and never exceed ten times the second cycle's (floors
+1e-4 deg, 1e-5, 1e-4 deg), so they do not grow along the gait."""
 
 from __future__ import annotations
 
@@ -9,10 +15,11 @@ import math
 
 import numpy as np
 import pytest
+from conftest import GAIT_CYCLES
 
 from pinhop import AcrobotParams, load_acrobot
 from pinhop.errors import PlanningError
-from pinhop.gait import GaitTargets, _cache_key, sub_phase_labels
+from pinhop.gait import GaitTargets, _cache_key, plan_cycle, sub_phase_labels
 from pinhop.simulate import simulate
 
 
@@ -45,3 +52,44 @@ def test_sub_phase_labels_mark_flight_and_schedule():
     labels = sub_phase_labels(traj, [(0.0, "liftoff"), (t_td, "phase_a")])
     assert set(labels[traj.t < t_td]) == {"flight"}
     assert set(labels[(traj.t > t_td) & (traj.phase == "stance")]) == {"phase_a"}
+
+
+def test_ten_cycles_close_without_slip_or_pull(gait_robot, gait_result):
+    cycles = gait_result.cycles
+    assert len(cycles) == GAIT_CYCLES
+    assert all(c.outcome == "ok" for c in cycles), [c.outcome for c in cycles]
+    targets = gait_result.plan.targets
+    lambda_min = targets.lambda_min(gait_robot)
+    for c in cycles:
+        for phase in ("phase_b", "phase_a"):
+            assert c.lambda_z_min[phase] >= lambda_min - 1e-9
+            assert c.friction_ratio_max[phase] <= targets.mu
+        assert c.impulse[1] > 0.0 and abs(c.impulse[0]) <= targets.mu * c.impulse[1]
+        assert c.advance > 0.0 and c.com_height_peaks >= 1
+    kinds = [e.kind for e in gait_result.trajectory.events]
+    assert kinds == ["liftoff", "touchdown"] * GAIT_CYCLES
+
+
+def test_first_cycle_nominal_and_later_cycles_within_budget(gait_result):
+    cycles = gait_result.cycles
+    first = cycles[0]
+    assert abs(first.liftoff_direction_error) < 0.1
+    assert abs(first.momentum_error_relative) < 0.005
+    assert max(map(abs, first.touchdown_error)) < 0.05
+    second = cycles[1]
+    budget = (
+        max(10 * abs(second.liftoff_direction_error), 1e-4),
+        max(10 * abs(second.momentum_error_relative), 1e-5),
+        max(10 * max(map(abs, second.touchdown_error)), 1e-4),
+    )
+    for c in cycles[1:]:
+        assert abs(c.liftoff_direction_error) < min(0.5, budget[0])
+        assert abs(c.momentum_error_relative) < min(0.02, budget[1])
+        assert max(map(abs, c.touchdown_error)) < min(1.0, budget[2])
+
+
+def test_plan_cache_is_reused(gait_robot, gait_plan, gait_cache):
+    lines = []
+    cached = plan_cycle(gait_robot, GaitTargets(), cache_dir=gait_cache, progress=lines.append)
+    assert lines == [line for line in lines if "cached" in line] and len(lines) == 1
+    np.testing.assert_array_equal(cached.phase_b.coefficients, gait_plan.phase_b.coefficients)

@@ -22,10 +22,12 @@ error and (L - L_d) / L_d at the predicted lift-off to zero, L_d exact for the f
 path from that lift-off state, with smooth hinge penalties sampled along the stance: |tau| <=
 (1 - margin) tau_max, elbow and tip at least ``clearance`` above the ground, and during phase
 B (t <= t_pl = t_lo - tail) lam_z >= (1 + margin) lam_min, |lam_x| <= (1 - margin) mu lam_z and
-t_pl >= ``min_duration``. x_pl is the predicted state at t_pl: the last ``tail`` seconds are
-the lift-off stance, which runs with the paper's ideal no-slip contact (at lam_z = 0 the CoM
-still accelerates sideways, so no finite cone holds there). Seeds are drawn from a seeded
-generator and tried in turn until one converges.
+t_pl >= ``min_duration``; after the lift-off, the flight planner's nominal path within its
+torque bound and off the ground, and optionally the impulse of the touchdown it leads to
+(predicted from the ballistic landing) inside a cone ``impulse_mu``. x_pl is the predicted
+state at t_pl: the last ``tail`` seconds are the lift-off stance, which runs with the paper's
+ideal no-slip contact (at lam_z = 0 the CoM still accelerates sideways, so no finite cone holds there).
+Seeds are drawn from a seeded generator and tried in turn until one converges.
 
 Closed loop (:class:`ForwardPhaseBController`): the planned torque plus a finite-horizon
 time-varying LQR on the linearised pinned-foot stance dynamics along the plan, passed through
@@ -48,7 +50,7 @@ from scipy.interpolate import CubicHermiteSpline
 from scipy.optimize import least_squares
 from scipy.special import comb
 
-from pinhop.contact import PinnedStance
+from pinhop.contact import PinnedStance, touchdown_impact
 from pinhop.control.flight_plan import FlightPlanner, NoTouchdownError, exact_momentum
 from pinhop.control.touchdown import equilibrium_theta1
 from pinhop.errors import ControllerError, PlanningError
@@ -179,8 +181,10 @@ class _Problem:
         min_duration: float,
         rtol: float,
         touchdown_momentum: float | None,
+        impulse_mu: float | None,
     ) -> None:
         self.robot, self.phi_d, self.planner = robot, phi_d, planner
+        self.impulse_bound = math.inf if impulse_mu is None else (1.0 - margin) * impulse_mu
         self.touchdown_momentum = touchdown_momentum
         self.stance = _PinnedStance(robot)
         self.y0 = np.array([theta_eq[0], theta_eq[1], 0.0, 0.0])
@@ -250,7 +254,7 @@ class _Problem:
         hinges.append(max(self.min_duration + self.tail - t_lo, 0.0) / 0.01)
         errors = self.liftoff_errors(sol.y_events[0][0]) if lifted else None
         if errors is None:
-            return np.concatenate([[_NO_LIFTOFF] * (2 + self.n_touchdown), hinges, np.zeros(3)])
+            return np.concatenate([[_NO_LIFTOFF] * (2 + self.n_touchdown), hinges, np.zeros(4)])
         direction, momentum, touchdown, flight = errors
         scaled = [direction / math.radians(0.1), momentum / 0.004, *(touchdown / 0.01)]
         return np.concatenate([scaled, hinges, flight])
@@ -259,9 +263,25 @@ class _Problem:
     def n_touchdown(self) -> int:
         return 0 if self.touchdown_momentum is None else 1
 
+    def touchdown_impulse(self, q: np.ndarray, v: np.ndarray, momentum: float) -> np.ndarray:
+        """Impulse (Lambda_x, Lambda_z) [N s] of the touchdown the lift-off (q, v) leads to.
+
+        The pre-impact state is the planned landing: posture theta_td, elbow rate theta2dot_td,
+        theta1dot from L = ``momentum`` (eq. (7)), CoM velocity of the ballistic flight at t_f.
+        """
+        t_f = self.planner.landing_time(q, v)
+        landing = self.robot.com_velocity(q, v) + np.array([0.0, -self.robot.g * t_f])
+        q_td = np.array([0.0, 0.0, *self.planner.theta_td])
+        k1, k2 = self.planner.maps.K(self.planner.theta_td[1])
+        rate2 = self.planner.theta2_rate_td
+        rates = np.array([(momentum - k2 * rate2) / k1, rate2])
+        v_td = np.concatenate([landing - self.robot.com_jacobian(q_td)[:, 2:] @ rates, rates])
+        return touchdown_impact(self.robot, q_td, v_td).impulse
+
     def liftoff_errors(self, y: np.ndarray) -> tuple[float, float, np.ndarray, np.ndarray]:
         """(direction error [rad], (L - L_d) / L_d, touchdown momentum error [kg m^2/s],
-        hinges of the nominal flight path: torque, elbow/tip and foot clearance)."""
+        hinges of the nominal flight path: torque, elbow/tip and foot clearance, and of the
+        touchdown impulse's friction cone)."""
         q = np.array([0.0, 0.0, y[0], y[1]])
         v = np.array([0.0, 0.0, y[2], y[3]])
         velocity = self.robot.com_velocity(q, v)
@@ -270,11 +290,15 @@ class _Problem:
         try:
             desired = exact_momentum(self.robot, q, v, self.planner.theta_td, self.planner)
             peak, body, foot = self.planner.nominal_margins(q, v)
+            impulse = (
+                self.touchdown_impulse(q, v, desired) if self.impulse_bound < math.inf else (0, 1)
+            )
             flight = np.array(
                 [
                     max(peak - 0.9 * self.planner.torque_bound, 0.0) / 5.0,
                     max(self.clearance - body, 0.0) / 0.005,
                     max(-foot, 0.0) / 0.001,  # the foot leaves the ground at 0
+                    max(abs(impulse[0]) - self.impulse_bound * impulse[1], 0.0) / 0.01,
                 ]
             )
             if self.touchdown_momentum is not None:
@@ -284,7 +308,7 @@ class _Problem:
                 moment = self.robot.total_mass * (offset[0] * landing[1] - offset[1] * landing[0])
                 touchdown = np.array([desired + moment - self.touchdown_momentum])
         except NoTouchdownError:  # no touchdown in theta_td: flat, large
-            return direction, 3.0, touchdown + 3.0, np.full(3, 3.0)
+            return direction, 3.0, touchdown + 3.0, np.full(4, 3.0)
         momentum = (self.robot.angular_momentum(q, v) - desired) / desired
         return direction, momentum, touchdown, flight
 
@@ -307,6 +331,7 @@ def plan_phase_b_forward(
     goal: float = 1e-6,
     rtol: float = 1e-8,
     touchdown_momentum: float | None = None,
+    impulse_mu: float | None = None,
 ) -> ForwardPhaseBPlan:
     """Plan phase B and the lift-off stance from x_eq (module docstring).
 
@@ -332,6 +357,8 @@ def plan_phase_b_forward(
             the lift-off leads to (L_d plus the ballistic CoM's moment at the landing time in
             theta_td; the impact conserves it) must equal it [kg m^2/s]: phase A can only
             vault from some touchdowns, so the gait asks for the one it was planned for.
+        impulse_mu: if given, the predicted touchdown impulse must lie in the cone
+            (1 - margin) impulse_mu (a touchdown without slip at that friction) [-].
 
     Raises:
         PlanningError: bad settings, or no start converged (the message gives the best cost).
@@ -358,6 +385,7 @@ def plan_phase_b_forward(
         min_duration,
         rtol,
         None if touchdown_momentum is None else float(touchdown_momentum),
+        impulse_mu,
     )
     limit = robot.torque_limit
     lower = np.array([0.05] + [-limit] * (terms - 1))
