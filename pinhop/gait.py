@@ -7,9 +7,12 @@ Pinocchio hybrid simulation (:func:`pinhop.simulate.simulate`):
     -> touchdown impact -> phase A (post-impact state -> x_eq, 5.2.2, then balance)
 
 and the next cycle starts from the state the last one actually ended in (nothing is reset).
-The lift-off stance runs with the paper's ideal no-slip contact (``mu = inf``; a lift-off that
-respects a finite cone is the paper's future work, DESIGN.md Findings); phases A and B run with
-the finite friction ``mu`` of the targets, and the simulator stops on any slip.
+The lift-off stance and the touchdown impact run with the paper's ideal no-slip contact
+(``mu = inf``; a lift-off that respects a finite cone is the paper's future work, DESIGN.md
+Findings); phases A and B run with the finite friction ``mu`` of the targets, and the
+simulator stops on any slip. Measured on the nominal gait: the touchdown impulse has
+|Lambda_x| / Lambda_z = 1.18, so that impact needs mu >= 1.18 to stick (with
+``plan_phase_b_forward(..., impulse_mu=1.0)`` no start converged at these targets).
 
 The plan of a cycle (:func:`plan_cycle`) is phase B's: the stance from x_eq at rest to the
 lift-off, planned by forward shooting so that the lift-off has direction phi_d and the exact

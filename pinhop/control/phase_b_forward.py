@@ -26,8 +26,8 @@ t_pl >= ``min_duration``; after the lift-off, the flight planner's nominal path 
 torque bound and off the ground, and optionally the impulse of the touchdown it leads to
 (predicted from the ballistic landing) inside a cone ``impulse_mu``. x_pl is the predicted
 state at t_pl: the last ``tail`` seconds are the lift-off stance, which runs with the paper's
-ideal no-slip contact (at lam_z = 0 the CoM still accelerates sideways, so no finite cone holds there).
-Seeds are drawn from a seeded generator and tried in turn until one converges.
+ideal no-slip contact (at lam_z = 0 the CoM still accelerates sideways, so no finite cone
+holds there). Seeds are drawn from a seeded generator and tried in turn until one converges.
 
 Closed loop (:class:`ForwardPhaseBController`): the planned torque plus a finite-horizon
 time-varying LQR on the linearised pinned-foot stance dynamics along the plan, passed through
