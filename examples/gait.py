@@ -1,8 +1,9 @@
 """Continuous hopping gait of the acrobot (paper section 5.3, Fig. 10).
 
-Plans one cycle (lift-off d_C, x_lo, t_f, L_d; phase B's a, s(t), T_b, x_pl; theta_eq), then
-simulates ``--cycles`` cycles B -> lift-off -> flight -> touchdown -> A in the real Pinocchio
-hybrid simulation, each from the state the last one ended in, and writes to ``--out``
+Plans one cycle (phase B: the stance from x_eq at rest to a lift-off with direction phi_d and
+the exact L_d of the flight, by forward shooting; x_pl; theta_eq), or loads it from the plan
+cache, then simulates ``--cycles`` cycles B -> lift-off -> flight -> touchdown -> A in the
+real Pinocchio hybrid simulation, each from the state the last one ended in, and writes to ``--out``
 (default ``out/``): ``gait.html`` (meshcat animation), Figs. 3-10 as PNG, ``summary.json``
 (per-cycle metrics) and ``trajectory.npz``. With ``--viewer`` it also plays the gait in
 meshcat's web viewer (the URL is printed).
@@ -13,7 +14,6 @@ Usage: python examples/gait.py --cycles 3 --out out/ [--viewer]
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
 from pinhop import load_acrobot
@@ -31,7 +31,7 @@ def main(argv: list[str] | None = None) -> dict:
     args = parser.parse_args(argv)
 
     robot = load_acrobot()
-    targets = GaitTargets(phi_d=math.radians(60.0), theta_td=(math.radians(120), math.radians(30)))
+    targets = GaitTargets()  # phi_d 55 deg, theta_td (93, -10) deg, landing rate -2 rad/s
     plan = plan_cycle(robot, targets, cache_dir=default_cache_dir(), progress=print)
     result = run_gait(robot, plan, args.cycles, progress=print)
     for path in write_gait_outputs(robot, result, args.out):

@@ -248,9 +248,14 @@ class GaitController:
         self.schedule: list[tuple[float, str, Any]] = []
         self.log: list[tuple[float, str]] = []
 
-    def start_phase_b(self, t: float) -> None:
-        """Phase B from x_eq at time t, then the lift-off stance (the same planned stance)."""
-        phase_b = ForwardPhaseBController(self.robot, self.plan.phase_b, t_start=t)
+    def start_phase_b(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Phase B from (q, v) near x_eq at time t, then the lift-off stance (the same planned
+        stance, re-planned from (q, v) if it is off the plan's start)."""
+        targets = self.plan.targets
+        phase_b = ForwardPhaseBController(
+            self.robot, self.plan.phase_b, t_start=t, phi_d=targets.phi_d, planner=self.planner
+        )
+        phase_b.start(q, v)
         self.flight = FlightController(self.robot, self.plan.targets.theta_td, self.planner)
         self.schedule = [(t, "phase_b", phase_b), (phase_b.t_pl, "liftoff", phase_b)]
         self.log += [(t, "phase_b"), (phase_b.t_pl, "liftoff")]
@@ -482,7 +487,7 @@ def run_gait(
     options = {"mu": controller.friction, "rtol": rtol, "atol": atol, "progress": say}
     for k in range(cycles):
         say(f"cycle {k + 1}/{cycles}: phase B from t = {t:.3f} s")
-        controller.start_phase_b(t)
+        controller.start_phase_b(t, q, v)
         horizon = t + plan.phase_b.t_lo + 3.0
         hop = simulate(
             robot, controller, q, v, horizon, "stance", t0=t, stop_after=("touchdown",), **options

@@ -18,7 +18,7 @@ import pytest
 from conftest import GAIT_CYCLES
 
 from pinhop import AcrobotParams, load_acrobot
-from pinhop.errors import PlanningError
+from pinhop.errors import PinhopError, PlanningError
 from pinhop.gait import GaitTargets, _cache_key, plan_cycle, sub_phase_labels
 from pinhop.simulate import simulate
 
@@ -93,3 +93,36 @@ def test_plan_cache_is_reused(gait_robot, gait_plan, gait_cache):
     cached = plan_cycle(gait_robot, GaitTargets(), cache_dir=gait_cache, progress=lines.append)
     assert lines == [line for line in lines if "cached" in line] and len(lines) == 1
     np.testing.assert_array_equal(cached.phase_b.coefficients, gait_plan.phase_b.coefficients)
+
+
+def test_phase_a_from_disturbed_gait_touchdowns(gait_robot, gait_result):
+    """Issue 5: 20 seeded post-impact states around the gait's own touchdown (angles +-2 deg,
+    rates +-0.2 rad/s): phase A reaches x_eq (1 mm, 1e-2 rad/s, 0.5 deg) within T_a and holds
+    it 1 s more in at least 18, never below lam_min or outside the cone (mu = 1)."""
+    from test_touchdown import T_A, _run_phase_a
+
+    touchdown = gait_result.trajectory.events_of("touchdown")[0]
+    q_td = touchdown.q.copy()
+    q_td[1] = 0.0
+    theta2_eq = gait_result.plan.targets.theta2_eq
+    rng = np.random.default_rng(2026)
+    results = []
+    for _ in range(20):
+        q, v = q_td.copy(), touchdown.info["v_plus"].copy()
+        q[2:] += np.radians(rng.uniform(-2.0, 2.0, size=2))
+        v[2:] += rng.uniform(-0.2, 0.2, size=2)
+        try:
+            _, _, s = _run_phase_a(gait_robot, q, v, theta2_eq)
+        except PinhopError as exc:  # no admissible vault from this touchdown
+            s = {"settle": math.inf, "events": [str(exc)[:40]], "normal_margin": 0.0}
+            s["friction_ratio"] = 0.0
+        results.append(s)
+    reached = sum(1 for s in results if s["settle"] <= T_A and not s["events"])
+    print(
+        f"\ngait touchdown disturbed: {reached}/20 reached x_eq within T_a and held it; "
+        f"lam_z - lam_min >= {min(s['normal_margin'] for s in results):.3f} N, max |lam_x|/lam_z"
+        f" = {max(s['friction_ratio'] for s in results):.4f}"
+    )
+    assert reached >= 18
+    assert min(s["normal_margin"] for s in results) >= -1e-7
+    assert max(s["friction_ratio"] for s in results) <= 1.0

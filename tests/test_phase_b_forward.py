@@ -30,7 +30,9 @@ def _hop(robot, plan, targets, q0, v0):
     """Phase B + lift-off stance + flight from (q0, v0) at t = 0, to the touchdown."""
     planner = targets.flight_planner(robot)
     flight = FlightController(robot, targets.theta_td, planner)
-    controller = ForwardPhaseBController(robot, plan, 0.0, then=flight)
+    controller = ForwardPhaseBController(
+        robot, plan, 0.0, then=flight, phi_d=targets.phi_d, planner=planner
+    )
 
     def mu(t: float) -> float:
         return targets.mu if t < controller.t_pl else math.inf
@@ -86,11 +88,12 @@ def test_closed_loop_from_x_eq_lifts_off_and_lands(gait_robot, gait_plan):
     assert touchdown.info["impulse"][1] > 0.0
 
 
-def test_closed_loop_corrects_a_perturbed_start(gait_robot, gait_plan):
+def test_closed_loop_replans_from_a_perturbed_start(gait_robot, gait_plan):
     robot, plan, targets = gait_robot, gait_plan.phase_b, gait_plan.targets
     q0 = plan.q_eq + np.radians([0.0, 0.0, 0.2, -0.3])
     v0 = np.array([0.0, 0.0, 0.01, -0.02])
-    traj, _, planner = _hop(robot, plan, targets, q0, v0)
+    traj, controller, planner = _hop(robot, plan, targets, q0, v0)
+    assert controller.replanned and controller.replan_error is None
     direction, momentum, posture, _, _ = _liftoff_errors(robot, traj, targets, planner)
     assert abs(direction) < PERTURBED_DIRECTION_TOL
     assert abs(momentum) < PERTURBED_MOMENTUM_TOL

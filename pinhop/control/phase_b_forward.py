@@ -57,7 +57,12 @@ from pinhop.errors import ControllerError, PlanningError
 from pinhop.model import Acrobot
 from pinhop.qp import StanceQP, stance_affine
 
-__all__ = ["ForwardPhaseBController", "ForwardPhaseBPlan", "plan_phase_b_forward"]
+__all__ = [
+    "ForwardPhaseBController",
+    "ForwardPhaseBPlan",
+    "plan_phase_b_forward",
+    "replan_phase_b_forward",
+]
 
 _NO_LIFTOFF = 30.0  # residual of a prediction without a lift-off
 _SAMPLES = 80  # penalty samples along a predicted stance
@@ -182,12 +187,15 @@ class _Problem:
         rtol: float,
         touchdown_momentum: float | None,
         impulse_mu: float | None,
+        start: np.ndarray | None = None,
     ) -> None:
         self.robot, self.phi_d, self.planner = robot, phi_d, planner
         self.impulse_bound = math.inf if impulse_mu is None else (1.0 - margin) * impulse_mu
         self.touchdown_momentum = touchdown_momentum
         self.stance = _PinnedStance(robot)
-        self.y0 = np.array([theta_eq[0], theta_eq[1], 0.0, 0.0])
+        self.theta_eq = np.asarray(theta_eq, dtype=float)
+        rest = np.array([theta_eq[0], theta_eq[1], 0.0, 0.0])
+        self.y0 = rest if start is None else np.asarray(start, dtype=float)
         q_eq = np.array([0.0, 0.0, *theta_eq])
         self.p0 = float(pin.computeGeneralizedGravity(robot.model, robot.data, q_eq)[3])
         self.lambda_min, self.mu = float(lambda_min), float(mu)
@@ -411,6 +419,60 @@ def plan_phase_b_forward(
     return _verified(problem, best[1], started)
 
 
+def replan_phase_b_forward(
+    robot: Acrobot,
+    plan: ForwardPhaseBPlan,
+    q: np.ndarray,
+    v: np.ndarray,
+    phi_d: float,
+    planner: FlightPlanner,
+    max_nfev: int = 40,
+    goal: float = 1e-6,
+) -> ForwardPhaseBPlan:
+    """Re-plan phase B from the actual start (q, v) near x_eq, warm started from ``plan``.
+
+    Same problem as :func:`plan_phase_b_forward` (default margins, no touchdown targets) from
+    the state (theta, thetadot) of (q, v) instead of rest at x_eq; p_0 stays the plan's.
+
+    Raises:
+        PlanningError: the least squares did not reach ``goal`` (the message gives the cost).
+    """
+    started = time.perf_counter()
+    start = np.array([q[2], q[3], v[2], v[3]], dtype=float)
+    if not np.all(np.isfinite(start)):
+        raise PlanningError(f"phase B re-plan from a non-finite state q={q}, v={v}")
+    problem = _Problem(
+        robot,
+        plan.theta_eq,
+        phi_d,
+        planner,
+        plan.lambda_min,
+        plan.mu,
+        0.1,
+        0.02,
+        0.1,
+        0.1,
+        1e-8,
+        None,
+        None,
+        start=start,
+    )
+    limit = robot.torque_limit
+    lower = np.array([0.05] + [-limit] * (plan.coefficients.size - 1))
+    upper = np.array([2.0] + [limit] * (plan.coefficients.size - 1))
+    x0 = np.clip(np.concatenate([[plan.duration], plan.coefficients[1:]]), lower, upper)
+    result = least_squares(
+        problem.residuals, x0, diff_step=1e-4, max_nfev=max_nfev, bounds=(lower, upper)
+    )
+    cost = float(result.fun @ result.fun)
+    if cost >= goal:
+        raise PlanningError(
+            f"phase B re-plan from theta = {np.degrees(start[:2])} deg, thetadot = {start[2:]} "
+            f"rad/s did not converge: cost {cost:.3e} >= {goal:g}"
+        )
+    return _verified(problem, result, started)
+
+
 def _verified(problem: _Problem, result, started: float) -> ForwardPhaseBPlan:
     """Re-integrate the converged torque at 1e-10 and measure the plan's margins."""
     x = result.x
@@ -428,7 +490,7 @@ def _verified(problem: _Problem, result, started: float) -> ForwardPhaseBPlan:
     phase_b = times <= t_pl
     direction, momentum, touchdown, _ = problem.liftoff_errors(sol.y_events[0][0])
     return ForwardPhaseBPlan(
-        theta_eq=problem.y0[:2].copy(),
+        theta_eq=problem.theta_eq.copy(),
         duration=float(x[0]),
         coefficients=problem.coefficients(x),
         t_pl=t_pl,
@@ -487,6 +549,11 @@ class ForwardPhaseBController:
 
     tau = tau_plan(t) - K(t) (x - x_plan(t)), through the stance QP up to t_pl (phase B), then
     clipped to the torque limit in the lift-off stance. In flight it hands over to ``then``.
+    With a ``planner``, a first stance state farther than ``replan_threshold`` from the plan's
+    start re-plans the stance from it (:func:`replan_phase_b_forward`, a few seconds): the
+    short hop's flight can correct only about a tenth of a degree of touchdown posture, more
+    than the LQR leaves from a start 0.01 deg off. A failed re-plan keeps the plan
+    (``replan_error``).
 
     Args:
         robot: the controller's model.
@@ -497,6 +564,9 @@ class ForwardPhaseBController:
         step: grid of the LQR gains [s].
         weights: state weights of the LQR (theta [1/rad^2], thetadot [s^2/rad^2]).
         torque_weight: torque weight of the LQR [1/(N m)^2].
+        phi_d: lift-off direction of the re-plan [rad] (with ``planner``).
+        planner: the flight planner of the re-plan; None: never re-plan.
+        replan_threshold: largest |x - x_plan(0)| tracked without a re-plan [rad, rad/s].
     """
 
     def __init__(
@@ -509,14 +579,36 @@ class ForwardPhaseBController:
         step: float = 2e-3,
         weights: tuple[float, float, float, float] = (1e4, 1e4, 1e2, 1e2),
         torque_weight: float = 1e-2,
+        phi_d: float | None = None,
+        planner: FlightPlanner | None = None,
+        replan_threshold: float = 1e-4,
     ) -> None:
-        self.robot, self.plan, self.t_start, self.then = robot, plan, float(t_start), then
+        self.robot, self.t_start, self.then = robot, float(t_start), then
         self.step = step
-        self.gains = _lqr_gains(
-            _PinnedStance(robot), plan, step, np.asarray(weights, float), torque_weight
-        )
+        self._lqr = (np.asarray(weights, float), torque_weight)
+        self.phi_d, self.planner, self.replan_threshold = phi_d, planner, replan_threshold
+        self.replan_error: str | None = None
+        self.replanned = False
+        self._started = False
+        self._use(plan)
         self.qp = StanceQP(robot, lambda_min=plan.lambda_min, mu=friction_margin * plan.mu)
         self.active_log: list[tuple[float, tuple[str, ...]]] = []
+
+    def _use(self, plan: ForwardPhaseBPlan) -> None:
+        self.plan = plan
+        self.gains = _lqr_gains(_PinnedStance(self.robot), plan, self.step, *self._lqr)
+
+    def start(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Re-plan from the first stance state if it is off the plan's start."""
+        self._started = True
+        deviation = np.array([q[2], q[3], v[2], v[3]]) - self.plan.state(0.0)
+        if self.planner is None or np.abs(deviation).max() <= self.replan_threshold:
+            return
+        try:
+            self._use(replan_phase_b_forward(self.robot, self.plan, q, v, self.phi_d, self.planner))
+            self.replanned = True
+        except PlanningError as exc:
+            self.replan_error = str(exc)
 
     @property
     def t_pl(self) -> float:
@@ -536,6 +628,8 @@ class ForwardPhaseBController:
             if self.then is None:
                 raise ControllerError("phase B (forward) has no flight controller to hand over to")
             return self.then.torque(t, q, v, phase)
+        if not self._started:
+            self.start(q, v)
         tau = self.desired_torque(t, q, v)
         limit = self.robot.torque_limit
         if t >= self.t_pl:
