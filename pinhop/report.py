@@ -149,7 +149,7 @@ def write_gait_figures(robot: Acrobot, result: GaitResult, out: str | Path) -> l
     out = Path(out)
     next_b = 1 if len(result.cycles) > 1 else 0  # phase A of a cycle is followed by the next B
     figures = {
-        "fig03_flight_time.png": _fig3(result),
+        "fig03_planned_stance.png": _fig3(result),
         "fig04_liftoff_com.png": _fig4(robot, result),
         "fig05_momentum.png": _fig5(robot, result),
         "fig06_liftoff_frames.png": _frames(
