@@ -41,7 +41,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 import pinocchio as pin
@@ -55,7 +55,7 @@ from pinhop.control.flight_plan import FlightPlanner, NoTouchdownError, exact_mo
 from pinhop.control.touchdown import equilibrium_theta1
 from pinhop.errors import ControllerError, PlanningError
 from pinhop.model import Acrobot
-from pinhop.qp import StanceQP, stance_affine
+from pinhop.qp import StanceQP
 
 __all__ = [
     "ForwardPhaseBController",
@@ -70,12 +70,17 @@ _HORIZON = 2.5  # longest predicted stance [s]
 _THETA2_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 
 
+@lru_cache(maxsize=8)
+def _binomials(n: int) -> np.ndarray:
+    return np.array([comb(n - 1, i) for i in range(n)])
+
+
 def _bernstein(coefficients: np.ndarray, s: float) -> float:
     """sum_i p_i B_i(s) of degree n - 1, s clipped to [0, 1]."""
     s = min(max(s, 0.0), 1.0)
     n = coefficients.size
     k = np.arange(n)
-    basis = np.array([comb(n - 1, i) for i in k]) * s**k * (1.0 - s) ** (n - 1 - k)
+    basis = _binomials(n) * s**k * (1.0 - s) ** (n - 1 - k)
     return float(coefficients @ basis)
 
 
@@ -592,6 +597,7 @@ class ForwardPhaseBController:
         self._started = False
         self._use(plan)
         self.qp = StanceQP(robot, lambda_min=plan.lambda_min, mu=friction_margin * plan.mu)
+        self.kernel = PinnedStance(robot)
         self.active_log: list[tuple[float, tuple[str, ...]]] = []
 
     def _use(self, plan: ForwardPhaseBPlan) -> None:
@@ -634,8 +640,8 @@ class ForwardPhaseBController:
         limit = self.robot.torque_limit
         if t >= self.t_pl:
             return min(max(tau, -limit), limit)
-        affine = stance_affine(self.robot, q, v)
-        desired = float(affine.a0[3] + affine.a1[3] * tau)
+        _, a0_2, _, b_2, *_ = self.kernel.affine(q, v)
+        desired = a0_2 + b_2 * tau
         solution = self.qp.solve(q, v, _THETA2_ROW, 0.0, desired)
         if solution.active:
             self.active_log.append((t, solution.active))
