@@ -228,9 +228,11 @@ PhaseAFactory = Callable[[Acrobot, CyclePlan, float, np.ndarray, np.ndarray], An
 class GaitController:
     """The controllers of one cycle in turn, behind the simulator's controller interface.
 
-    Stance sub-phases are switched on time (phase B lasts T_b, phase A lasts T_a + t_hold);
-    flight and the touchdown are physical events (``on_event``). :meth:`friction` gives the
-    contact model of each stance sub-phase: ideal during the lift-off stance, ``mu`` otherwise.
+    Stance sub-phases are switched on time (phase B ends at x_pl, t_pl of the phase-B plan, and
+    the lift-off stance follows; phase A lasts T_a + t_hold); the lift-off, flight and the
+    touchdown are physical events (``on_event``). :meth:`friction` gives the contact model of
+    each stance sub-phase: ideal during the lift-off stance (and so at the touchdown impact,
+    which comes before phase A starts), ``mu`` otherwise.
 
     Args:
         robot: the controllers' model.

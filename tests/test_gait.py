@@ -22,6 +22,12 @@ from pinhop.errors import PinhopError, PlanningError
 from pinhop.gait import GaitTargets, _cache_key, plan_cycle, sub_phase_labels
 from pinhop.simulate import simulate
 
+DISTURBED_SHORTFALL = (
+    "measured 14/20: the gait's touchdown carries little momentum about the foot "
+    "(L_O = -0.14 kg m^2/s) and 6 of the disturbed ones leave no admissible vault "
+    "(overshoot past the top or lam_z < 0 for the bump); phase A needs another strategy"
+)
+
 
 def test_targets_reject_bad_values():
     with pytest.raises(PlanningError, match=r"phi_d=190\.00 deg"):
@@ -95,12 +101,7 @@ def test_plan_cache_is_reused(gait_robot, gait_plan, gait_cache):
     np.testing.assert_array_equal(cached.phase_b.coefficients, gait_plan.phase_b.coefficients)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured 14/20: the gait's touchdown carries little momentum about the foot "
-    "(L_O = -0.14 kg m^2/s) and 6 of the disturbed ones leave no admissible vault "
-    "(overshoot past the top or lam_z < 0 for the bump); phase A needs another strategy",
-)
+@pytest.mark.xfail(strict=True, reason=DISTURBED_SHORTFALL)
 def test_phase_a_from_disturbed_gait_touchdowns(gait_robot, gait_result):
     """Issue 5: 20 seeded post-impact states around the gait's own touchdown (angles +-2 deg,
     rates +-0.2 rad/s): phase A reaches x_eq (1 mm, 1e-2 rad/s, 0.5 deg) within T_a and holds
