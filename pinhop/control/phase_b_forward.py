@@ -340,7 +340,7 @@ def plan_phase_b_forward(
     min_duration: float = 0.1,
     starts: int = 12,
     seed: int = 3,
-    max_nfev: int = 120,
+    max_nfev: int = 60,
     goal: float = 1e-6,
     rtol: float = 1e-8,
     touchdown_momentum: float | None = None,
