@@ -22,7 +22,7 @@ def gait_cache(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def gait_plan(gait_robot, gait_cache):
-    """The nominal cycle plan (cold: about a minute and a half on one core)."""
+    """The nominal cycle plan (cold: about 15 s on one core)."""
     return plan_cycle(gait_robot, GaitTargets(), cache_dir=gait_cache)
 
 
