@@ -64,6 +64,11 @@ def test_plan_meets_the_liftoff_conditions_inside_every_bound(gait_robot, gait_p
     # the stance starts at rest at x_eq (CoM above the foot) with the balance torque
     assert np.allclose(plan.states[0, 2:], 0.0) and abs(gait_robot.com(plan.q_eq)[0]) < 1e-12
     assert plan.torque(0.0) == pytest.approx(float(plan.coefficients[0]))
+    # x_pl: on the ground, CoM velocity not yet at lift-off (lam_z > lam_min there)
+    q_pl, v_pl = plan.x_pl()
+    assert np.allclose([*q_pl[2:], *v_pl[2:]], plan.state(plan.t_pl)) and q_pl[1] == 0.0
+    k = int(np.searchsorted(plan.times, plan.t_pl))
+    assert plan.forces[k, 1] > plan.lambda_min
 
 
 def test_closed_loop_from_x_eq_lifts_off_and_lands(gait_robot, gait_plan):
