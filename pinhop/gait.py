@@ -140,10 +140,14 @@ class CyclePlan:
         return self.phase_b.q_eq.copy(), np.zeros(4)
 
 
+_CACHE_FORMAT = 2  # bump when CyclePlan's pickled content changes
+
+
 def _cache_key(robot: Acrobot, targets: GaitTargets) -> str:
     from pinhop import __version__
 
-    text = json.dumps({"targets": asdict(targets), "version": __version__}, sort_keys=True)
+    key = {"targets": asdict(targets), "version": __version__, "format": _CACHE_FORMAT}
+    text = json.dumps(key, sort_keys=True)
     return hashlib.sha256((text + robot.urdf_xml).encode()).hexdigest()[:24]
 
 

@@ -60,6 +60,7 @@ from pinhop.qp import StanceQP
 __all__ = [
     "ForwardPhaseBController",
     "ForwardPhaseBPlan",
+    "PhaseBSettings",
     "plan_phase_b_forward",
     "replan_phase_b_forward",
 ]
@@ -102,6 +103,33 @@ class _PinnedStance:
 
 
 @dataclass(frozen=True)
+class PhaseBSettings:
+    """The bounds and targets of the shooting problem (see :func:`plan_phase_b_forward`).
+
+    Attributes:
+        lambda_min: lam_z bound of phase B [N].
+        mu: friction coefficient of phase B [-].
+        margin: share kept off lam_min, the cone and the torque limit [-].
+        clearance: elbow and tip height kept above the ground [m].
+        tail: duration of the lift-off stance after x_pl [s].
+        min_duration: shortest phase B [s].
+        rtol: integration tolerance of the search [-].
+        touchdown_momentum: momentum about the foot the touchdown must bring, or None.
+        impulse_mu: friction cone the touchdown impulse must lie in, or None.
+    """
+
+    lambda_min: float
+    mu: float = 1.0
+    margin: float = 0.1
+    clearance: float = 0.02
+    tail: float = 0.1
+    min_duration: float = 0.1
+    rtol: float = 1e-8
+    touchdown_momentum: float | None = None
+    impulse_mu: float | None = None
+
+
+@dataclass(frozen=True)
 class ForwardPhaseBPlan:
     """The planned stance from x_eq to the lift-off.
 
@@ -122,8 +150,7 @@ class ForwardPhaseBPlan:
         lambda_margin: smallest lam_z - lam_min in phase B [N].
         friction_ratio: largest |lam_x| / lam_z in phase B [-].
         peak_torque: largest |tau| of the stance [N m].
-        lambda_min: lam_z bound [N].
-        mu: friction coefficient of phase B [-].
+        settings: the problem's bounds and targets (a re-plan uses the same).
         iterations: least-squares iterations of the converged start.
         evaluations: predicted stances in total.
         planning_time: wall-clock time [s].
@@ -144,11 +171,20 @@ class ForwardPhaseBPlan:
     lambda_margin: float
     friction_ratio: float
     peak_torque: float
-    lambda_min: float
-    mu: float
+    settings: PhaseBSettings
     iterations: int
     evaluations: int
     planning_time: float
+
+    @property
+    def lambda_min(self) -> float:
+        """lam_z bound of phase B [N]."""
+        return self.settings.lambda_min
+
+    @property
+    def mu(self) -> float:
+        """Friction coefficient of phase B [-]."""
+        return self.settings.mu
 
     @property
     def q_eq(self) -> np.ndarray:
@@ -183,41 +219,32 @@ class _Problem:
         theta_eq: np.ndarray,
         phi_d: float,
         planner: FlightPlanner,
-        lambda_min: float,
-        mu: float,
-        margin: float,
-        clearance: float,
-        tail: float,
-        min_duration: float,
-        rtol: float,
-        touchdown_momentum: float | None,
-        impulse_mu: float | None,
+        settings: PhaseBSettings,
         start: np.ndarray | None = None,
     ) -> None:
-        self.robot, self.phi_d, self.planner = robot, phi_d, planner
+        self.robot, self.phi_d, self.planner, self.settings = robot, phi_d, planner, settings
+        margin = settings.margin
+        impulse_mu = settings.impulse_mu
         self.impulse_bound = math.inf if impulse_mu is None else (1.0 - margin) * impulse_mu
-        self.touchdown_momentum = touchdown_momentum
+        self.touchdown_momentum = settings.touchdown_momentum
         self.stance = _PinnedStance(robot)
         self.theta_eq = np.asarray(theta_eq, dtype=float)
         rest = np.array([theta_eq[0], theta_eq[1], 0.0, 0.0])
         self.y0 = rest if start is None else np.asarray(start, dtype=float)
         q_eq = np.array([0.0, 0.0, *theta_eq])
         self.p0 = float(pin.computeGeneralizedGravity(robot.model, robot.data, q_eq)[3])
-        self.lambda_min, self.mu = float(lambda_min), float(mu)
-        self.lambda_bound, self.mu_bound = (1.0 + margin) * lambda_min, (1.0 - margin) * mu
+        self.lambda_min = settings.lambda_min
+        self.lambda_bound = (1.0 + margin) * settings.lambda_min
+        self.mu_bound = (1.0 - margin) * settings.mu
         self.torque_bound = (1.0 - margin) * robot.torque_limit
-        self.clearance, self.tail, self.min_duration, self.rtol = (
-            clearance,
-            tail,
-            min_duration,
-            rtol,
-        )
+        self.clearance, self.tail = settings.clearance, settings.tail
+        self.min_duration, self.rtol = settings.min_duration, settings.rtol
         self.evaluations = 0
 
     def coefficients(self, x: np.ndarray) -> np.ndarray:
         return np.concatenate([[self.p0], x[1:]])
 
-    def predict(self, x: np.ndarray, rtol: float | None = None, dense: bool = False):
+    def predict(self, x: np.ndarray, rtol: float | None = None):
         """Integrate the stance under the torque of x until lam_z = 0 or a link meets the ground."""
         self.evaluations += 1
         duration, p = float(x[0]), self.coefficients(x)
@@ -385,13 +412,9 @@ def plan_phase_b_forward(
     if not (math.isfinite(lambda_min) and lambda_min >= 0.0):
         raise PlanningError(f"{lambda_min=}, expected a finite bound >= 0 [N]")
     theta_eq = np.array([equilibrium_theta1(robot, theta2_eq), float(theta2_eq)])
-    problem = _Problem(
-        robot,
-        theta_eq,
-        phi_d,
-        planner,
-        lambda_min,
-        mu,
+    settings = PhaseBSettings(
+        float(lambda_min),
+        float(mu),
         margin,
         clearance,
         tail,
@@ -400,9 +423,8 @@ def plan_phase_b_forward(
         None if touchdown_momentum is None else float(touchdown_momentum),
         impulse_mu,
     )
-    limit = robot.torque_limit
-    lower = np.array([0.05] + [-limit] * (terms - 1))
-    upper = np.array([2.0] + [limit] * (terms - 1))
+    problem = _Problem(robot, theta_eq, phi_d, planner, settings)
+    lower, upper = _bounds(robot, terms)
     rng = np.random.default_rng(seed)
     best = None
     for _ in range(starts):
@@ -424,6 +446,12 @@ def plan_phase_b_forward(
     return _verified(problem, best[1], started)
 
 
+def _bounds(robot: Acrobot, terms: int) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of the variables (T [s], p_1 .. p_{n-1} [N m])."""
+    limit = robot.torque_limit
+    return np.array([0.05] + [-limit] * (terms - 1)), np.array([2.0] + [limit] * (terms - 1))
+
+
 def replan_phase_b_forward(
     robot: Acrobot,
     plan: ForwardPhaseBPlan,
@@ -436,8 +464,8 @@ def replan_phase_b_forward(
 ) -> ForwardPhaseBPlan:
     """Re-plan phase B from the actual start (q, v) near x_eq, warm started from ``plan``.
 
-    Same problem as :func:`plan_phase_b_forward` (default margins, no touchdown targets) from
-    the state (theta, thetadot) of (q, v) instead of rest at x_eq; p_0 stays the plan's.
+    Same problem as :func:`plan_phase_b_forward` (the plan's settings) from the state
+    (theta, thetadot) of (q, v) instead of rest at x_eq; p_0 stays the plan's.
 
     Raises:
         PlanningError: the least squares did not reach ``goal`` (the message gives the cost).
@@ -446,25 +474,8 @@ def replan_phase_b_forward(
     start = np.array([q[2], q[3], v[2], v[3]], dtype=float)
     if not np.all(np.isfinite(start)):
         raise PlanningError(f"phase B re-plan from a non-finite state q={q}, v={v}")
-    problem = _Problem(
-        robot,
-        plan.theta_eq,
-        phi_d,
-        planner,
-        plan.lambda_min,
-        plan.mu,
-        0.1,
-        0.02,
-        0.1,
-        0.1,
-        1e-8,
-        None,
-        None,
-        start=start,
-    )
-    limit = robot.torque_limit
-    lower = np.array([0.05] + [-limit] * (plan.coefficients.size - 1))
-    upper = np.array([2.0] + [limit] * (plan.coefficients.size - 1))
+    problem = _Problem(robot, plan.theta_eq, phi_d, planner, plan.settings, start=start)
+    lower, upper = _bounds(robot, plan.coefficients.size)
     x0 = np.clip(np.concatenate([[plan.duration], plan.coefficients[1:]]), lower, upper)
     result = least_squares(
         problem.residuals, x0, diff_step=1e-4, max_nfev=max_nfev, bounds=(lower, upper)
@@ -510,8 +521,7 @@ def _verified(problem: _Problem, result, started: float) -> ForwardPhaseBPlan:
         lambda_margin=float(forces[phase_b, 1].min() - problem.lambda_min),
         friction_ratio=float(np.max(np.abs(forces[phase_b, 0]) / forces[phase_b, 1])),
         peak_torque=float(max(abs(tau(t)) for t in times)),
-        lambda_min=problem.lambda_min,
-        mu=problem.mu,
+        settings=problem.settings,
         iterations=int(result.njev or 0),
         evaluations=problem.evaluations,
         planning_time=time.perf_counter() - started,
