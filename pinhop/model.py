@@ -58,6 +58,9 @@ class AcrobotParams:
         I1: inertia of link 1 about its CoM, about the plane normal [kg m^2].
         I2: inertia of link 2 about its CoM, about the plane normal [kg m^2].
         torque_limit: elbow torque limit |tau| <= torque_limit [N m].
+        velocity_limit: elbow speed limit |theta2dot| <= velocity_limit [rad/s] (the URDF's
+            ``velocity``; 20 rad/s, about 190 rpm at the joint, is what a geared hobby-grade
+            or small industrial servo of this torque class reaches).
     """
 
     m1: float = 1.0
@@ -69,6 +72,7 @@ class AcrobotParams:
     I1: float = 1.0 / 12.0
     I2: float = 1.0 / 12.0
     torque_limit: float = 80.0
+    velocity_limit: float = 20.0
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
@@ -122,7 +126,8 @@ class AcrobotParams:
     <child link="link2"/>
     <origin xyz="{self.l1!r} 0 0" rpy="0 0 0"/>
     <axis xyz="0 -1 0"/>
-    <limit lower="-100" upper="100" effort="{self.torque_limit!r}" velocity="100"/>
+    <limit lower="-100" upper="100" effort="{self.torque_limit!r}"
+      velocity="{self.velocity_limit!r}"/>
   </joint>{link("link2", self.m2, self.c2, self.I2, self.l2, "0.9 0.45 0.1 1")}
   <joint name="tip_joint" type="fixed">
     <parent link="link2"/>
@@ -182,6 +187,7 @@ class Acrobot:
         urdf_xml: the URDF text the robot was built from (cache keys hash it).
         total_mass: m1 + m2 [kg].
         torque_limit: elbow torque limit [N m].
+        velocity_limit: elbow speed limit [rad/s].
         g: gravity's magnitude in the model [m/s^2].
         weight: total_mass * g [N].
     """
@@ -213,6 +219,7 @@ class Acrobot:
         self.params = self._read_params(source)
         self.total_mass = self.params.m1 + self.params.m2
         self.torque_limit = self.params.torque_limit
+        self.velocity_limit = self.params.velocity_limit
         self.g = float(-self.model.gravity.linear[2])
         self.weight = self.total_mass * self.g
 
@@ -236,6 +243,7 @@ class Acrobot:
         values["l1"] = float(elbow_offset[0])
         values["l2"] = float(tip_offset[0])
         values["torque_limit"] = float(model.effortLimit[model.joints[elbow].idx_v])
+        values["velocity_limit"] = float(model.velocityLimit[model.joints[elbow].idx_v])
         try:
             return AcrobotParams(**values)
         except ModelError as exc:

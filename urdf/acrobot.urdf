@@ -7,7 +7,9 @@
   so a positive joint angle is counter-clockwise in the x-z plane.
   The planar floating base (x, z, theta1) is added by pinhop at load time.
   Default parameters: two identical uniform rods, 1 kg and 1 m each
-  (inertia about the CoM m*l^2/12), elbow torque limit 80 N*m (the stance swing of the nominal lift-off peaks near 60 N*m).
+  (inertia about the CoM m*l^2/12), elbow torque limit 80 N*m (the stance swing of the nominal lift-off peaks near 60 N*m),
+  elbow speed limit 20 rad/s (about 190 rpm: a geared servo of this torque class; the gait
+  planner keeps |theta2dot| within it).
 -->
 <robot name="acrobot">
   <link name="link1">
@@ -32,7 +34,7 @@
     <child link="link2"/>
     <origin xyz="1.0 0 0" rpy="0 0 0"/>
     <axis xyz="0 -1 0"/>
-    <limit lower="-100" upper="100" effort="80.0" velocity="100"/>
+    <limit lower="-100" upper="100" effort="80.0" velocity="20"/>
   </joint>
   <link name="link2">
     <inertial>
