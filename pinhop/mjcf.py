@@ -1,0 +1,200 @@
+"""The one MJCF writer: the acrobot of the URDF's parameters as a MuJoCo model.
+
+Every MuJoCo use in pinhop (the plant of :mod:`pinhop.mujoco_plant`, the tests, the speed
+benchmark) builds its model here, from the parameters that :class:`pinhop.model.Acrobot` read
+back from the URDF (``robot.params``), so the two simulators run the same robot.
+
+Structure and coordinates. MuJoCo's ``qpos`` is pinhop's q = (x, z, theta1, theta2) exactly and
+``qvel`` is v (DESIGN.md conventions):
+
+- body ``foot``: slide ``x`` along (1, 0, 0), then slide ``z`` along (0, 0, 1); its origin is the
+  foot point (the paper's O). It does not rotate and carries the foot sphere;
+- body ``link1`` in it: hinge ``theta1`` about (0, -1, 0) at the foot (counter-clockwise in the
+  x-z plane seen with z up), the link along its local +x axis;
+- body ``link2`` at (l1, 0, 0) of link 1: hinge ``theta2`` about (0, -1, 0), the link along +x;
+  sites ``foot``, ``elbow`` and ``tip`` mark the three points pinhop checks against the ground.
+
+The foot. pinhop's foot is a point; MuJoCo's is a sphere of radius r (1 cm by default) fixed to
+the non-rotating foot body with its centre at (0, 0, r): its lowest point is the foot point
+itself. On a flat ground the contact point is then exactly pinhop's foot point, at the same
+height, and since the sphere does not turn with link 1 it cannot roll, so the point foot's
+no-slip contact is the sphere's no-slip contact.
+
+Mass split. MuJoCo requires a positive mass on every moving body, so the foot body takes a small
+mass ``m_f = foot_mass_fraction * m1`` from link 1, at the foot point. Link 1 keeps its total
+mass, its first moment and its inertia about the foot: its own mass becomes m1 - m_f at
+c1' = m1 c1 / (m1 - m_f) with inertia I1' = I1 + m1 c1^2 - (m1 - m_f) c1'^2 about its new CoM.
+A point mass at the foot plus link 1 thus has the kinetic and potential energy of the URDF's
+link 1 (eq. (4) unchanged: the tests compare the mass matrix and the bias with Pinocchio's to
+1e-10). The foot body's rotational inertia is never excited (it only slides).
+
+Contact. One explicit contact pair, ground plane / foot sphere (every other geom has
+``contype = conaffinity = 0``): ``condim = 3`` (normal and two tangential directions) with the
+elliptic cone of MuJoCo's option ``cone="elliptic"`` at the world's mu. MuJoCo's contact is soft:
+``solref = (timeconst, dampratio)`` makes the penetration behave as a critically damped
+mass-spring of that time constant, ``solimp`` sets the impedance (how much of that reference
+the constraint enforces) as a function of the penetration. The defaults here are stiffer than
+MuJoCo's (0.02 s, 1) so the penetration under the robot's weight stays in the micrometres:
+solref (4 ms, 1) = 8 steps of 0.5 ms (MuJoCo asks for timeconst >= 2 timesteps), solimp
+(0.99, 0.999, 1 mm, 0.5, 2), and ``impratio = 10`` (friction rows 10 times stiffer than the
+normal one, the setting MuJoCo's documentation suggests against the creep of soft friction).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from pinhop.errors import ModelError
+from pinhop.model import Acrobot, AcrobotParams
+
+__all__ = [
+    "DEFAULT_FOOT_RADIUS",
+    "DEFAULT_IMPRATIO",
+    "DEFAULT_SOLIMP",
+    "DEFAULT_SOLREF",
+    "DEFAULT_TIMESTEP",
+    "INTEGRATORS",
+    "PINOCCHIO_GRAVITY",
+    "SITES",
+    "write_mjcf",
+]
+
+DEFAULT_TIMESTEP = 0.5e-3
+"""MuJoCo's time step of the plant [s]."""
+DEFAULT_FOOT_RADIUS = 0.01
+"""Radius of the foot sphere [m]."""
+DEFAULT_SOLREF = (0.004, 1.0)
+"""(timeconst [s], dampratio) of the foot contact."""
+DEFAULT_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
+"""(dmin, dmax, width [m], midpoint, power) of the foot contact's impedance."""
+DEFAULT_IMPRATIO = 10.0
+"""Ratio of the friction to the normal impedance of the elliptic cone."""
+INTEGRATORS = ("Euler", "implicit", "implicitfast", "RK4")
+"""MuJoCo integrators the writer accepts."""
+PINOCCHIO_GRAVITY = 9.81
+"""Gravity [m/s^2] for a model written from bare parameters (Pinocchio's default)."""
+SITES = ("foot", "elbow", "tip")
+"""Names of the MJCF sites at the robot's three points, in id order."""
+_FOOT_MASS_FRACTION = 1e-3
+_LINK_RADIUS = 0.02  # visual capsules [m]; they do not collide
+
+
+def _positive(name: str, value: object) -> float:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise ModelError(f"{name}={value!r}, expected a finite value > 0")
+    return float(value)
+
+
+def _numbers(name: str, values: Sequence[float], size: int) -> str:
+    if len(values) != size or not all(
+        isinstance(x, (int, float)) and math.isfinite(x) for x in values
+    ):
+        raise ModelError(f"{name}={values!r}, expected {size} finite numbers")
+    return " ".join(repr(float(x)) for x in values)
+
+
+def _split_link1(params: AcrobotParams, fraction: float) -> tuple[float, float, float, float]:
+    """(m_f, m1', c1', I1'): the foot body's mass and link 1 without it (module docstring)."""
+    m_f = fraction * params.m1
+    m1 = params.m1 - m_f
+    c1 = params.m1 * params.c1 / m1
+    inertia = params.I1 + params.m1 * params.c1**2 - m1 * c1**2
+    if inertia <= 0:
+        raise ModelError(
+            f"foot mass fraction {fraction} leaves link 1 with inertia {inertia:.3g} kg m^2 "
+            "about its CoM, expected > 0"
+        )
+    return m_f, m1, c1, inertia
+
+
+def write_mjcf(
+    robot_or_params: Acrobot | AcrobotParams,
+    mu: float,
+    timestep: float = DEFAULT_TIMESTEP,
+    integrator: str = "implicitfast",
+    foot_radius: float = DEFAULT_FOOT_RADIUS,
+    ground_height: float = 0.0,
+    solref: Sequence[float] = DEFAULT_SOLREF,
+    solimp: Sequence[float] = DEFAULT_SOLIMP,
+    impratio: float = DEFAULT_IMPRATIO,
+) -> str:
+    """The MJCF text of the acrobot on a flat ground (structure: module docstring).
+
+    Args:
+        robot_or_params: the robot (its parameters read from the URDF and its gravity) or bare
+            parameters (gravity :data:`PINOCCHIO_GRAVITY`).
+        mu: friction coefficient of the foot contact (finite: MuJoCo has no ideal contact).
+        timestep: MuJoCo's time step [s].
+        integrator: one of :data:`INTEGRATORS`.
+        foot_radius: radius of the foot sphere [m].
+        ground_height: height of the ground plane [m].
+        solref: (timeconst [s], dampratio) of the foot contact.
+        solimp: (dmin, dmax, width [m], midpoint, power) of the foot contact.
+        impratio: friction-to-normal impedance ratio of the elliptic cone.
+
+    Returns:
+        The MJCF XML, for ``mujoco.MjModel.from_xml_string``.
+
+    Raises:
+        ModelError: a parameter out of range, or an unknown integrator.
+    """
+    if isinstance(robot_or_params, Acrobot):
+        params, gravity = robot_or_params.params, robot_or_params.g
+    elif isinstance(robot_or_params, AcrobotParams):
+        params, gravity = robot_or_params, PINOCCHIO_GRAVITY
+    else:
+        kind = type(robot_or_params).__name__
+        raise ModelError(f"robot_or_params of type {kind}, expected Acrobot or AcrobotParams")
+    mu = _positive("mu", mu)
+    timestep = _positive("timestep", timestep)
+    radius = _positive("foot_radius", foot_radius)
+    impratio = _positive("impratio", impratio)
+    if integrator not in INTEGRATORS:
+        raise ModelError(f"integrator={integrator!r}, expected one of {INTEGRATORS}")
+    if not (isinstance(ground_height, (int, float)) and math.isfinite(ground_height)):
+        raise ModelError(f"ground_height={ground_height!r}, expected a finite height [m]")
+    ref = _numbers("solref", solref, 2)
+    imp = _numbers("solimp", solimp, 5)
+    m_f, m1, c1, inertia1 = _split_link1(params, _FOOT_MASS_FRACTION)
+    p = params
+    tiny = 1e-6  # inertia about the link axis [kg m^2]: no planar motion excites it (URDF ixx)
+    return f"""<mujoco model="pinhop_acrobot">
+  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
+  <option timestep="{timestep!r}" integrator="{integrator}" cone="elliptic"
+          impratio="{impratio!r}" gravity="0 0 {-gravity!r}"/>
+  <worldbody>
+    <geom name="ground" type="plane" size="0 0 1" pos="0 0 {float(ground_height)!r}"
+          contype="0" conaffinity="0" rgba="0.8 0.8 0.8 1"/>
+    <body name="foot">
+      <joint name="x" type="slide" axis="1 0 0"/>
+      <joint name="z" type="slide" axis="0 0 1"/>
+      <inertial pos="0 0 0" mass="{m_f!r}" diaginertia="{tiny} {tiny} {tiny}"/>
+      <geom name="foot" type="sphere" size="{radius!r}" pos="0 0 {radius!r}"
+            contype="0" conaffinity="0" rgba="0.1 0.1 0.1 1"/>
+      <site name="foot" pos="0 0 0"/>
+      <body name="link1">
+        <joint name="theta1" type="hinge" axis="0 -1 0"/>
+        <inertial pos="{c1!r} 0 0" mass="{m1!r}" diaginertia="{tiny} {inertia1!r} {inertia1!r}"/>
+        <geom type="capsule" fromto="0 0 0 {p.l1!r} 0 0" size="{_LINK_RADIUS}"
+              contype="0" conaffinity="0" rgba="0.15 0.35 0.8 1"/>
+        <body name="link2" pos="{p.l1!r} 0 0">
+          <joint name="theta2" type="hinge" axis="0 -1 0"/>
+          <inertial pos="{p.c2!r} 0 0" mass="{p.m2!r}" diaginertia="{tiny} {p.I2!r} {p.I2!r}"/>
+          <geom type="capsule" fromto="0 0 0 {p.l2!r} 0 0" size="{_LINK_RADIUS}"
+                contype="0" conaffinity="0" rgba="0.9 0.45 0.1 1"/>
+          <site name="elbow" pos="0 0 0"/>
+          <site name="tip" pos="{p.l2!r} 0 0"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <contact>
+    <pair name="foot_ground" geom1="ground" geom2="foot" condim="3"
+          friction="{mu!r} {mu!r} 0 0 0" solref="{ref}" solimp="{imp}"/>
+  </contact>
+  <actuator>
+    <motor name="elbow" joint="theta2" gear="1" ctrlrange="{-p.torque_limit!r} {p.torque_limit!r}"/>
+  </actuator>
+</mujoco>
+"""

@@ -1,0 +1,465 @@
+"""MuJoCo as the plant: a pinhop controller driving the robot of :func:`pinhop.mjcf.write_mjcf`.
+
+The second plant (the robustness issue: the plant is not the model) and the speed reference
+(the speed issue: MuJoCo's passive real-time factor).
+
+Closed loop (:func:`simulate_mujoco`). The controller is ticked at a fixed rate: at each tick it
+reads MuJoCo's state (qpos, qvel, which are pinhop's q and v) and its torque is held on the
+elbow motor until the next tick (zero-order hold; clipped to the torque limit, as the motor's
+``ctrlrange``). MuJoCo steps in between (``mj_step``, ``timestep`` each).
+
+Phases and events from MuJoCo's contacts. After each step the foot contact's force at the state
+the step started from is read with ``mj_contactForce`` and rotated into world axes: ``lam`` is
+the force of the ground on the robot (pinhop's convention, :mod:`pinhop.contact`); the foot
+touches when lam_z > 0. Debouncing: the phase changes after ``debounce_steps`` consecutive
+steps that all disagree with it (4 steps = 2 ms by default), so the chatter of a soft landing
+does not count as hops. The event (``touchdown`` or ``liftoff``) is dated at the first of those
+steps, with the state there; the samples from that step on carry the new phase, and the
+controller is told the new phase (and ``on_event`` is called) at the confirmation. A touchdown's
+``info`` holds ``v_plus`` and ``q_plus`` (the state at the confirmation, after most of the soft
+impact) and ``impulse``, the contact force integrated from the onset to the confirmation [N s].
+A ``fall`` (the elbow or the tip at or below the ground) ends the run. MuJoCo has no slip
+event: its friction is soft, so the foot creeps in stance; :func:`foot_creep` reports it.
+
+Passive speed (:func:`passive_speed`): the same robot, RK4 at 1 ms, ``mj_step`` in a Python
+loop, from a start state high enough above the ground that no contact can act.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline
+
+from pinhop.errors import ControllerError, ModelError, SimulationError, StateError
+from pinhop.mjcf import DEFAULT_TIMESTEP, SITES, write_mjcf
+from pinhop.model import Acrobot
+from pinhop.simulate import PHASES, Controller, Event, Trajectory, _Segment
+
+__all__ = [
+    "DEFAULT_DEBOUNCE_STEPS",
+    "MujocoPlant",
+    "StanceCreep",
+    "foot_creep",
+    "passive_speed",
+    "simulate_mujoco",
+]
+
+DEFAULT_DEBOUNCE_STEPS = 4
+"""Consecutive MuJoCo steps that must disagree with the phase before it changes."""
+_PLANT_INTEGRATORS = ("Euler", "implicit", "implicitfast")  # data of mj_step = its start state
+_GROUND_TOL = 1e-9  # [m] foot height accepted as "on the ground" at a stance start
+
+
+class MujocoPlant:
+    """A compiled MuJoCo model of the robot (:func:`pinhop.mjcf.write_mjcf`) and its data.
+
+    Args:
+        robot: the robot (the plant's parameters).
+        mu: friction coefficient of the ground.
+        ground_height: height of the flat ground [m].
+        **mjcf: further arguments of :func:`pinhop.mjcf.write_mjcf` (timestep, integrator, ...).
+
+    Attributes:
+        xml: the MJCF text.
+        model: the ``mujoco.MjModel``.
+        data: its ``mujoco.MjData``.
+        ground_height: height of the ground [m].
+    """
+
+    def __init__(
+        self, robot: Acrobot, mu: float, ground_height: float = 0.0, **mjcf: object
+    ) -> None:
+        self.xml = write_mjcf(robot, mu, ground_height=ground_height, **mjcf)
+        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.data = mujoco.MjData(self.model)
+        self.ground_height = float(ground_height)
+        elbow, tip = (
+            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, name) for name in SITES[1:]
+        )
+        if tip != elbow + 1:
+            raise ModelError(f"MJCF sites elbow={elbow}, tip={tip}, expected consecutive ids")
+        self._points = slice(elbow, tip + 1)
+
+    def set_state(self, q: np.ndarray, v: np.ndarray, tau: float = 0.0) -> None:
+        """Set qpos = q, qvel = v, the elbow torque, and run ``mj_forward``."""
+        self.data.qpos[:] = q
+        self.data.qvel[:] = v
+        self.data.ctrl[0] = tau
+        mujoco.mj_forward(self.model, self.data)
+
+    def contact_force(self) -> np.ndarray:
+        """Force of the ground on the robot at the foot, world (x, z) axes [N].
+
+        The foot contact is the model's only constraint and acts on the foot body, which only
+        slides along x and z: the generalized constraint forces of the two slides
+        (``qfrc_constraint[:2]``) are that force in world axes, and those of the hinges are
+        zero. (Equal to ``mj_contactForce`` turned from the contact frame into world axes; the
+        tests check it.) After ``mj_step`` it is the force at the step's start state.
+        """
+        return self.data.qfrc_constraint[:2].copy()
+
+    def point_heights(self) -> np.ndarray:
+        """Heights (elbow, tip) [m] at the data's last forward pass."""
+        return self.data.site_xpos[self._points, 2]
+
+
+@dataclass(frozen=True)
+class StanceCreep:
+    """The foot's horizontal motion during one stance.
+
+    Attributes:
+        t0: start of the stance [s].
+        t1: end of the stance (last sample) [s].
+        drift: x of the foot at t1 minus at t0 [m].
+        excursion: largest |x - x(t0)| in the stance [m].
+    """
+
+    t0: float
+    t1: float
+    drift: float
+    excursion: float
+
+
+def foot_creep(traj: Trajectory) -> list[StanceCreep]:
+    """The foot's drift in each stance of a trajectory (zero on pinhop's pinned contact).
+
+    Args:
+        traj: a trajectory from :func:`simulate_mujoco` (or :func:`pinhop.simulate.simulate`).
+    """
+    creep = []
+    for start, stop in _runs(traj.phase):
+        if traj.phase[start] != "stance":
+            continue
+        x = traj.q[start:stop, 0]
+        creep.append(
+            StanceCreep(
+                float(traj.t[start]),
+                float(traj.t[stop - 1]),
+                float(x[-1] - x[0]),
+                float(np.abs(x - x[0]).max()),
+            )
+        )
+    return creep
+
+
+def _runs(labels: np.ndarray) -> list[tuple[int, int]]:
+    """[start, stop) index ranges of equal consecutive labels."""
+    edges = np.flatnonzero(labels[1:] != labels[:-1]) + 1
+    bounds = [0, *edges.tolist(), len(labels)]
+    return list(itertools.pairwise(bounds))
+
+
+def _check_start(plant: MujocoPlant, robot: Acrobot, q: np.ndarray, v: np.ndarray, phase: str):
+    if phase not in PHASES:
+        raise StateError(f"phase={phase!r}, expected one of {PHASES}")
+    height = q[1] - plant.ground_height
+    if phase == "stance":
+        if abs(height) > _GROUND_TOL:
+            raise StateError(
+                f"stance start with the foot {height:.3g} m above the ground, expected 0; start "
+                "in phase='flight' instead"
+            )
+        if np.abs(v[:2]).max() > _GROUND_TOL:
+            raise StateError(f"stance start with foot velocity {v[:2]}, expected (0, 0)")
+    elif height < -_GROUND_TOL:
+        raise StateError(f"flight start with the foot {-height:.3g} m below the ground")
+    for name, point in zip(("elbow", "tip"), robot.points(q)[1:], strict=True):
+        if point[1] < plant.ground_height - _GROUND_TOL:
+            raise StateError(f"start with the {name} below the ground, z={point[1]:.3g} m")
+
+
+def _steps_per_tick(rate: float, timestep: float) -> int:
+    if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
+        raise SimulationError(f"rate={rate!r}, expected a control rate > 0 [Hz]")
+    ratio = 1.0 / (rate * timestep)
+    steps = round(ratio)
+    if steps < 1 or abs(ratio - steps) > 1e-9 * ratio:
+        raise SimulationError(
+            f"rate={rate} Hz with timestep={timestep} s gives {ratio:.6g} steps per tick, "
+            "expected a whole number >= 1"
+        )
+    return steps
+
+
+def _checked_torque(
+    controller: Controller, t: float, q: np.ndarray, v: np.ndarray, phase: str, limit: float
+) -> tuple[float, bool]:
+    tau = controller.torque(t, q, v, phase)
+    try:
+        tau = float(tau)
+    except (TypeError, ValueError):
+        raise ControllerError(f"controller returned {tau!r} at t={t}, expected a float") from None
+    if not math.isfinite(tau):
+        raise ControllerError(
+            f"controller returned tau={tau} at t={t:.6f} s in {phase}, q={q}, v={v}; "
+            "expected a finite torque [N m]"
+        )
+    if abs(tau) > limit:
+        return math.copysign(limit, tau), True
+    return tau, False
+
+
+def simulate_mujoco(
+    robot: Acrobot,
+    controller: Controller,
+    q0: np.ndarray,
+    v0: np.ndarray,
+    t_end: float,
+    phase: str = "stance",
+    mu: float = 1.0,
+    ground_height: float = 0.0,
+    rate: float = 1000.0,
+    timestep: float = DEFAULT_TIMESTEP,
+    integrator: str = "implicitfast",
+    debounce_steps: int = DEFAULT_DEBOUNCE_STEPS,
+    stop_after: tuple[str, ...] = (),
+    max_events: int = 100,
+    progress: Callable[[str], None] | None = None,
+    t0: float = 0.0,
+    **mjcf: object,
+) -> Trajectory:
+    """Run a pinhop controller on MuJoCo's plant from (q0, v0) until t_end or a stopping event.
+
+    Args:
+        robot: the plant's robot (the controller may be built on another model).
+        controller: object with ``torque(t, q, v, phase)``, optionally ``on_event(event)``.
+        q0: initial configuration (4,); in stance the foot on the ground.
+        v0: initial velocity (4,); in stance the foot at rest.
+        t_end: final time [s].
+        phase: the phase at the start, "stance" or "flight".
+        mu: friction coefficient of the ground (finite).
+        ground_height: height of the flat ground [m].
+        rate: control rate [Hz]; 1 / rate must be a whole number of time steps.
+        timestep: MuJoCo's step [s].
+        integrator: "Euler", "implicit" or "implicitfast" (their data after ``mj_step`` are of
+            the step's start state, which the log pairs with that state; RK4's are not).
+        debounce_steps: consecutive steps that confirm a phase change (module docstring).
+        stop_after: event kinds after which the run ends (e.g. ``("touchdown",)``).
+        max_events: cap on phase changes; reaching it raises SimulationError.
+        progress: called with one line per event, e.g. ``print``.
+        t0: initial time [s].
+        **mjcf: further arguments of :func:`pinhop.mjcf.write_mjcf` (solref, solimp, ...).
+
+    Returns:
+        pinhop's :class:`pinhop.simulate.Trajectory`: one sample per MuJoCo step (the state at
+        the step's start with its acceleration, the held torque and MuJoCo's contact force) and
+        the final state; the dense output is the cubic Hermite interpolation of the samples.
+        It ends at t_end, after a ``stop_after`` event, or at a fall.
+    """
+    if integrator not in _PLANT_INTEGRATORS:
+        raise SimulationError(f"integrator={integrator!r}, expected one of {_PLANT_INTEGRATORS}")
+    if not (isinstance(debounce_steps, int) and debounce_steps >= 1):
+        raise SimulationError(f"debounce_steps={debounce_steps!r}, expected an integer >= 1")
+    if not (math.isfinite(t0) and math.isfinite(t_end) and t_end > t0):
+        raise StateError(f"t_end={t_end}, expected a finite time > t0={t0} [s]")
+    q = robot.check_q(q0).copy()
+    v = robot.check_v(v0).copy()
+    plant = MujocoPlant(robot, mu, ground_height, timestep=timestep, integrator=integrator, **mjcf)
+    _check_start(plant, robot, q, v, phase)
+    ticks = _steps_per_tick(rate, timestep)
+    model, data = plant.model, plant.data
+    data.qpos[:], data.qvel[:] = q, v
+    on_event = getattr(controller, "on_event", None)
+    limit = robot.torque_limit
+    n_steps = round((t_end - t0) / timestep)
+    if n_steps < 1:
+        raise StateError(f"t_end - t0 = {t_end - t0} s, expected at least one {timestep=} s")
+    log = _Log(n_steps + 1, t0, timestep)
+    events: list[Event] = []
+    onset: int | None = None  # first step disagreeing with the phase
+    code = PHASES.index(phase)
+    tau, saturated, fell = 0.0, False, False
+    for k in range(n_steps):
+        log.q[k], log.v[k] = data.qpos, data.qvel
+        if k % ticks == 0:
+            t = log.t[k]
+            tau, saturated = _checked_torque(
+                controller, t, log.q[k].copy(), log.v[k].copy(), PHASES[code], limit
+            )
+            data.ctrl[0] = tau
+        mujoco.mj_step(model, data)
+        log.record(k, data.qacc, tau, saturated, data.qfrc_constraint[:2], code)
+        heights = plant.point_heights()
+        if heights.min() <= plant.ground_height:
+            point = ("elbow", "tip")[int(np.argmin(heights))]
+            events.append(log.event(k, "fall", {"point": point, "phase": PHASES[code]}))
+            fell = True
+            break
+        if (log.lam[k, 1] > 0.0) == (code == _STANCE):
+            onset = None
+            continue
+        if onset is None:
+            onset = k
+        if k - onset + 1 < debounce_steps:
+            continue
+        code = 1 - code
+        log.phase[onset : k + 1] = code
+        events.append(_phase_change(log, onset, k, code, data))
+        onset = None
+        if progress is not None:
+            progress(f"t = {events[-1].t:8.4f} s  {events[-1].kind:<10s} -> {PHASES[code]}")
+        if len(events) >= max_events:
+            raise SimulationError(
+                f"{len(events)} phase changes by t={log.t[k]:.6f} s reached {max_events=}; "
+                "the foot may be chattering on the ground"
+            )
+        if callable(on_event):
+            on_event(events[-1])
+        if events[-1].kind in stop_after:
+            break
+    last = k if fell else k + 1
+    if not fell:  # the state the run ends in, as the last sample
+        plant.set_state(data.qpos, data.qvel, tau)
+        log.q[last], log.v[last] = data.qpos, data.qvel
+        log.record(last, data.qacc, tau, saturated, data.qfrc_constraint[:2], code)
+    return log.trajectory(last + 1, events)
+
+
+_STANCE = PHASES.index("stance")
+
+
+class _Log:
+    """Preallocated samples of a MuJoCo run: the state at each step's start and its data."""
+
+    def __init__(self, size: int, t0: float, timestep: float) -> None:
+        self.timestep = timestep
+        self.t = t0 + timestep * np.arange(size)
+        self.q = np.empty((size, 4))
+        self.v = np.empty((size, 4))
+        self.a = np.empty((size, 4))
+        self.tau = np.empty(size)
+        self.saturated = np.zeros(size, dtype=bool)
+        self.lam = np.empty((size, 2))
+        self.phase = np.empty(size, dtype=np.int8)
+
+    def record(
+        self, k: int, a: np.ndarray, tau: float, saturated: bool, lam: np.ndarray, code: int
+    ) -> None:
+        self.a[k], self.tau[k], self.saturated[k] = a, tau, saturated
+        self.lam[k], self.phase[k] = lam, code
+
+    def event(self, k: int, kind: str, info: dict) -> Event:
+        return Event(kind, float(self.t[k]), self.q[k].copy(), self.v[k].copy(), info)
+
+    def trajectory(self, size: int, events: list[Event]) -> Trajectory:
+        """pinhop's Trajectory of the first ``size`` samples (dense output: cubic Hermite
+        interpolation of (q, v) with (v, a) within each phase)."""
+        t = self.t[:size]
+        samples = {
+            "t": t,
+            "q": self.q[:size],
+            "v": self.v[:size],
+            "a": self.a[:size],
+            "tau": self.tau[:size],
+            "tau_saturated": self.saturated[:size],
+            "lam": self.lam[:size],
+            "phase": np.array(PHASES)[self.phase[:size]],
+        }
+        y = np.hstack([samples["q"], samples["v"]])
+        dy = np.hstack([samples["v"], samples["a"]])
+        segments = []
+        for start, stop in _runs(samples["phase"]):
+            end = min(stop + 1, size)  # the state is continuous: reach the next phase's start
+            phase = str(samples["phase"][start])
+            if end - start < 2:
+                segments.append(_Segment(phase, t[start], t[start], _hold(y[start])))
+                continue
+            spline = CubicHermiteSpline(t[start:end], y[start:end], dy[start:end], axis=0)
+            segments.append(_Segment(phase, t[start], t[end - 1], _transposed(spline)))
+        return Trajectory(samples, events, segments)
+
+
+def _phase_change(log: _Log, onset: int, k: int, code: int, data: mujoco.MjData) -> Event:
+    """The event confirmed at step k, dated at its onset (module docstring)."""
+    info = {
+        "t_confirmed": float(log.t[k] + log.timestep),
+        "q_plus": data.qpos.copy(),
+        "v_plus": data.qvel.copy(),
+    }
+    if code == _STANCE:
+        info["impulse"] = log.timestep * log.lam[onset : k + 1].sum(axis=0)
+        return log.event(onset, "touchdown", info)
+    return log.event(onset, "liftoff", info)
+
+
+def _transposed(spline: CubicHermiteSpline) -> Callable[[np.ndarray | float], np.ndarray]:
+    return lambda s: spline(s).T
+
+
+def _hold(y: np.ndarray) -> Callable[[np.ndarray | float], np.ndarray]:
+    return lambda s: np.repeat(y[:, None], np.size(s), axis=1)
+
+
+def _lowest_bound(robot: Acrobot, q: np.ndarray, v: np.ndarray, seconds: float) -> float:
+    """A lower bound on the height of every point of the robot in free flight over [0, s] [m].
+
+    The CoM follows a parabola (lowest at an end of the interval) and no point of the robot is
+    farther than l1 + l2 from it.
+    """
+    com_z, com_vz = robot.com(q)[1], robot.com_velocity(q, v)[1]
+    reach = robot.params.l1 + robot.params.l2
+    return min(com_z, com_z + com_vz * seconds - 0.5 * robot.g * seconds**2) - reach
+
+
+def passive_speed(
+    robot: Acrobot,
+    seconds: float = 10.0,
+    q0: np.ndarray | None = None,
+    v0: np.ndarray | None = None,
+    repeats: int = 3,
+) -> tuple[float, float]:
+    """MuJoCo's passive real-time factor on the robot: RK4 at 1 ms, ``mj_step`` in Python.
+
+    No controller, no contact: the start state is high enough above the ground that no point
+    of the robot can reach it within ``seconds`` (the CoM's parabola minus the robot's reach
+    l1 + l2, checked). The fastest of ``repeats`` runs counts (timing noise only adds).
+
+    Args:
+        robot: the robot.
+        seconds: simulated time of one run [s].
+        q0: start configuration (4,); default a folded posture lifted clear of the ground.
+        v0: start velocity (4,); default a tumbling motion.
+        repeats: timed runs.
+
+    Returns:
+        (real-time factor, microseconds per step).
+
+    Raises:
+        StateError: the robot could reach the ground from (q0, v0) within ``seconds``.
+    """
+    if not (math.isfinite(seconds) and seconds > 0):
+        raise StateError(f"seconds={seconds}, expected a simulated time > 0 [s]")
+    if not (isinstance(repeats, int) and repeats >= 1):
+        raise StateError(f"repeats={repeats!r}, expected an integer >= 1")
+    v = robot.check_v(np.array([0.5, 0.0, 2.0, -4.0]) if v0 is None else v0)
+    q = robot.check_q(np.array([0.0, 0.0, 1.2, -1.0]) if q0 is None else q0).copy()
+    lowest = _lowest_bound(robot, q, v, seconds)
+    if q0 is None:  # lift the default start 1 m clear of the ground
+        q[1] += 1.0 - lowest
+        lowest = _lowest_bound(robot, q, v, seconds)
+    if lowest <= 0.0:
+        raise StateError(
+            f"from q0={q}, v0={v} a point of the robot can reach the ground (z = 0) within "
+            f"{seconds} s (lowest bound {lowest:.3g} m); start higher"
+        )
+    plant = MujocoPlant(robot, 1.0, timestep=1e-3, integrator="RK4")
+    steps = round(seconds / plant.model.opt.timestep)
+    best = math.inf
+    model, data, step = plant.model, plant.data, mujoco.mj_step
+    for _ in range(repeats):
+        mujoco.mj_resetData(model, data)
+        data.qpos[:], data.qvel[:] = q, v
+        start = time.perf_counter()
+        for _ in range(steps):
+            step(model, data)
+        best = min(best, time.perf_counter() - start)
+    if data.ncon:
+        raise SimulationError(f"{data.ncon} contacts at the end of the passive run, expected 0")
+    return seconds / best, 1e6 * best / steps

@@ -1,0 +1,291 @@
+"""MuJoCo's model of the acrobot against Pinocchio's, and pinhop controllers on MuJoCo's plant.
+
+Physics against physics: the MJCF writer's model has Pinocchio's mass matrix and bias forces;
+its passive flight (RK4) conserves the angular momentum about the CoM, keeps the CoM on its
+parabola and follows pinhop's flight; the plant's contact force obeys Newton's law for the whole
+robot and is MuJoCo's own contact force in world axes; a balance controller holds an
+equilibrium on the soft contact, with MuJoCo's contact force beside Pinocchio's lambda.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from pinhop.contact import stance_dynamics
+from pinhop.control.touchdown import BalanceController, equilibrium_theta1
+from pinhop.errors import ModelError, SimulationError, StateError
+from pinhop.mjcf import SITES, write_mjcf
+from pinhop.model import AcrobotParams, load_acrobot
+from pinhop.mujoco_plant import MujocoPlant, foot_creep, passive_speed, simulate_mujoco
+from pinhop.qp import StanceQP
+from pinhop.simulate import simulate
+
+THETA2_EQ = math.radians(-67.8)  # the gait's balanced posture (phase B starts there)
+THETA1_OFFSET = math.radians(0.03)  # start offset of the balance run (see test below)
+SETTLE = 0.025  # [s] the soft contact's start transient (about 6 of solref's 4 ms)
+LAMBDA_TOL = 0.005  # fraction of the weight: the soft contact vs the pinned one, after SETTLE
+CREEP_TOL = 5e-5  # [m] foot drift over the 2 s stance (the start transient's sliding included)
+SETTLED_CREEP_TOL = 1e-6  # [m] foot drift after SETTLE
+
+
+class Passive:
+    def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
+        return 0.0
+
+
+class Recorder(Passive):
+    def __init__(self) -> None:
+        self.events: list = []
+
+    def on_event(self, event) -> None:
+        self.events.append(event)
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_acrobot()
+
+
+@pytest.fixture(scope="module")
+def theta_eq(robot):
+    return np.array([equilibrium_theta1(robot, THETA2_EQ), THETA2_EQ])
+
+
+def _random_states(seed: int, n: int = 50):
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        yield rng.uniform(-3.0, 3.0, 4), rng.uniform(-5.0, 5.0, 4)
+
+
+def _full_mass(plant: MujocoPlant) -> np.ndarray:
+    mass = np.zeros((4, 4))
+    mujoco.mj_fullM(plant.model, plant.data, mass)
+    return mass
+
+
+# ---------------------------------------------------------------- the model
+def test_qpos_is_pinhop_q(robot):
+    plant = MujocoPlant(robot, 1.0)
+    model = plant.model
+    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(model.njnt)]
+    assert names == ["x", "z", "theta1", "theta2"]
+    assert list(model.jnt_qposadr) == [0, 1, 2, 3]
+    for q, v in _random_states(0):
+        plant.set_state(q, v)
+        points = plant.data.site_xpos[[plant.model.site(n).id for n in SITES]]
+        assert np.abs(points[:, 1]).max() == 0.0  # planar
+        assert np.abs(points[:, [0, 2]] - robot.points(q)).max() < 1e-12
+        assert np.abs(plant.data.subtree_com[1][[0, 2]] - robot.com(q)).max() < 1e-12
+
+
+def test_mass_matrix_and_bias_match_pinocchio(robot):
+    plant = MujocoPlant(robot, 1.0)
+    worst_mass = worst_bias = 0.0
+    for q, v in _random_states(1):
+        plant.set_state(q, v)
+        worst_mass = max(worst_mass, np.abs(_full_mass(plant) - robot.mass_matrix(q)).max())
+        worst_bias = max(worst_bias, np.abs(plant.data.qfrc_bias - robot.bias(q, v)).max())
+    print(f"\nMuJoCo vs Pinocchio, 50 states: |dM| <= {worst_mass:.1e}, |dh| <= {worst_bias:.1e}")
+    assert worst_mass < 1e-10
+    assert worst_bias < 1e-10
+
+
+def test_model_from_other_parameters(robot):
+    params = AcrobotParams(
+        m1=1.3, m2=0.7, l1=0.9, l2=1.2, c1=0.35, c2=0.7, I1=0.1, I2=0.05, torque_limit=25.0
+    )
+    other = load_acrobot(params=params)
+    plant_model = mujoco.MjModel.from_xml_string(write_mjcf(params, 0.8))
+    data = mujoco.MjData(plant_model)
+    for q, v in _random_states(2, 10):
+        data.qpos[:], data.qvel[:] = q, v
+        mujoco.mj_forward(plant_model, data)
+        mass = np.zeros((4, 4))
+        mujoco.mj_fullM(plant_model, data, mass)
+        assert np.abs(mass - other.mass_matrix(q)).max() < 1e-10
+        assert np.abs(data.qfrc_bias - other.bias(q, v)).max() < 1e-10
+    assert list(plant_model.actuator_ctrlrange[0]) == [-25.0, 25.0]
+    assert plant_model.pair_friction[0][:2].tolist() == [0.8, 0.8]
+    assert plant_model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+    assert plant_model.opt.timestep == 0.5e-3
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"mu": 0.0}, "mu=0.0"),
+        ({"mu": math.inf}, "mu=inf"),
+        ({"integrator": "leapfrog"}, "integrator='leapfrog'"),
+        ({"foot_radius": -0.01}, "foot_radius=-0.01"),
+        ({"solref": (0.004,)}, "solref="),
+        ({"timestep": 0.0}, "timestep=0.0"),
+    ],
+)
+def test_bad_mjcf_settings_raise(robot, kwargs, match):
+    settings = {"mu": 1.0, **kwargs}
+    with pytest.raises(ModelError, match=match):
+        write_mjcf(robot, **settings)
+
+
+def test_passive_flight_rk4_matches_pinhop_and_conservation(robot):
+    """RK4 at 1 ms over 1 s; RK4's global error is O(h^4) (measured 3e-13 in q, 1e-12 in v)."""
+    q0, v0 = np.array([0.0, 10.0, 1.0, 0.5]), np.array([1.0, 3.0, 2.0, -1.0])
+    plant = MujocoPlant(robot, 1.0, timestep=1e-3, integrator="RK4")
+    plant.set_state(q0, v0)
+    ts = np.arange(1001) * 1e-3
+    states = [(q0, v0)]
+    for _ in ts[1:]:
+        mujoco.mj_step(plant.model, plant.data)
+        states.append((plant.data.qpos.copy(), plant.data.qvel.copy()))
+    assert plant.data.ncon == 0
+    reference = simulate(robot, Passive(), q0, v0, 1.0, phase="flight", rtol=1e-12, atol=1e-12)
+    qs, vs = reference.sample(ts)
+    momentum0, com0, com_rate0 = (
+        robot.angular_momentum(q0, v0),
+        robot.com(q0),
+        robot.com_velocity(q0, v0),
+    )
+    for t, (q, v), q_ref, v_ref in zip(ts, states, qs, vs, strict=True):
+        assert abs(robot.angular_momentum(q, v) - momentum0) < 1e-12
+        parabola = com0 + com_rate0 * t + 0.5 * np.array([0.0, -robot.g]) * t**2
+        assert np.abs(robot.com(q) - parabola).max() < 1e-11
+        assert np.abs(q - q_ref).max() < 1e-10
+        assert np.abs(v - v_ref).max() < 1e-10
+    mujoco.mj_subtreeVel(plant.model, plant.data)  # MuJoCo's own L about the CoM (about -y)
+    assert -plant.data.subtree_angmom[1][1] == pytest.approx(momentum0, abs=1e-12)
+
+
+# ---------------------------------------------------------------- the plant
+@pytest.fixture(scope="module")
+def balance_run(robot, theta_eq):
+    """The balance controller on MuJoCo for 2 s from theta1_eq + 0.03 deg.
+
+    The offset is small because the controller's region of attraction at this posture is:
+    on pinhop's own simulator 0.05 deg comes back, 0.2 deg does not (it drifts off along the
+    equilibria), so the run tests MuJoCo's plant, not the controller's reach.
+    """
+    controller = BalanceController(robot, theta_eq, StanceQP(robot, mu=0.9))
+    q0 = np.array([0.0, 0.0, theta_eq[0] + THETA1_OFFSET, theta_eq[1]])
+    return simulate_mujoco(robot, controller, q0, np.zeros(4), 2.0, mu=1.0), q0
+
+
+def test_balance_holds_on_mujoco(robot, theta_eq, balance_run):
+    traj, q0 = balance_run
+    assert traj.events == []
+    assert np.all(traj.phase == "stance")
+    assert traj.t[-1] == pytest.approx(2.0)
+    error = np.degrees(np.abs(traj.q[-1, 2:] - theta_eq))
+    reference = simulate(
+        robot, BalanceController(robot, theta_eq, StanceQP(robot, mu=0.9)), q0, np.zeros(4), 2.0
+    )
+    gap = np.degrees(np.abs(traj.q[:, 2:] - reference.sample(traj.t)[0][:, 2:]).max(axis=0))
+    (creep,) = foot_creep(traj)
+    settled = traj.q[traj.t >= SETTLE, 0]
+    print(
+        f"\nbalance on MuJoCo, 2 s: final |theta - theta_eq| = {error} deg, vs pinhop's run "
+        f"max |d theta| = {gap} deg; foot creep {creep.drift * 1e6:.1f} um (excursion "
+        f"{creep.excursion * 1e6:.1f} um, {abs(settled[-1] - settled[0]) * 1e6:.4f} um after "
+        f"{SETTLE * 1e3:.0f} ms); foot height {traj.q[-1, 1] * 1e6:.2f} um at the end, "
+        f"{traj.q[:, 1].min() * 1e6:.2f} um at the lowest"
+    )
+    assert error.max() < 1.0  # started 0.03 deg off: within the controller's slow convergence
+    assert abs(creep.drift) < CREEP_TOL and creep.excursion < CREEP_TOL
+    assert np.abs(settled - settled[0]).max() < SETTLED_CREEP_TOL
+    assert creep.drift == traj.q[-1, 0] - traj.q[0, 0]
+
+
+def test_without_the_controller_it_falls(robot, theta_eq):
+    q0 = np.array([0.0, 0.0, theta_eq[0] + THETA1_OFFSET, theta_eq[1]])
+    traj = simulate_mujoco(robot, Passive(), q0, np.zeros(4), 2.0, mu=1.0)
+    (fall,) = traj.events
+    assert fall.kind == "fall" and fall.info["point"] in ("elbow", "tip")
+    assert fall.t < 2.0 and traj.t[-1] == fall.t
+
+
+def test_contact_force_is_mujocos_in_world_axes_and_obeys_newton(robot, balance_run):
+    traj, _ = balance_run
+    stance = np.flatnonzero(traj.lam[:, 1] > 0)
+    plant = MujocoPlant(robot, 1.0)
+    wrench = np.zeros(6)
+    for k in stance[:: len(stance) // 40]:
+        plant.set_state(traj.q[k], traj.v[k], traj.tau[k])
+        (contact,) = plant.data.contact
+        mujoco.mj_contactForce(plant.model, plant.data, 0, wrench)
+        world = contact.frame.reshape(3, 3).T @ wrench[:3]  # on geom2, the foot
+        assert contact.geom2 == plant.model.geom("foot").id
+        assert np.abs(world[[0, 2]] - traj.lam[k]).max() < 1e-9
+        assert np.abs(plant.data.qacc - traj.a[k]).max() < 1e-9
+    com_acc = np.array(
+        [
+            robot.com_jacobian(q) @ a + robot.com_drift(q, v)
+            for q, v, a in zip(traj.q, traj.v, traj.a, strict=True)
+        ]
+    )
+    newton = robot.total_mass * com_acc - traj.lam - np.array([0.0, -robot.weight])
+    assert np.abs(newton).max() < 1e-9
+
+
+def test_contact_force_beside_pinocchios_lambda(robot, balance_run):
+    traj, _ = balance_run
+    settled = traj.t >= SETTLE
+    pinned = np.array(
+        [
+            stance_dynamics(robot, q, v, tau).lam
+            for q, v, tau in zip(traj.q[settled], traj.v[settled], traj.tau[settled], strict=True)
+        ]
+    )
+    gap = np.abs(traj.lam[settled] - pinned) / robot.weight
+    print(
+        f"\nMuJoCo lam - Pinocchio lam after {SETTLE * 1e3:.0f} ms: max (x, z) "
+        f"{gap.max(axis=0) * 100} % of the weight, rms {np.sqrt((gap**2).mean(axis=0)) * 100} %; "
+        f"start transient: lam_z from 0 to {traj.lam[~settled, 1].max():.2f} N "
+        f"(weight {robot.weight:.2f} N)"
+    )
+    assert gap.max() < LAMBDA_TOL
+
+
+def test_drop_touches_down_at_the_free_fall_time(robot):
+    z0 = 0.1
+    controller = Recorder()
+    q0 = np.array([0.0, z0, math.pi / 2, 0.0])
+    traj = simulate_mujoco(
+        robot, controller, q0, np.zeros(4), 0.5, phase="flight", stop_after=("touchdown",)
+    )
+    (touchdown,) = traj.events
+    assert controller.events == [touchdown]
+    assert touchdown.kind == "touchdown"
+    t_fall = math.sqrt(2 * z0 / robot.g)
+    assert 0.0 <= touchdown.t - t_fall <= 0.5e-3  # the first step with the sphere in the ground
+    confirmed = traj.t >= touchdown.t
+    assert np.all(traj.phase[confirmed] == "stance") and np.all(traj.phase[~confirmed] == "flight")
+    # momentum: the impulse over the debounce window and gravity changed the CoM's momentum
+    info = touchdown.info
+    rates = (
+        robot.com_velocity(info["q_plus"], info["v_plus"]),
+        robot.com_velocity(touchdown.q, touchdown.v),
+    )
+    dp = robot.total_mass * (rates[0][1] - rates[1][1])
+    window = info["t_confirmed"] - touchdown.t
+    assert info["impulse"][1] - robot.weight * window == pytest.approx(dp, rel=1e-9)
+
+
+def test_plant_settings_raise(robot):
+    q0 = np.array([0.0, 0.0, math.pi / 2, 0.0])
+    with pytest.raises(SimulationError, match="rate=300"):
+        simulate_mujoco(robot, Passive(), q0, np.zeros(4), 0.1, rate=300.0)
+    with pytest.raises(SimulationError, match="integrator='RK4'"):
+        simulate_mujoco(robot, Passive(), q0, np.zeros(4), 0.1, integrator="RK4")
+    with pytest.raises(StateError, match="stance start with the foot"):
+        simulate_mujoco(robot, Passive(), q0 + np.array([0.0, 0.1, 0.0, 0.0]), np.zeros(4), 0.1)
+
+
+def test_passive_speed_runs_clear_of_the_ground(robot):
+    factor, per_step = passive_speed(robot, seconds=0.05, repeats=1)
+    assert factor > 0 and per_step > 0
+    assert factor * per_step == pytest.approx(1e3, rel=1e-9)  # 1 ms steps
+    with pytest.raises(StateError, match="can reach the ground"):
+        passive_speed(robot, seconds=1.0, q0=np.array([0.0, 1.0, 1.2, -1.0]))
