@@ -36,8 +36,12 @@ mass-spring of that time constant, ``solimp`` sets the impedance (how much of th
 the constraint enforces) as a function of the penetration. The defaults here are stiffer than
 MuJoCo's (0.02 s, 1) so the penetration under the robot's weight stays in the micrometres:
 solref (4 ms, 1) = 8 steps of 0.5 ms (MuJoCo asks for timeconst >= 2 timesteps), solimp
-(0.99, 0.999, 1 mm, 0.5, 2), and ``impratio = 10`` (friction rows 10 times stiffer than the
-normal one, the setting MuJoCo's documentation suggests against the creep of soft friction).
+(0.99, 0.999, 1 mm, 0.5, 2), and ``impratio = 10`` (the friction rows' impedance 10 times the
+normal row's, MuJoCo's documented remedy for the creep of soft friction under elliptic cones).
+Measured on the default robot standing at theta2 = -67.8 deg: 4.3 um penetration; the foot
+slides 14 um while the contact first takes the weight (7 um at timeconst 2 ms, 70 um at MuJoCo's
+20 ms) and then less than 0.01 um in 2 s; with a 3 deg kick the foot slid 3 times less than at
+``impratio = 1``.
 """
 
 from __future__ import annotations

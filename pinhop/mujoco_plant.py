@@ -156,7 +156,9 @@ def _runs(labels: np.ndarray) -> list[tuple[int, int]]:
     return list(itertools.pairwise(bounds))
 
 
-def _check_start(plant: MujocoPlant, robot: Acrobot, q: np.ndarray, v: np.ndarray, phase: str):
+def _check_start(
+    plant: MujocoPlant, robot: Acrobot, q: np.ndarray, v: np.ndarray, phase: str
+) -> None:
     if phase not in PHASES:
         raise StateError(f"phase={phase!r}, expected one of {PHASES}")
     height = q[1] - plant.ground_height
@@ -276,6 +278,7 @@ def simulate_mujoco(
     onset: int | None = None  # first step disagreeing with the phase
     code = PHASES.index(phase)
     tau, saturated, fell = 0.0, False, False
+    ground = plant.ground_height
     for k in range(n_steps):
         log.q[k], log.v[k] = data.qpos, data.qvel
         if k % ticks == 0:
@@ -286,9 +289,9 @@ def simulate_mujoco(
             data.ctrl[0] = tau
         mujoco.mj_step(model, data)
         log.record(k, data.qacc, tau, saturated, data.qfrc_constraint[:2], code)
-        heights = plant.point_heights()
-        if heights.min() <= plant.ground_height:
-            point = ("elbow", "tip")[int(np.argmin(heights))]
+        elbow, tip = plant.point_heights()
+        if elbow <= ground or tip <= ground:
+            point = "elbow" if elbow <= tip else "tip"
             events.append(log.event(k, "fall", {"point": point, "phase": PHASES[code]}))
             fell = True
             break

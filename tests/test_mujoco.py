@@ -178,6 +178,8 @@ def test_balance_holds_on_mujoco(robot, theta_eq, balance_run):
     assert traj.events == []
     assert np.all(traj.phase == "stance")
     assert traj.t[-1] == pytest.approx(2.0)
+    ticks = traj.tau[:-1].reshape(-1, 2)  # 1 kHz on 0.5 ms steps: each torque held two steps
+    assert np.all(ticks[:, 0] == ticks[:, 1]) and np.any(np.diff(ticks[:, 0]) != 0)
     error = np.degrees(np.abs(traj.q[-1, 2:] - theta_eq))
     reference = simulate(
         robot, BalanceController(robot, theta_eq, StanceQP(robot, mu=0.9)), q0, np.zeros(4), 2.0
