@@ -1,0 +1,155 @@
+"""Feedback along the planned cycle: time-varying LQR on each phase, LQR at the rest.
+
+The paper stabilises each phase's reference by "output regulation and backstepping" (sections
+3.3, 4.2, 5.2) without giving the law. Its purposes are kept (lift-off with the planned
+direction and momentum, touchdown in the planned posture at t_f, x_eq reached after the
+touchdown) and the method is a finite-horizon discrete LQR on the linearisation of each
+phase's dynamics along the plan (stance: the pinned acrobot, eq. (6); flight: the free robot
+about its CoM, eqs. (4), (7)), with a heavy terminal weight on the phase's end state: in the
+flight that is the touchdown posture, which the single elbow torque reaches by the coupling of
+(7). The linearisations come from the controller's model (:class:`SymbolicAcrobot` of the
+model robot, exact derivatives), never from the plant.
+
+The gains live on a fixed grid (``dt``); a tick interpolates the reference and the gain
+linearly between grid points.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+from scipy.linalg import solve_discrete_are
+
+from pinhop.errors import PlanningError
+from pinhop.model import Acrobot
+from pinhop.plan.gait_plan import GaitPlan
+from pinhop.plan.symbolic import SymbolicAcrobot
+
+__all__ = ["LQRWeights", "PhaseTracker", "RestBalance"]
+
+
+@dataclass(frozen=True)
+class LQRWeights:
+    """LQR weights of the state (theta1, theta2, theta1dot, theta2dot) and the torque.
+
+    Attributes:
+        angles: weight of each angle error [1/rad^2].
+        rates: weight of each rate error [s^2/rad^2].
+        torque: weight of the torque [1/(N m)^2].
+        terminal: factor on the angle and rate weights at the phase's end.
+    """
+
+    angles: float = 100.0
+    rates: float = 2.0
+    torque: float = 0.02
+    terminal: float = 100.0
+
+    def state(self, factor: float = 1.0) -> np.ndarray:
+        return factor * np.diag([self.angles, self.angles, self.rates, self.rates])
+
+
+def _linearisation(model: SymbolicAcrobot, kind: str) -> ca.Function:
+    """(x, u) -> (A, B) of x' = f(x, u) for the stance or flight dynamics."""
+    x, u = ca.SX.sym("x", 4), ca.SX.sym("u")
+    acc = model.stance(x[:2], x[2:], u)[0] if kind == "stance" else model.flight(x[:2], x[2:], u)
+    f = ca.vertcat(x[2:], acc)
+    return ca.Function(f"lin_{kind}", [x, u], [ca.jacobian(f, x), ca.jacobian(f, u)])
+
+
+def _discrete(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Second-order discretisation of x' = A x + B u over dt with u held."""
+    ad = np.eye(4) + a * dt + a @ a * (dt**2 / 2)
+    bd = b * dt + a @ b * (dt**2 / 2)
+    return ad, bd
+
+
+class PhaseTracker:
+    """Finite-horizon discrete LQR along one phase of a plan.
+
+    Args:
+        plan: the gait plan.
+        robot: the controller's model robot (the plan's interpolant is evaluated on it).
+        model: its symbolic form (the linearisations).
+        name: "B", "F" or "A".
+        weights: LQR weights.
+        dt: grid of the gains and the reference [s].
+    """
+
+    def __init__(
+        self,
+        plan: GaitPlan,
+        robot: Acrobot,
+        model: SymbolicAcrobot,
+        name: str,
+        weights: LQRWeights,
+        dt: float = 1e-3,
+    ) -> None:
+        if name not in ("B", "F", "A"):
+            raise PlanningError(f"phase {name!r}, expected 'B', 'F' or 'A'")
+        self.name = name
+        self.duration = plan.durations[name]
+        count = max(2, math.ceil(self.duration / dt))
+        self.dt = self.duration / count
+        self.times = np.linspace(0.0, self.duration, count + 1)
+        self.x_ref = plan.state(robot, name, self.times)
+        self.u_ref = np.asarray(plan.torque(name, self.times), dtype=float)
+        lin = _linearisation(model, "flight" if name == "F" else "stance").map(count + 1)
+        jac_x, jac_u = lin(self.x_ref.T, self.u_ref[None, :])
+        jac_x, jac_u = np.asarray(jac_x), np.asarray(jac_u)
+        q, r = weights.state(), np.array([[weights.torque]])
+        p = weights.state(weights.terminal)
+        gains = np.zeros((count + 1, 4))
+        for k in range(count, -1, -1):
+            a = jac_x[:, 4 * k : 4 * k + 4]
+            b = jac_u[:, k : k + 1]
+            ad, bd = _discrete(a, b, self.dt)
+            gain = np.linalg.solve(r + bd.T @ p @ bd, bd.T @ p @ ad)
+            p = q + ad.T @ p @ (ad - bd @ gain)
+            p = 0.5 * (p + p.T)
+            gains[k] = gain[0]
+        self.gains = gains
+        self._last = count
+
+    def reference(self, s: float) -> tuple[np.ndarray, float, np.ndarray]:
+        """(x_ref, u_ref, K) at time s [s] into the phase (held at the ends)."""
+        position = min(max(s, 0.0), self.duration) / self.dt
+        k = min(int(position), self._last - 1)
+        w = position - k
+        x = (1 - w) * self.x_ref[k] + w * self.x_ref[k + 1]
+        u = (1 - w) * self.u_ref[k] + w * self.u_ref[k + 1]
+        gain = (1 - w) * self.gains[k] + w * self.gains[k + 1]
+        return x, float(u), gain
+
+    def torque(self, s: float, x: np.ndarray) -> float:
+        """u_ref(s) - K(s) (x - x_ref(s)) [N m]."""
+        x_ref, u_ref, gain = self.reference(s)
+        return u_ref - float(gain @ (x - x_ref))
+
+
+class RestBalance:
+    """Infinite-horizon discrete LQR holding x_eq = (theta_eq, 0) under tau_hold (the rest).
+
+    Args:
+        plan: the gait plan (its theta_eq and tau_hold).
+        model: the controller's symbolic model.
+        weights: LQR weights (the terminal factor is not used).
+        dt: discretisation step [s].
+    """
+
+    def __init__(
+        self, plan: GaitPlan, model: SymbolicAcrobot, weights: LQRWeights, dt: float = 1e-3
+    ) -> None:
+        self.x_eq = np.array([plan.theta_eq[0], plan.theta_eq[1], 0.0, 0.0])
+        self.tau_hold = plan.tau_hold
+        a, b = _linearisation(model, "stance")(self.x_eq, self.tau_hold)
+        ad, bd = _discrete(np.asarray(a), np.asarray(b), dt)
+        r = np.array([[weights.torque]])
+        p = solve_discrete_are(ad, bd, weights.state(), r)
+        self.gain = np.linalg.solve(r + bd.T @ p @ bd, bd.T @ p @ ad)[0]
+
+    def torque(self, x: np.ndarray) -> float:
+        """tau_hold - K (x - x_eq) [N m]."""
+        return self.tau_hold - float(self.gain @ (x - self.x_eq))

@@ -1,0 +1,21 @@
+"""The whole hopping cycle as one trajectory optimisation (CasADi + IPOPT).
+
+:func:`plan_gait` turns a :class:`GaitCommand` (step per cycle, average speed, friction) into a
+:class:`GaitPlan`: phase B from rest at x_eq, the lift-off by torque release, the flight, the
+touchdown impact, phase A back to rest at x_eq one step further on.
+"""
+
+from pinhop.plan.command import OBJECTIVES, GaitCommand, PlanSettings
+from pinhop.plan.gait_plan import GaitPlan, PlanCheck
+from pinhop.plan.solve import InfeasibleCommandError, largest_step, plan_gait
+
+__all__ = [
+    "OBJECTIVES",
+    "GaitCommand",
+    "GaitPlan",
+    "InfeasibleCommandError",
+    "PlanCheck",
+    "PlanSettings",
+    "largest_step",
+    "plan_gait",
+]

@@ -1,0 +1,278 @@
+"""The planned cycle (:class:`GaitPlan`): its phases on the collocation interpolant, what it
+reports (the paper's purposes), a dense check of its constraints, and save/load.
+
+Times are relative to the start of each phase. The state between collocation points is the
+cubic Hermite interpolant of the knots (through the midpoints by the Hermite-Simpson defects)
+and the torque the quadratic through knot, midpoint and knot. The reported quantities are
+computed with Pinocchio (:class:`pinhop.model.Acrobot`), not with the optimiser's own model.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline
+
+from pinhop.contact import PinnedStance, touchdown_impact
+from pinhop.errors import PlanningError
+from pinhop.model import Acrobot
+from pinhop.plan.command import GaitCommand, PlanSettings
+
+__all__ = ["FORMAT", "GaitPlan", "PlanCheck"]
+
+FORMAT = 1
+"""Version of the saved plan format (part of the cache key)."""
+
+
+def _rhs(robot: Acrobot, stance: PinnedStance, name: str, x: np.ndarray, u: float) -> np.ndarray:
+    """(theta_dot, theta_ddot) of phase ``name`` from Pinocchio."""
+    q = np.array([0.0, 0.0, x[0], x[1]])
+    v = np.array([0.0, 0.0, x[2], x[3]])
+    if name == "F":
+        acc = robot.flight_acceleration(q, v, u)[2:]
+    else:
+        acc = stance.dynamics(q, v, u).a[2:]
+    return np.concatenate([x[2:], acc])
+
+
+@dataclass(frozen=True)
+class PlanCheck:
+    """Worst margins of the plan's constraints on its interpolant (Pinocchio's lam).
+
+    Attributes:
+        normal_force: least lam_z - lam_min over both stance phases [N].
+        friction: least c mu lam_z - |lam_x| over both stance phases [N].
+        clearance: least height of elbow and tip above the clearance [m].
+        foot_height: least foot height inside the flight [m].
+        torque: least budget - |tau| [N m].
+        speed: least speed limit - |theta2dot| [rad/s].
+    """
+
+    normal_force: float
+    friction: float
+    clearance: float
+    foot_height: float
+    torque: float
+    speed: float
+
+    def violations(self, tolerance: float = 1e-6) -> list[str]:
+        """Names of the margins below -tolerance (in their units)."""
+        return [name for name, value in self.__dict__.items() if value < -tolerance]
+
+
+@dataclass
+class GaitPlan:
+    """One planned cycle.
+
+    Attributes:
+        command: the gait command.
+        settings: the planner's settings.
+        theta_eq: the rest posture x_eq = (theta_eq, 0) [rad].
+        tau_hold: the torque that holds it [N m].
+        durations: {"B", "F", "A", "rest"} [s].
+        knots: {"B", "F", "A"} -> states (4, 2N + 1) at knots and midpoints.
+        torques: {"B", "F", "A"} -> torques (2N + 1,) [N m].
+        cost: the objective's value.
+        solver: IPOPT's status, iterations and wall time, and how the plan was started.
+        urdf_sha: hash of the URDF text the plan was made for.
+    """
+
+    command: GaitCommand
+    settings: PlanSettings
+    theta_eq: np.ndarray
+    tau_hold: float
+    durations: dict[str, float]
+    knots: dict[str, np.ndarray]
+    torques: dict[str, np.ndarray]
+    cost: float
+    solver: dict[str, Any] = field(default_factory=dict)
+    urdf_sha: str = ""
+    _splines: dict[str, tuple[CubicHermiteSpline, np.ndarray]] = field(
+        default_factory=dict, repr=False
+    )
+
+    # ------------------------------------------------------------------ interpolation
+    def _spline(self, robot: Acrobot, name: str) -> tuple[CubicHermiteSpline, np.ndarray]:
+        if name not in self._splines:
+            x = self.knots[name][:, ::2]
+            u = self.torques[name][::2]
+            times = np.linspace(0.0, self.durations[name], x.shape[1])
+            stance = PinnedStance(robot)
+            rates = np.array(
+                [_rhs(robot, stance, name, xk, uk) for xk, uk in zip(x.T, u, strict=True)]
+            )
+            self._splines[name] = (CubicHermiteSpline(times, x.T, rates, axis=0), times)
+        return self._splines[name]
+
+    def state(self, robot: Acrobot, name: str, t: float | np.ndarray) -> np.ndarray:
+        """(theta, theta_dot) at time(s) t [s] into phase ``name``, shape (4,) or (n, 4)."""
+        spline, _ = self._spline(robot, name)
+        return spline(np.clip(t, 0.0, self.durations[name]))
+
+    def torque(self, name: str, t: float | np.ndarray) -> np.ndarray | float:
+        """The planned torque at time(s) t [s] into phase ``name`` (quadratic per interval)."""
+        u = self.torques[name]
+        n = (u.size - 1) // 2
+        s = np.clip(np.asarray(t, dtype=float) / self.durations[name], 0.0, 1.0) * n
+        k = np.minimum(np.floor(s).astype(int), n - 1)
+        r = s - k
+        u0, um, u1 = u[2 * k], u[2 * k + 1], u[2 * k + 2]
+        value = u0 * (1 - r) * (1 - 2 * r) + 4 * um * r * (1 - r) + u1 * r * (2 * r - 1)
+        return float(value) if np.ndim(value) == 0 else value
+
+    # ------------------------------------------------------------------ what the plan reports
+    def liftoff_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q, v) at the release, foot at the origin and at rest."""
+        x = self.knots["B"][:, -1]
+        return np.array([0.0, 0.0, x[0], x[1]]), np.array([0.0, 0.0, x[2], x[3]])
+
+    def flight_state(self, robot: Acrobot, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(q, v) of the flight at time(s) t [s] after the release, the CoM on its parabola."""
+        q_lo, v_lo = self.liftoff_state()
+        c0, vc0 = robot.com(q_lo), robot.com_velocity(q_lo, v_lo)
+        ts = np.atleast_1d(np.asarray(t, dtype=float))
+        x = np.atleast_2d(self.state(robot, "F", ts))
+        qs, vs = np.zeros((ts.size, 4)), np.zeros((ts.size, 4))
+        for i, (tk, xk) in enumerate(zip(ts, x, strict=True)):
+            qk = np.array([0.0, 0.0, xk[0], xk[1]])
+            vk = np.array([0.0, 0.0, xk[2], xk[3]])
+            offset = robot.com(qk)
+            offset_rate = robot.com_velocity(qk, vk)
+            com = c0 + vc0 * tk + np.array([0.0, -0.5 * robot.g * tk**2])
+            com_rate = vc0 + np.array([0.0, -robot.g * tk])
+            qs[i] = [*(com - offset), xk[0], xk[1]]
+            vs[i] = [*(com_rate - offset_rate), xk[2], xk[3]]
+        if np.ndim(t) == 0:
+            return qs[0], vs[0]
+        return qs, vs
+
+    def touchdown_state(self, robot: Acrobot) -> tuple[np.ndarray, np.ndarray]:
+        """(q, v-) at the planned touchdown."""
+        return self.flight_state(robot, self.durations["F"])
+
+    def report(self, robot: Acrobot) -> dict[str, Any]:
+        """The paper's purposes as the plan meets them, from Pinocchio."""
+        q_lo, v_lo = self.liftoff_state()
+        v_com = robot.com_velocity(q_lo, v_lo)
+        q_td, v_td = self.touchdown_state(robot)
+        impact = touchdown_impact(robot, q_td, v_td, self.command.mu)
+        cycle_time = sum(self.durations.values())
+        return {
+            "liftoff_direction_deg": math.degrees(math.atan2(v_com[1], v_com[0])),
+            "liftoff_momentum": robot.angular_momentum(q_lo, v_lo),
+            "liftoff_speed": float(np.hypot(*v_com)),
+            "touchdown_posture_deg": np.degrees(q_td[2:]).tolist(),
+            "theta_eq_deg": np.degrees(self.theta_eq).tolist(),
+            "tau_hold": self.tau_hold,
+            "impulse": impact.impulse.tolist(),
+            "impulse_ratio": abs(impact.impulse[0]) / impact.impulse[1],
+            "advance": float(q_td[0]),
+            "cycle_time": cycle_time,
+            "speed": float(q_td[0]) / cycle_time,
+            "flight_time": self.durations["F"],
+            "durations": dict(self.durations),
+            "peak_torque": max(float(np.abs(u).max()) for u in self.torques.values()),
+            "cost": self.cost,
+        }
+
+    # ------------------------------------------------------------------ dense check
+    def check(self, robot: Acrobot, per_interval: int | None = None) -> PlanCheck:
+        """The constraints on the interpolant, ``per_interval`` points per interval, with
+        Pinocchio's contact force under the interpolated torque."""
+        count = per_interval or self.settings.dense_check
+        command, settings = self.command, self.settings
+        lam_min = 0.05 * robot.weight if command.lambda_min is None else command.lambda_min
+        mu_c = settings.friction_margin * command.mu
+        budget = command.torque_budget * robot.torque_limit
+        stance = PinnedStance(robot)
+        worst = dict.fromkeys(PlanCheck.__dataclass_fields__, math.inf)
+        for name in ("B", "F", "A"):
+            n = (self.torques[name].size - 1) // 2
+            t = np.linspace(0.0, self.durations[name], n * count + 1)
+            x = self.state(robot, name, t)
+            u = self.torque(name, t)
+            worst["torque"] = min(worst["torque"], budget - float(np.abs(u).max()))
+            worst["speed"] = min(
+                worst["speed"], robot.velocity_limit - float(np.abs(x[:, 3]).max())
+            )
+            if name == "F":
+                qs, _ = self.flight_state(robot, t)
+                points = np.array([robot.points(q)[:, 1] for q in qs])
+                worst["foot_height"] = min(worst["foot_height"], float(points[1:-1, 0].min()))
+                lowest = float(points[1:, 1:].min()) - settings.clearance
+                worst["clearance"] = min(worst["clearance"], lowest)
+                continue
+            for xk, uk in zip(x, u, strict=True):
+                q = np.array([0.0, 0.0, xk[0], xk[1]])
+                v = np.array([0.0, 0.0, xk[2], xk[3]])
+                lam = stance.dynamics(q, v, float(uk)).lam
+                worst["normal_force"] = min(worst["normal_force"], lam[1] - lam_min)
+                worst["friction"] = min(worst["friction"], mu_c * lam[1] - abs(lam[0]))
+                height = float(robot.points(q)[1:, 1].min()) - settings.clearance
+                worst["clearance"] = min(worst["clearance"], height)
+        return PlanCheck(**worst)
+
+    # ------------------------------------------------------------------ save and load
+    def to_json(self) -> dict[str, Any]:
+        """The plan as plain data (what :meth:`save` writes)."""
+        return {
+            "format": FORMAT,
+            "command": self.command.key(),
+            "settings": self.settings.key(),
+            "theta_eq": self.theta_eq.tolist(),
+            "tau_hold": self.tau_hold,
+            "durations": self.durations,
+            "knots": {k: v.tolist() for k, v in self.knots.items()},
+            "torques": {k: v.tolist() for k, v in self.torques.items()},
+            "cost": self.cost,
+            "solver": self.solver,
+            "urdf_sha": self.urdf_sha,
+        }
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> GaitPlan:
+        """A plan from :meth:`to_json`'s data."""
+        if data.get("format") != FORMAT:
+            raise PlanningError(f"plan format {data.get('format')!r}, expected {FORMAT}")
+        command = dict(data["command"])
+        if command.get("theta_td") is not None:
+            command["theta_td"] = tuple(command["theta_td"])
+        settings = dict(data["settings"])
+        settings["durations"] = {k: tuple(v) for k, v in settings["durations"].items()}
+        return cls(
+            command=GaitCommand(**command),
+            settings=PlanSettings(**settings),
+            theta_eq=np.array(data["theta_eq"]),
+            tau_hold=float(data["tau_hold"]),
+            durations={k: float(v) for k, v in data["durations"].items()},
+            knots={k: np.array(v) for k, v in data["knots"].items()},
+            torques={k: np.array(v) for k, v in data["torques"].items()},
+            cost=float(data["cost"]),
+            solver=dict(data.get("solver", {})),
+            urdf_sha=str(data.get("urdf_sha", "")),
+        )
+
+    def save(self, path: str | Path) -> Path:
+        """Write the plan as JSON, atomically (a temporary file renamed into place)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile("w", dir=path.parent, suffix=".tmp", delete=False) as f:
+            json.dump(self.to_json(), f)
+        os.replace(f.name, path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> GaitPlan:
+        """Read a plan written by :meth:`save`."""
+        try:
+            data = json.loads(Path(path).read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise PlanningError(f"cannot read a gait plan from {str(path)!r}: {exc}") from None
+        return cls.from_json(data)
