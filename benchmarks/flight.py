@@ -28,7 +28,7 @@ def main() -> None:
     q0, v0 = ballistic_liftoff_state(robot, math.pi / 2, 2.5, math.radians(60.0), bracket, planner)
     controller = FlightController(robot, theta_td, planner)
     t = 0.1
-    traj = simulate(robot, controller, q0, v0, t, phase="flight", max_step=0.005)
+    traj = simulate(robot, controller, q0, v0, t, "flight", mu=math.inf, max_step=0.005)
     q, v = traj.q[-1], traj.v[-1]
     plan = controller.plan
     controller.torque(t, q, v, "flight")  # the prediction check due at t, then plain ticks

@@ -303,7 +303,7 @@ def evaluate(robot: Acrobot, qp: StanceQP, target: str, args: argparse.Namespace
     controller = HopController(LiftoffController(robot, plan), flight)
     q0, v0 = plan.arc.start
     try:
-        hop = simulate(robot, controller, q0, v0, 3.0, stop_after=("touchdown",))
+        hop = simulate(robot, controller, q0, v0, 3.0, mu=math.inf, stop_after=("touchdown",))
     except PinhopError as error:
         print(f"  hop: {str(error)[:160]}")
         return

@@ -23,6 +23,7 @@ from pinhop import load_acrobot, stance_dynamics
 from pinhop.contact import PinnedStance, touchdown_impact
 from pinhop.control.touchdown import PhaseAController, pre_impact_state
 from pinhop.simulate import _PhaseDynamics, simulate
+from pinhop.world import World
 
 
 class Passive:
@@ -75,7 +76,7 @@ def main() -> None:
     y = np.concatenate([q, v])
     data = robot.model.createData()
     for phase in ("flight", "stance"):
-        dyn = _PhaseDynamics(robot, Passive(), phase, lambda t: math.inf, pinned, data)
+        dyn = _PhaseDynamics(robot, Passive(), phase, World(), pinned, data)
         clock = iter(range(10**9))  # a new time each call: no memo hits
         rhs_us = median_us(lambda dyn=dyn, clock=clock: dyn.rhs(float(next(clock)), y))
         print(f"{'simulator right-hand side, ' + phase:<46s}{rhs_us:7.1f} us")

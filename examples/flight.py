@@ -3,7 +3,8 @@
 From a lift-off state (CoM at ``--speed`` along phi_d = 60 deg, angular momentum the exact L_d
 of the planned flight), the flight controller swings theta2 so that the robot lands in the
 paper's posture theta_td = (120, -30) deg, which is (120, +30) deg in pinhop's convention, at
-the ballistic landing time t_f. The PD hold of theta2_td is run beside as the baseline.
+the ballistic landing time t_f. The PD hold of theta2_td is run beside as the baseline. Both
+land on the paper's ideal contact (``mu=math.inf``).
 
 Writes to ``--out`` (default ``out/``):
     fig7_flight_angles.png  theta1, theta2 and their references over time (Fig. 7)
@@ -104,7 +105,9 @@ def main(argv: list[str] | None = None) -> dict:
         f" in [{math.degrees(plan.interval[0]):.2f}, {math.degrees(plan.interval[1]):.2f}] deg"
     )
     controller = FlightController(robot, theta_td, planner)
-    traj = simulate(robot, controller, q0, v0, plan.t_f + 0.01, phase="flight", max_step=0.005)
+    traj = simulate(
+        robot, controller, q0, v0, plan.t_f + 0.01, "flight", mu=math.inf, max_step=0.005
+    )
     touchdown = _touchdown(traj)
     error = np.degrees(touchdown.q[2:] - np.array(theta_td))
     print(f"flight: touchdown at {touchdown.t:.4f} s, posture error {error.round(6)} deg")
@@ -115,6 +118,7 @@ def main(argv: list[str] | None = None) -> dict:
         v0,
         plan.t_f + 0.05,
         phase="flight",
+        mu=math.inf,
         max_step=0.005,
     )
     base_td = _touchdown(baseline)

@@ -3,6 +3,8 @@
 Starts at the earliest point of the planned arc U_dC (phi_d = 60 deg, theta_td = the paper's
 (120, -30) deg, ours (120, +30) deg), runs the lift-off controller until lam_z = 0, the flight
 controller until the foot touches the ground, applies the inelastic no-slip impact and stops.
+It runs on the paper's ideal contact (``mu=math.inf``): the lift-off by lam_z -> 0 needs
+unbounded friction (DESIGN.md, Findings).
 Writes ``hop.png`` (stroboscopic frames and the CoM path), ``hop.html`` (meshcat animation)
 and prints the lift-off and touchdown numbers. With ``--viewer`` it also plays the hop in
 meshcat's web viewer.
@@ -44,7 +46,9 @@ def main(argv: list[str] | None = None) -> dict:
         FlightController(robot, theta_td, default_flight_planner(robot, theta_td)),
     )
     q0, v0 = plan.arc.start
-    traj = simulate(robot, controller, q0, v0, 2.0, stop_after=("touchdown",), progress=print)
+    traj = simulate(
+        robot, controller, q0, v0, 2.0, mu=math.inf, stop_after=("touchdown",), progress=print
+    )
     liftoff, touchdown = traj.events_of("liftoff")[0], traj.events_of("touchdown")[0]
     vcom = robot.com_velocity(liftoff.q, liftoff.v)
     summary = {

@@ -4,10 +4,11 @@ Plans the lift-off for the paper's target, phi_d = 60 deg and theta_td = (120, -
 is (120, +30) deg in pinhop's convention: t_f(d) over d, d_C, the lift-off state x_lo with the
 exact L_d of the planned flight, and the arc U_dC of the zero dynamics. It then simulates the
 closed loop from the earliest point of U_dC in the Pinocchio hybrid simulation, through the
-lift-off (lam_z = 0) and the hand-over flight to the touchdown. With ``--perturbed N`` it also
-runs N seeded perturbed starts (angles +-2 deg, rates +-0.1 rad/s) with the re-planning
-controller (d and a torque shaping re-planned from the actual start by shooting) and the
-fixed-d baseline.
+lift-off (lam_z = 0) and the hand-over flight to the touchdown, on the paper's ideal contact
+(``mu=math.inf``: this lift-off needs unbounded friction, DESIGN.md Findings). With
+``--perturbed N`` it also runs N seeded perturbed starts (angles +-2 deg, rates +-0.1 rad/s)
+with the re-planning controller (d and a torque shaping re-planned from the actual start by
+shooting) and the fixed-d baseline.
 
 U_d needs 30-70 N m of elbow torque: a 20 N m elbow cannot realise this lift-off (the default
 robot has 80 N m; ``--torque-limit`` overrides it).
@@ -169,7 +170,9 @@ def main(argv: list[str] | None = None) -> dict:
     print("simulating the nominal stance, lift-off and hand-over flight")
     controller = LiftoffController(robot, plan, replan=False)
     q0, v0 = plan.arc.start
-    trajectory = simulate(robot, controller, q0, v0, t_end=plan.arc.duration + plan.t_f + 0.05)
+    trajectory = simulate(
+        robot, controller, q0, v0, t_end=plan.arc.duration + plan.t_f + 0.05, mu=math.inf
+    )
     nominal = _liftoff_metrics(robot, controller, trajectory)
     t_lo = nominal["t"]
     stance = trajectory.t <= t_lo
@@ -202,7 +205,13 @@ def main(argv: list[str] | None = None) -> dict:
                 runner = LiftoffController(robot, plan, replan=replan)
                 try:
                     run = simulate(
-                        robot, runner, q_start, v_start, t_end=0.6, stop_after=("touchdown",)
+                        robot,
+                        runner,
+                        q_start,
+                        v_start,
+                        t_end=0.6,
+                        mu=math.inf,
+                        stop_after=("touchdown",),
                     )
                     row[name] = _liftoff_metrics(robot, runner, run)
                 except PinhopError as exc:

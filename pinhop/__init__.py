@@ -16,6 +16,7 @@ from pinhop.errors import (
     StateError,
 )
 from pinhop.model import Acrobot, AcrobotParams, load_acrobot
+from pinhop.world import Ground, World
 
 __version__ = "0.1.0"
 
@@ -23,6 +24,7 @@ __all__ = [
     "Acrobot",
     "AcrobotParams",
     "ControllerError",
+    "Ground",
     "Impact",
     "InfeasibleError",
     "ModelError",
@@ -32,6 +34,7 @@ __all__ = [
     "SingularityError",
     "StanceDynamics",
     "StateError",
+    "World",
     "load_acrobot",
     "stance_dynamics",
     "touchdown_impact",

@@ -7,12 +7,14 @@ Pinocchio hybrid simulation (:func:`pinhop.simulate.simulate`):
     -> touchdown impact -> phase A (post-impact state -> x_eq, 5.2.2, then balance)
 
 and the next cycle starts from the state the last one actually ended in (nothing is reset).
-The lift-off stance and the touchdown impact run with the paper's ideal no-slip contact
-(``mu = inf``; a lift-off that respects a finite cone is the paper's future work, DESIGN.md
-Findings); phases A and B run with the finite friction ``mu`` of the targets, and the
-simulator stops on any slip. Measured on the nominal gait: the touchdown impulse has
-|Lambda_x| / Lambda_z = 1.18, so that impact needs mu >= 1.18 to stick (with
-``plan_phase_b_forward(..., impulse_mu=1.0)`` no start converged at these targets).
+The gait runs on the paper's ideal no-slip contact, ``GAIT_WORLD = World(mu=math.inf)``
+(flat ground), in every instant: its lift-off stance needs unbounded friction (a lift-off that
+respects a finite cone is the paper's future work, DESIGN.md Findings). Phases A and B keep
+within the finite friction ``mu`` of the targets through their stance QPs; the simulator does
+not check that cone on this world, the tests check it on the logged lam. Measured on the
+nominal gait: the touchdown impulse has |Lambda_x| / Lambda_z = 1.18, so that impact needs
+mu >= 1.18 to stick (with ``plan_phase_b_forward(..., impulse_mu=1.0)`` no start converged at
+these targets).
 
 The plan of a cycle (:func:`plan_cycle`) is phase B's: the stance from x_eq at rest to the
 lift-off, planned by forward shooting so that the lift-off has direction phi_d and the exact
@@ -54,8 +56,10 @@ from pinhop.control.touchdown import PhaseAController
 from pinhop.errors import PlanningError
 from pinhop.model import Acrobot
 from pinhop.simulate import Event, Trajectory, simulate
+from pinhop.world import World
 
 __all__ = [
+    "GAIT_WORLD",
     "CycleMetrics",
     "CyclePlan",
     "GaitController",
@@ -225,6 +229,9 @@ class HopController:
                 hook(event)
 
 
+GAIT_WORLD = World(mu=math.inf)
+"""The world the gait runs on: the paper's ideal contact on flat ground (module docstring)."""
+
 PhaseAFactory = Callable[[Acrobot, CyclePlan, float, np.ndarray, np.ndarray], Any]
 """Builds the phase-A controller from (robot, plan, touchdown time, q+, v+)."""
 
@@ -234,9 +241,7 @@ class GaitController:
 
     Stance sub-phases are switched on time (phase B ends at x_pl, t_pl of the phase-B plan, and
     the lift-off stance follows; phase A lasts T_a + t_hold); the lift-off, flight and the
-    touchdown are physical events (``on_event``). :meth:`friction` gives the contact model of
-    each stance sub-phase: ideal during the lift-off stance (and so at the touchdown impact,
-    which comes before phase A starts), ``mu`` otherwise.
+    touchdown are physical events (``on_event``).
 
     Args:
         robot: the controllers' model.
@@ -280,11 +285,6 @@ class GaitController:
             if entry[0] <= t:
                 current = entry
         return current[1], current[2]
-
-    def friction(self, t: float) -> float:
-        """Friction coefficient at time t: inf in the lift-off stance, mu otherwise."""
-        name, _ = self.stance_phase(t)
-        return math.inf if name == "liftoff" else self.plan.targets.mu
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
         if phase == "flight":
@@ -490,7 +490,7 @@ def run_gait(
     parts: list[Trajectory] = []
     metrics: list[CycleMetrics] = []
     targets = plan.targets
-    options = {"mu": controller.friction, "rtol": rtol, "atol": atol, "progress": say}
+    options = {"world": GAIT_WORLD, "rtol": rtol, "atol": atol, "progress": say}
     for k in range(cycles):
         say(f"cycle {k + 1}/{cycles}: phase B from t = {t:.3f} s")
         controller.start_phase_b(t, q, v)

@@ -1,6 +1,8 @@
 """Hybrid simulator: stance <-> flight on physical events, with the touchdown impact.
 
-The simulator integrates the true Pinocchio dynamics, never a controller's own model:
+The simulator integrates the true Pinocchio dynamics, never a controller's own model, in the
+world the caller sets up (:class:`pinhop.world.World`: the ground's height profile and one
+friction coefficient mu, 1 by default, for every stance instant and every impact):
 
 - stance: the foot pinned, eq. (6), through :class:`pinhop.contact.PinnedStance` (the fixed-base
   acrobot from Pinocchio's crba and nle; equal to :func:`pinhop.contact.stance_dynamics`, the
@@ -12,12 +14,16 @@ Events, each located by root finding on the dense output of the integrator:
 - ``liftoff``: lam_z reaches 0 from above. Taken only if consistent: with the controller's
   flight torque at that state the free foot must accelerate away from the ground (DESIGN.md,
   Findings); otherwise an ``inconsistent_liftoff`` event ends the run.
-- ``touchdown``: the foot height reaches 0 while descending; the inelastic no-slip impact
-  :func:`pinhop.contact.touchdown_impact` maps the velocity, and stance begins. An impulse that
-  would pull ends the run (``inconsistent_touchdown``); one outside the friction cone ends it
-  with a ``slip`` event (with ``mu=inf`` neither is checked for the cone).
-- ``slip``: |lam_x| reaches mu lam_z in stance (not with ``mu=inf``, the paper's ideal contact).
-- ``fall``: the elbow or the tip reaches the ground.
+- ``touchdown``: the foot reaches the ground height under it while descending; the inelastic
+  no-slip impact :func:`pinhop.contact.touchdown_impact` maps the velocity, the foot is placed
+  on the ground (z = h(x)), and stance begins. An impulse that would pull ends the run
+  (``inconsistent_touchdown``); one outside the friction cone (|Lambda_x| > mu Lambda_z) ends it
+  with a ``slip`` event, ``info["at"] = "touchdown"`` (no sliding impact is modelled).
+- ``slip``: |lam_x| reaches mu lam_z in stance (never with ``mu=inf``, the paper's ideal
+  contact), ``info["at"] = "stance"``.
+- ``fall``: the elbow or the tip reaches the ground height under it, or any point (the foot
+  too, ``info["point"] = "foot"``) runs into a step's riser (``info["surface"] = "riser"``):
+  the risers are no contact surfaces, only the height under each point is modelled.
 
 A phase that starts on its own event surface (flight right after a lift-off, at foot height 0)
 sees that surface shifted by a tiny hysteresis, so that it cannot re-trigger at once (Zeno).
@@ -42,16 +48,16 @@ from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicHermiteSpline
 
 from pinhop.contact import PinnedStance, foot_drift, foot_jacobian, touchdown_impact
-from pinhop.errors import ControllerError, SimulationError, StateError
+from pinhop.errors import ControllerError, ModelError, SimulationError, StateError
 from pinhop.model import Acrobot
+from pinhop.world import Ground, World
 
 __all__ = ["PHASES", "Controller", "Event", "Trajectory", "simulate"]
 
 PHASES = ("stance", "flight")
-_GROUND_TOL = 1e-9  # [m] foot height accepted as "on the ground" at a stance start
+_GROUND_TOL = 1e-9  # [m] foot height accepted as "on the ground" (stance start, touchdown)
 _HYSTERESIS_Z = 1e-12  # [m] shift of the touchdown surface right after a lift-off
 _HYSTERESIS_LAM = 1e-9  # [N] shift of the lift-off surface right after a touchdown
-_IDEAL_MARGIN = 1e12  # [N] friction margin reported while the contact is ideal (mu(t) = inf)
 
 
 class Controller(Protocol):
@@ -245,14 +251,15 @@ class _PhaseDynamics:
         robot: Acrobot,
         controller: Controller,
         phase: str,
-        mu: Callable[[float], float],
+        world: World,
         stance: PinnedStance,
         data: pin.Data,
     ):
         self.robot = robot
         self.controller = controller
         self.phase = phase
-        self.mu = mu
+        self.mu = world.mu
+        self.ground = world.ground
         self.limit = robot.torque_limit
         self._stance = stance
         self._model = robot.model
@@ -324,14 +331,18 @@ class _PhaseDynamics:
         return self.evaluate(t, y)[3]
 
     def heights(self, y: np.ndarray) -> tuple[float, float]:
-        """Heights of the elbow and the tip [m], from one kinematics pass per configuration."""
+        """Heights of the elbow and the tip above the ground under each [m], from one
+        kinematics pass per configuration."""
         key = y[:4].tobytes()
         if key != self._heights_key:
             model, data, robot = self._model, self._data, self.robot
             pin.forwardKinematics(model, data, y[:4])
+            elbow = pin.updateFramePlacement(model, data, robot.elbow_frame).translation
+            tip = pin.updateFramePlacement(model, data, robot.tip_frame).translation
+            height = self.ground.height
             self._heights = (
-                float(pin.updateFramePlacement(model, data, robot.elbow_frame).translation[2]),
-                float(pin.updateFramePlacement(model, data, robot.tip_frame).translation[2]),
+                float(elbow[2]) - height(float(elbow[0])),
+                float(tip[2]) - height(float(tip[0])),
             )
             self._heights_key = key
         return self._heights
@@ -346,9 +357,7 @@ def _terminal(direction: float) -> Callable[[Callable], Callable]:
     return mark
 
 
-def _event_functions(
-    dyn: _PhaseDynamics, on_surface: bool, friction_is_ideal: bool
-) -> tuple[list[Callable], list[str]]:
+def _event_functions(dyn: _PhaseDynamics, on_surface: bool) -> tuple[list[Callable], list[str]]:
     """Event functions of a phase and their kinds."""
 
     @_terminal(-1.0)
@@ -364,10 +373,11 @@ def _event_functions(
     kinds = ["fall:elbow", "fall:tip"]
     if dyn.phase == "flight":
         shift = _HYSTERESIS_Z if on_surface else 0.0
+        height = dyn.ground.height
 
         @_terminal(-1.0)
         def foot_ground(t: float, y: np.ndarray) -> float:
-            return float(y[1]) + shift
+            return float(y[1]) - height(float(y[0])) + shift
 
         funs.append(foot_ground)
         kinds.append("touchdown")
@@ -381,50 +391,66 @@ def _event_functions(
 
     funs.append(normal_force)
     kinds.append("liftoff")
-    if not friction_is_ideal:
+    if math.isfinite(dyn.mu):
         mu = dyn.mu
 
         @_terminal(-1.0)
         def cone_forward(t: float, y: np.ndarray) -> float:
-            lam, mu_t = dyn.lam(t, y), mu(t)
-            return _IDEAL_MARGIN if math.isinf(mu_t) else float(mu_t * lam[1] - lam[0])
+            lam = dyn.lam(t, y)
+            return float(mu * lam[1] - lam[0])
 
         @_terminal(-1.0)
         def cone_backward(t: float, y: np.ndarray) -> float:
-            lam, mu_t = dyn.lam(t, y), mu(t)
-            return _IDEAL_MARGIN if math.isinf(mu_t) else float(mu_t * lam[1] + lam[0])
+            lam = dyn.lam(t, y)
+            return float(mu * lam[1] + lam[0])
 
         funs += [cone_forward, cone_backward]
         kinds += ["slip", "slip"]
     return funs, kinds
 
 
-def _friction(mu: float | Callable[[float], float]) -> Callable[[float], float]:
-    """mu as a function of time, checked where it is a constant."""
-    if callable(mu):
-        return mu
-    if not (isinstance(mu, (int, float)) and mu > 0):
-        raise StateError(f"mu={mu!r}, expected a friction coefficient > 0 (or math.inf)")
-    return lambda t: float(mu)
+def _world(world: World | None, mu: float | None) -> World:
+    """The world of a run: ``world``, or ``World(mu=mu)`` on flat ground, or the default."""
+    if world is not None and mu is not None:
+        raise ModelError(
+            f"world={world!r} and mu={mu!r} both given; pass one (mu=x is shorthand for "
+            "World(mu=x) on flat ground)"
+        )
+    if world is None:
+        return World() if mu is None else World(mu=mu)
+    if not isinstance(world, World):
+        raise ModelError(f"world={world!r}, expected a pinhop.world.World")
+    return world
 
 
-def _check_start(robot: Acrobot, q0: np.ndarray, v0: np.ndarray, phase: str) -> None:
+def _check_start(
+    robot: Acrobot, q0: np.ndarray, v0: np.ndarray, phase: str, ground: Ground
+) -> None:
     if phase not in PHASES:
         raise StateError(f"phase={phase!r}, expected one of {PHASES}")
     points = robot.points(q0)
+    h_foot = ground.height(float(q0[0]))
     if phase == "stance":
-        if abs(q0[1]) > _GROUND_TOL:
+        if abs(q0[1] - h_foot) > _GROUND_TOL:
             raise StateError(
-                f"stance start with the foot at height z={q0[1]:.3g} m, expected 0 (|z| <= "
-                f"{_GROUND_TOL:g}); start in phase='flight' instead"
+                f"stance start with the foot at height z={q0[1]:.3g} m, expected the ground's "
+                f"h(x={q0[0]:.3g} m) = {h_foot:.3g} m (within {_GROUND_TOL:g} m); start in "
+                "phase='flight' instead"
             )
         if np.abs(v0[:2]).max() > _GROUND_TOL:
             raise StateError(f"stance start with foot velocity {v0[:2]}, expected (0, 0)")
-    elif q0[1] < -_GROUND_TOL:
-        raise StateError(f"flight start with the foot below the ground, z={q0[1]:.3g} m")
+    elif q0[1] < h_foot - _GROUND_TOL:
+        raise StateError(
+            f"flight start with the foot below the ground, z={q0[1]:.3g} m < h(x={q0[0]:.3g} "
+            f"m) = {h_foot:.3g} m"
+        )
     for name, point in zip(("elbow", "tip"), points[1:], strict=True):
-        if point[1] < -_GROUND_TOL:
-            raise StateError(f"start with the {name} below the ground, z={point[1]:.3g} m")
+        h = ground.height(float(point[0]))
+        if point[1] < h - _GROUND_TOL:
+            raise StateError(
+                f"start with the {name} below the ground, z={point[1]:.3g} m < h(x="
+                f"{point[0]:.3g} m) = {h:.3g} m"
+            )
 
 
 def simulate(
@@ -434,7 +460,8 @@ def simulate(
     v0: np.ndarray,
     t_end: float,
     phase: str = "stance",
-    mu: float | Callable[[float], float] = math.inf,
+    world: World | None = None,
+    mu: float | None = None,
     rtol: float = 1e-10,
     atol: float = 1e-10,
     max_step: float = 0.01,
@@ -448,13 +475,15 @@ def simulate(
     Args:
         robot: the acrobot (its true Pinocchio dynamics are integrated).
         controller: object with ``torque(t, q, v, phase)``, optionally ``on_event(event)``.
-        q0: initial configuration (4,); in stance the foot must be on the ground (z = 0).
+        q0: initial configuration (4,); in stance the foot must be on the ground
+            (z = h(x) of the world's ground).
         v0: initial velocity (4,); in stance the foot must be at rest.
         t_end: final time [s].
         phase: "stance" or "flight".
-        mu: friction coefficient of the stance phases (inf: ideal no-slip contact), or a
-            function of time giving it (a gait runs its lift-off stance with the ideal
-            contact and its touchdown phases with finite friction).
+        world: the ground and the friction coefficient of every stance instant and impact;
+            default ``World()``: flat ground at z = 0, mu = 1.
+        mu: shorthand for ``world=World(mu=mu)`` (flat ground at z = 0); ``math.inf`` is the
+            paper's ideal no-slip contact. Give world or mu, not both.
         rtol: relative tolerance of DOP853.
         atol: absolute tolerance of DOP853.
         max_step: largest step [s] (bounds missed event crossings).
@@ -468,14 +497,17 @@ def simulate(
     Returns:
         The :class:`Trajectory`; it ends at t_end, after a ``stop_after`` event, or at a slip,
         fall or inconsistent event.
+
+    Raises:
+        StateError: a bad start (phase, off the ground, non-finite) or times.
+        ModelError: a bad world or mu, or both given.
     """
     q = robot.check_q(q0).copy()
     v = robot.check_v(v0).copy()
     if not (math.isfinite(t0) and math.isfinite(t_end) and t_end > t0):
         raise StateError(f"t_end={t_end}, expected a finite time > t0={t0} [s]")
-    _check_start(robot, q, v, phase)
-    friction = _friction(mu)
-    friction_is_ideal = not callable(mu) and math.isinf(mu)
+    world = _world(world, mu)
+    _check_start(robot, q, v, phase, world.ground)
     if phase == "stance":
         v[:2] = 0.0
     on_event = getattr(controller, "on_event", None)
@@ -487,14 +519,15 @@ def simulate(
     t, on_surface = float(t0), False
     stance, data = PinnedStance(robot), robot.model.createData()
     while True:
-        dyn = _PhaseDynamics(robot, controller, phase, friction, stance, data)
-        funs, kinds = _event_functions(dyn, on_surface, friction_is_ideal)
+        dyn = _PhaseDynamics(robot, controller, phase, world, stance, data)
+        funs, kinds = _event_functions(dyn, on_surface)
         y0 = np.concatenate([q, v])
-        if phase == "stance" and dyn.lam(t, y0)[1] + (_HYSTERESIS_LAM if on_surface else 0.0) < 0:
-            # the ground would have to pull from the start: there is no stance to integrate
+        kind = _stance_start(dyn, t, y0, on_surface) if phase == "stance" else None
+        if kind is not None:
+            # the ground would have to pull, or hold outside the cone, from the start: there is
+            # no stance to integrate
             _log_samples(logs, dyn, np.array([t]), y0[:, None])
             segments.append(_Segment(phase, t, t, _constant(y0)))
-            kind = "liftoff"
         else:
             sol = solve_ivp(
                 dyn.rhs,
@@ -526,7 +559,7 @@ def simulate(
             t = t_hit
             q, v = ys_hit[:4].copy(), ys_hit[4:].copy()
             kind = kinds[k_hit]
-        event, next_phase = _handle_event(robot, dyn, kind, t, q, v, friction(t))
+        event, next_phase = _handle_event(robot, dyn, kind, t, q, v)
         events.append(event)
         if progress is not None:
             progress(f"t = {t:8.4f} s  {event.kind:<22s} {phase} -> {next_phase or 'stop'}")
@@ -540,7 +573,7 @@ def simulate(
         if callable(on_event):
             on_event(event)
         if next_phase == "stance":
-            q[1], v = 0.0, event.info["v_plus"].copy()
+            q[1], v = world.ground.height(float(q[0])), event.info["v_plus"].copy()
         phase, on_surface = next_phase, True
         if t >= t_end or event.kind in stop_after:
             break
@@ -549,6 +582,17 @@ def simulate(
     traj = Trajectory(samples, events, segments)
     traj.final = (phase, q.copy(), v.copy())
     return traj
+
+
+def _stance_start(dyn: _PhaseDynamics, t: float, y: np.ndarray, on_surface: bool) -> str | None:
+    """The event a stance starting at (t, y) meets at once: "liftoff" if the contact would
+    need lam_z < 0, "slip" if |lam_x| > mu lam_z; None if the stance can be integrated."""
+    lam_x, lam_z = dyn.lam(t, y)
+    if lam_z + (_HYSTERESIS_LAM if on_surface else 0.0) < 0:
+        return "liftoff"
+    if abs(lam_x) > dyn.mu * lam_z:
+        return "slip"
+    return None
 
 
 def _constant(y: np.ndarray) -> Callable[[np.ndarray | float], np.ndarray]:
@@ -578,11 +622,14 @@ def _handle_event(
     t: float,
     q: np.ndarray,
     v: np.ndarray,
-    mu: float,
 ) -> tuple[Event, str | None]:
     """The event record and the next phase (None: the run stops)."""
+    mu = dyn.mu
     if kind.startswith("fall"):
-        return Event("fall", t, q, v, {"point": kind.split(":")[1], "phase": dyn.phase}), None
+        point = kind.split(":")[1]
+        gap = dyn.heights(np.concatenate([q, v]))[0 if point == "elbow" else 1]
+        info = {"point": point, "phase": dyn.phase, "surface": _surface(gap)}
+        return Event("fall", t, q, v, info), None
     if kind == "slip":
         lam = dyn.lam(t, np.concatenate([q, v]))
         return Event("slip", t, q, v, {"lam": lam, "mu": mu, "at": "stance"}), None
@@ -594,6 +641,11 @@ def _handle_event(
         if foot_acc[1] <= 0.0:
             return Event("inconsistent_liftoff", t, q, v, info), None
         return Event("liftoff", t, q, v, info), "flight"
+    gap = float(q[1]) - dyn.ground.height(float(q[0]))
+    if _surface(gap) == "riser":  # the foot crossed an edge below the next step's top
+        return Event(
+            "fall", t, q, v, {"point": "foot", "phase": dyn.phase, "surface": "riser"}
+        ), None
     impact = touchdown_impact(robot, q, v, mu)
     info = {
         "impulse": impact.impulse,
@@ -607,3 +659,9 @@ def _handle_event(
     if impact.check.slips:
         return Event("slip", t, q, v, {**info, "mu": mu, "at": "touchdown"}), None
     return Event("touchdown", t, q, v, info), "stance"
+
+
+def _surface(gap: float) -> str:
+    """Where a point met the ground, from its height above the ground under it at the event
+    [m]: "top" of a step (gap 0), or a "riser" (the height under it jumped past it)."""
+    return "top" if abs(gap) <= _GROUND_TOL else "riser"

@@ -65,7 +65,7 @@ class _Zeroing:
 
 
 def _flight(robot, controller, q0, v0, t_end):
-    return simulate(robot, controller, q0, v0, t_end, phase="flight", max_step=0.005)
+    return simulate(robot, controller, q0, v0, t_end, "flight", mu=math.inf, max_step=0.005)
 
 
 def _summary(robot, traj, q0, v0):

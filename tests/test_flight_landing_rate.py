@@ -70,7 +70,7 @@ def hop(robot, planner, liftoff_plan):
     flight = FlightController(robot, THETA_TD, planner)
     controller = HopController(LiftoffController(robot, liftoff_plan, planner=planner), flight)
     q0, v0 = liftoff_plan.arc.start
-    traj = simulate(robot, controller, q0, v0, 3.0, stop_after=("touchdown",))
+    traj = simulate(robot, controller, q0, v0, 3.0, mu=math.inf, stop_after=("touchdown",))
     return traj, flight
 
 

@@ -82,7 +82,14 @@ def test_flight_from_the_planned_liftoff_state(robot, planner, liftoff_plan):
     x_lo = liftoff_plan.liftoff
     controller = FlightController(robot, THETA_TD, planner, strict=False)
     traj = simulate(
-        robot, controller, x_lo.q, x_lo.v, liftoff_plan.t_f + 0.01, phase="flight", max_step=0.005
+        robot,
+        controller,
+        x_lo.q,
+        x_lo.v,
+        liftoff_plan.t_f + 0.01,
+        "flight",
+        mu=math.inf,
+        max_step=0.005,
     )
     plan = controller.plans[0]
     s = _flight_checks(robot, traj, 0.0, plan)
@@ -93,6 +100,7 @@ def test_flight_from_the_planned_liftoff_state(robot, planner, liftoff_plan):
         x_lo.v,
         liftoff_plan.t_f + 0.1,
         phase="flight",
+        mu=math.inf,
         max_step=0.005,
     )
     base_td = baseline.events_of("touchdown")
@@ -120,7 +128,13 @@ def test_flight_after_the_liftoff_controller(robot, planner, liftoff_plan):
     q0, v0 = liftoff_plan.arc.start
     t_end = liftoff_plan.arc.duration + liftoff_plan.t_f + 0.05
     traj = simulate(
-        robot, _StanceThenFlight(stance, flight), q0, v0, t_end, stop_after=("touchdown",)
+        robot,
+        _StanceThenFlight(stance, flight),
+        q0,
+        v0,
+        t_end,
+        mu=math.inf,
+        stop_after=("touchdown",),
     )
     liftoff = traj.events_of("liftoff")[0]
     plan = flight.plans[0]
@@ -151,7 +165,9 @@ def test_perturbed_around_the_planned_liftoff_state(robot):
     for q, v in perturbed_liftoffs(robot, (x_lo.q, x_lo.v)):
         verdict = planner.plan(0.0, q, v, strict=False)
         controller = FlightController(robot, THETA_TD, planner, strict=False)
-        traj = simulate(robot, controller, q, v, verdict.t_f + 0.02, phase="flight", max_step=0.005)
+        traj = simulate(
+            robot, controller, q, v, verdict.t_f + 0.02, "flight", mu=math.inf, max_step=0.005
+        )
         touchdown = traj.events[0]
         assert touchdown.kind == "touchdown"
         errors.append(float(np.abs(np.degrees(touchdown.q[2:] - np.array(THETA_TD))).max()))

@@ -1,8 +1,9 @@
 """The continuous gait (issue 6): 10 closed-loop cycles, the plan cache, and the plumbing.
 
 The 10 cycles run in the real Pinocchio hybrid simulation from x_eq, each from the state the
-last one ended in (tests/conftest.py): phase B and phase A at mu = 1 (the simulator stops on
-any slip), the lift-off stance with the paper's ideal contact.
+last one ended in (tests/conftest.py), on the paper's ideal contact (``GAIT_WORLD``, mu = inf:
+the lift-off stance needs it); phases A and B are held to the targets' mu = 1 cone on every
+logged sample.
 
 Budget of the cycle-to-cycle error: after the first cycle, each cycle's lift-off direction
 error, relative L error and touchdown posture error stay within the perturbed-start
@@ -72,6 +73,13 @@ def test_ten_cycles_close_without_slip_or_pull(gait_robot, gait_result):
             assert c.friction_ratio_max[phase] <= targets.mu
         assert c.impulse[1] > 0.0  # compressive; the no-slip impact of the paper (gait.py)
         assert c.advance > 0.0 and c.com_height_peaks >= 1
+    traj = gait_result.trajectory
+    tracked = np.isin(gait_result.sample_labels(), ("phase_a", "phase_b")) & (
+        traj.phase == "stance"
+    )
+    lam = traj.lam[tracked]
+    assert tracked.sum() > 100 * GAIT_CYCLES
+    assert np.all(np.abs(lam[:, 0]) <= targets.mu * lam[:, 1])
     kinds = [e.kind for e in gait_result.trajectory.events]
     assert kinds == ["liftoff", "touchdown"] * GAIT_CYCLES
 

@@ -51,7 +51,9 @@ def plan(robot):
 def nominal(robot, plan):
     controller = LiftoffController(robot, plan, replan=False)
     q0, v0 = plan.arc.start
-    trajectory = simulate(robot, controller, q0, v0, t_end=plan.arc.duration + plan.t_f + 0.05)
+    trajectory = simulate(
+        robot, controller, q0, v0, t_end=plan.arc.duration + plan.t_f + 0.05, mu=math.inf
+    )
     return controller, trajectory
 
 
@@ -332,7 +334,9 @@ def perturbed(robot, plan):
         row = {}
         for name, replan in (("replan", True), ("baseline", False)):
             controller = LiftoffController(robot, plan, replan=replan)
-            trajectory = simulate(robot, controller, q0, v0, t_end=0.6, stop_after=("touchdown",))
+            trajectory = simulate(
+                robot, controller, q0, v0, t_end=0.6, mu=math.inf, stop_after=("touchdown",)
+            )
             row[name] = (controller, _liftoff_outcome(robot, controller, trajectory))
         rows.append(row)
     return rows
@@ -373,7 +377,7 @@ def test_replanned_nominal_start_keeps_the_plan(robot, plan):
     """From the nominal start the re-plan keeps d_C and no shaping (the plan already meets A, B)."""
     controller = LiftoffController(robot, plan)
     q0, v0 = plan.arc.start
-    trajectory = simulate(robot, controller, q0, v0, t_end=plan.arc.duration + 0.05)
+    trajectory = simulate(robot, controller, q0, v0, t_end=plan.arc.duration + 0.05, mu=math.inf)
     outcome = _liftoff_outcome(robot, controller, trajectory)
     assert controller.d == pytest.approx(plan.d, abs=1e-9)
     assert np.abs(controller.shaping.law.coefficients).max() < 1e-9

@@ -1,4 +1,7 @@
-"""Hybrid simulator against analytic answers: ballistic flight, free fall, energy, events."""
+"""Hybrid simulator against analytic answers: ballistic flight, free fall, energy, events.
+
+The simulator's default world is mu = 1 on flat ground at z = 0; the runs that test the paper's
+ideal contact say ``mu=math.inf``. The ground profile (steps) is tested in tests/test_world.py."""
 
 from __future__ import annotations
 
@@ -9,8 +12,9 @@ import pytest
 
 from pinhop import load_acrobot
 from pinhop.contact import stance_dynamics
-from pinhop.errors import ControllerError, SimulationError, StateError
+from pinhop.errors import ControllerError, ModelError, SimulationError, StateError
 from pinhop.simulate import Trajectory, simulate
+from pinhop.world import World
 
 G = 9.81
 
@@ -78,10 +82,10 @@ def test_passive_stance_conserves_energy_while_pushing(robot):
 )
 def test_tipping_stance_ends_in_fall_when_a_point_reaches_ground(robot, theta, point):
     q0 = np.array([0.0, 0.0, *theta])
-    traj = simulate(robot, Passive(), q0, np.zeros(4), 5.0, phase="stance")
+    traj = simulate(robot, Passive(), q0, np.zeros(4), 5.0, phase="stance", mu=math.inf)
     assert [e.kind for e in traj.events] == ["fall"]
     fall = traj.events[0]
-    assert fall.info["point"] == point
+    assert fall.info["point"] == point and fall.info["surface"] == "top"
     heights = {"elbow": robot.elbow_position, "tip": robot.tip_position}
     assert abs(heights[point](fall.q)[1]) < 1e-9
     qs, _ = traj.sample(np.linspace(0.0, fall.t - 1e-3, 100))
@@ -107,7 +111,7 @@ def test_log_matches_the_general_pinocchio_route(robot):
     controller = Recording()
     q0 = np.array([0.0, 0.4, 1.9, 0.4])
     v0 = np.array([0.3, 0.5, -0.5, 0.2])
-    traj = simulate(robot, controller, q0, v0, 2.0, phase="flight")
+    traj = simulate(robot, controller, q0, v0, 2.0, phase="flight", mu=math.inf)
     assert [e.kind for e in traj.events][:1] == ["touchdown"]
     assert {"stance", "flight"} <= set(traj.phase)
     for q, v, a, lam, tau, phase in zip(
@@ -135,7 +139,7 @@ class StanceFlight:
 def test_liftoff_is_taken_when_the_free_foot_rises(robot):
     # a strong elbow torque on a bent robot unloads the foot; the same torque in flight lifts it
     q0 = np.array([0.0, 0.0, math.pi / 2, 0.3])
-    traj = simulate(robot, StanceFlight(-20.0, -20.0), q0, np.zeros(4), 0.1, phase="stance")
+    traj = simulate(robot, StanceFlight(-20.0, -20.0), q0, np.zeros(4), 0.1, mu=math.inf)
     liftoff = traj.events[0]
     assert liftoff.kind == "liftoff"
     assert abs(traj.lam[traj.t <= liftoff.t, 1][-1]) < 1e-8
@@ -148,7 +152,7 @@ def test_liftoff_is_taken_when_the_free_foot_rises(robot):
 
 def test_liftoff_with_downward_foot_acceleration_is_inconsistent(robot):
     q0 = np.array([0.0, 0.0, math.pi / 2, 0.3])
-    traj = simulate(robot, StanceFlight(-10.0, 10.0), q0, np.zeros(4), 0.5, phase="stance")
+    traj = simulate(robot, StanceFlight(-10.0, 10.0), q0, np.zeros(4), 0.5, mu=math.inf)
     assert [e.kind for e in traj.events] == ["inconsistent_liftoff"]
     assert traj.events[0].info["foot_acceleration"][1] <= 0
     assert traj.events[0].info["tau_flight"] == 10.0
@@ -157,18 +161,10 @@ def test_liftoff_with_downward_foot_acceleration_is_inconsistent(robot):
 def test_inconsistent_liftoff_stops_the_run(robot):
     # the passive falling rod: lam_z reaches 0 while the free foot would accelerate downward
     q0 = np.array([0.0, 0.0, math.pi / 2 + 0.05, 0.0])
-    traj = simulate(robot, Passive(), q0, np.zeros(4), 5.0, phase="stance")
+    traj = simulate(robot, Passive(), q0, np.zeros(4), 5.0, phase="stance", mu=math.inf)
     assert [e.kind for e in traj.events] == ["inconsistent_liftoff"]
     assert traj.events[0].info["foot_acceleration"][1] <= 0
     assert traj.t[-1] == pytest.approx(traj.events[0].t)
-
-
-def test_slip_event_with_finite_friction(robot):
-    q0 = np.array([0.0, 0.0, math.pi / 4, 0.0])
-    traj = simulate(robot, Passive(), q0, np.zeros(4), 5.0, phase="stance", mu=0.3)
-    assert traj.events[-1].kind == "slip"
-    lam = traj.events[-1].info["lam"]
-    assert abs(abs(lam[0]) - 0.3 * lam[1]) < 1e-8
 
 
 def test_torque_is_clipped_and_logged(robot):
@@ -186,7 +182,13 @@ def test_event_cap_raises(robot):
 
     with pytest.raises(SimulationError, match="max_events"):
         simulate(
-            robot, Hopper(), np.array([0.0, 0.0, math.pi / 2, 0.3]), np.zeros(4), 20.0, max_events=1
+            robot,
+            Hopper(),
+            np.array([0.0, 0.0, math.pi / 2, 0.3]),
+            np.zeros(4),
+            20.0,
+            mu=math.inf,
+            max_events=1,
         )
 
 
@@ -228,20 +230,70 @@ def test_bad_starts_raise(robot):
         simulate(robot, Passive(), q_air, np.zeros(4), -1.0, phase="flight")
 
 
-def test_friction_as_a_function_of_time(robot):
-    # ideal contact for the first 0.1 s, then mu = 0.3: the slip comes only after the switch
-    q0 = np.array([0.0, 0.0, math.pi / 4, 0.0])
-    constant = simulate(robot, Passive(), q0, np.zeros(4), 5.0, phase="stance", mu=0.3)
-    t_slip = constant.events[-1].t
-    switch = t_slip + 0.05
+def test_slip_in_stance_uses_the_worlds_mu(robot):
+    """The slip is located where |lam_x| = mu lam_z for the world's mu (independently: the
+    general KKT route at the event state), and only from mu: the same run on the default world
+    (mu = 1) lasts longer, and the mu= shorthand is that world."""
+    q0 = np.array([0.0, 0.0, math.pi / 2 - 0.3, 0.0])  # |lam_x| / lam_z grows from 0.26
+    slips = {}
+    for mu in (0.4, 0.6):
+        traj = simulate(robot, Passive(), q0, np.zeros(4), 5.0, world=World(mu=mu))
+        slip = traj.events[-1]
+        assert slip.kind == "slip" and slip.info["at"] == "stance" and slip.info["mu"] == mu
+        lam = stance_dynamics(robot, slip.q, slip.v, 0.0).lam
+        assert abs(abs(lam[0]) - mu * lam[1]) < 1e-8
+        ratios = np.abs(traj.lam[:-1, 0]) / traj.lam[:-1, 1]
+        assert ratios.max() < mu
+        shorthand = simulate(robot, Passive(), q0, np.zeros(4), 5.0, mu=mu)
+        assert shorthand.events[-1].t == slip.t
+        slips[mu] = slip.t
+    assert slips[0.4] < slips[0.6]
+    default = simulate(robot, Passive(), q0, np.zeros(4), 5.0)
+    assert default.events[-1].t > slips[0.6]
 
-    def mu(t: float) -> float:
-        return math.inf if t < switch else 0.3
 
-    traj = simulate(robot, Passive(), q0, np.zeros(4), 5.0, phase="stance", mu=mu)
-    assert traj.events[-1].kind == "slip"
-    assert traj.events[-1].t == pytest.approx(switch, abs=2e-3)
-    assert traj.events[-1].info["mu"] == 0.3
+def test_stance_that_starts_outside_the_cone_slips_at_once(robot):
+    q0 = np.array([0.0, 0.0, math.pi / 4, 0.0])  # |lam_x| / lam_z = 0.75 at rest
+    traj = simulate(robot, Passive(), q0, np.zeros(4), 1.0, mu=0.7)
+    assert [(e.kind, e.t, e.info["at"]) for e in traj.events] == [("slip", 0.0, "stance")]
+    assert abs(traj.lam[0, 0]) > 0.7 * traj.lam[0, 1]
+    assert simulate(robot, Passive(), q0, np.zeros(4), 0.05, mu=0.8).events == []
+
+
+def test_impact_outside_the_cone_is_a_slip_at_touchdown(robot):
+    """An upright drop with horizontal speed: its no-slip impulse is the change of linear
+    momentum m (vcom+ - vcom-), with |Lambda_x| / Lambda_z = r (about 0.144); on mu = 1.05 r it
+    sticks, on mu = 0.95 r the same touchdown is a slip (no sliding impact is modelled)."""
+    q0, v0 = np.array([0.0, 0.2, math.pi / 2, 0.0]), np.array([2.0, 0.0, 0.0, 0.0])
+    ideal = simulate(robot, Passive(), q0, v0, 0.3, "flight", mu=math.inf)
+    impulse = ideal.events[0].info["impulse"]
+    ratio = abs(impulse[0]) / impulse[1]
+    sticks = simulate(robot, Passive(), q0, v0, 0.3, "flight", mu=1.05 * ratio)
+    touchdown = sticks.events[0]
+    assert touchdown.kind == "touchdown"
+    v_plus = touchdown.info["v_plus"]
+    momentum = robot.total_mass * (
+        robot.com_velocity(touchdown.q, v_plus) - robot.com_velocity(touchdown.q, touchdown.v)
+    )
+    assert np.abs(touchdown.info["impulse"] - momentum).max() < 1e-12
+    assert np.array_equal(touchdown.info["impulse"], impulse)
+    slips = simulate(robot, Passive(), q0, v0, 0.3, "flight", mu=0.95 * ratio)
+    assert [e.kind for e in slips.events] == ["slip"]
+    slip = slips.events[0]
+    assert slip.info["at"] == "touchdown" and slip.info["mu"] == 0.95 * ratio
+    assert slip.info["impulse_outside_cone"] and not slip.info["impulse_pulls"]
+    assert slip.t == touchdown.t and np.array_equal(slip.info["impulse"], impulse)
+    assert slips.final[0] == "flight" and slips.t_end == slip.t
+
+
+def test_world_and_mu_together_are_refused(robot):
+    q0 = np.array([0.0, 0.0, math.pi / 2, 0.0])
+    with pytest.raises(ModelError, match="both given"):
+        simulate(robot, Passive(), q0, np.zeros(4), 0.1, world=World(), mu=1.0)
+    with pytest.raises(ModelError, match=r"mu=-1.*expected a friction coefficient > 0"):
+        simulate(robot, Passive(), q0, np.zeros(4), 0.1, mu=-1.0)
+    with pytest.raises(ModelError, match=r"expected a pinhop\.world\.World"):
+        simulate(robot, Passive(), q0, np.zeros(4), 0.1, world=0.5)
 
 
 def test_run_stopped_after_touchdown_continues_from_post_impact_state(robot):

@@ -137,6 +137,7 @@ def test_flight_nominal_touchdown_impulse_is_compressive_and_in_the_cone(robot):
         v0,
         0.6,
         phase="flight",
+        mu=math.inf,
         max_step=0.005,
     )
     event = traj.events_of("touchdown")[0]
