@@ -28,9 +28,15 @@ A point mass at the foot plus link 1 thus has the kinetic and potential energy o
 link 1 (eq. (4) unchanged: the tests compare the mass matrix and the bias with Pinocchio's to
 1e-10). The foot body's rotational inertia is never excited (it only slides).
 
-Contact. One explicit contact pair, ground plane / foot sphere (every other geom has
-``contype = conaffinity = 0``): ``condim = 3`` (normal and two tangential directions) with the
-elliptic cone of MuJoCo's option ``cone="elliptic"`` at the world's mu. MuJoCo's contact is soft:
+The ground is the world's (:class:`pinhop.world.World`): a plane at its height when flat; for a
+ground of steps one box per flat interval, its top at that interval's height (the outer boxes
+reach 1 km beyond the outer edges), so a step's riser is a box face the foot can hit, where
+pinhop's point-foot model has no riser contact and calls a crossing a fall.
+
+Contact. One explicit contact pair per ground geom and the foot sphere (every geom has
+``contype = conaffinity = 0``, so no other contact exists): ``condim = 3`` (normal and two
+tangential directions) with the elliptic cone of MuJoCo's option ``cone="elliptic"`` at the
+world's mu. MuJoCo's contact is soft:
 ``solref = (timeconst, dampratio)`` makes the penetration behave as a critically damped
 mass-spring of that time constant, ``solimp`` sets the impedance (how much of that reference
 the constraint enforces) as a function of the penetration. The defaults here are stiffer than
@@ -51,6 +57,7 @@ from collections.abc import Sequence
 
 from pinhop.errors import ModelError
 from pinhop.model import Acrobot, AcrobotParams
+from pinhop.world import Ground, World
 
 __all__ = [
     "DEFAULT_FOOT_RADIUS",
@@ -82,6 +89,8 @@ SITES = ("foot", "elbow", "tip")
 """Names of the MJCF sites at the robot's three points, in id order."""
 _FOOT_MASS_FRACTION = 1e-3
 _LINK_RADIUS = 0.02  # visual capsules [m]; they do not collide
+_FAR = 1000.0  # [m] reach of the outer step boxes beyond the outer edges
+_DEPTH = 1.0  # [m] the step boxes' bottom below the lowest step
 
 
 def _positive(name: str, value: object) -> float:
@@ -112,27 +121,61 @@ def _split_link1(params: AcrobotParams, fraction: float) -> tuple[float, float, 
     return m_f, m1, c1, inertia
 
 
+def _ground_geoms(ground: Ground) -> list[str]:
+    """The ground's geoms (``ground0``, ``ground1``, ...): one plane, or one box per step."""
+    look = 'contype="0" conaffinity="0" rgba="0.8 0.8 0.8 1"'
+    if not ground.edges:
+        return [
+            f'<geom name="ground0" type="plane" size="0 0 1" '
+            f'pos="0 0 {ground.heights[0]!r}" {look}/>'
+        ]
+    bounds = (ground.edges[0] - _FAR, *ground.edges, ground.edges[-1] + _FAR)
+    bottom = min(ground.heights) - _DEPTH
+    geoms = []
+    for k, height in enumerate(ground.heights):
+        x0, x1 = bounds[k], bounds[k + 1]
+        centre = f"{(x0 + x1) / 2!r} 0 {(height + bottom) / 2!r}"
+        size = f"{(x1 - x0) / 2!r} 1.0 {(height - bottom) / 2!r}"
+        geoms.append(f'<geom name="ground{k}" type="box" pos="{centre}" size="{size}" {look}/>')
+    return geoms
+
+
+def _world(world: World | float) -> World:
+    """World as given, or a number as the mu of a flat ground at z = 0."""
+    if isinstance(world, World):
+        result = world
+    elif isinstance(world, (int, float)) and not isinstance(world, bool):
+        result = World(mu=float(world))
+    else:
+        raise ModelError(f"world={world!r}, expected a pinhop.world.World or a friction mu")
+    if result.ideal:
+        raise ModelError(
+            f"World.mu={result.mu} is pinhop's ideal no-slip contact, which MuJoCo does not "
+            "have; expected a finite friction coefficient"
+        )
+    return result
+
+
 def write_mjcf(
     robot_or_params: Acrobot | AcrobotParams,
-    mu: float,
+    world: World | float,
     timestep: float = DEFAULT_TIMESTEP,
     integrator: str = "implicitfast",
     foot_radius: float = DEFAULT_FOOT_RADIUS,
-    ground_height: float = 0.0,
     solref: Sequence[float] = DEFAULT_SOLREF,
     solimp: Sequence[float] = DEFAULT_SOLIMP,
     impratio: float = DEFAULT_IMPRATIO,
 ) -> str:
-    """The MJCF text of the acrobot on a flat ground (structure: module docstring).
+    """The MJCF text of the acrobot in the world (structure: module docstring).
 
     Args:
         robot_or_params: the robot (its parameters read from the URDF and its gravity) or bare
             parameters (gravity :data:`PINOCCHIO_GRAVITY`).
-        mu: friction coefficient of the foot contact (finite: MuJoCo has no ideal contact).
+        world: the ground and mu (finite: MuJoCo has no ideal contact); a number is the mu
+            of a flat ground at z = 0.
         timestep: MuJoCo's time step [s].
         integrator: one of :data:`INTEGRATORS`.
         foot_radius: radius of the foot sphere [m].
-        ground_height: height of the ground plane [m].
         solref: (timeconst [s], dampratio) of the foot contact.
         solimp: (dmin, dmax, width [m], midpoint, power) of the foot contact.
         impratio: friction-to-normal impedance ratio of the elliptic cone.
@@ -141,7 +184,7 @@ def write_mjcf(
         The MJCF XML, for ``mujoco.MjModel.from_xml_string``.
 
     Raises:
-        ModelError: a parameter out of range, or an unknown integrator.
+        ModelError: a parameter out of range, an infinite mu, or an unknown integrator.
     """
     if isinstance(robot_or_params, Acrobot):
         params, gravity = robot_or_params.params, robot_or_params.g
@@ -150,26 +193,30 @@ def write_mjcf(
     else:
         kind = type(robot_or_params).__name__
         raise ModelError(f"robot_or_params of type {kind}, expected Acrobot or AcrobotParams")
-    mu = _positive("mu", mu)
+    world = _world(world)
+    mu = world.mu
     timestep = _positive("timestep", timestep)
     radius = _positive("foot_radius", foot_radius)
     impratio = _positive("impratio", impratio)
     if integrator not in INTEGRATORS:
         raise ModelError(f"integrator={integrator!r}, expected one of {INTEGRATORS}")
-    if not (isinstance(ground_height, (int, float)) and math.isfinite(ground_height)):
-        raise ModelError(f"ground_height={ground_height!r}, expected a finite height [m]")
     ref = _numbers("solref", solref, 2)
     imp = _numbers("solimp", solimp, 5)
     m_f, m1, c1, inertia1 = _split_link1(params, _FOOT_MASS_FRACTION)
     p = params
+    ground = "\n    ".join(_ground_geoms(world.ground))
+    pairs = "\n    ".join(
+        f'<pair geom1="ground{k}" geom2="foot" condim="3" friction="{mu!r} {mu!r} 0 0 0" '
+        f'solref="{ref}" solimp="{imp}"/>'
+        for k in range(len(world.ground.heights))
+    )
     tiny = 1e-6  # inertia about the link axis [kg m^2]: no planar motion excites it (URDF ixx)
     return f"""<mujoco model="pinhop_acrobot">
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
   <option timestep="{timestep!r}" integrator="{integrator}" cone="elliptic"
           impratio="{impratio!r}" gravity="0 0 {-gravity!r}"/>
   <worldbody>
-    <geom name="ground" type="plane" size="0 0 1" pos="0 0 {float(ground_height)!r}"
-          contype="0" conaffinity="0" rgba="0.8 0.8 0.8 1"/>
+    {ground}
     <body name="foot">
       <joint name="x" type="slide" axis="1 0 0"/>
       <joint name="z" type="slide" axis="0 0 1"/>
@@ -194,8 +241,7 @@ def write_mjcf(
     </body>
   </worldbody>
   <contact>
-    <pair name="foot_ground" geom1="ground" geom2="foot" condim="3"
-          friction="{mu!r} {mu!r} 0 0 0" solref="{ref}" solimp="{imp}"/>
+    {pairs}
   </contact>
   <actuator>
     <motor name="elbow" joint="theta2" gear="1" ctrlrange="{-p.torque_limit!r} {p.torque_limit!r}"/>

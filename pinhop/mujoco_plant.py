@@ -11,7 +11,7 @@ elbow motor until the next tick (zero-order hold; clipped to the torque limit, a
 Phases and events from MuJoCo's contacts. After each step the foot contact's force at the state
 the step started from is read with ``mj_contactForce`` and rotated into world axes: ``lam`` is
 the force of the ground on the robot (pinhop's convention, :mod:`pinhop.contact`); the foot
-touches when lam_z > 0. Debouncing: the phase changes after ``debounce_steps`` consecutive
+touches when that force is not zero. Debouncing: the phase changes after ``debounce_steps`` consecutive
 steps that all disagree with it (4 steps = 2 ms by default), so the chatter of a soft landing
 does not count as hops. The event (``touchdown`` or ``liftoff``) is dated at the first of those
 steps, with the state there; the samples from that step on carry the new phase, and the
@@ -40,7 +40,8 @@ from scipy.interpolate import CubicHermiteSpline
 from pinhop.errors import ControllerError, ModelError, SimulationError, StateError
 from pinhop.mjcf import DEFAULT_TIMESTEP, SITES, write_mjcf
 from pinhop.model import Acrobot
-from pinhop.simulate import PHASES, Controller, Event, Trajectory, _Segment
+from pinhop.simulate import PHASES, Controller, Event, Trajectory, _Segment, _world
+from pinhop.world import World
 
 __all__ = [
     "DEFAULT_DEBOUNCE_STEPS",
@@ -62,24 +63,21 @@ class MujocoPlant:
 
     Args:
         robot: the robot (the plant's parameters).
-        mu: friction coefficient of the ground.
-        ground_height: height of the flat ground [m].
+        world: the ground and mu (a number: the mu of a flat ground at z = 0).
         **mjcf: further arguments of :func:`pinhop.mjcf.write_mjcf` (timestep, integrator, ...).
 
     Attributes:
         xml: the MJCF text.
         model: the ``mujoco.MjModel``.
         data: its ``mujoco.MjData``.
-        ground_height: height of the ground [m].
+        world: the world (ground and mu).
     """
 
-    def __init__(
-        self, robot: Acrobot, mu: float, ground_height: float = 0.0, **mjcf: object
-    ) -> None:
-        self.xml = write_mjcf(robot, mu, ground_height=ground_height, **mjcf)
+    def __init__(self, robot: Acrobot, world: World | float, **mjcf: object) -> None:
+        self.world = world if isinstance(world, World) else World(mu=world)
+        self.xml = write_mjcf(robot, self.world, **mjcf)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
-        self.ground_height = float(ground_height)
         elbow, tip = (
             mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, name) for name in SITES[1:]
         )
@@ -105,9 +103,14 @@ class MujocoPlant:
         """
         return self.data.qfrc_constraint[:2].copy()
 
-    def point_heights(self) -> np.ndarray:
-        """Heights (elbow, tip) [m] at the data's last forward pass."""
-        return self.data.site_xpos[self._points, 2]
+    def fallen(self) -> str | None:
+        """ "elbow" or "tip" if that point is at or below the ground under it (at the data's
+        last forward pass; elbow first), else None."""
+        height = self.world.ground.height
+        for name, (x, _, z) in zip(SITES[1:], self.data.site_xpos[self._points], strict=True):
+            if z <= height(x):
+                return name
+        return None
 
 
 @dataclass(frozen=True)
@@ -161,7 +164,8 @@ def _check_start(
 ) -> None:
     if phase not in PHASES:
         raise StateError(f"phase={phase!r}, expected one of {PHASES}")
-    height = q[1] - plant.ground_height
+    ground = plant.world.ground
+    height = q[1] - ground.height(q[0])
     if phase == "stance":
         if abs(height) > _GROUND_TOL:
             raise StateError(
@@ -173,7 +177,7 @@ def _check_start(
     elif height < -_GROUND_TOL:
         raise StateError(f"flight start with the foot {-height:.3g} m below the ground")
     for name, point in zip(("elbow", "tip"), robot.points(q)[1:], strict=True):
-        if point[1] < plant.ground_height - _GROUND_TOL:
+        if point[1] < ground.height(point[0]) - _GROUND_TOL:
             raise StateError(f"start with the {name} below the ground, z={point[1]:.3g} m")
 
 
@@ -215,8 +219,8 @@ def simulate_mujoco(
     v0: np.ndarray,
     t_end: float,
     phase: str = "stance",
-    mu: float = 1.0,
-    ground_height: float = 0.0,
+    world: World | None = None,
+    mu: float | None = None,
     rate: float = 1000.0,
     timestep: float = DEFAULT_TIMESTEP,
     integrator: str = "implicitfast",
@@ -236,8 +240,9 @@ def simulate_mujoco(
         v0: initial velocity (4,); in stance the foot at rest.
         t_end: final time [s].
         phase: the phase at the start, "stance" or "flight".
-        mu: friction coefficient of the ground (finite).
-        ground_height: height of the flat ground [m].
+        world: the ground and its friction coefficient (finite); default ``World()``: flat
+            ground at z = 0, mu = 1.
+        mu: shorthand for ``world=World(mu=mu)``. Give world or mu, not both.
         rate: control rate [Hz]; 1 / rate must be a whole number of time steps.
         timestep: MuJoCo's step [s].
         integrator: "Euler", "implicit" or "implicitfast" (their data after ``mj_step`` are of
@@ -263,7 +268,8 @@ def simulate_mujoco(
         raise StateError(f"t_end={t_end}, expected a finite time > t0={t0} [s]")
     q = robot.check_q(q0).copy()
     v = robot.check_v(v0).copy()
-    plant = MujocoPlant(robot, mu, ground_height, timestep=timestep, integrator=integrator, **mjcf)
+    world = _world(world, mu)
+    plant = MujocoPlant(robot, world, timestep=timestep, integrator=integrator, **mjcf)
     _check_start(plant, robot, q, v, phase)
     ticks = _steps_per_tick(rate, timestep)
     model, data = plant.model, plant.data
@@ -278,7 +284,6 @@ def simulate_mujoco(
     onset: int | None = None  # first step disagreeing with the phase
     code = PHASES.index(phase)
     tau, saturated, fell = 0.0, False, False
-    ground = plant.ground_height
     for k in range(n_steps):
         log.q[k], log.v[k] = data.qpos, data.qvel
         if k % ticks == 0:
@@ -289,13 +294,13 @@ def simulate_mujoco(
             data.ctrl[0] = tau
         mujoco.mj_step(model, data)
         log.record(k, data.qacc, tau, saturated, data.qfrc_constraint[:2], code)
-        elbow, tip = plant.point_heights()
-        if elbow <= ground or tip <= ground:
-            point = "elbow" if elbow <= tip else "tip"
+        point = plant.fallen()
+        if point is not None:
             events.append(log.event(k, "fall", {"point": point, "phase": PHASES[code]}))
             fell = True
             break
-        if (log.lam[k, 1] > 0.0) == (code == _STANCE):
+        touching = log.lam[k, 1] > 0.0 or log.lam[k, 0] != 0.0  # (a riser pushes sideways)
+        if touching == (code == _STANCE):
             onset = None
             continue
         if onset is None:

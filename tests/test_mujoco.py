@@ -23,6 +23,7 @@ from pinhop.model import AcrobotParams, load_acrobot
 from pinhop.mujoco_plant import MujocoPlant, foot_creep, passive_speed, simulate_mujoco
 from pinhop.qp import StanceQP
 from pinhop.simulate import simulate
+from pinhop.world import Ground, World
 
 THETA2_EQ = math.radians(-67.8)  # the gait's balanced posture (phase B starts there)
 THETA1_OFFSET = math.radians(0.03)  # start offset of the balance run (see test below)
@@ -117,8 +118,9 @@ def test_model_from_other_parameters(robot):
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"mu": 0.0}, "mu=0.0"),
-        ({"mu": math.inf}, "mu=inf"),
+        ({"world": 0.0}, "mu=0.0"),
+        ({"world": World(mu=math.inf)}, "mu=inf is pinhop's ideal"),
+        ({"world": "ice"}, "world='ice'"),
         ({"integrator": "leapfrog"}, "integrator='leapfrog'"),
         ({"foot_radius": -0.01}, "foot_radius=-0.01"),
         ({"solref": (0.004,)}, "solref="),
@@ -126,9 +128,9 @@ def test_model_from_other_parameters(robot):
     ],
 )
 def test_bad_mjcf_settings_raise(robot, kwargs, match):
-    settings = {"mu": 1.0, **kwargs}
+    settings = {"world": 1.0, **kwargs}
     with pytest.raises(ModelError, match=match):
-        write_mjcf(robot, **settings)
+        write_mjcf(robot, settings.pop("world"), **settings)
 
 
 def test_passive_flight_rk4_matches_pinhop_and_conservation(robot):
@@ -250,17 +252,28 @@ def test_contact_force_beside_pinocchios_lambda(robot, balance_run):
     assert gap.max() < LAMBDA_TOL
 
 
-def test_drop_touches_down_at_the_free_fall_time(robot):
-    z0 = 0.1
+@pytest.mark.parametrize(
+    ("world", "x0"), [(World(), 0.0), (World(Ground.steps([(0.5, 0.02)]), mu=0.8), 0.6)]
+)
+def test_drop_touches_down_at_the_free_fall_time(robot, world, x0):
+    ground = world.ground.height(x0)
+    fall = 0.1
     controller = Recorder()
-    q0 = np.array([0.0, z0, math.pi / 2, 0.0])
+    q0 = np.array([x0, ground + fall, math.pi / 2, 0.0])
     traj = simulate_mujoco(
-        robot, controller, q0, np.zeros(4), 0.5, phase="flight", stop_after=("touchdown",)
+        robot,
+        controller,
+        q0,
+        np.zeros(4),
+        0.5,
+        phase="flight",
+        world=world,
+        stop_after=("touchdown",),
     )
     (touchdown,) = traj.events
     assert controller.events == [touchdown]
     assert touchdown.kind == "touchdown"
-    t_fall = math.sqrt(2 * z0 / robot.g)
+    t_fall = math.sqrt(2 * fall / robot.g)
     assert 0.0 <= touchdown.t - t_fall <= 0.5e-3  # the first step with the sphere in the ground
     confirmed = traj.t >= touchdown.t
     assert np.all(traj.phase[confirmed] == "stance") and np.all(traj.phase[~confirmed] == "flight")
@@ -273,6 +286,21 @@ def test_drop_touches_down_at_the_free_fall_time(robot):
     dp = robot.total_mass * (rates[0][1] - rates[1][1])
     window = info["t_confirmed"] - touchdown.t
     assert info["impulse"][1] - robot.weight * window == pytest.approx(dp, rel=1e-9)
+
+
+def test_standing_on_a_step_carries_the_weight(robot, theta_eq):
+    """On the upper step the ground force is the weight and the foot sinks micrometres."""
+    world = World(Ground.steps([(0.5, 0.02)]))
+    hold = robot.gravity(np.array([0.0, 0.0, *theta_eq]))[3]  # the elbow torque at rest
+    plant = MujocoPlant(robot, world)
+    plant.set_state(np.array([0.6, 0.02, *theta_eq]), np.zeros(4), hold)
+    for _ in range(200):  # 0.1 s: 25 of the contact's time constants
+        mujoco.mj_step(plant.model, plant.data)
+    assert plant.contact_force() == pytest.approx([0.0, robot.weight], abs=1e-3 * robot.weight)
+    assert 0.0 < 0.02 - plant.data.qpos[1] < 1e-5
+    assert plant.fallen() is None
+    plant.set_state(np.array([0.6, 0.02, 0.0, 0.0]), np.zeros(4))  # lying: elbow at 0.02 m
+    assert plant.fallen() == "elbow"
 
 
 def test_plant_settings_raise(robot):
