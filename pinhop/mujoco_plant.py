@@ -8,18 +8,20 @@ reads MuJoCo's state (qpos, qvel, which are pinhop's q and v) and its torque is 
 elbow motor until the next tick (zero-order hold; clipped to the torque limit, as the motor's
 ``ctrlrange``). MuJoCo steps in between (``mj_step``, ``timestep`` each).
 
-Phases and events from MuJoCo's contacts. After each step the foot contact's force at the state
-the step started from is read with ``mj_contactForce`` and rotated into world axes: ``lam`` is
-the force of the ground on the robot (pinhop's convention, :mod:`pinhop.contact`); the foot
-touches when that force is not zero. Debouncing: the phase changes after ``debounce_steps`` consecutive
-steps that all disagree with it (4 steps = 2 ms by default), so the chatter of a soft landing
-does not count as hops. The event (``touchdown`` or ``liftoff``) is dated at the first of those
-steps, with the state there; the samples from that step on carry the new phase, and the
-controller is told the new phase (and ``on_event`` is called) at the confirmation. A touchdown's
-``info`` holds ``v_plus`` and ``q_plus`` (the state at the confirmation, after most of the soft
-impact) and ``impulse``, the contact force integrated from the onset to the confirmation [N s].
-A ``fall`` (the elbow or the tip at or below the ground) ends the run. MuJoCo has no slip
-event: its friction is soft, so the foot creeps in stance; :func:`foot_creep` reports it.
+Phases and events from MuJoCo's contacts. After each step the ground's force on the foot at the
+state the step started from is read (:meth:`MujocoPlant.contact_force`: MuJoCo's contact force,
+``mj_contactForce`` turned into world axes, taken from the constraint force on the foot's
+slides): ``lam`` is the force of the ground on the robot (pinhop's convention,
+:mod:`pinhop.contact`); the foot touches when that force is not zero. Debouncing: the phase
+changes after ``debounce_steps`` consecutive steps that all disagree with it (4 steps = 2 ms by
+default), so the chatter of a soft landing does not count as hops. The event (``touchdown`` or
+``liftoff``) is dated at the first of those steps, with the state there; the samples from that
+step on carry the new phase, and the controller is told the new phase (and ``on_event`` is
+called) at the confirmation. A touchdown's ``info`` holds ``v_plus`` and ``q_plus`` (the state
+at the confirmation; the soft impact may still go on) and ``impulse``, the contact force
+integrated from the onset to the confirmation [N s]. A ``fall`` (the elbow or the tip at or
+below the ground) ends the run. MuJoCo has no slip event: its friction is soft, so the foot
+creeps in stance; :func:`foot_creep` reports it.
 
 Passive speed (:func:`passive_speed`): the same robot, RK4 at 1 ms, ``mj_step`` in a Python
 loop, from a start state high enough above the ground that no contact can act.
