@@ -33,21 +33,21 @@ ground of steps one box per flat interval, its top at that interval's height (th
 reach 1 km beyond the outer edges), so a step's riser is a box face the foot can hit, where
 pinhop's point-foot model has no riser contact and calls a crossing a fall.
 
-Contact. One explicit contact pair per ground geom and the foot sphere (every geom has
-``contype = conaffinity = 0``, so no other contact exists): ``condim = 3`` (normal and two
-tangential directions) with the elliptic cone of MuJoCo's option ``cone="elliptic"`` at the
-world's mu. MuJoCo's contact is soft:
-``solref = (timeconst, dampratio)`` makes the penetration behave as a critically damped
-mass-spring of that time constant, ``solimp`` sets the impedance (how much of that reference
-the constraint enforces) as a function of the penetration. The defaults here are stiffer than
-MuJoCo's (0.02 s, 1) so the penetration under the robot's weight stays in the micrometres:
-solref (4 ms, 1) = 8 steps of 0.5 ms (MuJoCo asks for timeconst >= 2 timesteps), solimp
-(0.99, 0.999, 1 mm, 0.5, 2), and ``impratio = 10`` (the friction rows' impedance 10 times the
-normal row's, MuJoCo's documented remedy for the creep of soft friction under elliptic cones).
-Measured on the default robot standing at theta2 = -67.8 deg: 4.3 um penetration; the foot
-slides 14 um while the contact first takes the weight (7 um at timeconst 2 ms, 70 um at MuJoCo's
-20 ms) and then less than 0.01 um in 2 s; with a 3 deg kick the foot slid 3 times less than at
-``impratio = 1``.
+Contact. One explicit contact pair per ground geom and the foot sphere (every geom has ``contype
+= conaffinity = 0``, so no other contact exists): ``condim = 3`` (normal and two tangential
+directions) with the elliptic cone of MuJoCo's option ``cone="elliptic"`` at the world's mu.
+MuJoCo's contact is soft: ``solref = (timeconst, dampratio)`` makes the penetration behave as a
+mass-spring-damper of that time constant and damping ratio, ``solimp`` sets the impedance (how
+much of that reference the constraint enforces) as a function of the penetration. MuJoCo's
+default (0.02 s, 1) lets the robot's weight press the foot 0.1 mm in and a 10 cm drop 10 mm; the
+defaults here: solref (2 ms, 2) = 4 steps of 0.5 ms (MuJoCo asks for timeconst >= 2 timesteps),
+the stiffness of a 4 ms critically damped spring with twice its damping, solimp (0.99, 0.999, 1
+mm, 0.5, 2), and ``impratio = 10`` (the friction rows' impedance 10 times the normal row's,
+MuJoCo's documented remedy for the creep of soft friction under elliptic cones). Measured on the
+default robot: a 10 cm drop (1.4 m/s) presses the foot 1.2 mm in and stays down (at dampratio 1
+it bounced off at 0.2 m/s); standing at theta2 = -67.8 deg the foot is 4.3 um in the ground and
+slides a few micrometres while the contact first takes the weight, then less than 0.01 um in 2
+s.
 """
 
 from __future__ import annotations
@@ -75,7 +75,7 @@ DEFAULT_TIMESTEP = 0.5e-3
 """MuJoCo's time step of the plant [s]."""
 DEFAULT_FOOT_RADIUS = 0.01
 """Radius of the foot sphere [m]."""
-DEFAULT_SOLREF = (0.004, 1.0)
+DEFAULT_SOLREF = (0.002, 2.0)
 """(timeconst [s], dampratio) of the foot contact."""
 DEFAULT_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
 """(dmin, dmax, width [m], midpoint, power) of the foot contact's impedance."""

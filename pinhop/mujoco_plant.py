@@ -73,6 +73,7 @@ class MujocoPlant:
         model: the ``mujoco.MjModel``.
         data: its ``mujoco.MjData``.
         world: the world (ground and mu).
+        foot_radius: radius of the foot sphere [m].
     """
 
     def __init__(self, robot: Acrobot, world: World | float, **mjcf: object) -> None:
@@ -86,6 +87,7 @@ class MujocoPlant:
         if tip != elbow + 1:
             raise ModelError(f"MJCF sites elbow={elbow}, tip={tip}, expected consecutive ids")
         self._points = slice(elbow, tip + 1)
+        self.foot_radius = float(self.model.geom("foot").size[0])
 
     def set_state(self, q: np.ndarray, v: np.ndarray, tau: float = 0.0) -> None:
         """Set qpos = q, qvel = v, the elbow torque, and run ``mj_forward``."""
@@ -169,14 +171,13 @@ def _check_start(
     ground = plant.world.ground
     height = q[1] - ground.height(q[0])
     if phase == "stance":
-        if abs(height) > _GROUND_TOL:
+        if not -plant.foot_radius < height <= _GROUND_TOL:
             raise StateError(
-                f"stance start with the foot {height:.3g} m above the ground, expected 0; start "
-                "in phase='flight' instead"
+                f"stance start with the foot {height:.3g} m above the ground, expected 0 (or "
+                f"pressed in by less than the foot's radius {plant.foot_radius:g} m); start in "
+                "phase='flight' instead"
             )
-        if np.abs(v[:2]).max() > _GROUND_TOL:
-            raise StateError(f"stance start with foot velocity {v[:2]}, expected (0, 0)")
-    elif height < -_GROUND_TOL:
+    elif height <= -plant.foot_radius:
         raise StateError(f"flight start with the foot {-height:.3g} m below the ground")
     for name, point in zip(("elbow", "tip"), robot.points(q)[1:], strict=True):
         if point[1] < ground.height(point[0]) - _GROUND_TOL:
@@ -238,8 +239,10 @@ def simulate_mujoco(
     Args:
         robot: the plant's robot (the controller may be built on another model).
         controller: object with ``torque(t, q, v, phase)``, optionally ``on_event(event)``.
-        q0: initial configuration (4,); in stance the foot on the ground.
-        v0: initial velocity (4,); in stance the foot at rest.
+        q0: initial configuration (4,); in stance the foot on the ground, or pressed into it
+            by less than the foot's radius (a state a MuJoCo run ended in: a run continues from
+            ``Trajectory.final``).
+        v0: initial velocity (4,).
         t_end: final time [s].
         phase: the phase at the start, "stance" or "flight".
         world: the ground and its friction coefficient (finite); default ``World()``: flat

@@ -286,6 +286,12 @@ def test_drop_touches_down_at_the_free_fall_time(robot, world, x0):
     dp = robot.total_mass * (rates[0][1] - rates[1][1])
     window = info["t_confirmed"] - touchdown.t
     assert info["impulse"][1] - robot.weight * window == pytest.approx(dp, rel=1e-9)
+    # the run goes on from where it stopped, in stance
+    phase, q, v = traj.final
+    assert phase == "stance" and q[1] < ground
+    more = simulate_mujoco(robot, controller, q, v, traj.t_end + 0.05, world=world, t0=traj.t_end)
+    assert more.events == [] and np.all(more.phase == "stance")
+    assert np.abs(more.q[0] - q).max() == 0.0 and np.abs(more.v[0] - v).max() == 0.0
 
 
 def test_standing_on_a_step_carries_the_weight(robot, theta_eq):
@@ -309,8 +315,9 @@ def test_plant_settings_raise(robot):
         simulate_mujoco(robot, Passive(), q0, np.zeros(4), 0.1, rate=300.0)
     with pytest.raises(SimulationError, match="integrator='RK4'"):
         simulate_mujoco(robot, Passive(), q0, np.zeros(4), 0.1, integrator="RK4")
-    with pytest.raises(StateError, match="stance start with the foot"):
-        simulate_mujoco(robot, Passive(), q0 + np.array([0.0, 0.1, 0.0, 0.0]), np.zeros(4), 0.1)
+    for dz in (0.1, -0.011):
+        with pytest.raises(StateError, match="stance start with the foot"):
+            simulate_mujoco(robot, Passive(), q0 + np.array([0.0, dz, 0.0, 0.0]), np.zeros(4), 0.1)
 
 
 def test_passive_speed_runs_clear_of_the_ground(robot):
