@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -73,18 +74,23 @@ from pinhop.control.flight_plan import (
 from pinhop.errors import InfeasibleError, PlanningError
 from pinhop.model import Acrobot
 from pinhop.outputs import ComElevationOutput, affine_dynamics_full
+from pinhop.roots import Condition, RootSearch, find_roots
 
 __all__ = [
     "ARC_STOPS",
+    "CONDITION_EDGES",
+    "ConditionSolver",
     "Equilibrium",
     "LiftoffArc",
     "LiftoffPlan",
     "LiftoffState",
+    "LiftoffStates",
     "LiftoffTarget",
     "PlanSettings",
     "SweepPoint",
     "ZeroDynamics",
     "check_touchdown_posture",
+    "condition_roots",
     "default_flight_planner",
     "evaluate_offset",
     "momentum_eq16",
@@ -206,17 +212,26 @@ class ZeroDynamics:
         self.maps = PlanarMaps(robot)
         self.weight = robot.total_mass * -float(robot.model.gravity.linear[2])
         self._u = np.array([math.cos(phi_d), math.sin(phi_d)])
+        self._data = robot.model.createData()
 
     # ------------------------------------------------------------------ constraint curve
+    def line_discriminant(self, s: float) -> float:
+        """R(s)^2 - (d sin phi_d)^2: >= 0 where the line l has a point at distance R(s) from the
+        foot [m^2]."""
+        offset = self.maps.com_offset(0.0, s)
+        return float(offset @ offset) - (self.d * self._u[1]) ** 2
+
     def line_coordinate(self, s: float) -> float:
         """sigma(s): distance of the CoM from P along l [m]; nan off this branch's domain."""
-        offset = self.maps.com_offset(0.0, s)
-        radius2 = float(offset @ offset)
-        disc = radius2 - (self.d * self._u[1]) ** 2
+        disc = self.line_discriminant(s)
         if disc < 0.0:
             return math.nan
-        sigma = -self.d * self._u[0] + self.branch * math.sqrt(disc)
+        sigma = self.line_root(disc)
         return sigma if sigma > 0.0 else math.nan
+
+    def line_root(self, disc: float) -> float:
+        """The branch's root sigma of the line-circle equation, from its discriminant [m]."""
+        return -self.d * self._u[0] + self.branch * math.sqrt(disc)
 
     def configuration(self, s: float) -> np.ndarray:
         """q on the constraint curve (foot at the origin) [m, rad]."""
@@ -260,12 +275,18 @@ class ZeroDynamics:
         return b, float(grad @ dyn.b), np.array([v[3], -self.gamma_at(q)])
 
     def zeroing(self, q: np.ndarray, v: np.ndarray) -> tuple[float, np.ndarray, float]:
-        """(c_lo [N m], lam under c_lo [N], L_g L_f h_lo) at a stance state (eq. (11))."""
-        dyn = affine_dynamics_full(self.robot, q, v, "stance")
-        grad = self.output.jacobian(q, 0.0)
-        decoupling = float(grad @ dyn.b)
-        tau = -float(grad @ dyn.a0 + self.output.drift(q, v, 0.0)) / decoupling
-        return tau, dyn.lam0 + dyn.lam_b * tau, decoupling
+        """(c_lo [N m], lam under c_lo [N], L_g L_f h_lo) at a stance state (eq. (11)).
+
+        By the lift-off controller's one-pass kernel
+        (:func:`pinhop.control.liftoff.stance_terms`, tested against the KKT solve).
+        """
+        # imported here: pinhop.control.liftoff imports this module
+        from pinhop.control.liftoff import stance_terms
+
+        terms = stance_terms(self.robot, self._data, q, v, self.d, self.phi_d)
+        tau = terms.zeroing
+        lam = np.array([terms.lam0[0] + terms.lam_b[0] * tau, terms.lam0[1] + terms.lam_b[1] * tau])
+        return tau, lam, terms.decoupling
 
     # ------------------------------------------------------------------ zero dynamics (12)
     def alpha(self, s: float) -> float:
@@ -331,7 +352,10 @@ class ZeroDynamics:
     def normal_force_coefficients(self, s: float) -> tuple[float, float]:
         """(A, B) with lam_z = A + B sdot^2 on xi = 0 under c_lo [N, N s^2]."""
         q = self.configuration(s)
-        tangent = self.tangent(q)
+        return self.normal_force_at(q, self.tangent(q))
+
+    def normal_force_at(self, q: np.ndarray, tangent: np.ndarray) -> tuple[float, float]:
+        """(A, B) of :meth:`normal_force_coefficients` at q on the curve, tangent dq/ds."""
         lam_rest = self.zeroing(q, np.zeros(4))[1][1]
         lam_unit = self.zeroing(q, tangent)[1][1]
         return lam_rest, lam_unit - lam_rest
@@ -376,40 +400,138 @@ class LiftoffState:
         """atan2(zdot_com, xdot_com) [rad]."""
         return math.atan2(self.com_velocity[1], self.com_velocity[0])
 
+    @property
+    def fault(self) -> str:
+        """ "" for a physical lift-off, else what rules it out: "ground" (elbow or tip at or
+        under the ground) or "lam_z_rising" (lam_z rises through 0: lam_z < 0 just before)."""
+        if self.min_height <= 0.0:
+            return "ground"
+        if self.normal_force_rate >= 0.0:
+            return "lam_z_rising"
+        return ""
 
-class _ConditionSolver:
-    """Evaluates (13) along one branch: lam_z = 0 fixes sdot, L - L_d is left as f(s)."""
 
-    def __init__(
-        self, zd: ZeroDynamics, target: LiftoffTarget, planner: FlightPlanner, momentum_rule: str
-    ) -> None:
+CONDITION_EDGES = ("line", "lam_z", "touchdown")
+"""Why (13) has no lift-off state at a theta2, in the order checked: no CoM point on the line l,
+no state with lam_z = 0 and the CoM rising, no touchdown in theta_td (apex too low, or the foot
+would meet the ground rising)."""
+
+SCAN_STEP = math.radians(3.0)  # [rad] domain scan of theta2 (edges then refined by bisection)
+RESIDUAL_CELL = math.radians(2.0)  # [rad] largest cell of the L - L_d scan inside the domain
+ROOT_TOLERANCE = 1e-10  # [kg m^2/s] a sign change of L - L_d is a root only if |L - L_d| <= this
+
+
+class _Sample(NamedTuple):
+    """The domain functions of (13) at one theta2, and the lam_z = 0 state if there is one."""
+
+    disc: float  # line discriminant [m^2]
+    sigma: float  # line coordinate [m]
+    lam_rest: float  # A * L_g L_f h_lo
+    lam_unit: float  # B * L_g L_f h_lo
+    touchdown: float  # +1 if a touchdown in theta_td exists, -1 if not
+    q: np.ndarray
+    v: np.ndarray
+
+
+class LiftoffStates:
+    """The lam_z = 0 states of (13) along one branch, and the domain where they exist.
+
+    At each s on the constraint curve lam_z = A + B sdot^2 = 0 fixes |sdot| where A/B < 0, and
+    the sign is the one that moves the CoM up. The domain is a chain of
+    :class:`pinhop.roots.Condition` (``conditions``), each decided by the signs of continuous
+    functions of s: "line" (the discriminant, then sigma > 0), "lam_z" (A D and B D have
+    opposite signs, D = L_g L_f h_lo: A and B have poles on the singular set D = 0, A D and B D
+    do not) and "touchdown" (a touchdown in theta_td exists). Samples are cached by s.
+
+    Args:
+        zd: zero dynamics of d, phi_d and the branch.
+        target: phi_d and theta_td.
+        planner: flight planner (its maps).
+    """
+
+    def __init__(self, zd: ZeroDynamics, target: LiftoffTarget, planner: FlightPlanner) -> None:
+        self.zd, self.target, self.planner = zd, target, planner
+        self._cache: dict[float, _Sample] = {}
+        self.conditions = [
+            Condition("line", lambda s: (self.sample(s).disc,), lambda x: x[0] >= 0.0),
+            Condition("line", lambda s: (self.sample(s).sigma,), lambda x: x[0] > 0.0),
+            Condition(
+                "lam_z",
+                lambda s: (self.sample(s).lam_rest, self.sample(s).lam_unit),
+                lambda x: (x[0] > 0.0) != (x[1] > 0.0) and x[0] != 0.0 and x[1] != 0.0,
+            ),
+            Condition("touchdown", lambda s: (self.sample(s).touchdown,), lambda x: x[0] > 0.0),
+        ]
+
+    def sample(self, s: float) -> _Sample:
+        """The domain functions at theta2 = s (nan past the first that fails), cached."""
+        if s in self._cache:
+            return self._cache[s]
+        zd, none, nan = self.zd, np.empty(0), math.nan
+        disc = zd.line_discriminant(s)
+        sigma = zd.line_root(disc) if disc >= 0.0 else nan
+        result = _Sample(disc, sigma, nan, nan, nan, none, none)
+        if sigma > 0.0:
+            q = zd.configuration(s)
+            tangent = zd.tangent(q)
+            rest, unit = zd.normal_force_at(q, tangent)
+            decoupling = zd.zeroing(q, np.zeros(4))[2]
+            result = _Sample(disc, sigma, rest * decoupling, unit * decoupling, nan, none, none)
+            if unit != 0.0 and rest / unit < 0.0:
+                v = tangent * math.sqrt(-rest / unit)
+                if zd.robot.com_velocity(q, v)[1] < 0.0:
+                    v = -v
+                try:
+                    landing_time(zd.robot, q, v, self.target.theta_td, 0.0, self.planner.maps)
+                    touchdown = 1.0
+                except NoTouchdownError:
+                    touchdown = -1.0
+                result = result._replace(touchdown=touchdown, q=q, v=v)
+        self._cache[s] = result
+        return result
+
+    def reason(self, s: float) -> str | None:
+        """The first condition of :data:`CONDITION_EDGES` that fails at theta2 = s, or None."""
+        for condition in self.conditions:
+            if not condition.holds(condition.values(s)):
+                return condition.name
+        return None
+
+    def state(self, s: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """(q, v) with xi = 0, lam_z = 0, zdot_com > 0 and a touchdown at theta2 = s, or None."""
+        if self.reason(s) is not None:
+            return None
+        sample = self.sample(s)
+        return sample.q, sample.v
+
+
+class ConditionSolver:
+    """The momentum condition L = L_d of (13) on the lam_z = 0 states of one branch.
+
+    ``miss(s)`` is L - L_d at theta2 = s, nan where ``states.reason(s)`` is not None (or the
+    flight path for L_d cannot be planned); ``search()`` finds all its roots by
+    :func:`pinhop.roots.find_roots`.
+
+    Args:
+        states: the lam_z = 0 states (shared by both momentum rules).
+        momentum_rule: "exact" or "eq16".
+    """
+
+    def __init__(self, states: LiftoffStates, momentum_rule: str) -> None:
         if momentum_rule not in MOMENTUM_RULES:
             raise PlanningError(f"{momentum_rule=}, expected one of {MOMENTUM_RULES}")
-        self.zd, self.target, self.planner = zd, target, planner
-        self.momentum_rule = momentum_rule
-
-    def liftoff_state(self, s: float) -> tuple[np.ndarray, np.ndarray] | None:
-        """(q, v) with xi = 0, lam_z = 0 and zdot_com > 0 at theta2 = s, or None."""
-        zd = self.zd
-        if math.isnan(zd.line_coordinate(s)):
-            return None
-        rest, unit = zd.normal_force_coefficients(s)
-        if unit == 0.0 or rest / unit >= 0.0:
-            return None
-        q, v = zd.state(s, math.sqrt(-rest / unit))
-        if zd.robot.com_velocity(q, v)[1] < 0.0:
-            v = -v
-        return q, v
+        self.states, self.momentum_rule = states, momentum_rule
+        self.zd, self.target, self.planner = states.zd, states.target, states.planner
 
     def miss(self, s: float) -> float:
         """L - L_d at the lift-off state of s (nan where there is none) [kg m^2/s]."""
-        state = self.liftoff_state(s)
+        state = self.states.state(s)
         if state is None:
             return math.nan
         q, v = state
         try:
             desired = self.desired_momentum(q, v)
-        except (NoTouchdownError, PlanningError):
+        except PlanningError:
             return math.nan
         return self.zd.robot.angular_momentum(q, v) - desired
 
@@ -421,9 +543,27 @@ class _ConditionSolver:
         t_f = landing_time(robot, q, v, theta_td, 0.0, self.planner.maps)
         return momentum_eq16(robot, q, t_f, theta_td, self.planner.maps)
 
+    def search(self) -> RootSearch:
+        """All roots of ``miss`` on theta2 in [-pi, pi], bracketed inside its domain."""
+        return find_roots(
+            self.miss,
+            self.states.conditions,
+            -math.pi,
+            math.pi,
+            SCAN_STEP,
+            RESIDUAL_CELL,
+            ROOT_TOLERANCE,
+        )
+
     def solution(self, s: float) -> LiftoffState:
+        """The :class:`LiftoffState` at a root s of ``miss``."""
         zd, robot = self.zd, self.zd.robot
-        q, v = self.liftoff_state(s)
+        state = self.states.state(s)
+        if state is None:
+            raise PlanningError(
+                f"theta2={s:.6f} rad has no lift-off state ({self.states.reason(s)})"
+            )
+        q, v = state
         t_f = landing_time(robot, q, v, self.target.theta_td, 0.0, self.planner.maps)
         tau, _, decoupling = zd.zeroing(q, v)
         return LiftoffState(
@@ -455,6 +595,33 @@ class _ConditionSolver:
         return (rest_slope + unit_slope * s_dot**2) * s_dot + 2.0 * unit * s_dot * s_ddot
 
 
+def condition_roots(
+    robot: Acrobot,
+    target: LiftoffTarget,
+    d: float,
+    planner: FlightPlanner | None = None,
+    momentum_rule: str = "exact",
+    branches: tuple[int, ...] = (1, -1),
+) -> list[LiftoffState]:
+    """Every root x_lo of (13) for a fixed d, physical or not (see :attr:`LiftoffState.fault`).
+
+    Args:
+        robot: the acrobot.
+        target: phi_d and theta_td.
+        d: ground point offset [m].
+        planner: flight planner whose nominal path defines the exact L_d.
+        momentum_rule: "exact" (L_d for the planner's nominal theta2 path) or "eq16".
+        branches: inverse-kinematics branches to search.
+    """
+    planner = default_flight_planner(robot, target.theta_td) if planner is None else planner
+    found = []
+    for branch in branches:
+        states = LiftoffStates(ZeroDynamics(robot, d, target.phi_d, branch), target, planner)
+        solver = ConditionSolver(states, momentum_rule)
+        found += [solver.solution(s) for s in solver.search().roots]
+    return found
+
+
 def solve_liftoff_conditions(
     robot: Acrobot,
     target: LiftoffTarget,
@@ -463,7 +630,7 @@ def solve_liftoff_conditions(
     momentum_rule: str = "exact",
     branches: tuple[int, ...] = (1, -1),
 ) -> list[LiftoffState]:
-    """All physical solutions x_lo of (13) for a fixed d.
+    """All physical solutions x_lo of (13) for a fixed d (the roots without a fault).
 
     Physical: zdot_com > 0, a touchdown in theta_td exists, elbow and tip above the ground and
     lam_z decreasing through 0 (so lam_z > 0 just before). The torque limit and the singular
@@ -477,23 +644,8 @@ def solve_liftoff_conditions(
         momentum_rule: "exact" (L_d for the planner's nominal theta2 path) or "eq16".
         branches: inverse-kinematics branches to search.
     """
-    planner = default_flight_planner(robot, target.theta_td) if planner is None else planner
-    found = []
-    for branch in branches:
-        zd = ZeroDynamics(robot, d, target.phi_d, branch)
-        solver = _ConditionSolver(zd, target, planner, momentum_rule)
-        misses = np.array([solver.miss(s) for s in _S_GRID])
-        for k in range(len(_S_GRID) - 1):
-            f0, f1 = misses[k], misses[k + 1]
-            if not (np.isfinite(f0) and np.isfinite(f1)) or f0 * f1 > 0.0:
-                continue
-            s = brentq(solver.miss, _S_GRID[k], _S_GRID[k + 1], xtol=1e-13)
-            if not abs(solver.miss(s)) < 1e-8:
-                continue  # a sign change across a pole of L_d (t_f -> 0), not a root
-            solution = solver.solution(s)
-            if solution.min_height > 0.0 and solution.normal_force_rate < 0.0:
-                found.append(solution)
-    return found
+    roots = condition_roots(robot, target, d, planner, momentum_rule, branches)
+    return [x for x in roots if not x.fault]
 
 
 ARC_STOPS = ("ground", "normal_force", "rest", "singular", "torque", "duration")

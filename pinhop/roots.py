@@ -1,0 +1,278 @@
+"""Roots of a scalar residual that is defined on part of an interval only.
+
+A residual such as the lift-off conditions (13) of the paper, f(s) = L - L_d at theta2 = s, is
+defined where a chain of conditions holds (a CoM point on the line exists, a lam_z = 0 state
+exists, a touchdown exists, ...), and a root often sits right next to an edge of that domain,
+where the neighbouring sample of a plain grid is undefined. :func:`find_roots` therefore
+
+1. finds the edges of the domain: each condition of the chain is decided by the signs of
+   continuous functions (:class:`Condition`), sampled inside the intervals the earlier
+   conditions leave (their ends included), and every sign change of every function is
+   bisected; so a defined sliver between two edges closer than the sampling step is found;
+2. samples f inside each defined interval (its ends included) and subdivides a cell where the
+   midpoint is out of line (not between the end values, or far from their mean): near a pole,
+   a jump, a turning point or a square-root edge;
+3. refines every sign change by Brent's method and keeps it only where |f| <= ``ftol``: a sign
+   change across a pole or a jump is reported as rejected, not as a root.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from pinhop.errors import PlanningError
+
+__all__ = [
+    "Condition",
+    "DefinedInterval",
+    "RootSearch",
+    "defined_intervals",
+    "find_roots",
+    "interval_roots",
+]
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One condition of the residual's domain, decided by the signs of continuous functions.
+
+    Attributes:
+        name: what fails where the condition does not hold (an interval end's reason).
+        values: s -> the functions' values; evaluated only where the earlier conditions hold.
+        holds: the functions' values -> whether the condition holds (a function of their
+            signs only, so that it can change only where one of them changes sign).
+    """
+
+    name: str
+    values: Callable[[float], tuple[float, ...]]
+    holds: Callable[[tuple[float, ...]], bool]
+
+
+@dataclass(frozen=True)
+class DefinedInterval:
+    """A maximal interval [low, high] on which the residual is defined.
+
+    Attributes:
+        low: lower end (defined, within ``xtol`` of the edge).
+        high: upper end (defined, within ``xtol`` of the edge).
+        low_reason: the condition that fails just below ``low`` ("" at the searched range's end).
+        high_reason: the condition that fails just above ``high`` ("" at the range's end).
+    """
+
+    low: float
+    high: float
+    low_reason: str
+    high_reason: str
+
+
+@dataclass(frozen=True)
+class RootSearch:
+    """The outcome of :func:`find_roots`.
+
+    Attributes:
+        roots: the roots, |f| <= ftol at each, ascending.
+        rejected: sign changes of f that are no root (a pole or a jump), with f there.
+        intervals: the defined intervals searched.
+    """
+
+    roots: list[float]
+    rejected: list[tuple[float, float]]
+    intervals: list[DefinedInterval]
+
+
+def _sign_change(
+    condition: Condition, j: int, a: float, va: tuple, b: float, vb: tuple, xtol: float
+) -> list[tuple[float, tuple]]:
+    """Bisect a sign change of the j-th function of ``condition`` to xtol: both bracket ends."""
+    while b - a > xtol:
+        m = 0.5 * (a + b)
+        vm = tuple(condition.values(m))
+        if (vm[j] > 0.0) == (va[j] > 0.0):
+            a, va = m, vm
+        else:
+            b, vb = m, vm
+    return [(a, va), (b, vb)]
+
+
+def _split(
+    condition: Condition, interval: DefinedInterval, step: float, min_cells: int, xtol: float
+) -> list[DefinedInterval]:
+    """The parts of ``interval`` where ``condition`` holds, their new ends to xtol."""
+    low, high = interval.low, interval.high
+    cells = max(min_cells, math.ceil((high - low) / step))
+    grid = [low] if high == low else [float(s) for s in np.linspace(low, high, cells + 1)]
+    samples = [(s, tuple(condition.values(s))) for s in grid]
+    points = [samples[0]]
+    for (a, va), (b, vb) in itertools.pairwise(samples):
+        for j in range(len(va)):
+            if (va[j] > 0.0) != (vb[j] > 0.0):
+                points += _sign_change(condition, j, a, va, b, vb, xtol)
+        points.append((b, vb))
+    points.sort(key=lambda p: p[0])
+    parts = []
+    start: float | None = None
+    start_reason = interval.low_reason
+    last = points[0][0]
+    for s, values in points:
+        if condition.holds(values):
+            if start is None:
+                start = s
+        elif start is not None:
+            parts.append(DefinedInterval(start, last, start_reason, condition.name))
+            start = None
+        if start is None:
+            start_reason = condition.name
+        last = s
+    if start is not None:
+        parts.append(DefinedInterval(start, last, start_reason, interval.high_reason))
+    return parts
+
+
+def defined_intervals(
+    conditions: list[Condition],
+    low: float,
+    high: float,
+    step: float,
+    xtol: float = 1e-12,
+    min_cells: int = 8,
+) -> list[DefinedInterval]:
+    """The intervals of [low, high] where every condition holds, each end to ``xtol``.
+
+    The conditions are applied in order, each inside the intervals the earlier ones leave: its
+    functions are sampled there (the ends included, cells of at most ``step`` and at least
+    ``min_cells`` per interval) and every sign change of each function is bisected. A function
+    is assumed to change sign at most once per cell; the sign changes of different functions
+    may lie as close as they like (a defined sliver between two of them is found).
+
+    Args:
+        conditions: the domain's conditions, in the order they are evaluated.
+        low: lower end of the search.
+        high: upper end of the search.
+        step: largest sampling cell (> 0).
+        xtol: width of the bracket left at each edge.
+        min_cells: fewest cells per interval.
+
+    Raises:
+        PlanningError: bad range or step.
+    """
+    if not (math.isfinite(low) and math.isfinite(high) and low < high):
+        raise PlanningError(f"search range [{low}, {high}], expected finite low < high")
+    if not (step > 0.0 and xtol > 0.0 and min_cells >= 1):
+        raise PlanningError(f"{step=}, {xtol=}, {min_cells=}, expected > 0, > 0, >= 1")
+    intervals = [DefinedInterval(low, high, "", "")]
+    for condition in conditions:
+        intervals = [
+            part
+            for interval in intervals
+            for part in _split(condition, interval, step, min_cells, xtol)
+        ]
+    return intervals
+
+
+def interval_roots(
+    residual: Callable[[float], float],
+    low: float,
+    high: float,
+    step: float,
+    ftol: float = 1e-10,
+    xtol: float = 1e-13,
+    max_depth: int = 10,
+) -> tuple[list[float], list[tuple[float, float]]]:
+    """Roots of ``residual`` on [low, high], where it is defined (ends included).
+
+    Cells of at most ``step`` are subdivided (to ``max_depth`` halvings) where the midpoint is
+    not between the end values while a zero could hide there, or is far from their mean; each
+    sign change is refined by brentq and kept if |f| <= ftol.
+
+    Returns:
+        (roots, rejected): the roots and the (s, f) of sign changes that are no root.
+    """
+    values: dict[float, float] = {}
+
+    def f(s: float) -> float:
+        if s not in values:
+            values[s] = float(residual(s))
+        return values[s]
+
+    roots: list[float] = []
+    rejected: list[tuple[float, float]] = []
+
+    def settle(a: float, fa: float, b: float, fb: float) -> None:
+        if fa == 0.0 or fb == 0.0:
+            roots.append(a if fa == 0.0 else b)
+            return
+        s = brentq(f, a, b, xtol=xtol, rtol=4 * np.finfo(float).eps)
+        value = f(s)
+        if abs(value) <= ftol:
+            roots.append(s)
+        else:
+            rejected.append((s, value))
+
+    def scan(a: float, fa: float, b: float, fb: float, depth: int) -> None:
+        if not (math.isfinite(fa) or math.isfinite(fb)):
+            return
+        if depth < max_depth:
+            m = 0.5 * (a + b)
+            fm = f(m)
+            spread = max(fa, fb, fm) - min(fa, fb, fm)
+            turning = not min(fa, fb) <= fm <= max(fa, fb)
+            out_of_line = abs(fm - 0.5 * (fa + fb)) > 0.25 * abs(fb - fa)
+            hides_zero = min(abs(fa), abs(fb), abs(fm)) < 2.0 * spread
+            if not math.isfinite(fa + fb + fm) or (hides_zero and (turning or out_of_line)):
+                scan(a, fa, m, fm, depth + 1)
+                scan(m, fm, b, fb, depth + 1)
+                return
+        if math.isfinite(fa) and math.isfinite(fb) and fa * fb <= 0.0:
+            settle(a, fa, b, fb)
+
+    grid = np.linspace(low, high, max(2, math.ceil((high - low) / step) + 1))
+    for a, b in itertools.pairwise(grid):
+        scan(float(a), f(float(a)), float(b), f(float(b)), 0)
+    unique: list[float] = []
+    for s in sorted(roots):
+        if not unique or s - unique[-1] > 10.0 * xtol:
+            unique.append(s)
+    return unique, rejected
+
+
+def find_roots(
+    residual: Callable[[float], float],
+    conditions: list[Condition],
+    low: float,
+    high: float,
+    scan_step: float,
+    cell: float,
+    ftol: float = 1e-10,
+    edge_xtol: float = 1e-10,
+) -> RootSearch:
+    """All roots of ``residual`` on [low, high], bracketed inside the domain where it is defined.
+
+    Args:
+        residual: f(s), finite where every condition holds.
+        conditions: the conditions of the domain where f is defined, in evaluation order.
+        low: lower end of the search.
+        high: upper end of the search.
+        scan_step: step of the domain scan.
+        cell: largest cell of the residual scan inside a defined interval.
+        ftol: a sign change is a root if |f| <= ftol there.
+        edge_xtol: each domain edge is located to this width.
+    """
+    intervals = defined_intervals(conditions, low, high, scan_step, edge_xtol)
+    roots: list[float] = []
+    rejected: list[tuple[float, float]] = []
+    for interval in intervals:
+        if interval.high == interval.low:
+            value = residual(interval.low)
+            if abs(value) <= ftol:
+                roots.append(interval.low)
+            continue
+        found, lost = interval_roots(residual, interval.low, interval.high, cell, ftol)
+        roots += found
+        rejected += lost
+    return RootSearch(sorted(roots), rejected, intervals)
