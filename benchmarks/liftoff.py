@@ -1,6 +1,8 @@
-"""Cost of the lift-off controller: stance ticks, a hand-over tick, one plan, re-plans.
+"""Cost of the lift-off planner and controller: the Fig. 3 sweep, one plan, ticks, re-plans.
 
-Run: ``python benchmarks/liftoff.py``. Prints median wall times on this machine (one core).
+Run: ``python benchmarks/liftoff.py``. Prints wall times on this machine (one core): the Fig. 3
+sweep of (13) over d in [-0.6, 0.6] m at 1 cm for both momentum rules (with the physical
+range of d it finds and what stops each end), the plan on that sweep (d_C), and median times.
 The stance tick of the re-planning controller evaluates the shaped law (one pass of
 Pinocchio) and the planned output h_ref(t) (the prediction's dense output, a second pass); the
 re-plan (:func:`pinhop.control.liftoff.shape_liftoff`) runs once, at the first stance tick.
@@ -16,13 +18,45 @@ from timing import median_us
 
 from pinhop.analysis import perturbed_starts
 from pinhop.control.liftoff import LiftoffController, predict_liftoff
-from pinhop.control.liftoff_plan import evaluate_offset, plan_liftoff
+from pinhop.control.liftoff_plan import (
+    PlanSettings,
+    default_flight_planner,
+    evaluate_offset,
+    physical_ranges,
+    plan_liftoff,
+)
 from pinhop.model import load_acrobot
+
+
+SWEEP = np.round(np.arange(-0.6, 0.6 + 1e-9, 0.01), 10)  # [m] the Fig. 3 d-scan
+
+
+def sweep(robot, target, planner) -> None:
+    """Time the 1 cm d-scan of (13) with each momentum rule and print its physical range."""
+    for rule in ("exact", "eq16"):
+        settings = PlanSettings(momentum_rule=rule)
+        start = time.perf_counter()
+        points = [evaluate_offset(robot, target, float(d), planner, settings) for d in SWEEP]
+        elapsed = time.perf_counter() - start
+        print(f"Fig. 3 sweep, {len(SWEEP)} offsets, rule {rule!r}: {elapsed:8.2f} s")
+        for span in physical_ranges(points):
+            print(f"  physical x_lo for d in [{span.low:+.2f}, {span.high:+.2f}] m")
+            print(f"    below: {span.low_stop}")
+            print(f"    above: {span.high_stop}")
+        feasible = [p.d for p in points if p.feasible]
+        if feasible:
+            print(
+                f"  feasible (torque, singular margin) d in [{min(feasible):+.2f}, {max(feasible):+.2f}] m"
+            )
 
 
 def main() -> None:
     robot = load_acrobot()
     phi_d, theta_td = math.radians(60.0), (math.radians(120.0), math.radians(30.0))
+    start = time.perf_counter()
+    full = plan_liftoff(robot, phi_d, theta_td, ds=SWEEP)
+    full_time = time.perf_counter() - start
+    sweep(robot, full.target, default_flight_planner(robot, theta_td))
     start = time.perf_counter()
     plan = plan_liftoff(robot, phi_d, theta_td, ds=np.linspace(-0.4, 0.2, 13))
     planning = time.perf_counter() - start
@@ -56,6 +90,11 @@ def main() -> None:
     )
     print(f"(13) + U_d at one d:                                        {one_d / 1e3:8.1f} ms")
     print(f"plan_liftoff over 13 offsets (with refinement):             {planning:8.2f} s")
+    print(
+        f"plan_liftoff over the 1 cm sweep ({len(SWEEP)} offsets, refined): {full_time:8.2f} s, "
+        f"d_C = {full.d:.4f} m ({full.limit}), t_f = {full.t_f:.4f} s, "
+        f"L_d = {full.desired_momentum:.4f} kg m^2/s; on 13 offsets d_C = {plan.d:.4f} m"
+    )
 
 
 if __name__ == "__main__":

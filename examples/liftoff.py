@@ -13,14 +13,19 @@ shooting) and the fixed-d baseline.
 U_d needs 30-70 N m of elbow torque: a 20 N m elbow cannot realise this lift-off (the default
 robot has 80 N m; ``--torque-limit`` overrides it).
 
+Fig. 3 is t_f(d) over the whole range of d where (13) has a physical solution (ideal contact, as
+in the paper), found by a d-scan of [-0.6, 0.6] m at ``--step`` (default 1 cm) with both momentum
+rules (the exact L_d of the planned flight, and the paper's (16)); each end of the range is
+marked with what stops it, and d_C is re-checked on that scan.
+
 Writes to ``--out`` (default ``out/``):
-    fig3_flight_time.png   t_f against d, d_C marked (Fig. 3)
+    fig3_flight_time.png   t_f against d for both rules, feasible d, d_C, the range's stops
     fig4_com_path.png      the CoM on the line l during the stance (Fig. 4)
     fig5_momentum.png      L and L_d (if lift-off happened now) over the stance (Fig. 5)
     fig6_frames.png        stroboscopic frames of the stance and lift-off (Fig. 6)
     liftoff_summary.json   d_C, x_lo, t_f, L_d, errors, friction, peak torque, perturbed runs
 
-Usage: python examples/liftoff.py --out out/ [--perturbed 20] [--viewer]
+Usage: python examples/liftoff.py --out out/ [--step 0.01] [--perturbed 20] [--viewer]
 """
 
 from __future__ import annotations
@@ -39,7 +44,13 @@ from matplotlib.figure import Figure
 from pinhop.analysis import perturbed_starts, stance_friction
 from pinhop.control.flight_plan import exact_momentum
 from pinhop.control.liftoff import LiftoffController
-from pinhop.control.liftoff_plan import evaluate_offset, plan_liftoff
+from pinhop.control.liftoff_plan import (
+    PlanSettings,
+    SweepPoint,
+    evaluate_offset,
+    physical_ranges,
+    plan_liftoff,
+)
 from pinhop.errors import PinhopError
 from pinhop.figures import plot_com_path, plot_frames, save_figure
 from pinhop.model import AcrobotParams, load_acrobot
@@ -75,26 +86,66 @@ def _liftoff_metrics(robot, controller, trajectory) -> dict:
     }
 
 
-def _figures(robot, plan, sweep, controller, trajectory, t_lo: float, out: Path) -> list[Path]:
-    stance = trajectory.t <= t_lo
-    q, t = trajectory.q[stance], trajectory.t[stance]
-    paths = []
-
-    fig = Figure(figsize=(6.0, 4.0), layout="constrained")
+def _fig3(plan, sweeps: dict[str, list[SweepPoint]], out: Path) -> Path:
+    """t_f(d) of both rules over the physical range, the feasible d, d_C and the range's stops."""
+    fig = Figure(figsize=(7.5, 4.8), layout="constrained")
     ax = fig.subplots()
-    solved = sorted([p for p in [*plan.sweep, *sweep] if p.liftoff is not None], key=lambda p: p.d)
-    ax.plot([p.d for p in solved], [p.t_f for p in solved], "-", color="0.6", label="(13) solved")
-    ok = [p for p in solved if p.feasible]
-    ax.plot([p.d for p in ok], [p.t_f for p in ok], "o", color="C0", label="feasible")
-    bad = [p for p in solved if not p.feasible]
-    ax.plot([p.d for p in bad], [p.t_f for p in bad], "x", color="C3", label="torque/singular")
-    ax.axvline(plan.d, color="C2", linestyle="--", label=f"d_C = {plan.d:.3f} m ({plan.limit})")
-    ax.plot([plan.d], [plan.t_f], "*", color="C2", markersize=12)
+    styles = {"exact": ("C0", "exact L_d"), "eq16": ("C1", "L_d of (16)")}
+    for rule, points in sweeps.items():
+        color, name = styles[rule]
+        solved = [p for p in points if p.liftoff is not None]
+        ax.plot([p.d for p in solved], [p.t_f for p in solved], "-", color=color, label=name)
+        ok = [p for p in solved if p.feasible]
+        ax.plot([p.d for p in ok], [p.t_f for p in ok], "o", color=color, markersize=3)
+        bad = [p for p in solved if not p.feasible]
+        ax.plot([p.d for p in bad], [p.t_f for p in bad], "x", color=color, markersize=4)
+        for span in physical_ranges(points):
+            for d, stop, side in (
+                (span.low, span.low_stop, "right"),
+                (span.high, span.high_stop, "left"),
+            ):
+                t_f = next(p.t_f for p in solved if p.d == d)
+                ax.axvline(d, color=color, linestyle=":", linewidth=0.8)
+                ax.annotate(
+                    f"{name}: {d:+.2f} m\n{_wrap(stop)}",
+                    (d, t_f),
+                    xytext=(0, -40 if rule == "exact" else -75),
+                    textcoords="offset points",
+                    ha=side,
+                    fontsize="x-small",
+                    color=color,
+                    arrowprops={"arrowstyle": "-", "color": color, "linewidth": 0.5},
+                )
+    ax.plot(
+        [plan.d],
+        [plan.t_f],
+        "*",
+        color="C2",
+        markersize=12,
+        label=f"d_C = {plan.d:.3f} m ({plan.limit})",
+    )
+    ax.plot([], [], "ko", markersize=3, label="feasible (torque, singular margin)")
+    ax.plot([], [], "kx", markersize=4, label="x_lo physical, U_d infeasible")
     ax.set_xlabel("d [m]")
     ax.set_ylabel("t_f [s]")
-    ax.set_title("Fig. 3: flight time against d")
-    ax.legend(fontsize="small")
-    paths.append(save_figure(fig, out / "fig3_flight_time.png"))
+    ax.set_title("Fig. 3: flight time against d where (13) has a physical solution")
+    ax.legend(fontsize="x-small", loc="upper right")
+    return save_figure(fig, out / "fig3_flight_time.png")
+
+
+def _wrap(text: str, width: int = 34) -> str:
+    words, lines = text.split(), [""]
+    for word in words:
+        if len(lines[-1]) + len(word) + 1 > width and lines[-1]:
+            lines.append("")
+        lines[-1] = f"{lines[-1]} {word}".strip()
+    return "\n".join(lines)
+
+
+def _figures(robot, plan, sweeps, controller, trajectory, t_lo: float, out: Path) -> list[Path]:
+    stance = trajectory.t <= t_lo
+    q, t = trajectory.q[stance], trajectory.t[stance]
+    paths = [_fig3(plan, sweeps, out)]
 
     fig = Figure(figsize=(6.0, 4.0), layout="constrained")
     ax = fig.subplots()
@@ -147,7 +198,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--torque-limit", type=float, default=None, help="elbow limit [N m]")
     parser.add_argument("--perturbed", type=int, default=0, help="seeded perturbed starts")
     parser.add_argument("--seed", type=int, default=2026, help="seed of the perturbed starts")
-    parser.add_argument("--sweep", type=int, default=17, help="offsets of the Fig. 3 sweep")
+    parser.add_argument("--step", type=float, default=0.01, help="d-scan step of Fig. 3 [m]")
     parser.add_argument("--viewer", action="store_true", help="play it in meshcat's web viewer")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -160,7 +211,9 @@ def main(argv: list[str] | None = None) -> dict:
     theta_td = tuple(math.radians(x) for x in THETA_TD_DEG)
 
     print(f"planning: phi_d = {PHI_D_DEG} deg, theta_td = {THETA_TD_DEG} deg (ours)")
-    plan = plan_liftoff(robot, phi_d, theta_td, ds=np.linspace(-0.4, 0.2, 13))
+    scan = np.round(np.arange(-0.6, 0.6 + 1e-9, args.step), 10)
+    print(f"  on the d-scan of [-0.6, 0.6] m at {args.step} m ({len(scan)} offsets), exact L_d")
+    plan = plan_liftoff(robot, phi_d, theta_td, ds=scan)
     x = plan.liftoff
     print(
         f"  d_C = {plan.d:.4f} m ({plan.limit}), t_f = {plan.t_f:.4f} s, L_d = "
@@ -182,18 +235,34 @@ def main(argv: list[str] | None = None) -> dict:
         f"L error {100 * nominal['momentum_error']:.2e} %"
     )
 
-    print(f"t_f(d) on {args.sweep} offsets around d_C (Fig. 3), friction and figures")
-    sweep = [
-        evaluate_offset(robot, plan.target, float(d), controller.planner, plan.settings)
-        for d in np.linspace(plan.d - 0.05, plan.d + 0.15, args.sweep)
-    ]
+    print("the same d-scan with L_d of (16) (Fig. 3)")
+    sweeps = {
+        "exact": plan.sweep,
+        "eq16": [
+            evaluate_offset(
+                robot, plan.target, float(d), controller.planner, PlanSettings(momentum_rule="eq16")
+            )
+            for d in scan
+        ],
+    }
+    ranges = {}
+    for rule, points in sweeps.items():
+        ranges[rule] = [
+            {"low": r.low, "high": r.high, "low_stop": r.low_stop, "high_stop": r.high_stop}
+            for r in physical_ranges(points)
+        ]
+        for r in ranges[rule]:
+            print(
+                f"  {rule}: physical x_lo for d in [{r['low']:+.2f}, {r['high']:+.2f}] m; below: "
+                f"{r['low_stop']}; above: {r['high_stop']}"
+            )
     needed = stance_friction(robot, controller, trajectory, t_lo)
     friction = {
         "max_ratio_above_5pct_weight": needed.max_ratio_loaded,
         "lam_z_first_slip_mu1": needed.lam_z_first_slip,
         "lam_x_at_liftoff": needed.lam_x_at_liftoff,
     }
-    paths = _figures(robot, plan, sweep, controller, trajectory, t_lo, args.out)
+    paths = _figures(robot, plan, sweeps, controller, trajectory, t_lo, args.out)
 
     perturbed = []
     if args.perturbed:
@@ -245,11 +314,15 @@ def main(argv: list[str] | None = None) -> dict:
         "peak_stance_torque": float(np.abs(trajectory.tau[stance]).max()),
         "touchdown_theta_deg": np.degrees(touchdowns[0].q[2:]).tolist() if touchdowns else None,
         "friction": friction,
-        "sweep": [
-            {"d": p.d, "t_f": p.t_f, "peak_torque": p.peak_torque, "limit": p.limit}
-            for p in sorted([*plan.sweep, *sweep], key=lambda p: p.d)
-            if p.liftoff is not None
-        ],
+        "physical_ranges": ranges,
+        "sweep": {
+            rule: [
+                {"d": p.d, "t_f": p.t_f, "peak_torque": p.peak_torque, "limit": p.limit}
+                for p in points
+                if p.liftoff is not None
+            ]
+            for rule, points in sweeps.items()
+        },
         "perturbed": perturbed,
         "figures": [str(p) for p in paths],
     }

@@ -56,7 +56,7 @@ is 80 N m.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -86,6 +86,7 @@ __all__ = [
     "LiftoffState",
     "LiftoffStates",
     "LiftoffTarget",
+    "OffsetRange",
     "PlanSettings",
     "SweepPoint",
     "ZeroDynamics",
@@ -94,6 +95,7 @@ __all__ = [
     "default_flight_planner",
     "evaluate_offset",
     "momentum_eq16",
+    "physical_ranges",
     "plan_liftoff",
     "solve_liftoff_conditions",
 ]
@@ -352,13 +354,14 @@ class ZeroDynamics:
     def normal_force_coefficients(self, s: float) -> tuple[float, float]:
         """(A, B) with lam_z = A + B sdot^2 on xi = 0 under c_lo [N, N s^2]."""
         q = self.configuration(s)
-        return self.normal_force_at(q, self.tangent(q))
+        return self.normal_force_at(q, self.tangent(q))[:2]
 
-    def normal_force_at(self, q: np.ndarray, tangent: np.ndarray) -> tuple[float, float]:
-        """(A, B) of :meth:`normal_force_coefficients` at q on the curve, tangent dq/ds."""
-        lam_rest = self.zeroing(q, np.zeros(4))[1][1]
+    def normal_force_at(self, q: np.ndarray, tangent: np.ndarray) -> tuple[float, float, float]:
+        """(A, B) of :meth:`normal_force_coefficients` and L_g L_f h_lo at q on the curve, with
+        the tangent dq/ds."""
+        _, lam_rest, decoupling = self.zeroing(q, np.zeros(4))
         lam_unit = self.zeroing(q, tangent)[1][1]
-        return lam_rest, lam_unit - lam_rest
+        return lam_rest[1], lam_unit - lam_rest[1], decoupling
 
 
 @dataclass(frozen=True)
@@ -379,6 +382,10 @@ class LiftoffState:
         normal_force_rate: d lam_z / dt at lift-off along the zero dynamics [N/s] (< 0).
         min_height: lowest height of elbow and tip [m].
         com_velocity: CoM velocity (x, z) [m/s].
+        edge: the edge of the domain of (13) nearest to this root along theta2 (one of
+            :data:`CONDITION_EDGES`, "" for the end of the searched range): where the root
+            goes when it stops existing as d moves.
+        edge_distance: its distance from the root [rad].
     """
 
     d: float
@@ -394,6 +401,8 @@ class LiftoffState:
     normal_force_rate: float
     min_height: float
     com_velocity: np.ndarray
+    edge: str = ""
+    edge_distance: float = math.nan
 
     @property
     def direction(self) -> float:
@@ -474,8 +483,7 @@ class LiftoffStates:
         if sigma > 0.0:
             q = zd.configuration(s)
             tangent = zd.tangent(q)
-            rest, unit = zd.normal_force_at(q, tangent)
-            decoupling = zd.zeroing(q, np.zeros(4))[2]
+            rest, unit, decoupling = zd.normal_force_at(q, tangent)
             result = _Sample(disc, sigma, rest * decoupling, unit * decoupling, nan, none, none)
             if unit != 0.0 and rest / unit < 0.0:
                 v = tangent * math.sqrt(-rest / unit)
@@ -618,7 +626,14 @@ def condition_roots(
     for branch in branches:
         states = LiftoffStates(ZeroDynamics(robot, d, target.phi_d, branch), target, planner)
         solver = ConditionSolver(states, momentum_rule)
-        found += [solver.solution(s) for s in solver.search().roots]
+        search = solver.search()
+        for s in search.roots:
+            [interval] = [i for i in search.intervals if i.low <= s <= i.high]
+            below, above = s - interval.low, interval.high - s
+            edge = interval.low_reason if below < above else interval.high_reason
+            found.append(
+                replace(solver.solution(s), edge=edge, edge_distance=float(min(below, above)))
+            )
     return found
 
 
@@ -767,11 +782,15 @@ class SweepPoint:
 
     Attributes:
         d: ground point offset [m].
-        liftoff: the longest-flight x_lo of (13), or None.
+        liftoff: the longest-flight physical x_lo of (13), or None.
         arc: its U_d arc (torque and singular set not stopping it), or None.
         peak_torque: largest |c_lo| on the arc [N m].
         min_decoupling: smallest |L_g L_f h_lo| on the arc.
-        limit: "" if feasible, else "no solution", "torque" or "singular".
+        limit: "" if feasible, else "no solution" (no root of (13)), the fault of the roots
+            when none is physical ("ground", "lam_z_rising"), or on the arc of a physical one
+            "singular" (|L_g L_f h_lo| under the margin) or "torque" (|c_lo| over its share of
+            the limit).
+        roots: every root of (13) at d, physical or not.
     """
 
     d: float
@@ -780,6 +799,7 @@ class SweepPoint:
     peak_torque: float
     min_decoupling: float
     limit: str
+    roots: tuple[LiftoffState, ...] = ()
 
     @property
     def feasible(self) -> bool:
@@ -788,6 +808,63 @@ class SweepPoint:
     @property
     def t_f(self) -> float:
         return self.liftoff.t_f if self.liftoff is not None else math.nan
+
+
+@dataclass(frozen=True)
+class OffsetRange:
+    """A range of d on a sweep where (13) has a physical solution, with what stops each end.
+
+    Attributes:
+        low: the lowest d of the range on the sweep [m].
+        high: the highest d [m].
+        low_stop: what stops it below ``low`` (see :func:`physical_ranges`).
+        high_stop: what stops it above ``high``.
+    """
+
+    low: float
+    high: float
+    low_stop: str
+    high_stop: str
+
+
+def _stop(inside: LiftoffState, outside: SweepPoint | None) -> str:
+    """What ends the physical solutions between a lift-off and the next sweep point."""
+    if outside is None:
+        return "end of the sweep"
+    if outside.roots:
+        near = min(outside.roots, key=lambda x: abs(x.q[3] - inside.q[3]))
+        crossed = near.decoupling * inside.decoupling < 0.0
+        return near.fault + (" (past the singular set L_g L_f h = 0)" if crossed else "")
+    return f"no root (it leaves the domain of (13) through its {inside.edge!r} edge)"
+
+
+def physical_ranges(sweep: list[SweepPoint]) -> list[OffsetRange]:
+    """The ranges of consecutive d of a sweep where (13) has a physical solution.
+
+    Each end's stop is the fault of the nearest root at the next d ("lam_z_rising",
+    "ground", noting a crossing of the singular set L_g L_f h_lo = 0), or, where (13) has no
+    root there, the domain edge the last root was next to (e.g. "touchdown": no touchdown in
+    theta_td), or the end of the sweep.
+    """
+    points = sorted(sweep, key=lambda p: p.d)
+    ranges = []
+    k = 0
+    while k < len(points):
+        if points[k].liftoff is None:
+            k += 1
+            continue
+        first = k
+        while k + 1 < len(points) and points[k + 1].liftoff is not None:
+            k += 1
+        low, high = points[first], points[k]
+        below = points[first - 1] if first > 0 else None
+        above = points[k + 1] if k + 1 < len(points) else None
+        if low.liftoff is not None and high.liftoff is not None:
+            ranges.append(
+                OffsetRange(low.d, high.d, _stop(low.liftoff, below), _stop(high.liftoff, above))
+            )
+        k += 1
+    return ranges
 
 
 @dataclass(frozen=True)
@@ -815,9 +892,11 @@ def evaluate_offset(
     settings: PlanSettings,
 ) -> SweepPoint:
     """Solve (13) at one d and rank it against the torque limit and the singular margin."""
-    solutions = solve_liftoff_conditions(robot, target, d, planner, settings.momentum_rule)
+    roots = tuple(condition_roots(robot, target, d, planner, settings.momentum_rule))
+    solutions = [x for x in roots if not x.fault]
     if not solutions:
-        return SweepPoint(d, None, None, math.nan, math.nan, "no solution")
+        limit = max(roots, key=lambda x: x.t_f).fault if roots else "no solution"
+        return SweepPoint(d, None, None, math.nan, math.nan, limit, roots)
     liftoff = max(solutions, key=lambda x: x.t_f)
     zd = ZeroDynamics(robot, d, target.phi_d, liftoff.branch)
     arc = LiftoffArc(zd, liftoff, math.inf, 0.0, settings.clearance)
@@ -829,7 +908,7 @@ def evaluate_offset(
         limit = "singular"
     elif peak > settings.torque_margin * robot.torque_limit:
         limit = "torque"
-    return SweepPoint(d, liftoff, arc, peak, least, limit)
+    return SweepPoint(d, liftoff, arc, peak, least, limit, roots)
 
 
 @dataclass(frozen=True)
