@@ -88,9 +88,10 @@ def _liftoff_metrics(robot, controller, trajectory) -> dict:
 
 def _fig3(plan, sweeps: dict[str, list[SweepPoint]], out: Path) -> Path:
     """t_f(d) of both rules over the physical range, the feasible d, d_C and the range's stops."""
-    fig = Figure(figsize=(7.5, 4.8), layout="constrained")
+    fig = Figure(figsize=(8.0, 5.5), layout="constrained")
     ax = fig.subplots()
     styles = {"exact": ("C0", "exact L_d"), "eq16": ("C1", "L_d of (16)")}
+    stops = []
     for rule, points in sweeps.items():
         color, name = styles[rule]
         solved = [p for p in points if p.liftoff is not None]
@@ -100,22 +101,13 @@ def _fig3(plan, sweeps: dict[str, list[SweepPoint]], out: Path) -> Path:
         bad = [p for p in solved if not p.feasible]
         ax.plot([p.d for p in bad], [p.t_f for p in bad], "x", color=color, markersize=4)
         for span in physical_ranges(points):
-            for d, stop, side in (
-                (span.low, span.low_stop, "right"),
-                (span.high, span.high_stop, "left"),
-            ):
-                t_f = next(p.t_f for p in solved if p.d == d)
-                ax.axvline(d, color=color, linestyle=":", linewidth=0.8)
-                ax.annotate(
-                    f"{name}: {d:+.2f} m\n{_wrap(stop)}",
-                    (d, t_f),
-                    xytext=(0, -40 if rule == "exact" else -75),
-                    textcoords="offset points",
-                    ha=side,
-                    fontsize="x-small",
-                    color=color,
-                    arrowprops={"arrowstyle": "-", "color": color, "linewidth": 0.5},
-                )
+            ax.axvline(span.low, color=color, linestyle=":", linewidth=0.8)
+            ax.axvline(span.high, color=color, linestyle=":", linewidth=0.8)
+            stops.append(
+                f"{name}: d in [{span.low:+.2f}, {span.high:+.2f}] m\n"
+                f"  below: {span.low_stop}\n  above: {_wrap(span.high_stop)}"
+            )
+    ax.text(0.01, 0.01, "\n".join(stops), transform=ax.transAxes, fontsize="x-small", va="bottom")
     ax.plot(
         [plan.d],
         [plan.t_f],
@@ -133,13 +125,14 @@ def _fig3(plan, sweeps: dict[str, list[SweepPoint]], out: Path) -> Path:
     return save_figure(fig, out / "fig3_flight_time.png")
 
 
-def _wrap(text: str, width: int = 34) -> str:
+def _wrap(text: str, width: int = 70) -> str:
+    """Break a line of text at spaces into lines of at most ``width`` characters."""
     words, lines = text.split(), [""]
     for word in words:
         if len(lines[-1]) + len(word) + 1 > width and lines[-1]:
             lines.append("")
         lines[-1] = f"{lines[-1]} {word}".strip()
-    return "\n".join(lines)
+    return "\n    ".join(lines)
 
 
 def _figures(robot, plan, sweeps, controller, trajectory, t_lo: float, out: Path) -> list[Path]:

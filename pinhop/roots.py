@@ -89,11 +89,26 @@ class RootSearch:
 def _sign_change(
     condition: Condition, j: int, a: float, va: tuple, b: float, vb: tuple, xtol: float
 ) -> list[tuple[float, tuple]]:
-    """Bisect a sign change of the j-th function of ``condition`` to xtol: both bracket ends."""
+    """Both ends of a bracket of width <= 2 xtol of a sign change of the j-th function.
+
+    Brent's method on the function, then a probe on either side of its answer; where the
+    probes do not straddle the change (a jump, nan), bisection on the sign.
+    """
+    positive = va[j] > 0.0
+    if math.isfinite(va[j]) and math.isfinite(vb[j]):
+        try:
+            root = brentq(lambda s: condition.values(s)[j], a, b, xtol=0.5 * xtol)
+        except ValueError:  # nan inside
+            root = math.nan
+        left, right = max(a, root - 0.5 * xtol), min(b, root + 0.5 * xtol)
+        if math.isfinite(root):
+            v_left, v_right = tuple(condition.values(left)), tuple(condition.values(right))
+            if (v_left[j] > 0.0) == positive and (v_right[j] > 0.0) != positive:
+                return [(left, v_left), (right, v_right)]
     while b - a > xtol:
         m = 0.5 * (a + b)
         vm = tuple(condition.values(m))
-        if (vm[j] > 0.0) == (va[j] > 0.0):
+        if (vm[j] > 0.0) == positive:
             a, va = m, vm
         else:
             b, vb = m, vm
@@ -101,12 +116,26 @@ def _sign_change(
 
 
 def _split(
-    condition: Condition, interval: DefinedInterval, step: float, min_cells: int, xtol: float
+    condition: Condition,
+    interval: DefinedInterval,
+    origin: float,
+    step: float,
+    min_cells: int,
+    xtol: float,
 ) -> list[DefinedInterval]:
-    """The parts of ``interval`` where ``condition`` holds, their new ends to xtol."""
+    """The parts of ``interval`` where ``condition`` holds, their new ends to xtol.
+
+    Samples at the interval's ends and at the points origin + k step inside it (shared by all
+    conditions, so a cached evaluation serves each), or at ``min_cells`` even cells if fewer.
+    """
     low, high = interval.low, interval.high
-    cells = max(min_cells, math.ceil((high - low) / step))
-    grid = [low] if high == low else [float(s) for s in np.linspace(low, high, cells + 1)]
+    first, last = math.floor((low - origin) / step) + 1, math.ceil((high - origin) / step) - 1
+    if high == low:
+        grid = [low]
+    elif last - first + 2 >= min_cells:
+        grid = [low, *(origin + k * step for k in range(first, last + 1)), high]
+    else:
+        grid = [float(s) for s in np.linspace(low, high, min_cells + 1)]
     samples = [(s, tuple(condition.values(s))) for s in grid]
     points = [samples[0]]
     for (a, va), (b, vb) in itertools.pairwise(samples):
@@ -170,7 +199,7 @@ def defined_intervals(
         intervals = [
             part
             for interval in intervals
-            for part in _split(condition, interval, step, min_cells, xtol)
+            for part in _split(condition, interval, low, step, min_cells, xtol)
         ]
     return intervals
 

@@ -80,7 +80,15 @@ def test_plan_reports_d_c_and_its_limit(plan):
     )
     assert feasible
     assert all(plan.t_f >= p.t_f - 1e-9 for p in feasible)
-    assert plan.limit in ("interior", "singular", "torque", "no solution")
+    assert plan.limit in (
+        "interior",
+        "singular",
+        "torque",
+        "no solution",
+        "ground",
+        "lam_z_rising",
+        "edge of the searched range",
+    )
     assert abs(x.decoupling) >= plan.settings.min_decoupling - 1e-6
 
 

@@ -28,29 +28,36 @@ holonomic constraint). Equilibria sit where the CoM is above the foot (gamma = 0
 where gamma'/alpha < 0 (a maximum of W: the "non-minimum phase" of the paper) and centres where
 gamma'/alpha > 0. alpha = 0 is exactly where L_g L_f h_lo = 0 (relative degree lost).
 
-Lift-off conditions (13): on xi = 0 and under c_lo the normal force is quadratic in sdot,
-lam_z = A(s) + B(s) sdot^2, so lam_z = 0 fixes |sdot| for each s, the sign is the one that
-moves the CoM up the line, and L = L_d becomes one equation in s, solved by bracketing and
-brentq. t_f is the ballistic CoM time to the height of the touchdown posture with the foot on
-the ground (:func:`pinhop.control.flight_plan.landing_time`); where its square root has a
-negative argument (the apex is too low for that posture) there is no touchdown in theta_td: the
-paper then keeps "only the first term" (the apex time), which lands in another posture; we
-reject that d instead. L_d is the exact one for the flight planner's nominal theta2 path
-(:func:`pinhop.control.flight_plan.exact_momentum`: theta1(t_f) is affine in L); the paper's
-(16) (K1 taken at theta_td for the whole flight) is also reported. (16) is exact for a theta2
-that jumps to theta2_td at lift-off and is held.
+Lift-off conditions (13): on xi = 0 and under c_lo the normal force is quadratic in sdot, lam_z
+= A(s) + B(s) sdot^2, so lam_z = 0 fixes |sdot| for each s, the sign is the one that moves the
+CoM up the line, and L = L_d becomes one equation f(s) = L - L_d = 0. f is defined only on part
+of the circle (:class:`LiftoffStates`: a CoM point on l, a lam_z = 0 state, a touchdown in
+theta_td), and the physical roots sit right next to an edge of that domain (a plain grid in s
+loses them where the neighbouring sample is undefined): the edges are bisected on the condition
+that fails there, f is bracketed inside each defined interval, refined by brentq, and a sign
+change is a root only where |f| <= 1e-10 (not across a pole or a jump; :mod:`pinhop.roots`,
+:class:`ConditionSolver`). t_f is the ballistic CoM time to the height of the touchdown posture
+with the foot on the ground (:func:`pinhop.control.flight_plan.landing_time`); where its square
+root has a negative argument (the apex is too low for that posture) there is no touchdown in
+theta_td: the paper then keeps "only the first term" (the apex time), which lands in another
+posture; we reject that d instead. L_d is the exact one for the flight planner's nominal theta2
+path (:func:`pinhop.control.flight_plan.exact_momentum`: theta1(t_f) is affine in L); the
+paper's (16) (K1 taken at theta_td for the whole flight) is also reported. (16) is exact for a
+theta2 that jumps to theta2_td at lift-off and is held.
 
 U_dC (14) is integrated backward in time from x_lo on the zero dynamics, in (s, p1), until a
 link reaches the ground, lam_z reaches 0, the robot comes to rest, |L_g L_f h| falls below the
 singular margin or |c_lo| reaches the torque limit (:class:`LiftoffArc`).
 
 Measured on the default robot (1 kg, 1 m uniform links) for phi_d = 60 deg, theta_td = (120,
-+30) deg: (13) has one physical solution per d for d in about [-0.265, -0.12] m (branch +1,
-theta2 near -115 deg, theta2dot near 13 rad/s); t_f grows towards the singular set, so d_C sits
-on the singular margin (about -0.237 m, t_f = 0.567 s, L_d = 1.72 kg m^2/s); U_dC is a 0.1 s
-swing that starts with the tip near the ground, and needs |c_lo| of 28..90 N m along it, above
-a 20 N m elbow (:func:`plan_liftoff` then raises InfeasibleError); the default URDF's limit
-is 80 N m.
++30) deg, on a 1 cm scan of d in [-0.6, 0.6] m: (13) has one physical solution per d (branch +1,
+theta2 from -116.2 to -107.6 deg, theta2dot near 13 rad/s) for d in [-0.27, +0.03] m with the
+exact L_d and [-0.27, +0.06] m with (16); below, the root crosses the singular set L_g L_f h = 0
+and lam_z rises through 0 there; above, it leaves the domain where the foot would meet the ground
+rising at t_f. t_f grows towards the singular set, so d_C sits on the singular margin (-0.237 m,
+t_f = 0.567 s, L_d = 1.721 kg m^2/s); U_dC is a 0.1 s swing that starts with the tip near the
+ground, and needs |c_lo| of 28..90 N m along it, above a 20 N m elbow (:func:`plan_liftoff` then
+raises InfeasibleError); the default URDF's limit is 80 N m.
 """
 
 from __future__ import annotations
@@ -79,6 +86,8 @@ from pinhop.roots import Condition, RootSearch, find_roots
 __all__ = [
     "ARC_STOPS",
     "CONDITION_EDGES",
+    "EDGES",
+    "FAULTS",
     "ConditionSolver",
     "Equilibrium",
     "LiftoffArc",
@@ -827,24 +836,38 @@ class OffsetRange:
     high_stop: str
 
 
+FAULTS = {
+    "ground": "elbow or tip at or under the ground",
+    "lam_z_rising": "lam_z rising through 0",
+}
+"""What rules out a root of (13) (:attr:`LiftoffState.fault`), in words."""
+
+EDGES = {
+    "line": "no CoM point on the line l",
+    "lam_z": "no lam_z = 0 state",
+    "touchdown": "no touchdown in theta_td (apex too low, or the foot meets the ground rising)",
+    "": "the end of the theta2 range",
+}
+"""The edges of the domain of (13) (:data:`CONDITION_EDGES`), in words."""
+
+
 def _stop(inside: LiftoffState, outside: SweepPoint | None) -> str:
     """What ends the physical solutions between a lift-off and the next sweep point."""
     if outside is None:
-        return "end of the sweep"
+        return "the end of the sweep"
     if outside.roots:
         near = min(outside.roots, key=lambda x: abs(x.q[3] - inside.q[3]))
         crossed = near.decoupling * inside.decoupling < 0.0
-        return near.fault + (" (past the singular set L_g L_f h = 0)" if crossed else "")
-    return f"no root (it leaves the domain of (13) through its {inside.edge!r} edge)"
+        return FAULTS[near.fault] + (", past the singular set L_g L_f h = 0" if crossed else "")
+    return f"no root: it leaves the domain of (13) where there is {EDGES[inside.edge]}"
 
 
 def physical_ranges(sweep: list[SweepPoint]) -> list[OffsetRange]:
     """The ranges of consecutive d of a sweep where (13) has a physical solution.
 
-    Each end's stop is the fault of the nearest root at the next d ("lam_z_rising",
-    "ground", noting a crossing of the singular set L_g L_f h_lo = 0), or, where (13) has no
-    root there, the domain edge the last root was next to (e.g. "touchdown": no touchdown in
-    theta_td), or the end of the sweep.
+    Each end's stop, in words: the fault of the nearest root at the next d (:data:`FAULTS`,
+    noting a crossing of the singular set L_g L_f h_lo = 0), or, where (13) has no root there,
+    the domain edge the last root was next to (:data:`EDGES`), or the end of the sweep.
     """
     points = sorted(sweep, key=lambda p: p.d)
     ranges = []
