@@ -19,44 +19,50 @@ from timing import median_us
 from pinhop.analysis import perturbed_starts
 from pinhop.control.liftoff import LiftoffController, predict_liftoff
 from pinhop.control.liftoff_plan import (
+    LiftoffPlan,
     PlanSettings,
     default_flight_planner,
     evaluate_offset,
     physical_ranges,
     plan_liftoff,
 )
-from pinhop.model import load_acrobot
-
+from pinhop.model import Acrobot, load_acrobot
 
 SWEEP = np.round(np.arange(-0.6, 0.6 + 1e-9, 0.01), 10)  # [m] the Fig. 3 d-scan
 
 
-def sweep(robot, target, planner) -> None:
-    """Time the 1 cm d-scan of (13) with each momentum rule and print its physical range."""
-    for rule in ("exact", "eq16"):
-        settings = PlanSettings(momentum_rule=rule)
-        start = time.perf_counter()
-        points = [evaluate_offset(robot, target, float(d), planner, settings) for d in SWEEP]
-        elapsed = time.perf_counter() - start
-        print(f"Fig. 3 sweep, {len(SWEEP)} offsets, rule {rule!r}: {elapsed:8.2f} s")
+def fig3_sweeps(robot: Acrobot, phi_d: float, theta_td: tuple[float, float]) -> LiftoffPlan:
+    """Time the 1 cm d-scan of (13) with each rule, print its physical range; the plan on it."""
+    start = time.perf_counter()
+    plan = plan_liftoff(robot, phi_d, theta_td, ds=SWEEP)
+    times = {"exact": time.perf_counter() - start}
+    planner = default_flight_planner(robot, theta_td)
+    start = time.perf_counter()
+    settings = PlanSettings(momentum_rule="eq16")
+    eq16 = [evaluate_offset(robot, plan.target, float(d), planner, settings) for d in SWEEP]
+    times["eq16"] = time.perf_counter() - start
+    for rule, points in (("exact", plan.sweep), ("eq16", eq16)):
+        what = "exact L_d, plan_liftoff with the d_C refinement" if rule == "exact" else "(16)"
+        print(f"Fig. 3 sweep, {len(SWEEP)} offsets, {what}: {times[rule]:8.2f} s")
         for span in physical_ranges(points):
             print(f"  physical x_lo for d in [{span.low:+.2f}, {span.high:+.2f}] m")
             print(f"    below: {span.low_stop}")
             print(f"    above: {span.high_stop}")
         feasible = [p.d for p in points if p.feasible]
         if feasible:
-            print(
-                f"  feasible (torque, singular margin) d in [{min(feasible):+.2f}, {max(feasible):+.2f}] m"
-            )
+            low, high = min(feasible), max(feasible)
+            print(f"  feasible U_d (torque, singular margin) for d in [{low:+.2f}, {high:+.2f}] m")
+    print(
+        f"  on the sweep: d_C = {plan.d:.4f} m ({plan.limit}), t_f = {plan.t_f:.4f} s, "
+        f"L_d = {plan.desired_momentum:.4f} kg m^2/s"
+    )
+    return plan
 
 
 def main() -> None:
     robot = load_acrobot()
     phi_d, theta_td = math.radians(60.0), (math.radians(120.0), math.radians(30.0))
-    start = time.perf_counter()
-    full = plan_liftoff(robot, phi_d, theta_td, ds=SWEEP)
-    full_time = time.perf_counter() - start
-    sweep(robot, full.target, default_flight_planner(robot, theta_td))
+    full = fig3_sweeps(robot, phi_d, theta_td)
     start = time.perf_counter()
     plan = plan_liftoff(robot, phi_d, theta_td, ds=np.linspace(-0.4, 0.2, 13))
     planning = time.perf_counter() - start
@@ -90,11 +96,7 @@ def main() -> None:
     )
     print(f"(13) + U_d at one d:                                        {one_d / 1e3:8.1f} ms")
     print(f"plan_liftoff over 13 offsets (with refinement):             {planning:8.2f} s")
-    print(
-        f"plan_liftoff over the 1 cm sweep ({len(SWEEP)} offsets, refined): {full_time:8.2f} s, "
-        f"d_C = {full.d:.4f} m ({full.limit}), t_f = {full.t_f:.4f} s, "
-        f"L_d = {full.desired_momentum:.4f} kg m^2/s; on 13 offsets d_C = {plan.d:.4f} m"
-    )
+    print(f"d_C on 13 offsets: {plan.d:.4f} m, on the 1 cm sweep: {full.d:.4f} m")
 
 
 if __name__ == "__main__":

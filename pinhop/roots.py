@@ -115,6 +115,14 @@ def _sign_change(
     return [(a, va), (b, vb)]
 
 
+def _grid(low: float, high: float, origin: float, step: float, min_cells: int) -> list[float]:
+    """low, the points origin + k step inside (low, high), high; or min_cells even cells."""
+    first, last = math.floor((low - origin) / step) + 1, math.ceil((high - origin) / step) - 1
+    if last - first + 2 >= min_cells:
+        return [low, *(origin + k * step for k in range(first, last + 1)), high]
+    return [float(s) for s in np.linspace(low, high, min_cells + 1)]
+
+
 def _split(
     condition: Condition,
     interval: DefinedInterval,
@@ -129,13 +137,7 @@ def _split(
     conditions, so a cached evaluation serves each), or at ``min_cells`` even cells if fewer.
     """
     low, high = interval.low, interval.high
-    first, last = math.floor((low - origin) / step) + 1, math.ceil((high - origin) / step) - 1
-    if high == low:
-        grid = [low]
-    elif last - first + 2 >= min_cells:
-        grid = [low, *(origin + k * step for k in range(first, last + 1)), high]
-    else:
-        grid = [float(s) for s in np.linspace(low, high, min_cells + 1)]
+    grid = [low] if high == low else _grid(low, high, origin, step, min_cells)
     samples = [(s, tuple(condition.values(s))) for s in grid]
     points = [samples[0]]
     for (a, va), (b, vb) in itertools.pairwise(samples):
@@ -212,12 +214,15 @@ def interval_roots(
     ftol: float = 1e-10,
     xtol: float = 1e-13,
     max_depth: int = 10,
+    origin: float | None = None,
 ) -> tuple[list[float], list[tuple[float, float]]]:
     """Roots of ``residual`` on [low, high], where it is defined (ends included).
 
-    Cells of at most ``step`` are subdivided (to ``max_depth`` halvings) where the midpoint is
-    not between the end values while a zero could hide there, or is far from their mean; each
-    sign change is refined by brentq and kept if |f| <= ftol.
+    The cells end at low, high and the points origin + k step between them (default origin:
+    low), so that they share the samples of :func:`defined_intervals`. A cell whose
+    neighbourhood may hide a zero (:func:`_suspect`) is subdivided (to ``max_depth``
+    halvings) where the midpoint is not between the end values while a zero could hide there,
+    or is far from their mean; each sign change is refined by brentq and kept if |f| <= ftol.
 
     Returns:
         (roots, rejected): the roots and the (s, f) of sign changes that are no root.
@@ -260,9 +265,14 @@ def interval_roots(
         if math.isfinite(fa) and math.isfinite(fb) and fa * fb <= 0.0:
             settle(a, fa, b, fb)
 
-    grid = np.linspace(low, high, max(2, math.ceil((high - low) / step) + 1))
-    for a, b in itertools.pairwise(grid):
-        scan(float(a), f(float(a)), float(b), f(float(b)), 0)
+    grid = _grid(low, high, low if origin is None else origin, step, 1)
+    samples = [f(s) for s in grid]
+    for k in range(len(grid) - 1):
+        window = samples[max(0, k - 1) : k + 3]
+        if _suspect(window, min(k, 1)):
+            scan(grid[k], samples[k], grid[k + 1], samples[k + 1], 0)
+        elif samples[k] * samples[k + 1] <= 0.0:
+            settle(grid[k], samples[k], grid[k + 1], samples[k + 1])
     unique: list[float] = []
     for s in sorted(roots):
         if not unique or s - unique[-1] > 10.0 * xtol:
@@ -270,13 +280,30 @@ def interval_roots(
     return unique, rejected
 
 
+def _suspect(window: list[float], cell: int) -> bool:
+    """Whether the cell (window[cell], window[cell + 1]) may hide a zero its ends do not show.
+
+    From the samples around it: a nan, or, where the samples come near zero relative to their
+    spread, a turning point or a difference across the cell far larger than its neighbours'.
+    """
+    if not all(math.isfinite(x) for x in window):
+        return True
+    spread = max(window) - min(window)
+    if min(abs(x) for x in window) >= 2.0 * spread:
+        return False
+    steps = np.diff(window)
+    turning = bool(np.any(steps[:-1] * steps[1:] < 0.0))
+    others = [abs(x) for i, x in enumerate(steps) if i != cell]
+    sharp = not others or abs(steps[cell]) > 2.0 * max(others)
+    return turning or sharp
+
+
 def find_roots(
     residual: Callable[[float], float],
     conditions: list[Condition],
     low: float,
     high: float,
-    scan_step: float,
-    cell: float,
+    step: float,
     ftol: float = 1e-10,
     edge_xtol: float = 1e-10,
 ) -> RootSearch:
@@ -287,12 +314,11 @@ def find_roots(
         conditions: the conditions of the domain where f is defined, in evaluation order.
         low: lower end of the search.
         high: upper end of the search.
-        scan_step: step of the domain scan.
-        cell: largest cell of the residual scan inside a defined interval.
+        step: largest sampling cell of the domain's functions and of the residual.
         ftol: a sign change is a root if |f| <= ftol there.
         edge_xtol: each domain edge is located to this width.
     """
-    intervals = defined_intervals(conditions, low, high, scan_step, edge_xtol)
+    intervals = defined_intervals(conditions, low, high, step, edge_xtol)
     roots: list[float] = []
     rejected: list[tuple[float, float]] = []
     for interval in intervals:
@@ -301,7 +327,7 @@ def find_roots(
             if abs(value) <= ftol:
                 roots.append(interval.low)
             continue
-        found, lost = interval_roots(residual, interval.low, interval.high, cell, ftol)
+        found, lost = interval_roots(residual, interval.low, interval.high, step, ftol, origin=low)
         roots += found
         rejected += lost
     return RootSearch(sorted(roots), rejected, intervals)

@@ -14,7 +14,7 @@ def test_liftoff_example_writes_figures(tmp_path):
     spec = importlib.util.spec_from_file_location("liftoff_example", EXAMPLE)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    summary = module.main(["--out", str(tmp_path)])
+    summary = module.main(["--out", str(tmp_path), "--step", "0.05"])
     for name in (*FIGURES, "liftoff_summary.json"):
         assert (tmp_path / name).stat().st_size > 200
     written = json.loads((tmp_path / "liftoff_summary.json").read_text())

@@ -23,8 +23,11 @@ from pinhop.control.liftoff_plan import (
     ConditionSolver,
     LiftoffStates,
     LiftoffTarget,
+    PlanSettings,
     ZeroDynamics,
     default_flight_planner,
+    evaluate_offset,
+    physical_ranges,
     solve_liftoff_conditions,
 )
 from pinhop.errors import PlanningError
@@ -60,8 +63,8 @@ def _residual(s: float) -> float:
 
 
 def test_synthetic_roots_next_to_an_edge_and_a_pole_are_found_and_the_pole_rejected():
-    step, cell = math.radians(3.0), math.radians(2.0)
-    search = find_roots(_residual, CONDITIONS, -math.pi, math.pi, step, cell)
+    step = math.radians(2.0)
+    search = find_roots(_residual, CONDITIONS, -math.pi, math.pi, step)
     np.testing.assert_allclose(search.roots, [R1, R2, R3], rtol=0.0, atol=1e-12)
     np.testing.assert_allclose(sorted(s for s, _ in search.rejected), [P, J], atol=1e-12)
     assert all(abs(value) > 1.0 for _, value in search.rejected)
@@ -222,3 +225,26 @@ def test_the_issue_offsets_have_a_physical_solution(robot, d, rule):
     )
     assert x.fault == "" and x.branch == 1
     assert x.momentum == pytest.approx(x.desired_momentum, abs=1e-10)
+
+
+@pytest.mark.parametrize(("rule", "low", "high"), [("exact", -0.27, 0.03), ("eq16", -0.27, 0.06)])
+def test_ends_of_the_physical_range_and_what_stops_them(robot, rule, low, high):
+    """The 1 cm d-scan's range (examples/liftoff.py, benchmarks/liftoff.py), end by end."""
+    planner = default_flight_planner(robot, THETA_TD)
+    settings = PlanSettings(momentum_rule=rule)
+    points = [
+        evaluate_offset(robot, TARGET, d, planner, settings)
+        for d in (low - 0.01, low, high, high + 0.01)
+    ]
+    [span] = physical_ranges(points)
+    print(f"\n  {rule}: [{span.low:+.2f}, {span.high:+.2f}] m; {span.low_stop}; {span.high_stop}")
+    assert (span.low, span.high) == (low, high)
+    below, above = points[0], points[3]
+    assert below.limit == "lam_z_rising" and above.limit == "no solution"
+    # below: the root has crossed the singular set L_g L_f h = 0, lam_z now rises through 0
+    [root] = below.roots
+    assert root.decoupling * points[1].liftoff.decoupling < 0.0 and root.normal_force_rate > 0.0
+    assert span.low_stop == "lam_z rising through 0, past the singular set L_g L_f h = 0"
+    # above: the last root sits next to the touchdown edge, where the foot meets the ground rising
+    assert points[2].liftoff.edge == "touchdown" and points[2].liftoff.edge_distance < 0.01
+    assert span.high_stop.startswith("no root") and "touchdown" in span.high_stop

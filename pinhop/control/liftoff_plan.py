@@ -434,8 +434,7 @@ CONDITION_EDGES = ("line", "lam_z", "touchdown")
 no state with lam_z = 0 and the CoM rising, no touchdown in theta_td (apex too low, or the foot
 would meet the ground rising)."""
 
-SCAN_STEP = math.radians(3.0)  # [rad] domain scan of theta2 (edges then refined by bisection)
-RESIDUAL_CELL = math.radians(2.0)  # [rad] largest cell of the L - L_d scan inside the domain
+SCAN_STEP = math.radians(2.0)  # [rad] sampling of theta2: the domain's functions and L - L_d
 ROOT_TOLERANCE = 1e-10  # [kg m^2/s] a sign change of L - L_d is a root only if |L - L_d| <= this
 
 
@@ -449,6 +448,7 @@ class _Sample(NamedTuple):
     touchdown: float  # +1 if a touchdown in theta_td exists, -1 if not
     q: np.ndarray
     v: np.ndarray
+    t_f: float = math.nan  # landing time in theta_td [s]
 
 
 class LiftoffStates:
@@ -499,11 +499,12 @@ class LiftoffStates:
                 if zd.robot.com_velocity(q, v)[1] < 0.0:
                     v = -v
                 try:
-                    landing_time(zd.robot, q, v, self.target.theta_td, 0.0, self.planner.maps)
+                    maps = self.planner.maps
+                    t_f = landing_time(zd.robot, q, v, self.target.theta_td, 0.0, maps)
                     touchdown = 1.0
                 except NoTouchdownError:
-                    touchdown = -1.0
-                result = result._replace(touchdown=touchdown, q=q, v=v)
+                    t_f, touchdown = nan, -1.0
+                result = result._replace(touchdown=touchdown, q=q, v=v, t_f=t_f)
         self._cache[s] = result
         return result
 
@@ -547,17 +548,24 @@ class ConditionSolver:
             return math.nan
         q, v = state
         try:
-            desired = self.desired_momentum(q, v)
+            desired = self.desired_momentum(q, v, self.states.sample(s).t_f)
         except PlanningError:
             return math.nan
         return self.zd.robot.angular_momentum(q, v) - desired
 
-    def desired_momentum(self, q: np.ndarray, v: np.ndarray) -> float:
-        """L_d at a lift-off state: exact for the nominal flight path, or the paper's (16)."""
+    def desired_momentum(self, q: np.ndarray, v: np.ndarray, t_f: float | None = None) -> float:
+        """L_d at a lift-off state: exact for the nominal flight path, or the paper's (16).
+
+        Args:
+            q: lift-off configuration (4,).
+            v: lift-off velocity (4,).
+            t_f: its landing time in theta_td [s], if known (computed if omitted).
+        """
         robot, theta_td = self.zd.robot, self.target.theta_td
         if self.momentum_rule == "exact":
             return exact_momentum(robot, q, v, theta_td, self.planner)
-        t_f = landing_time(robot, q, v, theta_td, 0.0, self.planner.maps)
+        if t_f is None:
+            t_f = landing_time(robot, q, v, theta_td, 0.0, self.planner.maps)
         return momentum_eq16(robot, q, t_f, theta_td, self.planner.maps)
 
     def search(self) -> RootSearch:
@@ -568,7 +576,6 @@ class ConditionSolver:
             -math.pi,
             math.pi,
             SCAN_STEP,
-            RESIDUAL_CELL,
             ROOT_TOLERANCE,
         )
 
