@@ -1,8 +1,9 @@
 """Cost of the lift-off planner and controller: the Fig. 3 sweep, one plan, ticks, re-plans.
 
-Run: ``python benchmarks/liftoff.py``. Prints wall times on this machine (one core): the Fig. 3
-sweep of (13) over d in [-0.6, 0.6] m at 1 cm for both momentum rules (with the physical
-range of d it finds and what stops each end), the plan on that sweep (d_C), and median times.
+Run: ``python benchmarks/liftoff.py``. Prints wall times on this machine (one core; the sweeps
+also their CPU time, the figure to compare on a shared machine): the Fig. 3 sweep of (13) over d
+in [-0.6, 0.6] m at 1 cm for both momentum rules (with the physical range of d it finds and what
+stops each end), the plan on that sweep (d_C), and median times.
 The stance tick of the re-planning controller evaluates the shaped law (one pass of
 Pinocchio) and the planned output h_ref(t) (the prediction's dense output, a second pass); the
 re-plan (:func:`pinhop.control.liftoff.shape_liftoff`) runs once, at the first stance tick.
@@ -33,17 +34,18 @@ SWEEP = np.round(np.arange(-0.6, 0.6 + 1e-9, 0.01), 10)  # [m] the Fig. 3 d-scan
 
 def fig3_sweeps(robot: Acrobot, phi_d: float, theta_td: tuple[float, float]) -> LiftoffPlan:
     """Time the 1 cm d-scan of (13) with each rule, print its physical range; the plan on it."""
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     plan = plan_liftoff(robot, phi_d, theta_td, ds=SWEEP)
-    times = {"exact": time.perf_counter() - start}
+    times = {"exact": (time.perf_counter() - start, time.process_time() - cpu)}
     planner = default_flight_planner(robot, theta_td)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     settings = PlanSettings(momentum_rule="eq16")
     eq16 = [evaluate_offset(robot, plan.target, float(d), planner, settings) for d in SWEEP]
-    times["eq16"] = time.perf_counter() - start
+    times["eq16"] = (time.perf_counter() - start, time.process_time() - cpu)
     for rule, points in (("exact", plan.sweep), ("eq16", eq16)):
         what = "exact L_d, plan_liftoff with the d_C refinement" if rule == "exact" else "(16)"
-        print(f"Fig. 3 sweep, {len(SWEEP)} offsets, {what}: {times[rule]:8.2f} s")
+        wall, busy = times[rule]
+        print(f"Fig. 3 sweep, {len(SWEEP)} offsets, {what}: {wall:.2f} s ({busy:.2f} s CPU)")
         for span in physical_ranges(points):
             print(f"  physical x_lo for d in [{span.low:+.2f}, {span.high:+.2f}] m")
             print(f"    below: {span.low_stop}")
