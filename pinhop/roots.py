@@ -7,11 +7,13 @@ where the neighbouring sample of a plain grid is undefined. :func:`find_roots` t
 
 1. finds the edges of the domain: each condition of the chain is decided by the signs of
    continuous functions (:class:`Condition`), sampled inside the intervals the earlier
-   conditions leave (their ends included), and every sign change of every function is
-   bisected; so a defined sliver between two edges closer than the sampling step is found;
-2. samples f inside each defined interval (its ends included) and subdivides a cell where the
-   midpoint is out of line (not between the end values, or far from their mean): near a pole,
-   a jump, a turning point or a square-root edge;
+   conditions leave (their ends included), and every sign change of every function is located
+   to ``edge_xtol`` (Brent's method, bisection where the function jumps); so a defined sliver
+   between two edges closer than the sampling step is found;
+2. samples f inside each defined interval on the same points, its ends included, and
+   subdivides a cell where the samples around it come near zero with a turning point or a
+   jump-like difference, down to where the midpoint is in line: near a pole, a jump, a turning
+   point or a square-root edge;
 3. refines every sign change by Brent's method and keeps it only where |f| <= ``ftol``: a sign
    change across a pole or a jump is reported as rejected, not as a root.
 """
@@ -177,7 +179,7 @@ def defined_intervals(
 
     The conditions are applied in order, each inside the intervals the earlier ones leave: its
     functions are sampled there (the ends included, cells of at most ``step`` and at least
-    ``min_cells`` per interval) and every sign change of each function is bisected. A function
+    ``min_cells`` per interval) and every sign change of each function is located. A function
     is assumed to change sign at most once per cell; the sign changes of different functions
     may lie as close as they like (a defined sliver between two of them is found).
 

@@ -420,8 +420,8 @@ class LiftoffState:
 
     @property
     def fault(self) -> str:
-        """ "" for a physical lift-off, else what rules it out: "ground" (elbow or tip at or
-        under the ground) or "lam_z_rising" (lam_z rises through 0: lam_z < 0 just before)."""
+        """What rules this root out, empty for a physical lift-off: "ground" (elbow or tip at
+        or under the ground) or "lam_z_rising" (lam_z rises through 0: lam_z < 0 before)."""
         if self.min_height <= 0.0:
             return "ground"
         if self.normal_force_rate >= 0.0:
