@@ -1,9 +1,10 @@
 """Phase B by forward shooting (issue 5): the plan, its closed loop from x_eq, bad settings.
 
 The plan is the gait's nominal one (tests/conftest.py). The closed loop runs in the real
-Pinocchio simulation: phase B at mu = 1 (lam_z >= lam_min and the cone checked on states
-sampled every millisecond from the dense output), the lift-off stance with ideal contact, the
-flight controller to the touchdown.
+Pinocchio simulation on the gait's world, the paper's ideal contact (``GAIT_WORLD``, mu = inf:
+the lift-off stance needs it): phase B is held to mu = 1 and lam_z >= lam_min on states sampled
+every millisecond from the dense output, then the lift-off stance and the flight controller to
+the touchdown.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from pinhop.contact import stance_dynamics
 from pinhop.control.flight import FlightController
 from pinhop.control.phase_b_forward import ForwardPhaseBController, plan_phase_b_forward
 from pinhop.errors import PlanningError
+from pinhop.gait import GAIT_WORLD
 from pinhop.simulate import simulate
 
 SAMPLE = 1e-3
@@ -34,10 +36,9 @@ def _hop(robot, plan, targets, q0, v0):
         robot, plan, 0.0, then=flight, phi_d=targets.phi_d, planner=planner
     )
 
-    def mu(t: float) -> float:
-        return targets.mu if t < controller.t_pl else math.inf
-
-    traj = simulate(robot, controller, q0, v0, 2.0, "stance", mu=mu, stop_after=("touchdown",))
+    traj = simulate(
+        robot, controller, q0, v0, 2.0, "stance", world=GAIT_WORLD, stop_after=("touchdown",)
+    )
     return traj, controller, planner
 
 
