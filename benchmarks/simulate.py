@@ -6,14 +6,20 @@ Run: ``python benchmarks/simulate.py``. Prints median wall times on this machine
   (``stance_dynamics``, the tests' reference) and by the simulator's fast path
   (``PinnedStance``);
 - one right-hand side evaluation of the simulator in each phase (controller, dynamics, memo);
-- the real-time factor (simulated s per wall s) of passive flight and stance, and of the
-  phase-A closed loop (the stance QP at every evaluation), at the simulator's defaults (DOP853,
-  rtol = atol = 1e-10, the tests' setting), with the evaluations per simulated second.
+- the real-time factor (simulated s per wall s) of passive flight and stance, of a PD flight
+  controller and of the phase-A closed loop (the stance QP), each in the continuous-time mode
+  (DOP853, rtol = atol = 1e-10, the tests' setting; the controller at every evaluation) and
+  sampled at 1 kHz (the controller once per tick, fixed-step DP5), with the controller calls
+  per simulated second;
+- a profile (cProfile, by own time) of the 1 kHz phase-A closed loop.
 """
 
 from __future__ import annotations
 
+import cProfile
+import io
 import math
+import pstats
 import time
 
 import numpy as np
@@ -43,20 +49,43 @@ class Counting:
         return self.inner.torque(t, q, v, phase)
 
 
+class FlightPD:
+    """A PD on theta2 in flight (a cheap closed loop)."""
+
+    def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
+        return -30.0 * (q[3] - 0.6) - 2.0 * v[3]
+
+
 def real_time_factor(name: str, robot, make_controller, q0, v0, phase, t_end, **kwargs) -> None:
-    walls = []
-    for _ in range(3):
-        controller = Counting(make_controller())
-        start = time.perf_counter()
-        traj = simulate(robot, controller, q0, v0, t_end, phase=phase, **kwargs)
-        walls.append(time.perf_counter() - start)
-    simulated = traj.t_end - traj.t[0]
-    wall = float(np.median(walls)) / simulated
-    print(
-        f"{name:<34s}{wall * 1e3:7.1f} ms per simulated s, real-time factor {1 / wall:5.1f} "
-        f"({traj.t.size / simulated:.0f} steps/s, {controller.calls / simulated:.0f} "
-        "evaluations/s)"
-    )
+    """Both modes of one run: continuous (DOP853) and sampled at 1 kHz."""
+    for mode, extra in (("continuous", {}), ("1 kHz", {"rate": 1000.0})):
+        walls = []
+        for _ in range(3):
+            controller = Counting(make_controller())
+            start = time.perf_counter()
+            traj = simulate(robot, controller, q0, v0, t_end, phase=phase, **kwargs, **extra)
+            walls.append(time.perf_counter() - start)
+        simulated = traj.t_end - traj.t[0]
+        wall = float(np.median(walls)) / simulated
+        print(
+            f"{name + ', ' + mode:<48s}{wall * 1e3:7.1f} ms per simulated s, real-time factor "
+            f"{1 / wall:6.1f} ({traj.t.size / simulated:.0f} steps/s, "
+            f"{controller.calls / simulated:.0f} controller calls/s)"
+        )
+
+
+def profile(robot, make_controller, q0, v0, phase, t_end, **kwargs) -> None:
+    """The top of a cProfile (own time) of one sampled run."""
+    controller = make_controller()
+    profiler = cProfile.Profile()
+    profiler.enable()
+    simulate(robot, controller, q0, v0, t_end, phase=phase, rate=1000.0, **kwargs)
+    profiler.disable()
+    out = io.StringIO()
+    pstats.Stats(profiler, stream=out).sort_stats("tottime").print_stats(14)
+    lines = [line for line in out.getvalue().splitlines() if line.strip()]
+    start = next(i for i, line in enumerate(lines) if "ncalls" in line)
+    print("\n".join(lines[start - 2 :]))
 
 
 def main() -> None:
@@ -76,7 +105,7 @@ def main() -> None:
     y = np.concatenate([q, v])
     data = robot.model.createData()
     for phase in ("flight", "stance"):
-        dyn = _PhaseDynamics(robot, Passive(), phase, World(), pinned, data)
+        dyn = _PhaseDynamics(robot, Passive(), phase, World(), pinned, data)  # continuous mode
         clock = iter(range(10**9))  # a new time each call: no memo hits
         rhs_us = median_us(lambda dyn=dyn, clock=clock: dyn.rhs(float(next(clock)), y))
         print(f"{'simulator right-hand side, ' + phase:<46s}{rhs_us:7.1f} us")
@@ -98,6 +127,7 @@ def main() -> None:
         np.zeros(4),
         "stance",
         0.35,
+        mu=math.inf,
     )
     descent = math.radians(-40.0)
     theta_td = (math.radians(120.0), math.radians(30.0))
@@ -112,8 +142,19 @@ def main() -> None:
         return controller
 
     real_time_factor(
+        "PD flight",
+        robot,
+        FlightPD,
+        np.array([0.0, 2.0, 1.0, 0.5]),
+        np.array([1, 3, 2, -1.0]),
+        "flight",
+        0.5,
+    )
+    real_time_factor(
         "phase A closed loop (stance QP)", robot, phase_a, q_td, v_plus, "stance", 3.0, mu=1.0
     )
+    print("\nprofile of the 1 kHz phase-A closed loop (3 s):")
+    profile(robot, phase_a, q_td, v_plus, "stance", 3.0, mu=1.0)
 
 
 if __name__ == "__main__":

@@ -130,15 +130,20 @@ class PinnedStance:
     arithmetic on Python floats (no 6x6 KKT solve). It agrees with :func:`stance_dynamics` to
     rounding; that general route stays the reference.
 
-    The hot-path methods :meth:`affine` and :meth:`solve` take q and v as float arrays of shape
-    (4,) and do not check them; :meth:`dynamics` does. Each call leaves M(q) and h(q, v) of
+    :meth:`accelerations` gives thetaddot alone in one Pinocchio pass, ABA on the fixed-base arm
+    (the same URDF on the foot's revolute joint, the robot's gravity; checked at construction
+    against the crba/nle route): the stages of the sampled simulator, which need no lam.
+
+    The hot-path methods :meth:`affine`, :meth:`solve` and :meth:`accelerations` take float
+    arrays and do not check them; :meth:`dynamics` does. Each call leaves M(q) and h(q, v) of
     that state in ``mass`` (4x4) and ``bias`` (4,) (fresh arrays, for the stance QP).
 
     Args:
         robot: the acrobot.
 
     Raises:
-        ModelError: the foot Jacobian is not [I2 0] or its drift is not zero.
+        ModelError: the foot Jacobian is not [I2 0] or its drift is not zero, or the fixed-base
+            arm disagrees with the pinned robot.
     """
 
     def __init__(self, robot: Acrobot) -> None:
@@ -147,6 +152,11 @@ class PinnedStance:
         self.data = robot.model.createData()
         self.mass = np.zeros((4, 4))
         self.bias = np.zeros(4)
+        self.arm = pin.buildModelFromXML(
+            robot.urdf_xml, pin.JointModelRevoluteUnaligned(np.array([0.0, -1.0, 0.0]))
+        )
+        self.arm.gravity = robot.model.gravity
+        self.arm_data = self.arm.createData()
         rng = np.random.default_rng(0)
         for _ in range(3):
             q = np.concatenate([rng.normal(size=2), rng.uniform(-math.pi, math.pi, size=2)])
@@ -158,6 +168,22 @@ class PinnedStance:
                     f"foot Jacobian {jac.tolist()} and drift {drift.tolist()} at q={q}, v={v}, "
                     "expected [I2 0] and 0 (the foot on the planar base)"
                 )
+            v[:2] = 0.0
+            tau = float(rng.normal(scale=10.0))
+            arm = self.accelerations(q[2:].copy(), v[2:].copy(), np.array([0.0, tau]))
+            pinned = np.array(self.solve(q, v, tau)[:2])
+            if np.max(np.abs(arm - pinned)) > 1e-9 * max(1.0, np.max(np.abs(pinned))):
+                raise ModelError(
+                    f"fixed-base arm gives thetaddot={arm.tolist()}, the pinned robot "
+                    f"{pinned.tolist()} at q={q}, v={v}, tau={tau}; expected the same"
+                )
+
+    def accelerations(
+        self, theta: np.ndarray, theta_dot: np.ndarray, joint_torque: np.ndarray
+    ) -> np.ndarray:
+        """thetaddot (2,) [rad/s^2] of the pinned robot at angles theta (2,) [rad], rates
+        theta_dot (2,) [rad/s] and joint torques (0, tau) (2,) [N m], by ABA on the arm."""
+        return pin.aba(self.arm, self.arm_data, theta, theta_dot, joint_torque)
 
     def affine(self, q: np.ndarray, v: np.ndarray) -> tuple[float, ...]:
         """Eq. (6) as affine maps of the torque, thetaddot = a0 + b tau and lam = l0 + l1 tau.

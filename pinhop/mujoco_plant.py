@@ -40,9 +40,11 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
 from pinhop.errors import ControllerError, ModelError, SimulationError, StateError
+from pinhop.hybrid import world_of
 from pinhop.mjcf import DEFAULT_TIMESTEP, SITES, write_mjcf
 from pinhop.model import Acrobot
-from pinhop.simulate import PHASES, Controller, Event, Trajectory, _Segment, _world
+from pinhop.simulate import PHASES, Controller, Event, Trajectory
+from pinhop.trajectory import Segment
 from pinhop.world import World
 
 __all__ = [
@@ -273,7 +275,7 @@ def simulate_mujoco(
         raise StateError(f"t_end={t_end}, expected a finite time > t0={t0} [s]")
     q = robot.check_q(q0).copy()
     v = robot.check_v(v0).copy()
-    world = _world(world, mu)
+    world = world_of(world, mu)
     plant = MujocoPlant(robot, world, timestep=timestep, integrator=integrator, **mjcf)
     _check_start(plant, robot, q, v, phase)
     ticks = _steps_per_tick(rate, timestep)
@@ -382,10 +384,10 @@ class _Log:
             end = min(stop + 1, size)  # the state is continuous: reach the next phase's start
             phase = str(samples["phase"][start])
             if end - start < 2:
-                segments.append(_Segment(phase, t[start], t[start], _hold(y[start])))
+                segments.append(Segment(phase, t[start], t[start], _hold(y[start])))
                 continue
             spline = CubicHermiteSpline(t[start:end], y[start:end], dy[start:end], axis=0)
-            segments.append(_Segment(phase, t[start], t[end - 1], _transposed(spline)))
+            segments.append(Segment(phase, t[start], t[end - 1], _transposed(spline)))
         return Trajectory(samples, events, segments)
 
 

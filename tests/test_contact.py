@@ -136,9 +136,10 @@ def test_agrees_with_pinocchio_constraint_dynamics(robot):
 
 
 def test_pinned_fast_path_matches_pinocchio_forward_dynamics(robot):
-    """PinnedStance (crba + nle, 2x2 solve) against pin.forwardDynamics on the KKT system, 200
-    seeded states (any posture, joint rates up to 6 rad/s, torques up to the limit), to 1e-12
-    relative to the size of each quantity; the affine maps against two general solves."""
+    """PinnedStance (crba + nle, 2x2 solve; and ABA on the fixed-base arm) against
+    pin.forwardDynamics on the KKT system, 200 seeded states (any posture, joint rates up to
+    6 rad/s, torques up to the limit), to 1e-12 relative to the size of each quantity; the
+    affine maps against two general solves."""
     kernel = PinnedStance(robot)
     rng = np.random.default_rng(17)
     limit = robot.torque_limit
@@ -159,6 +160,8 @@ def test_pinned_fast_path_matches_pinocchio_forward_dynamics(robot):
         assert_rel(np.array([b_1, b_2]), s1.a[2:] - s0.a[2:], rtol=1e-11, what="a1")
         assert_rel(np.array([l0_x, l0_z]), s0.lam, rtol=1e-12, what="l0")
         assert_rel(np.array([l1_x, l1_z]), s1.lam - s0.lam, rtol=1e-11, what="l1")
+        arm = kernel.accelerations(q[2:].copy(), v[2:].copy(), np.array([0.0, tau]))
+        assert_rel(arm, a[2:], rtol=1e-12, what="fixed-base arm ABA")
 
 
 def test_pinned_fast_path_checks_its_inputs(robot):
