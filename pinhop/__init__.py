@@ -16,6 +16,7 @@ from pinhop.errors import (
     StateError,
 )
 from pinhop.model import Acrobot, AcrobotParams, load_acrobot
+from pinhop.push import Push
 from pinhop.world import Ground, World
 
 __version__ = "0.1.0"
@@ -30,6 +31,7 @@ __all__ = [
     "ModelError",
     "PinhopError",
     "PlanningError",
+    "Push",
     "SimulationError",
     "SingularityError",
     "StanceDynamics",

@@ -10,7 +10,7 @@ inconsistent event ends the run.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Protocol
 
 import numpy as np
@@ -18,6 +18,7 @@ import numpy as np
 from pinhop.contact import foot_drift, foot_jacobian, touchdown_impact
 from pinhop.errors import ControllerError, ModelError, SimulationError, StateError
 from pinhop.model import Acrobot
+from pinhop.push import Push, push_response
 from pinhop.trajectory import Event
 from pinhop.world import Ground, World
 
@@ -202,3 +203,29 @@ def record_event(
         )
     if callable(on_event):
         on_event(event)
+
+
+def check_pushes(pushes: Sequence[Push], t0: float, t_end: float) -> list[Push]:
+    """The pushes that act in [t0, t_end), in time order."""
+    if not all(isinstance(p, Push) for p in pushes):
+        raise StateError(f"pushes={pushes!r}, expected a sequence of pinhop.push.Push")
+    return sorted((p for p in pushes if t0 <= p.t < t_end), key=lambda p: p.t)
+
+
+def handle_push(
+    robot: Acrobot, world: World, phase: str, push: Push, q: np.ndarray, v: np.ndarray
+) -> tuple[Event, str | None]:
+    """The ``push`` event (``info["v_plus"]`` the velocity after it) and the next phase: the
+    same, "flight" if the stance could not hold the foot, None after a ``slip`` (the contact
+    impulse outside the cone, ``info["at"] = "push"``)."""
+    response = push_response(robot, q, v, np.array(push.impulse), phase, world.mu)
+    info = {
+        "impulse": np.array(push.impulse),
+        "contact_impulse": response.contact_impulse,
+        "v_plus": response.v_plus,
+        "released": response.released,
+        "phase": phase,
+    }
+    if phase == "stance" and not response.released and response.check.slips:
+        return Event("slip", push.t, q, v, {**info, "mu": world.mu, "at": "push"}), None
+    return Event("push", push.t, q, v, info), ("flight" if response.released else phase)

@@ -43,10 +43,12 @@ from pinhop.hybrid import (
     Controller,
     checked_torque,
     handle_event,
+    handle_push,
     record_event,
     stance_start,
 )
 from pinhop.model import Acrobot
+from pinhop.push import Push
 from pinhop.trajectory import Segment, Trajectory, constant_dense, hermite_dense
 from pinhop.world import World
 
@@ -190,6 +192,8 @@ class _Phase:
         self.plant = plant
         self.mu = mu
         self.foot = (y_full[0], y_full[1])
+        self._gaps_of: list[float] | None = None
+        self._gaps = (0.0, 0.0)
         if phase == "stance":
             self.stage = plant.stance_stage
             self.end = lambda y, tau: plant.stance_end(y, tau, self.foot)
@@ -221,12 +225,15 @@ class _Phase:
         return d
 
     def events(self, y: list[float], lam_x: float, lam_z: float) -> list[float]:
-        """Event function values at y (each crosses from >= 0 to < 0 at its event)."""
+        """Event function values at y (each crosses from >= 0 to < 0 at its event); the
+        kinematics of the last y is kept (a tick asks again at the same state)."""
         plant = self.plant
+        if y is not self._gaps_of:
+            q = y[:4] if self.phase == "flight" else [*self.foot, y[0], y[1]]
+            self._gaps, self._gaps_of = plant.gaps(q), y
+        elbow, tip = self._gaps
         if self.phase == "flight":
-            elbow, tip = plant.gaps(y[:4])
             return [elbow, tip, y[1] - plant.height(y[0]) + self.shift]
-        elbow, tip = plant.gaps([self.foot[0], self.foot[1], y[0], y[1]])
         values = [elbow, tip, lam_z + self.shift]
         if len(self.kinds) == 5:
             values += [self.mu * lam_z - lam_x, self.mu * lam_z + lam_x]
@@ -308,6 +315,7 @@ def simulate_sampled(
     max_events: int,
     progress: Callable[[str], None] | None,
     stop_after: Sequence[str],
+    pushes: list[Push],
 ) -> Trajectory:
     """The sampled-data run of :func:`pinhop.simulate.simulate` (inputs checked there)."""
     plant = _Plant(robot, world)
@@ -337,8 +345,11 @@ def simulate_sampled(
         log.add(t, y_full, ph.full_derivative(d), tau, saturated, (lam_x, lam_z), phase)
         kind = stance_start(lam_x, lam_z, world.mu, on_surface) if phase == "stance" else None
         g = ph.events(y, lam_x, lam_z)
+        t_push = pushes[0].t if pushes else math.inf
+        if kind is None and t_push <= t:
+            kind = "push"
         while kind is None and t < t_end:
-            t_next = min(k * dt, t_end)
+            t_next = min(k * dt, t_end, t_push)
             n = max(1, math.ceil((t_next - t) / dt * substeps - 1e-9))
             for j in range(n):
                 t_step = t_next if j == n - 1 else t + (t_next - t) / (n - j)
@@ -346,7 +357,11 @@ def simulate_sampled(
                 y1 = _dp5(stage, y, d, h, tau)
                 d1, lam_x, lam_z = end(y1, tau)
                 g1 = ph.events(y1, lam_x, lam_z)
-                crossed = [i for i, (a, b) in enumerate(zip(g, g1, strict=True)) if b < 0 <= a]
+                crossed = (
+                    [i for i, (a, b) in enumerate(zip(g, g1, strict=True)) if b < 0 <= a]
+                    if min(g1) < 0
+                    else None
+                )
                 if crossed:
                     s, i_hit = _locate(ph, y, d, h, tau, crossed, g)
                     if s < h:
@@ -359,6 +374,8 @@ def simulate_sampled(
                 log.add(t, full(y), ph.full_derivative(d), tau, saturated, (lam_x, lam_z), phase)
                 if kind is not None:
                     break
+            if kind is None and t == t_push:
+                kind = "push"
             if kind is None and t >= k * dt - _TICK_TOL and t < t_end:  # a tick: new torque
                 k += 1
                 y_full = full(y)
@@ -375,17 +392,23 @@ def simulate_sampled(
         if kind is None:  # ran to t_end
             break
         qe, ve = np.array(y_full[:4]), np.array(y_full[4:])
-        event, next_phase = handle_event(
-            robot, world, kind, phase, t, qe, ve, np.array([lam_x, lam_z]),
-            lambda held=(tau, saturated): held,
-        )  # fmt: skip
+        if kind == "push":
+            event, next_phase = handle_push(robot, world, phase, pushes.pop(0), qe, ve)
+        else:
+            event, next_phase = handle_event(
+                robot, world, kind, phase, t, qe, ve, np.array([lam_x, lam_z]),
+                lambda held=(tau, saturated): held,
+            )  # fmt: skip
         record_event(events, event, phase, next_phase, max_events, progress, on_event)
         if next_phase is None:
             break
-        if next_phase == "stance":
-            x = y_full[0]
-            y_full = [x, world.ground.height(x), *y_full[2:4], *event.info["v_plus"].tolist()]
-        phase, on_surface = next_phase, True
+        if kind in ("push", "touchdown"):
+            y_full = y_full[:4] + event.info["v_plus"].tolist()
+        if next_phase == "stance":  # on the ground, at rest exactly (J v+ = 0 to rounding)
+            y_full[1] = world.ground.height(y_full[0])
+            y_full[4] = y_full[5] = 0.0
+        on_surface = on_surface if next_phase == phase else True
+        phase = next_phase
         tick_now = t >= k * dt - _TICK_TOL and t < t_end
         if tick_now:
             k += 1

@@ -44,7 +44,7 @@ Two modes:
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -57,14 +57,17 @@ from pinhop.hybrid import (
     HYSTERESIS_Z,
     PHASES,
     Controller,
+    check_pushes,
     check_start,
     checked_torque,
     handle_event,
+    handle_push,
     record_event,
     stance_start,
     world_of,
 )
 from pinhop.model import Acrobot
+from pinhop.push import Push
 from pinhop.sampled import simulate_sampled
 from pinhop.trajectory import Event, Segment, Trajectory, constant_dense
 from pinhop.world import World
@@ -252,6 +255,7 @@ def simulate(
     progress: Callable[[str], None] | None = None,
     t0: float = 0.0,
     stop_after: tuple[str, ...] = (),
+    pushes: Sequence[Push] = (),
 ) -> Trajectory:
     """Simulate the hopping acrobot from (q0, v0) in ``phase`` until t_end or a stopping event.
 
@@ -283,6 +287,9 @@ def simulate(
         stop_after: event kinds after which the run ends once the event is handled (e.g.
             ``("touchdown",)``: the impact is applied and ``Trajectory.final`` holds the
             post-impact state, from which another run can continue).
+        pushes: impulses at the CoM (:class:`pinhop.push.Push`); those with t0 <= t < t_end
+            act, each a ``push`` event (in stance the foot's contact answers through the impact
+            law: it holds, releases the foot, or slips).
 
     Returns:
         The :class:`Trajectory`; it ends at t_end, after a ``stop_after`` event, or at a slip,
@@ -301,12 +308,13 @@ def simulate(
     check_start(robot, q, v, phase, world.ground)
     if phase == "stance":
         v[:2] = 0.0
+    acting = check_pushes(pushes, t0, t_end)
     if rate is None:
         if hold is not None:
             raise StateError(f"hold={hold!r} is for the sampled mode, expected rate= [Hz] too")
         return _simulate_continuous(
             robot, controller, world, q, v, float(t0), t_end, phase,
-            rtol, atol, max_step, max_events, progress, stop_after,
+            rtol, atol, max_step, max_events, progress, stop_after, acting,
         )  # fmt: skip
     if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
         raise StateError(f"rate={rate!r}, expected a finite control rate > 0 [Hz] (or None)")
@@ -316,7 +324,7 @@ def simulate(
         raise StateError(f"hold={hold!r}, expected a finite torque [N m] (or None)")
     return simulate_sampled(
         robot, controller, world, q, v, float(t0), t_end, phase, float(rate), substeps, hold,
-        max_events, progress, stop_after,
+        max_events, progress, stop_after, acting,
     )  # fmt: skip
 
 
@@ -335,6 +343,7 @@ def _simulate_continuous(
     max_events: int,
     progress: Callable[[str], None] | None,
     stop_after: tuple[str, ...],
+    pushes: list[Push],
 ) -> Trajectory:
     """The continuous-time run of :func:`simulate` (inputs checked there)."""
     on_event = getattr(controller, "on_event", None)
@@ -350,8 +359,11 @@ def _simulate_continuous(
         funs, kinds = _event_functions(dyn, on_surface)
         y0 = np.concatenate([q, v])
         kind = None
+        t_stop = pushes[0].t if pushes else t_end
         if phase == "stance":
             kind = stance_start(*dyn.lam(t, y0), world.mu, on_surface)
+        if kind is None and t_stop <= t:  # a push now
+            kind = "push"
         if kind is not None:
             # the ground would have to pull, or hold outside the cone, from the start: there is
             # no stance to integrate
@@ -360,7 +372,7 @@ def _simulate_continuous(
         else:
             sol = solve_ivp(
                 dyn.rhs,
-                (t, t_end),
+                (t, t_stop),
                 y0,
                 method="DOP853",
                 rtol=rtol,
@@ -382,23 +394,34 @@ def _simulate_continuous(
                 ys = np.hstack([ys[:, sol.t < t_hit], ys_hit[:, None]])
             _log_samples(logs, dyn, ts, ys)
             segments.append(Segment(phase, float(ts[0]), float(ts[-1]), sol.sol))
-            if not hit:  # ran to t_end: the final state is the last sample
+            if not hit:  # ran to t_end (the final state is the last sample) or to a push
                 q, v = ys[:4, -1].copy(), ys[4:, -1].copy()
-                break
-            t = t_hit
-            q, v = ys_hit[:4].copy(), ys_hit[4:].copy()
-            kind = kinds[k_hit]
-        lam = dyn.lam(t, np.concatenate([q, v]))
-        event, next_phase = handle_event(
-            robot, world, kind, phase, t, q, v, lam,
-            lambda t=t, q=q, v=v, dyn=dyn: dyn.torque(t, q, v, "flight"),
-        )  # fmt: skip
+                if t_stop >= t_end:
+                    break
+                t, kind = t_stop, "push"
+            else:
+                t = t_hit
+                q, v = ys_hit[:4].copy(), ys_hit[4:].copy()
+                kind = kinds[k_hit]
+        if kind == "push":
+            event, next_phase = handle_push(robot, world, phase, pushes.pop(0), q, v)
+        else:
+            lam = dyn.lam(t, np.concatenate([q, v]))
+            event, next_phase = handle_event(
+                robot, world, kind, phase, t, q, v, lam,
+                lambda t=t, q=q, v=v, dyn=dyn: dyn.torque(t, q, v, "flight"),
+            )  # fmt: skip
         record_event(events, event, phase, next_phase, max_events, progress, on_event)
         if next_phase is None:
             break
         if next_phase == "stance":
-            q[1], v = world.ground.height(float(q[0])), event.info["v_plus"].copy()
-        phase, on_surface = next_phase, True
+            q[1] = world.ground.height(float(q[0]))
+        if kind in ("push", "touchdown"):
+            v = event.info["v_plus"].copy()
+        if next_phase == "stance":
+            v[:2] = 0.0  # J v+ = 0 holds to rounding: the pinned foot is at rest exactly
+        on_surface = on_surface if next_phase == phase else True
+        phase = next_phase
         if t >= t_end or event.kind in stop_after:
             break
     samples = {k: np.array(val) for k, val in logs.items()}

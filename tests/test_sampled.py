@@ -111,6 +111,12 @@ def test_fixed_step_matches_dop853_on_the_same_held_torques(robot, name):
     print(f"\n{name}: events {kinds}, time errors {errors}, state error {error:.1e} at ticks")
     assert max(errors) < 1e-9
     assert error < 1e-8
+    # between the ticks the dense output is the cubic Hermite of each step: O(h^4)
+    mids = ticks[:-1] + 0.5 / RATE
+    (qf, vf), (qr, vr) = fast.sample(mids), ref.sample(mids)
+    dq, dv = np.abs(qf - qr).max(), np.abs(vf - vr).max()
+    print(f"dense output at mid-tick: {dq:.1e} in q, {dv:.1e} in v")
+    assert dq < 1e-7 and dv < 1e-5
 
 
 def test_controller_is_called_on_the_tick_grid_and_its_torque_held(robot):
