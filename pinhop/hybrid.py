@@ -166,9 +166,11 @@ def handle_event(
         # the foot crossed an edge below the next step's top
         return Event("fall", t, q, v, {"point": "foot", "phase": phase, "surface": "riser"}), None
     impact = touchdown_impact(robot, q, v, mu)
+    v_plus = impact.v_plus.copy()
+    v_plus[:2] = 0.0  # J v+ = 0 holds to rounding: the pinned foot is at rest exactly
     info = {
         "impulse": impact.impulse,
-        "v_plus": impact.v_plus,
+        "v_plus": v_plus,
         "energy_loss": impact.energy_loss,
         "impulse_pulls": impact.check.pulls,
         "impulse_outside_cone": impact.check.slips,

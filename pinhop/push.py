@@ -110,4 +110,6 @@ def push_response(
     check = check_contact_force(contact, mu)
     if check.pulls:
         return PushResponse(v_minus + dv_free, np.zeros(2), True, check)
-    return PushResponse(v_minus + sol[:4], contact, False, check)
+    v_plus = v_minus + sol[:4]
+    v_plus[:2] = 0.0  # J v+ = 0 holds to rounding: the pinned foot is at rest exactly
+    return PushResponse(v_plus, contact, False, check)

@@ -404,9 +404,8 @@ def simulate_sampled(
             break
         if kind in ("push", "touchdown"):
             y_full = y_full[:4] + event.info["v_plus"].tolist()
-        if next_phase == "stance":  # on the ground, at rest exactly (J v+ = 0 to rounding)
+        if next_phase == "stance":
             y_full[1] = world.ground.height(y_full[0])
-            y_full[4] = y_full[5] = 0.0
         on_surface = on_surface if next_phase == phase else True
         phase = next_phase
         tick_now = t >= k * dt - _TICK_TOL and t < t_end

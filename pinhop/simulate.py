@@ -418,8 +418,6 @@ def _simulate_continuous(
             q[1] = world.ground.height(float(q[0]))
         if kind in ("push", "touchdown"):
             v = event.info["v_plus"].copy()
-        if next_phase == "stance":
-            v[:2] = 0.0  # J v+ = 0 holds to rounding: the pinned foot is at rest exactly
         on_surface = on_surface if next_phase == phase else True
         phase = next_phase
         if t >= t_end or event.kind in stop_after:
