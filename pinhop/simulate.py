@@ -26,6 +26,10 @@ each one does):
 - ``fall``: the elbow or the tip reaches the ground height under it, or any point (the foot
   too, ``info["point"] = "foot"``) runs into a step's riser (``info["surface"] = "riser"``):
   the risers are no contact surfaces, only the height under each point is modelled.
+- ``push``: an input impulse at the CoM at a given time (:mod:`pinhop.push`): in flight the
+  free impulse; in stance the foot's contact answers through the impact law, and holds, or
+  releases the foot (``info["released"]``, flight goes on), or slips (a ``slip`` event,
+  ``info["at"] = "push"``).
 
 A phase that starts on its own event surface (flight right after a lift-off, at foot height 0)
 sees that surface shifted by a tiny hysteresis, so that it cannot re-trigger at once (Zeno).
@@ -38,7 +42,7 @@ Two modes:
   ``max_step`` (scipy can miss a sign change of an event function between two long steps,
   scipy#9228); events are root-found on the dense output;
 - sampled data (``rate`` in Hz): the controller once per tick, its torque held in between,
-  a tick-aligned fixed-step RK4 (:mod:`pinhop.sampled`).
+  a tick-aligned fixed-step Dormand-Prince order-5 integrator (:mod:`pinhop.sampled`).
 """
 
 from __future__ import annotations

@@ -18,7 +18,7 @@ class Event:
     """A hybrid event.
 
     Attributes:
-        kind: "liftoff", "touchdown", "slip", "fall", "inconsistent_liftoff" or
+        kind: "liftoff", "touchdown", "push", "slip", "fall", "inconsistent_liftoff" or
             "inconsistent_touchdown".
         t: time [s].
         q: configuration at the event.
