@@ -37,6 +37,7 @@ import pinocchio as pin
 from scipy.optimize import brentq
 
 from pinhop.contact import PinnedStance
+from pinhop.errors import SimulationError
 from pinhop.hybrid import (
     HYSTERESIS_LAM,
     HYSTERESIS_Z,
@@ -379,6 +380,10 @@ def simulate_sampled(
             if kind is None and t >= k * dt - _TICK_TOL and t < t_end:  # a tick: new torque
                 k += 1
                 y_full = full(y)
+                if not math.isfinite(sum(y_full)):
+                    raise SimulationError(
+                        f"state became non-finite at t={t}: q={y_full[:4]}, v={y_full[4:]}"
+                    )
                 tau, saturated = checked_torque(
                     controller, limit, t, np.array(y_full[:4]), np.array(y_full[4:]), phase
                 )

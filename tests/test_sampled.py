@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from pinhop import World, load_acrobot
-from pinhop.errors import StateError
+from pinhop.errors import SimulationError, StateError
 from pinhop.simulate import Trajectory, simulate
 
 RATE = 1000.0
@@ -192,3 +192,11 @@ def test_bad_rate_raises(robot):
         simulate(robot, Held(0.0), q0, np.zeros(4), 0.1, rate=RATE, t0=0.0005, hold=math.nan)
     with pytest.raises(StateError, match="hold"):
         simulate(robot, Held(0.0), q0, np.zeros(4), 0.1, hold=1.0)
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_non_finite_state_raises(robot):
+    """An overflowing state (a rate of 1e200 rad/s) is an error, not a silent NaN run."""
+    q0, v0 = np.array([0.0, 2.0, 1.0, 0.5]), np.array([0.0, 0.0, 1e200, 0.0])
+    with pytest.raises(SimulationError, match="non-finite"):
+        simulate(robot, Held(0.0), q0, v0, 0.01, "flight", rate=RATE)
