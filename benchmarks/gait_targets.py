@@ -76,7 +76,7 @@ from pinhop.control.touchdown import (
     pre_impact_state,
 )
 from pinhop.errors import PinhopError
-from pinhop.gait import HopController
+from pinhop.control.hop import HopController
 from pinhop.model import Acrobot, load_acrobot
 from pinhop.qp import StanceQP, stance_affine
 from pinhop.simulate import Event, simulate

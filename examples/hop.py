@@ -26,7 +26,7 @@ from pinhop.control.flight import FlightController
 from pinhop.control.liftoff import LiftoffController
 from pinhop.control.liftoff_plan import default_flight_planner, plan_liftoff
 from pinhop.figures import plot_com_path, plot_frames, save_figure
-from pinhop.gait import HopController
+from pinhop.control.hop import HopController
 from pinhop.simulate import simulate
 from pinhop.viz import play_live, write_trajectory_html
 

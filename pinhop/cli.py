@@ -1,10 +1,15 @@
 """The ``pinhop`` command.
 
-- ``pinhop hop [--cycles N] [--phi-d DEG] [--theta-td DEG,DEG] [--out DIR] [--viewer]``
-  (also plain ``pinhop [--out DIR]`` and ``python -m pinhop``): plans (or loads from the plan
-  cache) and simulates the nominal continuous hopping gait, printing a line per phase and
-  cycle, and writes ``gait.html`` (meshcat animation), Figs. 3-10 (PNG), ``trajectory.npz``
-  and ``summary.json`` to DIR (default ``out/``).
+- ``pinhop hop [--step M] [--speed V] [--mu MU] [--planner-mu MU] [--phi-d DEG]
+  [--theta-td DEG,DEG] [--cycles N] [--out DIR] [--viewer]`` (also plain ``pinhop [--out DIR]``
+  and ``python -m pinhop``): plans the cycle for the command (or loads it from the plan cache;
+  the nominal command is a 1.0 m step at 0.3 m/s on mu = 1) and simulates that many cycles on a
+  flat ground with the one friction coefficient ``--mu`` (the planner assumes ``--planner-mu``,
+  default the same), printing a line per phase and cycle, and writes ``gait.html`` (meshcat
+  animation), the figures (PNG), ``trajectory.npz`` and ``summary.json`` to DIR (default
+  ``out/``).
+- ``pinhop plan [command options] [--save FILE] [--load FILE]``: plans one cycle (or reads a
+  saved one) and prints what it reports.
 - ``pinhop demo [--out DIR]``: a passive drop that touches down, rocks on its foot and falls
   over; prints the hybrid events and writes ``demo_com.png`` and ``demo.html``.
 
@@ -15,17 +20,23 @@ the paper's theta_td = (120, -30) deg is ours (120, 30)).
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from pinhop.errors import PinhopError
 
-__all__ = ["default_cache_dir", "main", "run_demo", "run_hop"]
+if TYPE_CHECKING:
+    from pinhop.plan import GaitCommand
+
+__all__ = ["default_cache_dir", "main", "run_demo", "run_hop", "run_plan"]
 
 
 class _Passive:
@@ -86,19 +97,46 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _command(args: argparse.Namespace) -> GaitCommand:
+    from pinhop.plan import GaitCommand
+
+    speed = None if args.speed is None or args.speed == 0 else args.speed
+    if args.step == 0:
+        speed = None
+    return GaitCommand(
+        step=args.step,
+        speed=speed,
+        mu=args.mu if args.planner_mu is None else args.planner_mu,
+        phi_d=None if args.phi_d is None else math.radians(args.phi_d),
+        theta_td=args.theta_td,
+    )
+
+
 def run_hop(args: argparse.Namespace) -> dict:
-    """Plan and simulate the gait, write its outputs; returns the summary."""
-    from pinhop.gait import GaitTargets, plan_cycle, run_gait
+    """Plan (or load from the cache) and simulate the gait, write its outputs; returns the
+    summary."""
+    from pinhop.gait import run_gait
     from pinhop.model import load_acrobot
+    from pinhop.plan import plan_gait
     from pinhop.report import write_gait_outputs
     from pinhop.viz import play_live
+    from pinhop.world import World
 
     robot = load_acrobot()
-    theta_td = GaitTargets().theta_td if args.theta_td is None else args.theta_td
-    targets = GaitTargets(phi_d=math.radians(args.phi_d), theta_td=theta_td)
+    command = _command(args)
     cache = None if args.no_cache else args.cache
-    plan = plan_cycle(robot, targets, cache_dir=cache, progress=print)
-    result = run_gait(robot, plan, args.cycles, progress=print)
+    start = time.perf_counter()
+    plan = plan_gait(robot, command, cache_dir=cache, progress=print)
+    report = plan.report(robot)
+    print(
+        f"plan: {time.perf_counter() - start:.2f} s; step {report['advance']:.3f} m in "
+        f"{report['cycle_time']:.3f} s ({report['speed']:.3f} m/s), flight "
+        f"{report['flight_time']:.3f} s, lift-off {report['liftoff_direction_deg']:.2f} deg "
+        f"with L = {report['liftoff_momentum']:.3f} kg m^2/s, touchdown in "
+        f"({report['touchdown_posture_deg'][0]:.2f}, {report['touchdown_posture_deg'][1]:.2f})"
+        f" deg, peak torque {report['peak_torque']:.1f} N m"
+    )
+    result = run_gait(robot, plan, args.cycles, world=World(mu=args.mu), progress=print)
     for path in write_gait_outputs(robot, result, args.out):
         print(f"wrote {path}")
     if args.viewer:
@@ -106,24 +144,58 @@ def run_hop(args: argparse.Namespace) -> dict:
     return result.summary()
 
 
+def run_plan(args: argparse.Namespace) -> dict:
+    """Plan a cycle (or load a saved one), print what it reports, optionally save it."""
+    from pinhop.model import load_acrobot
+    from pinhop.plan import GaitPlan, plan_gait
+
+    robot = load_acrobot()
+    if args.load is not None:
+        plan = GaitPlan.load(args.load)
+    else:
+        cache = None if args.no_cache else args.cache
+        plan = plan_gait(robot, _command(args), cache_dir=cache, progress=print)
+    report = plan.report(robot)
+    print(json.dumps({"command": plan.command.key(), "report": report}, indent=2, default=float))
+    if args.save is not None:
+        print(f"wrote {plan.save(args.save)}")
+    return report
+
+
+def _gait_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--step", type=float, default=1.0, help="step per cycle [m] (default 1)")
+    parser.add_argument(
+        "--speed",
+        type=float,
+        default=0.3,
+        help="average speed [m/s] (default 0.3; 0: the planner chooses the cycle time)",
+    )
+    parser.add_argument(
+        "--mu", type=float, default=1.0, help="the ground's friction coefficient (default 1)"
+    )
+    parser.add_argument(
+        "--planner-mu", type=float, default=None, help="the mu the planner assumes (default --mu)"
+    )
+    parser.add_argument("--phi-d", type=float, default=None, help="impose a lift-off direction [deg]")
+    parser.add_argument(
+        "--theta-td", type=_angles, default=None, help="impose a touchdown posture theta1,theta2 [deg]"
+    )
+    parser.add_argument("--cache", type=Path, default=default_cache_dir(), help="plan cache")
+    parser.add_argument("--no-cache", action="store_true", help="plan afresh, store nothing")
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pinhop", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command")
     hop = sub.add_parser("hop", help="continuous hopping gait (the default)")
+    plan = sub.add_parser("plan", help="plan one gait cycle, print it, save it")
     demo = sub.add_parser("demo", help="passive drop-and-fall simulation")
+    _gait_arguments(hop)
+    _gait_arguments(plan)
     hop.add_argument("--cycles", type=_positive_int, default=3, help="gait cycles (default 3)")
-    hop.add_argument(
-        "--phi-d", type=float, default=55.0, help="lift-off direction [deg] (default 55)"
-    )
-    hop.add_argument(
-        "--theta-td",
-        type=_angles,
-        default=None,
-        help="touchdown posture theta1,theta2 [deg] (default 93,-10)",
-    )
     hop.add_argument("--viewer", action="store_true", help="play it in meshcat's web viewer")
-    hop.add_argument("--cache", type=Path, default=default_cache_dir(), help="plan cache")
-    hop.add_argument("--no-cache", action="store_true", help="plan afresh, store nothing")
+    plan.add_argument("--save", type=Path, default=None, help="write the plan to this JSON file")
+    plan.add_argument("--load", type=Path, default=None, help="inspect a saved plan instead")
     for p in (parser, hop, demo):
         p.add_argument("--out", type=Path, default=Path("out"), help="output folder (default out/)")
     return parser
@@ -135,6 +207,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "demo":
             run_demo(args.out)
+        elif args.command == "plan":
+            run_plan(args)
         else:  # plain ``pinhop``: the nominal gait
             if args.command is None:
                 args = _parser().parse_args(["hop", "--out", str(args.out)])

@@ -1,323 +1,214 @@
-"""Continuous hopping gait (paper section 5.3, Fig. 10): plan one cycle, then chain cycles.
+"""The continuous hopping gait (paper section 5.3, Fig. 10): track the planned cycle, chain
+cycles, measure each one.
 
-A cycle is the paper's sequence of phases, each run by its own controller on the real
-Pinocchio hybrid simulation (:func:`pinhop.simulate.simulate`):
+A cycle is the plan's (:mod:`pinhop.plan`): phase B from rest at x_eq, the lift-off by the
+plan's torque step, the flight, the touchdown impact, phase A back to x_eq, the rest; the next
+cycle starts from the state the last one actually ended in (nothing is reset). The controller
+(:class:`GaitController`) runs on the *model* robot and the planner's friction coefficient;
+the simulator runs the *plant* on the *world* (its ground and its one mu), which the
+controller is never told.
 
-    phase B (x_eq -> x_pl, 5.2.1) -> lift-off stance (section 3) -> flight (section 4)
-    -> touchdown impact -> phase A (post-impact state -> x_eq, 5.2.2, then balance)
-
-and the next cycle starts from the state the last one actually ended in (nothing is reset).
-The gait runs on the paper's ideal no-slip contact, ``GAIT_WORLD = World(mu=math.inf)``
-(flat ground), in every instant: its lift-off stance needs unbounded friction (a lift-off that
-respects a finite cone is the paper's future work, DESIGN.md Findings). Phases A and B keep
-within the finite friction ``mu`` of the targets through their stance QPs; the simulator does
-not check that cone on this world, the tests check it on the logged lam. Measured on the
-nominal gait: the touchdown impulse has |Lambda_x| / Lambda_z = 1.18, so that impact needs
-mu >= 1.18 to stick (with ``plan_phase_b_forward(..., impulse_mu=1.0)`` no start converged at
-these targets).
-
-The plan of a cycle (:func:`plan_cycle`) is phase B's: the stance from x_eq at rest to the
-lift-off, planned by forward shooting so that the lift-off has direction phi_d and the exact
-L_d of the flight planner's path (:func:`pinhop.control.phase_b_forward.plan_phase_b_forward`;
-the paper's backward h_tdb cannot reach any U_dC arc on this robot, see that module). phase A
-ends in the same x_eq (``theta2_eq``), so the cycle closes. It is cached on disk, keyed by the
-targets, the URDF text and the package version.
-
-Nominal targets (ours): phi_d = 55 deg, theta_td = (93, -10) deg, landing elbow rate -2 rad/s,
-flight path without fold, theta_eq = (105.33, -67.8) deg. The paper's phi_d = 60 deg,
-theta_td = (120, 30) deg (ours) lands with L_O = +2.13 kg m^2/s about the foot (falling
-backwards) and no elbow torque keeps the contact after that impact (benchmarks/gait_targets.py);
-a hop from rest at x_eq is a small one on this robot (about 0.1 s of flight), so the landing
-posture is chosen near the balanced one, where phase A has little momentum to remove.
+Per phase: phase B and phase A track the plan with time-varying LQR (:mod:`pinhop.control.
+tracking`) through the stance QP (lam_z >= lam_min, the cone at the planner's mu, the torque
+limit), the rest holds x_eq by LQR through the same QP; at the plan's release time the torque
+steps to the flight's first torque, and the simulator's lift-off event follows (or not: a
+stance that still holds after the step is recorded as a miss); the flight tracks the plan's
+elbow path and lands in its posture (section 4's purpose) with its own TVLQR. A controller that
+cannot meet its purpose (an infeasible QP, a release that does not release) records a miss and
+does its best; only physical events end a run.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
-import pickle
-import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from pinhop.control.flight import FlightController
-from pinhop.control.flight_plan import FlightPlanner
-from pinhop.control.phase_b_forward import (
-    ForwardPhaseBController,
-    ForwardPhaseBPlan,
-    plan_phase_b_forward,
-)
-from pinhop.control.touchdown import PhaseAController
-from pinhop.errors import PlanningError
+from pinhop.contact import PinnedStance
+from pinhop.control.tracking import LQRWeights, PhaseTracker, RestBalance
+from pinhop.errors import InfeasibleError, PlanningError
 from pinhop.model import Acrobot
+from pinhop.plan.gait_plan import GaitPlan
+from pinhop.plan.replan import PhaseAReplanner
+from pinhop.plan.symbolic import SymbolicAcrobot
+from pinhop.qp import SolverError, StanceQP, stance_affine
 from pinhop.simulate import Event, Trajectory, simulate
 from pinhop.world import World
 
-__all__ = [
-    "GAIT_WORLD",
-    "CycleMetrics",
-    "CyclePlan",
-    "GaitController",
-    "GaitResult",
-    "GaitTargets",
-    "HopController",
-    "plan_cycle",
-    "run_gait",
-    "sub_phase_labels",
-]
+__all__ = ["CycleMetrics", "GaitController", "GaitResult", "run_gait"]
+
+_THETA2_ROW = np.array([0.0, 0.0, 0.0, 1.0])
+_RELEASE_GRACE = 0.02  # [s] a release that has not lifted off after this is a miss
+_SAMPLE = 1e-3  # [s] dense sampling of a cycle's stance for its contact metrics
+_REST_MIN = 0.1  # [s] least rest a re-planned phase A leaves before the cycle's end
 
 
-@dataclass(frozen=True)
-class GaitTargets:
-    """What the gait is asked for.
+@dataclass
+class Miss:
+    """A purpose a controller could not meet, and what it did instead."""
 
-    Attributes:
-        phi_d: lift-off direction of the CoM velocity [rad] (paper: 60 deg; ours 55 deg).
-        theta_td: touchdown posture (theta1, theta2) [rad], our convention (the paper's
-            (120 deg, -30 deg) is ours (120 deg, +30 deg); ours (105, -10) deg).
-        theta2_rate_td: elbow rate at the touchdown [rad/s] (the flight lands with it).
-        flight_fold: fold amplitude of the flight planner's nominal path, which defines L_d [rad].
-        theta2_eq: elbow angle of x_eq, where phase A ends and phase B starts [rad].
-        t_a: duration of phase A [s] (paper: 4 s).
-        t_hold: balance at x_eq between phase A and phase B [s].
-        mu: friction coefficient of phases A and B [-].
-        lambda_min_fraction: lam_z bound of phases A and B, as a fraction of the weight [-].
-    """
-
-    phi_d: float = math.radians(55.0)
-    theta_td: tuple[float, float] = (math.radians(93.0), math.radians(-10.0))
-    theta2_rate_td: float = -2.0
-    flight_fold: float = 0.0
-    theta2_eq: float = math.radians(-67.8)
-    t_a: float = 4.0
-    t_hold: float = 0.5
-    mu: float = 1.0
-    lambda_min_fraction: float = 0.05
-
-    def __post_init__(self) -> None:
-        if not 0.0 < self.phi_d < math.pi:
-            raise PlanningError(f"phi_d={math.degrees(self.phi_d):.2f} deg, expected in (0, 180)")
-        for name in ("t_a", "mu", "lambda_min_fraction"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise PlanningError(f"{name}={value!r}, expected a finite value > 0")
-        if not (math.isfinite(self.t_hold) and self.t_hold >= 0):
-            raise PlanningError(f"t_hold={self.t_hold!r}, expected a finite value >= 0 [s]")
-
-    def lambda_min(self, robot: Acrobot) -> float:
-        """lam_z bound of phases A and B [N]."""
-        return self.lambda_min_fraction * robot.weight
-
-    def flight_planner(self, robot: Acrobot) -> FlightPlanner:
-        """The flight planner of the gait: its path defines L_d and lands with the elbow rate."""
-        return FlightPlanner(
-            robot, self.theta_td, nominal_fold=self.flight_fold, theta2_rate_td=self.theta2_rate_td
-        )
-
-
-@dataclass(frozen=True)
-class CyclePlan:
-    """The plan of one gait cycle.
-
-    Attributes:
-        targets: the targets it was planned for.
-        phase_b: the stance from x_eq to the lift-off, x_pl and theta_eq (section 5.2.1).
-        planning_time: wall-clock time of the cold planning [s].
-    """
-
-    targets: GaitTargets
-    phase_b: ForwardPhaseBPlan
-    planning_time: float
-
-    @property
-    def theta_eq(self) -> np.ndarray:
-        """The equilibrium posture x_eq that phase A reaches and phase B starts from [rad]."""
-        return np.asarray(self.phase_b.theta_eq, dtype=float)
-
-    def start_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """x_eq at rest with the foot at the origin: where the nominal gait starts."""
-        return self.phase_b.q_eq.copy(), np.zeros(4)
-
-
-_CACHE_FORMAT = 2  # bump when CyclePlan's pickled content changes
-
-
-def _cache_key(robot: Acrobot, targets: GaitTargets) -> str:
-    from pinhop import __version__
-
-    key = {"targets": asdict(targets), "version": __version__, "format": _CACHE_FORMAT}
-    text = json.dumps(key, sort_keys=True)
-    return hashlib.sha256((text + robot.urdf_xml).encode()).hexdigest()[:24]
-
-
-def plan_cycle(
-    robot: Acrobot,
-    targets: GaitTargets | None = None,
-    cache_dir: str | Path | None = None,
-    progress: Callable[[str], None] | None = None,
-) -> CyclePlan:
-    """Plan a gait cycle: the lift-off, then phase B aimed at the lift-off's U_dC arc.
-
-    Args:
-        robot: the acrobot.
-        targets: the gait targets (default: the paper's).
-        cache_dir: folder of the plan cache (None: no cache). The key hashes the targets,
-            the URDF text and the package version, so a changed robot is re-planned.
-        progress: called with one line per planning step.
-    """
-    targets = GaitTargets() if targets is None else targets
-    say = progress if progress is not None else (lambda line: None)
-    path = None
-    if cache_dir is not None:
-        path = Path(cache_dir) / f"cycle-{_cache_key(robot, targets)}.pkl"
-        if path.is_file():
-            with path.open("rb") as f:
-                plan = pickle.load(f)
-            say(f"plan: cached ({path})")
-            return plan
-    start = time.perf_counter()
-    say(
-        f"plan: phase B from x_eq (theta2_eq = {math.degrees(targets.theta2_eq):.2f} deg) to the "
-        "lift-off ..."
-    )
-    phase_b = plan_phase_b_forward(
-        robot,
-        targets.theta2_eq,
-        targets.phi_d,
-        targets.flight_planner(robot),
-        targets.lambda_min(robot),
-        targets.mu,
-    )
-    elapsed = time.perf_counter() - start
-    say(
-        f"plan: phase B {phase_b.t_pl:.3f} s, lift-off at {phase_b.t_lo:.3f} s, theta_eq = "
-        f"({math.degrees(phase_b.theta_eq[0]):.2f}, {math.degrees(phase_b.theta_eq[1]):.2f}) deg"
-        f", {phase_b.iterations} iterations ({elapsed:.1f} s)"
-    )
-    plan = CyclePlan(targets, phase_b, elapsed)
-    if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with path.open("wb") as f:
-            pickle.dump(plan, f)
-    return plan
-
-
-class HopController:
-    """One hop: the lift-off controller in stance, the flight controller in flight.
-
-    Args:
-        liftoff: the lift-off controller (section 3); None before the first lift-off stance.
-        flight: the flight controller (section 4), e.g. with the lift-off plan's planner.
-    """
-
-    def __init__(self, liftoff: Any | None, flight: Any) -> None:
-        self.liftoff, self.flight = liftoff, flight
-
-    def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
-        controller = self.liftoff if phase == "stance" else self.flight
-        return controller.torque(t, q, v, phase)
-
-    def on_event(self, event: Event) -> None:
-        for controller in (self.liftoff, self.flight):
-            hook = getattr(controller, "on_event", None)
-            if callable(hook):
-                hook(event)
-
-
-GAIT_WORLD = World(mu=math.inf)
-"""The world the gait runs on: the paper's ideal contact on flat ground (module docstring)."""
-
-PhaseAFactory = Callable[[Acrobot, CyclePlan, float, np.ndarray, np.ndarray], Any]
-"""Builds the phase-A controller from (robot, plan, touchdown time, q+, v+)."""
+    t: float
+    mode: str
+    what: str
 
 
 class GaitController:
-    """The controllers of one cycle in turn, behind the simulator's controller interface.
-
-    Stance sub-phases are switched on time (phase B ends at x_pl, t_pl of the phase-B plan, and
-    the lift-off stance follows; phase A lasts T_a + t_hold); the lift-off, flight and the
-    touchdown are physical events (``on_event``).
+    """The tracking controller of the planned cycle (module docstring).
 
     Args:
-        robot: the controllers' model.
-        plan: the cycle plan.
-        phase_a: builds the phase-A controller at each touchdown.
+        model: the robot the controller believes in (the plan's robot).
+        plan: the gait plan.
+        weights: LQR weights per mode ("B", "F", "A", "rest").
+        dt: grid of the gains [s].
     """
 
-    def __init__(self, robot: Acrobot, plan: CyclePlan, phase_a: PhaseAFactory) -> None:
-        self.robot = robot
-        self.plan = plan
-        self.phase_a = phase_a
-        # the flight flies the path the lift-off's L_d was computed for (the same planner)
-        self.planner = plan.targets.flight_planner(robot)
-        self.flight = FlightController(robot, plan.targets.theta_td, self.planner)
-        self.schedule: list[tuple[float, str, Any]] = []
+    def __init__(
+        self,
+        model: Acrobot,
+        plan: GaitPlan,
+        weights: dict[str, LQRWeights] | None = None,
+        dt: float = 1e-3,
+    ) -> None:
+        self.model, self.plan = model, plan
+        weights = {**_DEFAULT_WEIGHTS, **(weights or {})}
+        symbolic = SymbolicAcrobot(model)
+        self.rest = RestBalance(plan, symbolic, weights["rest"], dt)
+        flight = PhaseTracker(plan, model, symbolic, "F", weights["F"], dt)
+        self._nominal_a = PhaseTracker(plan, model, symbolic, "A", weights["A"], dt, self.rest.cost)
+        self.trackers = {
+            "B": PhaseTracker(plan, model, symbolic, "B", weights["B"], dt),
+            "F": flight,
+            "A": self._nominal_a,
+        }
+        self._replanner = PhaseAReplanner(model, plan)
+        self._symbolic, self._weights, self._dt = symbolic, weights, dt
+        command = plan.command
+        lambda_min = 0.05 * model.weight if command.lambda_min is None else command.lambda_min
+        self.qp = StanceQP(model, lambda_min=lambda_min, mu=command.mu)
+        self._stance = PinnedStance(model)
+        self.mode, self.t_mode = "rest", 0.0
+        self.cycle_end = sum(plan.durations.values())
+        self.misses: list[Miss] = []
         self.log: list[tuple[float, str]] = []
 
-    def start_phase_b(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
-        """Phase B from (q, v) near x_eq at time t, then the lift-off stance (the same planned
-        stance, re-planned from (q, v) if it is off the plan's start)."""
-        targets = self.plan.targets
-        phase_b = ForwardPhaseBController(
-            self.robot, self.plan.phase_b, t_start=t, phi_d=targets.phi_d, planner=self.planner
-        )
-        phase_b.start(q, v)
-        self.flight = FlightController(self.robot, self.plan.targets.theta_td, self.planner)
-        self.schedule = [(t, "phase_b", phase_b), (phase_b.t_pl, "liftoff", phase_b)]
-        self.log += [(t, "phase_b"), (phase_b.t_pl, "liftoff")]
+    def _enter(self, t: float, mode: str) -> None:
+        self.mode, self.t_mode = mode, t
+        self.log.append((t, mode))
 
-    def start_phase_a(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
-        """Phase A (and its balance) from the post-impact state (q, v) at time t."""
-        self.schedule = [(t, "phase_a", self.phase_a(self.robot, self.plan, t, q, v))]
-        self.log.append((t, "phase_a"))
+    def start_cycle(self, t: float) -> None:
+        """Phase B begins at t [s]; the cycle ends at t + the plan's cycle time."""
+        self._enter(t, "B")
+        self.cycle_end = t + sum(self.plan.durations.values())
 
-    def stance_phase(self, t: float) -> tuple[str, Any]:
-        """(name, controller) of the stance sub-phase at time t."""
-        if not self.schedule:
-            raise PlanningError("gait controller used before start_phase_a/start_phase_b")
-        current = self.schedule[0]
-        for entry in self.schedule:
-            if entry[0] <= t:
-                current = entry
-        return current[1], current[2]
+    @property
+    def phase_a_end(self) -> float:
+        """When the current phase A reaches x_eq [s] (after a touchdown)."""
+        return self.t_mode + self.trackers["A"].duration
 
-    def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
-        if phase == "flight":
-            return self.flight.torque(t, q, v, phase)
-        return self.stance_phase(t)[1].torque(t, q, v, phase)
+    def release(self, t: float) -> None:
+        """The plan's torque step at t [s]: from now on the flight's first torque (the
+        simulator's lift-off follows where the contact would have to pull)."""
+        self._enter(t, "release")
+
+    def _miss(self, t: float, what: str) -> None:
+        if not self.misses or self.misses[-1].what != what or self.misses[-1].mode != self.mode:
+            self.misses.append(Miss(t, self.mode, what))
 
     def on_event(self, event: Event) -> None:
-        self.flight.on_event(event)
+        if event.kind == "liftoff":
+            self._enter(event.t, "F")
+        elif event.kind == "touchdown":
+            self._enter(event.t, "A")
+            self._replan_phase_a(event)
+
+    def _replan_phase_a(self, event: Event) -> None:
+        """Phase A re-planned from the post-impact state (:mod:`pinhop.plan.replan`); the
+        nominal phase A, with its feedback, if the re-plan fails."""
+        v_plus = event.info["v_plus"]
+        x = np.array([event.q[2], event.q[3], v_plus[2], v_plus[3]])
+        latest = self.cycle_end - event.t - _REST_MIN
+        replanned = self._replanner.replan(x, latest)
+        if replanned is None:
+            self._miss(event.t, "phase A re-plan failed; the nominal phase A is tracked")
+            self.trackers["A"] = self._nominal_a
+            return
+        self.trackers["A"] = PhaseTracker(
+            replanned, self.model, self._symbolic, "A", self._weights["A"], self._dt,
+            self.rest.cost,
+        )
+
+    def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
+        x = np.array([q[2], q[3], v[2], v[3]])
+        s = t - self.t_mode
+        if phase == "flight":
+            return self._clip(self.trackers["F"].torque(t - self._flight_start(t), x))
+        mode = self.mode
+        if mode == "release":
+            if s >= _RELEASE_GRACE:
+                self._miss(t, "the torque step did not release the foot")
+            return self._clip(self.trackers["F"].torque(0.0, x))
+        if mode == "A" and s >= self.trackers["A"].duration:
+            self._enter(t, "rest")
+            mode = "rest"
+        if mode == "rest":
+            desired = self.rest.torque(x)
+        else:
+            desired = self.trackers[mode].torque(s, x)
+        return self._through_qp(t, q, v, desired)
+
+    def _flight_start(self, t: float) -> float:
+        return self.t_mode if self.mode == "F" else t
+
+    def _clip(self, tau: float) -> float:
+        limit = self.model.torque_limit
+        return min(max(tau, -limit), limit)
+
+    def _through_qp(self, t: float, q: np.ndarray, v: np.ndarray, desired: float) -> float:
+        """The stance QP's torque nearest to ``desired`` that keeps the contact (eq. (6))."""
+        affine = self._stance.affine(q, v)
+        try:
+            return self.qp.solve(q, v, _THETA2_ROW, 0.0, affine[1] + affine[3] * desired).tau
+        except InfeasibleError:
+            self._miss(t, "no torque keeps the stance contact (QP infeasible)")
+            return self._clip(desired)
+        except SolverError:
+            # the QP's optimum is the clip of the desired torque to its feasible interval
+            self._miss(t, "proxsuite did not converge; the closed-form optimum was used")
+            interval = self.qp.torque_interval(stance_affine(self.model, q, v))
+            return min(max(desired, interval.low), interval.high)
+
+
+_DEFAULT_WEIGHTS = {  # chosen on the nominal gait: tracking to ~1e-4 rad with the plant = model
+    "B": LQRWeights(angles=2000.0, rates=20.0, torque=0.01, terminal=100.0),
+    "F": LQRWeights(angles=2000.0, rates=20.0, torque=0.01, terminal=1000.0),
+    "A": LQRWeights(angles=2000.0, rates=20.0, torque=0.01, terminal=100.0),
+    "rest": LQRWeights(angles=2000.0, rates=20.0, torque=0.01),
+}
 
 
 @dataclass
 class CycleMetrics:
-    """What one cycle achieved (angles in degrees, as shown to users).
+    """What one cycle achieved, beside the plan (angles in degrees).
 
     Attributes:
         index: cycle number (0 first).
-        t_start: start of phase B [s].
-        t_liftoff: lift-off time [s] (nan if none).
-        t_touchdown: touchdown time [s] (nan if none).
-        t_end: end of the cycle (end of phase A and the balance) [s].
-        liftoff_direction_error: atan2(zdot_com, xdot_com) - phi_d at lift-off [deg].
-        momentum_error: L - L_d at lift-off, L_d exact for the actual lift-off state [kg m^2/s].
-        momentum_error_relative: (L - L_d) / |L_d| [-].
-        touchdown_error: (theta1, theta2) - theta_td at touchdown [deg].
-        impulse: touchdown impulse (Lambda_x, Lambda_z) [N s].
-        lambda_z_min: smallest lam_z of each stance sub-phase [N].
-        friction_ratio_max: largest |lam_x| / lam_z of each stance sub-phase, over samples
-            with lam_z >= 5 % of the weight [-].
-        peak_torque: largest |tau| [N m].
-        motor_energy: integral of |tau theta2dot| dt [J].
-        advance: foot displacement along x from the cycle's start to its end [m].
-        average_speed: advance / cycle duration [m/s].
-        com_height_peaks: local maxima of the CoM height over the cycle.
+        t_start: start of phase B [s]; t_liftoff, t_touchdown, t_end likewise [s].
+        advance: foot x at the touchdown minus foot x in phase B [m].
+        speed: advance / cycle duration [m/s].
+        flight_time: touchdown time minus lift-off time [s].
+        liftoff_direction, liftoff_direction_plan: atan2(zdot, xdot) of the CoM [deg].
+        liftoff_momentum, liftoff_momentum_plan: L about the CoM [kg m^2/s].
+        touchdown_posture, touchdown_posture_plan: (theta1, theta2) [deg].
+        impulse: touchdown impulse (Lambda_x, Lambda_z) [N s]; impulse_ratio |Lx| / Lz.
+        mu: the ground's friction coefficient.
+        friction_ratio_max: the largest |lam_x| / lam_z over the cycle's stance (1 ms samples
+            and the events; at a release the values before the torque step).
+        lambda_z_min: the smallest lam_z over the same samples [N].
+        peak_torque: largest |tau| [N m]; motor_energy: int |tau theta2dot| dt [J].
+        misses: what the controllers could not do.
         outcome: "ok" or the event that ended the run.
     """
 
@@ -326,205 +217,255 @@ class CycleMetrics:
     t_liftoff: float = math.nan
     t_touchdown: float = math.nan
     t_end: float = math.nan
-    liftoff_direction_error: float = math.nan
-    momentum_error: float = math.nan
-    momentum_error_relative: float = math.nan
-    touchdown_error: tuple[float, float] = (math.nan, math.nan)
+    advance: float = math.nan
+    speed: float = math.nan
+    flight_time: float = math.nan
+    liftoff_direction: float = math.nan
+    liftoff_direction_plan: float = math.nan
+    liftoff_momentum: float = math.nan
+    liftoff_momentum_plan: float = math.nan
+    touchdown_posture: tuple[float, float] = (math.nan, math.nan)
+    touchdown_posture_plan: tuple[float, float] = (math.nan, math.nan)
     impulse: tuple[float, float] = (math.nan, math.nan)
-    lambda_z_min: dict[str, float] = field(default_factory=dict)
-    friction_ratio_max: dict[str, float] = field(default_factory=dict)
+    impulse_ratio: float = math.nan
+    mu: float = math.nan
+    friction_ratio_max: float = math.nan
+    lambda_z_min: float = math.nan
     peak_torque: float = math.nan
     motor_energy: float = math.nan
-    advance: float = math.nan
-    average_speed: float = math.nan
-    com_height_peaks: int = 0
+    misses: list[dict[str, Any]] = field(default_factory=list)
     outcome: str = "ok"
 
+    @property
+    def liftoff_direction_error(self) -> float:
+        return self.liftoff_direction - self.liftoff_direction_plan
+
+    @property
+    def momentum_error_relative(self) -> float:
+        return (self.liftoff_momentum - self.liftoff_momentum_plan) / abs(
+            self.liftoff_momentum_plan
+        )
+
+    @property
+    def touchdown_error(self) -> tuple[float, float]:
+        a, b = self.touchdown_posture, self.touchdown_posture_plan
+        return (a[0] - b[0], a[1] - b[1])
+
     def to_json(self) -> dict[str, Any]:
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+        data = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+        data["liftoff_direction_error"] = self.liftoff_direction_error
+        data["momentum_error_relative"] = self.momentum_error_relative
+        data["touchdown_error"] = list(self.touchdown_error)
+        return data
 
 
 @dataclass
 class GaitResult:
-    """A simulated gait: the whole trajectory, the per-cycle metrics and the plan."""
+    """A simulated gait: the trajectory, the per-cycle metrics, the plan and how it ended.
+
+    Attributes:
+        trajectory: the whole run.
+        cycles: one :class:`CycleMetrics` per cycle run (the last may have failed).
+        plan: the plan tracked.
+        modes: (time, mode) of each controller mode ("B", "F", "A", "rest").
+        world: the world the plant ran in.
+        ended: "cycles" (all cycles run) or the physical event that ended the run.
+        plan_report: what the plan reports (:meth:`GaitPlan.report` on the model).
+    """
 
     trajectory: Trajectory
     cycles: list[CycleMetrics]
-    plan: CyclePlan
-    sub_phases: list[tuple[float, str]]
+    plan: GaitPlan
+    modes: list[tuple[float, str]]
+    world: World
+    ended: str
+    plan_report: dict[str, Any]
 
     def sample_labels(self) -> np.ndarray:
-        """For each trajectory sample: "flight", or its stance sub-phase ("phase_b",
-        "liftoff", "phase_a")."""
-        return sub_phase_labels(self.trajectory, self.sub_phases)
+        """For each trajectory sample its mode: "phase_b", "flight", "phase_a" or "rest"."""
+        names = {"B": "phase_b", "F": "flight", "A": "phase_a", "rest": "rest"}
+        starts = np.array([m[0] for m in self.modes])
+        labels = np.array([names[m[1]] for m in self.modes])
+        index = np.clip(np.searchsorted(starts, self.trajectory.t, side="right") - 1, 0, None)
+        return np.where(self.trajectory.phase == "flight", "flight", labels[index])
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready summary (``summary.json``)."""
-        plan = self.plan
+        last = self.trajectory.events[-1].to_json() if self.trajectory.events else None
         return {
-            "targets": {
-                "phi_d_deg": math.degrees(plan.targets.phi_d),
-                "theta_td_deg": [math.degrees(a) for a in plan.targets.theta_td],
-                "t_a": plan.targets.t_a,
-                "t_hold": plan.targets.t_hold,
-                "mu": plan.targets.mu,
-            },
-            "plan": {
-                "T_b": plan.phase_b.t_pl,
-                "t_liftoff_planned": plan.phase_b.t_lo,
-                "torque_duration": plan.phase_b.duration,
-                "torque_coefficients": list(map(float, plan.phase_b.coefficients)),
-                "lambda_z_margin_phase_b": plan.phase_b.lambda_margin,
-                "friction_ratio_phase_b": plan.phase_b.friction_ratio,
-                "peak_torque_planned": plan.phase_b.peak_torque,
-                "theta_eq_deg": [math.degrees(a) for a in plan.theta_eq],
-                "planning_time_s": plan.planning_time,
-            },
+            "command": self.plan.command.key(),
+            "world": {"mu": self.world.mu, "ground": asdict(self.world.ground)},
+            "plan": self.plan_report,
+            "ended": {"how": self.ended, "t": self.trajectory.t_end, "last_event": last},
             "cycles": [c.to_json() for c in self.cycles],
-            "events": [e.to_json() for e in self.trajectory.events],
         }
 
 
-def sub_phase_labels(trajectory: Trajectory, sub_phases: list[tuple[float, str]]) -> np.ndarray:
-    """Label of each sample of ``trajectory``: "flight" or the stance sub-phase then active."""
-    starts = np.array([s[0] for s in sub_phases])
-    names = np.array([s[1] for s in sub_phases])
-    index = np.clip(np.searchsorted(starts, trajectory.t, side="right") - 1, 0, None)
-    return np.where(trajectory.phase == "flight", "flight", names[index])
-
-
 def _cycle_metrics(
-    robot: Acrobot, result_part: Trajectory, plan: CyclePlan, index: int, labels: np.ndarray
+    plant: Acrobot,
+    plan: GaitPlan,
+    part: Trajectory,
+    index: int,
+    world: World,
+    report: dict[str, Any],
+    misses: list[Miss],
 ) -> CycleMetrics:
     """Metrics of one cycle from its trajectory (samples and events)."""
-    from pinhop.control.flight_plan import exact_momentum
+    m = CycleMetrics(index=index, t_start=float(part.t[0]), t_end=float(part.t[-1]), mu=world.mu)
+    m.liftoff_direction_plan = report["liftoff_direction_deg"]
+    m.liftoff_momentum_plan = report["liftoff_momentum"]
+    m.touchdown_posture_plan = tuple(report["touchdown_posture_deg"])
+    lift = part.events_of("liftoff")
+    land = part.events_of("touchdown")
+    if lift:
+        e = lift[0]
+        v_com = plant.com_velocity(e.q, e.v)
+        m.t_liftoff = e.t
+        m.liftoff_direction = math.degrees(math.atan2(v_com[1], v_com[0]))
+        m.liftoff_momentum = plant.angular_momentum(e.q, e.v)
+    if land:
+        e = land[0]
+        m.t_touchdown = e.t
+        m.touchdown_posture = tuple(np.degrees(e.q[2:]).tolist())
+        m.impulse = tuple(np.asarray(e.info["impulse"]).tolist())
+        m.impulse_ratio = abs(m.impulse[0]) / m.impulse[1]
+        m.advance = float(e.q[0] - part.q[0, 0])
+        m.speed = m.advance / (m.t_end - m.t_start)
+    if lift and land:
+        m.flight_time = m.t_touchdown - m.t_liftoff
+    # at a release the values before the torque step count (after it the contact is gone)
+    released = np.isin(part.t, [e.t for e in lift])
+    stance = (part.phase == "stance") & ~released
+    lam = part.lam[stance]
+    times = np.arange(part.t[0], part.t[-1], _SAMPLE)
+    dense = _stance_forces(plant, part, times)
+    forces = np.vstack([lam, dense]) if dense.size else lam
+    if forces.size:
+        m.lambda_z_min = float(forces[:, 1].min())
+        positive = forces[:, 1] > 0
+        ratio = np.abs(forces[:, 0]) / np.where(positive, forces[:, 1], np.nan)
+        m.friction_ratio_max = float(np.nanmax(ratio)) if positive.any() else math.inf
+    m.peak_torque = float(np.abs(part.tau).max())
+    power = np.abs(part.tau * part.v[:, 3])
+    m.motor_energy = float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(part.t)))
+    m.misses = [asdict(x) for x in misses if m.t_start <= x.t <= m.t_end]
+    return m
 
-    traj, targets = result_part, plan.targets
-    metrics = CycleMetrics(index=index, t_start=float(traj.t[0]), t_end=float(traj.t[-1]))
-    for event in traj.events:
-        if event.kind == "liftoff":
-            metrics.t_liftoff = event.t
-            vcom = robot.com_velocity(event.q, event.v)
-            direction = math.atan2(vcom[1], vcom[0])
-            metrics.liftoff_direction_error = math.degrees(direction - targets.phi_d)
-            planner = targets.flight_planner(robot)
-            desired = exact_momentum(robot, event.q, event.v, targets.theta_td, planner)
-            momentum = robot.angular_momentum(event.q, event.v)
-            metrics.momentum_error = momentum - desired
-            metrics.momentum_error_relative = (momentum - desired) / abs(desired)
-        elif event.kind == "touchdown":
-            metrics.t_touchdown = event.t
-            error = np.degrees(event.q[2:] - np.asarray(targets.theta_td))
-            metrics.touchdown_error = (float(error[0]), float(error[1]))
-            metrics.impulse = (float(event.info["impulse"][0]), float(event.info["impulse"][1]))
-        else:
-            metrics.outcome = event.kind
-    weight = robot.weight
-    for name in ("phase_b", "liftoff", "phase_a"):
-        mask = (labels == name) & (traj.phase == "stance")
-        if not mask.any():
+
+def _stance_forces(plant: Acrobot, part: Trajectory, times: np.ndarray) -> np.ndarray:
+    """lam of the plant on the dense output at ``times`` that fall in stance, with the torque
+    the log holds at the previous sample (zero-order reading of the logged torque)."""
+    stance = PinnedStance(plant)
+    forces = []
+    for phase, t0, t1 in part.segments():
+        if phase != "stance" or t1 <= t0:
             continue
-        lam = traj.lam[mask]
-        metrics.lambda_z_min[name] = float(lam[:, 1].min())
-        loaded = lam[:, 1] >= 0.05 * weight
-        ratio = np.abs(lam[loaded, 0]) / lam[loaded, 1] if loaded.any() else np.array([math.nan])
-        metrics.friction_ratio_max[name] = float(ratio.max())
-    metrics.peak_torque = float(np.abs(traj.tau).max())
-    ts = np.arange(traj.t[0], traj.t[-1], 1e-3)
-    qs, vs = traj.sample(ts)
-    power = np.abs(np.interp(ts, traj.t, traj.tau) * vs[:, 3])
-    metrics.motor_energy = float(np.trapezoid(power, ts))
-    metrics.advance = float(traj.q[-1, 0] - traj.q[0, 0])
-    duration = float(traj.t[-1] - traj.t[0])
-    metrics.average_speed = metrics.advance / duration if duration > 0 else math.nan
-    z_com = np.array([robot.com(q)[1] for q in qs])
-    inner = z_com[1:-1]
-    metrics.com_height_peaks = int(np.sum((inner > z_com[:-2]) & (inner >= z_com[2:])))
-    return metrics
-
-
-def default_phase_a(robot: Acrobot, plan: CyclePlan, t: float, q: np.ndarray, v: np.ndarray):
-    """The library's phase-A controller (section 5.2.2: vault over the foot, then balance)
-    from the post-impact state, aimed at phase B's theta2_eq."""
-    controller = PhaseAController(
-        robot,
-        mu=plan.targets.mu,
-        lambda_min=plan.targets.lambda_min(robot),
-        theta2_target=float(plan.theta_eq[1]),
-    )
-    controller.start(t, q, v)
-    return controller
+        inside = times[(times > t0) & (times < t1)]
+        if not inside.size:
+            continue
+        qs, vs = part.sample(inside)
+        index = np.clip(np.searchsorted(part.t, inside, side="right") - 1, 0, part.t.size - 1)
+        for q, v, k in zip(qs, vs, index, strict=True):
+            forces.append(stance.solve(q, v, float(part.tau[k]))[2:])
+    return np.array(forces).reshape(-1, 2)
 
 
 def run_gait(
-    robot: Acrobot,
-    plan: CyclePlan,
+    plant: Acrobot,
+    plan: GaitPlan,
     cycles: int,
-    phase_a: PhaseAFactory = default_phase_a,
+    world: World | None = None,
+    model: Acrobot | None = None,
     progress: Callable[[str], None] | None = None,
-    rtol: float = 1e-10,
-    atol: float = 1e-10,
+    rate: float | None = 1000.0,
+    **simulation: Any,
 ) -> GaitResult:
     """Simulate ``cycles`` hopping cycles from x_eq at rest, chained without any reset.
 
     Args:
-        robot: the acrobot (simulated with its true Pinocchio dynamics; the controllers use it
-            as their model too).
-        plan: the cycle plan (:func:`plan_cycle`).
+        plant: the simulated robot (its true Pinocchio dynamics are integrated).
+        plan: the gait plan (:func:`pinhop.plan.plan_gait`).
         cycles: number of cycles (>= 1).
-        phase_a: builds the phase-A controller at each touchdown.
+        world: the ground and its mu; default ``World(mu=plan.command.mu)`` on flat ground.
+        model: the robot the controllers believe in; default the plant.
         progress: called with one line per phase and per cycle, e.g. ``print``.
-        rtol: relative tolerance of the simulation.
-        atol: absolute tolerance of the simulation.
+        rate: control rate [Hz] (sampled data, zero-order hold; default 1 kHz); None runs
+            the continuous-time law (the accuracy reference, far slower).
+        **simulation: passed to :func:`pinhop.simulate.simulate` (``rtol``, ``atol``, ...).
 
     Returns:
-        The :class:`GaitResult`; if a cycle ends in a slip, fall or inconsistent event, the run
-        stops there and that cycle's ``outcome`` names the event.
+        The :class:`GaitResult`; a run that ends in a physical event (slip, fall, inconsistent
+        lift-off or touchdown) keeps its log up to there and says so in ``ended``.
     """
     if not (isinstance(cycles, int) and cycles >= 1):
         raise PlanningError(f"cycles={cycles!r}, expected an integer >= 1")
-    say = progress if progress is not None else (lambda line: None)
-    controller = GaitController(robot, plan, phase_a)
-    q, v = plan.start_state()
+    world = World(mu=plan.command.mu) if world is None else world
+    model = plant if model is None else model
+    say = progress or (lambda line: None)
+    controller = GaitController(model, plan)
+    report = plan.report(model)
+    durations = plan.durations
+    theta_eq = plan.theta_eq
+    q = np.array([0.0, world.ground.height(0.0), theta_eq[0], theta_eq[1]])
+    v = np.zeros(4)
     t = 0.0
     parts: list[Trajectory] = []
     metrics: list[CycleMetrics] = []
-    targets = plan.targets
-    options = {"world": GAIT_WORLD, "rtol": rtol, "atol": atol, "progress": say}
+    ended = "cycles"
+    options = {"world": world, "progress": say, "rate": rate, **simulation}
     for k in range(cycles):
         say(f"cycle {k + 1}/{cycles}: phase B from t = {t:.3f} s")
-        controller.start_phase_b(t, q, v)
-        horizon = t + plan.phase_b.t_lo + 3.0
-        hop = simulate(
-            robot, controller, q, v, horizon, "stance", t0=t, stop_after=("touchdown",), **options
+        controller.start_cycle(t)
+        pieces = []
+        outcome = "ok"
+        phase = "stance"
+        stages = (
+            (t + durations["B"], ()),
+            (t + durations["B"] + durations["F"] + 1.0, ("touchdown",)),
         )
-        cycle_parts = [hop]
-        ended = hop.events[-1].kind if hop.events else "timeout"
-        if ended == "touchdown":
-            _, q, v = hop.final
-            t = hop.events[-1].t
-            say(f"cycle {k + 1}/{cycles}: phase A from t = {t:.3f} s")
-            controller.start_phase_a(t, q, v)
-            settle = simulate(
-                robot, controller, q, v, t + targets.t_a + targets.t_hold, "stance", t0=t, **options
+        for stage, (t_end, stop) in enumerate(stages):
+            if stage == 1:
+                controller.release(t)
+            piece = simulate(
+                plant, controller, q, v, t_end, phase, t0=t, stop_after=stop, **options
             )
-            cycle_parts.append(settle)
+            pieces.append(piece)
+            phase, q, v = piece.final
+            last = piece.events[-1].kind if piece.events else None
+            t = t_end if last is None else piece.t_end
+            if last not in (None, "touchdown", "liftoff"):
+                outcome = last
+                break
+            if last == "touchdown":
+                break
+        if outcome == "ok" and pieces[-1].events and pieces[-1].events[-1].kind == "touchdown":
+            t = pieces[-1].events[-1].t
+            say(f"cycle {k + 1}/{cycles}: phase A from t = {t:.3f} s")
+            end = max(controller.cycle_end, controller.phase_a_end + _REST_MIN)
+            # sampled data: the torque of the last tick acts across the impact until the next
+            hold = None if rate is None else float(pieces[-1].tau[-1])
+            settle = simulate(plant, controller, q, v, end, "stance", t0=t, hold=hold, **options)
+            pieces.append(settle)
             _, q, v = settle.final
             t = settle.t_end
-            ended = settle.events[-1].kind if settle.events else "ok"
-        part = Trajectory.concatenate(cycle_parts)
+            if settle.events:
+                outcome = settle.events[-1].kind
+        elif outcome == "ok":
+            outcome = "no touchdown"
+        part = Trajectory.concatenate(pieces)
         parts.append(part)
-        cycle = _cycle_metrics(robot, part, plan, k, sub_phase_labels(part, controller.log))
-        if ended not in ("ok", "touchdown"):
-            cycle.outcome = ended
+        cycle = _cycle_metrics(plant, plan, part, k, world, report, controller.misses)
+        cycle.outcome = outcome
         metrics.append(cycle)
         say(
-            f"cycle {k + 1}/{cycles}: {cycle.outcome}; lift-off direction error "
-            f"{cycle.liftoff_direction_error:+.3f} deg, L - L_d {cycle.momentum_error:+.4f}, "
-            f"touchdown error ({cycle.touchdown_error[0]:+.3f}, {cycle.touchdown_error[1]:+.3f})"
-            f" deg, advance {cycle.advance:.3f} m"
+            f"cycle {k + 1}/{cycles}: {outcome}; advance {cycle.advance:.3f} m, flight "
+            f"{cycle.flight_time:.3f} s, lift-off {cycle.liftoff_direction_error:+.3f} deg / "
+            f"L {100 * cycle.momentum_error_relative:+.2f} %, touchdown "
+            f"({cycle.touchdown_error[0]:+.3f}, {cycle.touchdown_error[1]:+.3f}) deg, "
+            f"|lam_x|/lam_z <= {cycle.friction_ratio_max:.3f}"
         )
-        if cycle.outcome != "ok":
+        if outcome != "ok":
+            ended = outcome
             break
     trajectory = Trajectory.concatenate(parts)
-    return GaitResult(trajectory, metrics, plan, list(controller.log))
+    return GaitResult(trajectory, metrics, plan, list(controller.log), world, ended, report)

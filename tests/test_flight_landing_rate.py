@@ -30,7 +30,7 @@ from pinhop.control.liftoff import LiftoffController
 from pinhop.control.liftoff_plan import NOMINAL_FOLD, plan_liftoff
 from pinhop.control.touchdown import PhaseAController
 from pinhop.errors import PlanningError
-from pinhop.gait import HopController
+from pinhop.control.hop import HopController
 from pinhop.model import load_acrobot
 from pinhop.qp import stance_affine
 from pinhop.simulate import simulate

@@ -5,9 +5,9 @@ The paper stabilises each phase's reference by "output regulation and backsteppi
 direction and momentum, touchdown in the planned posture at t_f, x_eq reached after the
 touchdown) and the method is a finite-horizon discrete LQR on the linearisation of each
 phase's dynamics along the plan (stance: the pinned acrobot, eq. (6); flight: the free robot
-about its CoM, eqs. (4), (7)), with a heavy terminal weight on the phase's end state: in the
-flight that is the touchdown posture, which the single elbow torque reaches by the coupling of
-(7). The linearisations come from the controller's model (:class:`SymbolicAcrobot` of the
+about its CoM, eqs. (4), (7)), whose terminal cost is the next phase's cost-to-go (phase A
+ends in the rest's, phase B in the flight's) and, for the flight, a heavy weight on the
+touchdown posture, which the single elbow torque reaches by the coupling of (7). The linearisations come from the controller's model (:class:`SymbolicAcrobot` of the
 model robot, exact derivatives), never from the plant.
 
 The gains live on a fixed grid (``dt``); a tick interpolates the reference and the gain
@@ -59,6 +59,22 @@ def _linearisation(model: SymbolicAcrobot, kind: str) -> ca.Function:
     return ca.Function(f"lin_{kind}", [x, u], [ca.jacobian(f, x), ca.jacobian(f, u)])
 
 
+def _rk4_step(model: SymbolicAcrobot, kind: str, dt: float) -> ca.Function:
+    """(x, u) -> x after dt with u held (classical RK4 on the phase's dynamics)."""
+    x, u = ca.SX.sym("x", 4), ca.SX.sym("u")
+
+    def f(y: ca.SX) -> ca.SX:
+        th, dth = y[:2], y[2:]
+        acc = model.stance(th, dth, u)[0] if kind == "stance" else model.flight(th, dth, u)
+        return ca.vertcat(dth, acc)
+
+    k1 = f(x)
+    k2 = f(x + dt / 2 * k1)
+    k3 = f(x + dt / 2 * k2)
+    k4 = f(x + dt * k3)
+    return ca.Function(f"rk4_{kind}", [x, u], [x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+
+
 def _discrete(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Second-order discretisation of x' = A x + B u over dt with u held."""
     ad = np.eye(4) + a * dt + a @ a * (dt**2 / 2)
@@ -76,6 +92,12 @@ class PhaseTracker:
         name: "B", "F" or "A".
         weights: LQR weights.
         dt: grid of the gains and the reference [s].
+        terminal: the cost-to-go at the phase's end (4, 4): the next phase's at its start
+            (the rest's for phase A, the flight's for phase B); default ``weights.terminal``
+            times the state weight.
+
+    Attributes:
+        start_cost: the cost-to-go matrix at the phase's start (4, 4), for the phase before.
     """
 
     def __init__(
@@ -86,6 +108,7 @@ class PhaseTracker:
         name: str,
         weights: LQRWeights,
         dt: float = 1e-3,
+        terminal: np.ndarray | None = None,
     ) -> None:
         if name not in ("B", "F", "A"):
             raise PlanningError(f"phase {name!r}, expected 'B', 'F' or 'A'")
@@ -96,12 +119,36 @@ class PhaseTracker:
         self.times = np.linspace(0.0, self.duration, count + 1)
         self.x_ref = plan.state(robot, name, self.times)
         self.u_ref = np.asarray(plan.torque(name, self.times), dtype=float)
-        lin = _linearisation(model, "flight" if name == "F" else "stance").map(count + 1)
+        kind = "flight" if name == "F" else "stance"
+        lin = _linearisation(model, kind).map(count + 1)
+        final = weights.state(weights.terminal) if terminal is None else np.asarray(terminal)
+        q, r = weights.state(), np.array([[weights.torque]])
+        gains, p = self._riccati(lin, q, r, final)
+        # the collocation interpolant is not exactly a motion of the model: the reference is
+        # the model's own closed-loop response to the plan (u held over each grid step, RK4),
+        # and the gains are recomputed along it
+        step = _rk4_step(model, kind, self.dt)
+        x = self.x_ref[0].copy()
+        x_ref, u_ref = np.empty_like(self.x_ref), np.empty_like(self.u_ref)
+        for k in range(count + 1):
+            x_ref[k] = x
+            u_ref[k] = self.u_ref[k] - float(gains[k] @ (x - self.x_ref[k]))
+            x = np.asarray(step(x, u_ref[k])).ravel()
+        self.x_ref, self.u_ref = x_ref, u_ref
+        gains, p = self._riccati(lin, q, r, final)
+        self.gains = gains
+        self.start_cost = p
+        self._last = count
+
+    def _riccati(
+        self, lin: ca.Function, q: np.ndarray, r: np.ndarray, final: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Gains (n, 4) and the start cost-to-go of the discrete LQR along the reference."""
         jac_x, jac_u = lin(self.x_ref.T, self.u_ref[None, :])
         jac_x, jac_u = np.asarray(jac_x), np.asarray(jac_u)
-        q, r = weights.state(), np.array([[weights.torque]])
-        p = weights.state(weights.terminal)
+        count = self.times.size - 1
         gains = np.zeros((count + 1, 4))
+        p = final
         for k in range(count, -1, -1):
             a = jac_x[:, 4 * k : 4 * k + 4]
             b = jac_u[:, k : k + 1]
@@ -110,8 +157,7 @@ class PhaseTracker:
             p = q + ad.T @ p @ (ad - bd @ gain)
             p = 0.5 * (p + p.T)
             gains[k] = gain[0]
-        self.gains = gains
-        self._last = count
+        return gains, p
 
     def reference(self, s: float) -> tuple[np.ndarray, float, np.ndarray]:
         """(x_ref, u_ref, K) at time s [s] into the phase (held at the ends)."""
@@ -137,6 +183,10 @@ class RestBalance:
         model: the controller's symbolic model.
         weights: LQR weights (the terminal factor is not used).
         dt: discretisation step [s].
+
+    Attributes:
+        gain: the LQR gain (4,).
+        cost: the stationary cost-to-go (4, 4), phase A's terminal cost.
     """
 
     def __init__(
@@ -149,6 +199,7 @@ class RestBalance:
         r = np.array([[weights.torque]])
         p = solve_discrete_are(ad, bd, weights.state(), r)
         self.gain = np.linalg.solve(r + bd.T @ p @ bd, bd.T @ p @ ad)[0]
+        self.cost = p
 
     def torque(self, x: np.ndarray) -> float:
         """tau_hold - K (x - x_eq) [N m]."""

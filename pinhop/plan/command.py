@@ -98,7 +98,9 @@ class PlanSettings:
             would need lam_z <= this [N] (negative).
         release_foot_acceleration: ... and the free foot accelerates upward at least this
             [m/s^2].
-        touchdown_speed: the foot descends at least this fast at the touchdown [m/s].
+        touchdown_speed: the foot descends at least this fast at the touchdown [m/s] (a
+            grazing touchdown makes its time, and so the advance, sensitive to small posture
+            errors: at 0.1 m/s a 1 mm height error moves it by 10 ms).
         torque_rate: bound on the torque's rate of change within a phase [N m/s] (the torque
             may step only at the release and at the touchdown).
         durations: (low, high) [s] of phase B, flight, phase A and the rest at x_eq.
@@ -113,7 +115,7 @@ class PlanSettings:
     clearance: float = 0.02
     release_normal_force: float = -0.1
     release_foot_acceleration: float = 1.0
-    touchdown_speed: float = 0.1
+    touchdown_speed: float = 0.5
     torque_rate: float = 1000.0
     durations: dict[str, tuple[float, float]] = field(
         default_factory=lambda: {

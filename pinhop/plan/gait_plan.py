@@ -179,8 +179,14 @@ class GaitPlan:
             "flight_time": self.durations["F"],
             "durations": dict(self.durations),
             "peak_torque": max(float(np.abs(u).max()) for u in self.torques.values()),
+            "lambda_min": self.lambda_min(robot),
             "cost": self.cost,
         }
+
+    def lambda_min(self, robot: Acrobot) -> float:
+        """The least normal force of the plan's stance [N] (default 5 % of the weight)."""
+        command = self.command
+        return 0.05 * robot.weight if command.lambda_min is None else command.lambda_min
 
     # ------------------------------------------------------------------ dense check
     def check(self, robot: Acrobot, per_interval: int | None = None) -> PlanCheck:
@@ -188,7 +194,7 @@ class GaitPlan:
         Pinocchio's contact force under the interpolated torque."""
         count = per_interval or self.settings.dense_check
         command, settings = self.command, self.settings
-        lam_min = 0.05 * robot.weight if command.lambda_min is None else command.lambda_min
+        lam_min = self.lambda_min(robot)
         mu_c = settings.friction_margin * command.mu
         budget = command.torque_budget * robot.torque_limit
         stance = PinnedStance(robot)

@@ -165,8 +165,11 @@ def collocate(
     nlp.constraint("torque", ca.vertcat(U - torque_bound, -U - torque_bound), -np.inf, 0.0)
     nlp.constraint("speed_limit", X[3, :], -speed_limit, speed_limit)
     step = ca.repmat(T / intervals, 1, intervals)
+    # explicit indices: CasADi's X[:, 0:-1:2] on a one-row matrix returns its first element
+    starts, middles, ends = (list(range(k, n, 2)) for k in (0, 1, 2))
+    starts = starts[:-1]
     defects, costs, quarter_x, quarter_u = functions.defect[kind].map(intervals)(
-        X[:, 0:-1:2], X[:, 1::2], X[:, 2::2], U[:, 0:-1:2], U[:, 1::2], U[:, 2::2], step
+        X[:, starts], X[:, middles], X[:, ends], U[:, starts], U[:, middles], U[:, ends], step
     )
     nlp.constraint("dynamics", defects, 0.0, 0.0)
     nlp.constraint(

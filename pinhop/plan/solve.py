@@ -32,7 +32,14 @@ from pinhop.plan.nlp import Solution
 from pinhop.plan.phases import PhaseFunctions
 from pinhop.plan.symbolic import SymbolicAcrobot
 
-__all__ = ["InfeasibleCommandError", "largest_step", "plan_gait", "solve_cycle"]
+__all__ = [
+    "InfeasibleCommandError",
+    "largest_step",
+    "phase_functions",
+    "plan_gait",
+    "solve_cycle",
+    "urdf_sha",
+]
 
 _GENERIC_STARTS = 4
 _CONTINUATION_STEP = 0.5  # [m] largest change of the step between two continuation stages
@@ -68,8 +75,9 @@ class InfeasibleCommandError(InfeasibleError):
         )
 
 
-def _phase_functions(robot: Acrobot) -> PhaseFunctions:
-    key = _urdf_sha(robot)
+def phase_functions(robot: Acrobot) -> PhaseFunctions:
+    """The CasADi phase functions of this robot (built once per URDF)."""
+    key = urdf_sha(robot)
     if key not in _functions:
         _functions[key] = PhaseFunctions(SymbolicAcrobot(robot))
     return _functions[key]
@@ -78,13 +86,14 @@ def _phase_functions(robot: Acrobot) -> PhaseFunctions:
 def _problem(robot: Acrobot, settings: PlanSettings, elastic: bool) -> CycleProblem:
     """The built cycle problem for this robot and settings (kept for the process: building
     the solver costs seconds, a solve from a near start a fraction of one)."""
-    key = json.dumps([_urdf_sha(robot), settings.key(), elastic], sort_keys=True)
+    key = json.dumps([urdf_sha(robot), settings.key(), elastic], sort_keys=True)
     if key not in _problems:
-        _problems[key] = build_cycle(robot, _phase_functions(robot), settings, elastic=elastic)
+        _problems[key] = build_cycle(robot, phase_functions(robot), settings, elastic=elastic)
     return _problems[key]
 
 
-def _urdf_sha(robot: Acrobot) -> str:
+def urdf_sha(robot: Acrobot) -> str:
+    """A short hash of the robot's URDF text (cache keys)."""
     return hashlib.sha256(robot.urdf_xml.encode()).hexdigest()[:16]
 
 
@@ -105,7 +114,7 @@ def _plan_from(
         torques={name: values[f"U_{name}"].ravel().copy() for name in PHASES},
         cost=solution.cost,
         solver={"status": solution.status, "iterations": solution.iterations, "wall": wall},
-        urdf_sha=_urdf_sha(robot),
+        urdf_sha=urdf_sha(robot),
     )
 
 
@@ -220,8 +229,6 @@ def _continue(
     say: Callable[[str], None],
 ) -> GaitPlan | None:
     for stage in _stages(plan.command, target):
-        if plan.command == stage:
-            continue
         candidate, solution = solve_cycle(
             robot, stage, settings, _guess_from(plan, robot, settings)
         )
@@ -279,7 +286,7 @@ def _cache_path(
     from pinhop import __version__
 
     text = json.dumps(
-        [command.key(), settings.key(), _urdf_sha(robot), __version__, FORMAT], sort_keys=True
+        [command.key(), settings.key(), urdf_sha(robot), __version__, FORMAT], sort_keys=True
     )
     return cache_dir / f"gait-{hashlib.sha256(text.encode()).hexdigest()[:20]}.json"
 

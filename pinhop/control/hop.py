@@ -1,0 +1,35 @@
+"""One hop of the paper's sections 3 and 4: the lift-off controller in stance, then the
+flight controller (the paper's formulations, on its ideal contact; the gait of
+:mod:`pinhop.gait` plans the whole cycle instead)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from pinhop.simulate import Event
+
+__all__ = ["HopController"]
+
+
+class HopController:
+    """One hop: the lift-off controller in stance, the flight controller in flight.
+
+    Args:
+        liftoff: the lift-off controller (section 3); None before the first lift-off stance.
+        flight: the flight controller (section 4), e.g. with the lift-off plan's planner.
+    """
+
+    def __init__(self, liftoff: Any | None, flight: Any) -> None:
+        self.liftoff, self.flight = liftoff, flight
+
+    def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
+        controller = self.liftoff if phase == "stance" else self.flight
+        return controller.torque(t, q, v, phase)
+
+    def on_event(self, event: Event) -> None:
+        for controller in (self.liftoff, self.flight):
+            hook = getattr(controller, "on_event", None)
+            if callable(hook):
+                hook(event)
