@@ -1,0 +1,144 @@
+"""The robustness campaign (issue 11): reproducible draws, and a small campaign on a 2-worker
+LocalCluster with a negative control (a 5 N s push) that must count as a failure."""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import math
+
+import pytest
+
+from pinhop import load_acrobot
+from pinhop.campaign import (
+    COLUMNS,
+    campaign_specs,
+    dask_client,
+    replay,
+    run_campaign,
+    write_outputs,
+)
+from pinhop.disturbances import (
+    CATEGORIES,
+    MODEL_BOUNDS,
+    MU_LOW,
+    PUSH_MAX,
+    STEP_MAX,
+    TrialSpec,
+    category_seeds,
+    sample_trial,
+)
+from pinhop.errors import PlanningError
+from pinhop.plan import GaitCommand, plan_gait
+
+TRIALS, CYCLES = 1, 2  # 5 tasks, about 40 s on 2 workers (a cycle costs ~5-15 s wall)
+CONTROL = TrialSpec("push", seed=0, cycles=CYCLES, size=5.0, pushes=((0.2, 5.0, 0.0, "B"),))
+
+
+@pytest.fixture(scope="module")
+def plan(tmp_path_factory):
+    return plan_gait(load_acrobot(), GaitCommand(), cache_dir=tmp_path_factory.mktemp("plans"))
+
+
+@pytest.fixture(scope="module")
+def client():
+    with dask_client(n_workers=2) as client:
+        yield client
+
+
+@pytest.fixture(scope="module")
+def campaign(plan, client):
+    specs = [*campaign_specs(plan, TRIALS, CYCLES, seed=3), CONTROL]
+    return run_campaign(plan, specs, seed=3, client=client)
+
+
+def test_draws_replay_from_their_seed_and_stay_in_bounds(plan):
+    specs = campaign_specs(plan, 6, 4, seed=11)
+    assert specs == campaign_specs(plan, 6, 4, seed=11)
+    assert [s.seed for s in specs] != [s.seed for s in campaign_specs(plan, 6, 4, seed=12)]
+    assert len({s.seed for s in specs}) == len(specs) == 6 * len(CATEGORIES)
+    nominal = load_acrobot().params
+    for spec in specs:
+        assert spec == sample_trial(spec.category, spec.seed, 4, plan, nominal)
+    d, step, mu = plan.durations, plan.command.step, plan.command.mu
+    cycle = sum(d.values())
+    windows = {"B": (0.0, d["B"]), "F": (d["B"], d["B"] + d["F"])}
+    windows["A"] = (windows["F"][1], windows["F"][1] + d["A"])
+    for spec in specs:
+        if spec.category == "model":
+            for name, bound in MODEL_BOUNDS.items():
+                ratio = getattr(spec.params, name) / getattr(nominal, name)
+                assert abs(ratio - 1.0) <= bound
+            unchanged = {"l1", "l2", "torque_limit", "velocity_limit"}
+            assert all(getattr(spec.params, k) == getattr(nominal, k) for k in unchanged)
+        elif spec.category == "push":
+            assert [p[3] for p in spec.pushes] == ["B", "F", "A", "B"]
+            for k, (t, px, pz, phase) in enumerate(spec.pushes):
+                low, high = windows[phase]
+                assert k * cycle + low <= t <= k * cycle + high
+                assert math.hypot(px, pz) <= PUSH_MAX
+        elif spec.category == "terrain":
+            edges = [e for e, _ in spec.steps]
+            assert edges == pytest.approx([(k + 0.5) * step for k in range(4)])
+            heights = [0.0, *(h for _, h in spec.steps)]
+            rises = [b - a for a, b in itertools.pairwise(heights)]
+            assert max(abs(r) for r in rises) == pytest.approx(spec.size)
+            assert spec.size <= STEP_MAX
+            assert spec.world().ground.height(4 * step) == pytest.approx(heights[-1])
+        else:
+            assert MU_LOW * mu <= spec.mu <= mu and spec.size == pytest.approx(1 - spec.mu / mu)
+
+
+def test_bad_draw_requests_name_the_value(plan):
+    nominal = load_acrobot().params
+    with pytest.raises(PlanningError, match="category='wind'"):
+        sample_trial("wind", 1, 2, plan, nominal)
+    with pytest.raises(PlanningError, match="seed=-1"):
+        category_seeds(-1, 2)
+    with pytest.raises(PlanningError, match="trials=0"):
+        campaign_specs(plan, 0, 2)
+    with pytest.raises(PlanningError, match="cycles=0"):
+        sample_trial("push", 1, 0, plan, nominal)
+
+
+def test_campaign_table_counts_every_trial(campaign, tmp_path):
+    table = {row["category"]: row for row in campaign.table()}
+    assert list(table) == list(CATEGORIES)
+    for name, row in table.items():
+        assert tuple(row) == COLUMNS
+        trials = TRIALS + (name == "push")
+        runs = [t for t in campaign.trials if t.spec.category == name]
+        assert row["trials"] == len(runs) == trials
+        assert row["survived"] == sum(t.survived for t in runs) <= trials
+        assert row["cycles_completed"] == sum(t.cycles_completed for t in runs) <= trials * CYCLES
+        for t in runs:
+            assert t.survived == (t.reason == "")
+            assert t.survived <= (t.ended == "cycles" and t.cycles_completed == CYCLES)
+    paths = write_outputs(campaign, tmp_path)
+    with paths["csv"].open() as f:
+        rows = list(csv.DictReader(f))
+    assert tuple(rows[0]) == COLUMNS
+    assert [(r["category"], int(r["trials"]), int(r["survived"])) for r in rows] == [
+        (r["category"], r["trials"], r["survived"]) for r in campaign.table()
+    ]
+    data = json.loads(paths["json"].read_text())
+    assert len(data["trials"]) == len(campaign.trials)
+    assert len(data["pushes"]) == TRIALS * CYCLES + 1
+    assert paths["figure"].stat().st_size > 10_000
+
+
+def test_negative_control_counts_as_a_failure(campaign):
+    [control] = [t for t in campaign.trials if t.spec == CONTROL]
+    assert not control.survived
+    assert control.ended != "cycles" and control.reason.startswith("cycle 0:")
+    assert control.push_survived == [False]
+
+
+def test_replay_reruns_a_trial(campaign, plan):
+    """The quickest drawn trial, re-run here from its category and seed, ends as on its worker."""
+    drawn = min((t for t in campaign.trials if t.spec != CONTROL), key=lambda t: t.wall)
+    spec, result = replay(drawn.spec.category, drawn.spec.seed, CYCLES, plan=plan)
+    assert spec == drawn.spec
+    assert result.ended == drawn.ended
+    assert sum(c.outcome == "ok" for c in result.cycles) == drawn.cycles_completed
