@@ -66,6 +66,7 @@ import numpy as np
 
 from pinhop.contact import touchdown_impact
 from pinhop.control.flight import FlightController
+from pinhop.control.hop import HopController
 from pinhop.control.liftoff import LiftoffController
 from pinhop.control.liftoff_plan import LiftoffPlan, default_flight_planner, plan_liftoff
 from pinhop.control.phase_b import plan_phase_b
@@ -76,7 +77,6 @@ from pinhop.control.touchdown import (
     pre_impact_state,
 )
 from pinhop.errors import PinhopError
-from pinhop.control.hop import HopController
 from pinhop.model import Acrobot, load_acrobot
 from pinhop.qp import StanceQP, stance_affine
 from pinhop.simulate import Event, simulate

@@ -176,9 +176,14 @@ def _gait_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--planner-mu", type=float, default=None, help="the mu the planner assumes (default --mu)"
     )
-    parser.add_argument("--phi-d", type=float, default=None, help="impose a lift-off direction [deg]")
     parser.add_argument(
-        "--theta-td", type=_angles, default=None, help="impose a touchdown posture theta1,theta2 [deg]"
+        "--phi-d", type=float, default=None, help="impose a lift-off direction [deg]"
+    )
+    parser.add_argument(
+        "--theta-td",
+        type=_angles,
+        default=None,
+        help="impose a touchdown posture theta1,theta2 [deg]",
     )
     parser.add_argument("--cache", type=Path, default=default_cache_dir(), help="plan cache")
     parser.add_argument("--no-cache", action="store_true", help="plan afresh, store nothing")

@@ -136,7 +136,12 @@ class GaitController:
             self.trackers["A"] = self._nominal_a
             return
         self.trackers["A"] = PhaseTracker(
-            replanned, self.model, self._symbolic, "A", self._weights["A"], self._dt,
+            replanned,
+            self.model,
+            self._symbolic,
+            "A",
+            self._weights["A"],
+            self._dt,
             self.rest.cost,
         )
 
@@ -283,7 +288,13 @@ class GaitResult:
 
     def sample_labels(self) -> np.ndarray:
         """For each trajectory sample its mode: "phase_b", "flight", "phase_a" or "rest"."""
-        names = {"B": "phase_b", "F": "flight", "A": "phase_a", "rest": "rest"}
+        names = {
+            "B": "phase_b",
+            "release": "phase_b",
+            "F": "flight",
+            "A": "phase_a",
+            "rest": "rest",
+        }
         starts = np.array([m[0] for m in self.modes])
         labels = np.array([names[m[1]] for m in self.modes])
         index = np.clip(np.searchsorted(starts, self.trajectory.t, side="right") - 1, 0, None)

@@ -1,11 +1,14 @@
-"""Shared fixtures: the nominal gait plan (planned once per test session) and its 10-cycle run."""
+"""Shared fixtures: the nominal gait plan (planned once per test session from the shipped seed)
+and its 10-cycle closed-loop run at the 1 kHz control rate on mu = 1."""
 
 from __future__ import annotations
 
 import pytest
 
 from pinhop import load_acrobot
-from pinhop.gait import GaitTargets, plan_cycle, run_gait
+from pinhop.gait import run_gait
+from pinhop.plan import GaitCommand, plan_gait
+from pinhop.world import World
 
 GAIT_CYCLES = 10
 
@@ -22,11 +25,11 @@ def gait_cache(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def gait_plan(gait_robot, gait_cache):
-    """The nominal cycle plan (cold: about 15 s on one core)."""
-    return plan_cycle(gait_robot, GaitTargets(), cache_dir=gait_cache)
+    """The nominal cycle plan: 1.0 m per cycle at 0.3 m/s, mu = 1 (a few seconds)."""
+    return plan_gait(gait_robot, GaitCommand(), cache_dir=gait_cache)
 
 
 @pytest.fixture(scope="session")
 def gait_result(gait_robot, gait_plan):
-    """GAIT_CYCLES closed-loop cycles from x_eq in the real Pinocchio simulation."""
-    return run_gait(gait_robot, gait_plan, GAIT_CYCLES)
+    """GAIT_CYCLES closed-loop cycles from x_eq on flat ground with mu = 1 in every instant."""
+    return run_gait(gait_robot, gait_plan, GAIT_CYCLES, world=World(mu=1.0))

@@ -26,11 +26,11 @@ from pinhop.control.flight_plan import (
     exact_momentum,
     flight_rotation,
 )
+from pinhop.control.hop import HopController
 from pinhop.control.liftoff import LiftoffController
 from pinhop.control.liftoff_plan import NOMINAL_FOLD, plan_liftoff
 from pinhop.control.touchdown import PhaseAController
 from pinhop.errors import PlanningError
-from pinhop.control.hop import HopController
 from pinhop.model import load_acrobot
 from pinhop.qp import stance_affine
 from pinhop.simulate import simulate

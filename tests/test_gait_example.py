@@ -22,4 +22,4 @@ def test_gait_example_writes_animation_figures_and_summary(
     summary = module.main(["--out", str(out), "--cycles", "1"])
     assert [c["outcome"] for c in summary["cycles"]] == ["ok"]
     assert (out / "gait.html").stat().st_size > 100_000
-    assert len(list(out.glob("fig*.png"))) == 8
+    assert len(list(out.glob("*.png"))) == 6

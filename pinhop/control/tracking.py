@@ -5,9 +5,12 @@ The paper stabilises each phase's reference by "output regulation and backsteppi
 direction and momentum, touchdown in the planned posture at t_f, x_eq reached after the
 touchdown) and the method is a finite-horizon discrete LQR on the linearisation of each
 phase's dynamics along the plan (stance: the pinned acrobot, eq. (6); flight: the free robot
-about its CoM, eqs. (4), (7)), whose terminal cost is the next phase's cost-to-go (phase A
-ends in the rest's, phase B in the flight's) and, for the flight, a heavy weight on the
-touchdown posture, which the single elbow torque reaches by the coupling of (7). The linearisations come from the controller's model (:class:`SymbolicAcrobot` of the
+about its CoM, eqs. (4), (7)). Phase A ends in the rest's cost-to-go (it hands over to the
+balance at x_eq); phase B and the flight end in a heavy weight on their end state (the release
+state; the touchdown posture, which the single elbow torque reaches by the coupling of (7)).
+The reference is the plan's projection onto the model's motions (the model's closed-loop
+response to the plan), so that the feedback only answers the plant's difference from the
+model. The linearisations come from the controller's model (:class:`SymbolicAcrobot` of the
 model robot, exact derivatives), never from the plant.
 
 The gains live on a fixed grid (``dt``); a tick interpolates the reference and the gain

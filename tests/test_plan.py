@@ -1,0 +1,94 @@
+"""The cycle planner (pinhop.plan): the nominal plan checked by independent physics
+(Pinocchio's lam, impact and release at the plan's states), command errors, save/load and the
+cache, and the diagnosis of an infeasible command."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pinhop.contact import PinnedStance, foot_drift, foot_jacobian, touchdown_impact
+from pinhop.errors import PlanningError
+from pinhop.plan import GaitCommand, GaitPlan, InfeasibleCommandError, plan_gait
+
+
+def test_plan_meets_the_command(gait_robot, gait_plan):
+    report = gait_plan.report(gait_robot)
+    assert report["advance"] == pytest.approx(1.0, abs=1e-8)
+    assert report["cycle_time"] == pytest.approx(1.0 / 0.3, abs=1e-8)
+    assert report["flight_time"] >= 0.32 - 1e-8
+    assert report["peak_torque"] <= 0.8 * gait_robot.torque_limit + 1e-6
+
+
+def test_rest_is_an_equilibrium(gait_robot, gait_plan):
+    """x_eq: the CoM above the foot (G1 = 0) and tau_hold = G2, from Pinocchio."""
+    q = np.array([0.0, 0.0, *gait_plan.theta_eq])
+    gravity = gait_robot.gravity(q)
+    assert abs(gravity[2]) < 1e-6 and gait_plan.tau_hold == pytest.approx(gravity[3], abs=1e-6)
+    for name, end in (("B", 0), ("A", -1)):
+        x = gait_plan.knots[name][:, end]
+        assert np.abs(x - [*gait_plan.theta_eq, 0.0, 0.0]).max() < 1e-8
+
+
+def test_release_and_impact_from_pinocchio(gait_robot, gait_plan):
+    """At the release the pinned contact under the flight's first torque would pull and the
+    free foot rises; the touchdown impulse lies in the planning cone (0.8 mu)."""
+    q, v = gait_plan.liftoff_state()
+    tau = float(gait_plan.torques["F"][0])
+    assert PinnedStance(gait_robot).dynamics(q, v, tau).lam[1] <= -0.1 + 1e-6
+    a = gait_robot.flight_acceleration(q, v, tau)
+    foot = foot_jacobian(gait_robot, q) @ a + foot_drift(gait_robot, q, v)
+    assert foot[1] >= 1.0 - 1e-6
+    q_td, v_td = gait_plan.touchdown_state(gait_robot)
+    assert abs(q_td[1]) < 1e-8 and q_td[0] == pytest.approx(1.0, abs=1e-8)
+    impact = touchdown_impact(gait_robot, q_td, v_td)
+    assert impact.impulse[1] > 0 and abs(impact.impulse[0]) <= 0.8 * impact.impulse[1] + 1e-6
+
+
+def test_constraints_between_knots(gait_robot, gait_plan):
+    """On the interpolant (32 points per interval, Pinocchio's lam under the interpolated
+    torque): inside the physical cone and above lam_min, elbow and tip above the ground."""
+    check = gait_plan.check(gait_robot, per_interval=32)
+    lam_min = gait_plan.lambda_min(gait_robot)
+    assert check.normal_force >= -0.05 * lam_min
+    # the planning cone is 0.8 mu; the physical one leaves 0.2 mu lam_z >= 0.2 lam_min more
+    assert check.friction >= -0.2 * lam_min
+    assert check.clearance >= -0.02 and check.foot_height >= -1e-4
+    assert check.torque >= 0.0 and check.speed >= 0.0
+
+
+def test_save_load_and_cache(gait_robot, gait_plan, gait_cache, tmp_path):
+    path = gait_plan.save(tmp_path / "plan.json")
+    loaded = GaitPlan.load(path)
+    assert loaded.command == gait_plan.command
+    assert np.array_equal(loaded.knots["B"], gait_plan.knots["B"])
+    assert loaded.report(gait_robot) == gait_plan.report(gait_robot)
+    cached = plan_gait(gait_robot, GaitCommand(), cache_dir=gait_cache)
+    assert cached.cost == gait_plan.cost
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"step": 0.0, "speed": 0.3}, "speed=0.3"),
+        ({"step": 1.0, "speed": -0.3}, "speed=-0.3"),
+        ({"mu": 0.0}, "mu=0.0"),
+        ({"torque_budget": 1.5}, "torque_budget=1.5"),
+        ({"objective": "fast"}, "objective='fast'"),
+        ({"phi_d": math.radians(200.0)}, "phi_d="),
+    ],
+)
+def test_bad_commands(kwargs, match):
+    with pytest.raises(PlanningError, match=match):
+        GaitCommand(**kwargs)
+
+
+def test_infeasible_command_names_what_binds(gait_robot):
+    command = GaitCommand(step=1.0, speed=0.3, torque_budget=0.02)
+    with pytest.raises(InfeasibleCommandError) as info:
+        plan_gait(gait_robot, command, diagnose=True)
+    message = str(info.value)
+    assert "binding:" in message and "torque" in info.value.binding, message
+    assert len(message.splitlines()) <= 2
