@@ -239,7 +239,7 @@ class Campaign:
     """A finished campaign: its trials and the per-category table.
 
     Attributes:
-        trials: every trial's result, by category then seed order.
+        trials: every trial's result, in the order of the specs.
         cycles: cycles per trial.
         seed: the campaign's seed (None: specs made by hand).
         wall: wall time [s].
@@ -315,7 +315,9 @@ def campaign_specs(
     categories: Sequence[str] = CATEGORIES,
     seed: int = 0,
 ) -> list[TrialSpec]:
-    """The campaign's trials: ``trials`` per category, drawn from ``seed``.
+    """The campaign's trials: ``trials`` per category, drawn from ``seed``, in turn across the
+    categories (trial 0 of each, then trial 1 of each, ...), so that a campaign cut short has
+    run about as many trials of each.
 
     Args:
         plan: the gait plan (for the nominal robot, :func:`pinhop.load_acrobot`).
@@ -332,7 +334,11 @@ def campaign_specs(
         raise PlanningError(f"categories={list(categories)!r}, expected some of {CATEGORIES}")
     nominal = load_acrobot().params
     seeds = category_seeds(seed, trials)
-    return [sample_trial(c, s, cycles, plan, nominal) for c in categories for s in seeds[c]]
+    return [
+        sample_trial(c, seeds[c][k], cycles, plan, nominal)
+        for k in range(trials)
+        for c in categories
+    ]
 
 
 def run_campaign(

@@ -58,6 +58,7 @@ def test_draws_replay_from_their_seed_and_stay_in_bounds(plan):
     assert specs == campaign_specs(plan, 6, 4, seed=11)
     assert [s.seed for s in specs] != [s.seed for s in campaign_specs(plan, 6, 4, seed=12)]
     assert len({s.seed for s in specs}) == len(specs) == 6 * len(CATEGORIES)
+    assert [s.category for s in specs] == list(CATEGORIES) * 6  # in turn
     nominal = load_acrobot().params
     for spec in specs:
         assert spec == sample_trial(spec.category, spec.seed, 4, plan, nominal)
