@@ -227,6 +227,9 @@ def dask_client(scheduler: str | None = None, n_workers: int | None = None) -> I
             threads_per_worker=1,
             processes=True,
             dashboard_address=None,
+            # the scheduler's HTTP routes (health, metrics; no dashboard) on a free port, not
+            # on 8787, which another cluster on this machine may hold
+            scheduler_kwargs={"dashboard_address": ":0"},
             env=dict(_BLAS_ENV),
         ) as cluster,
         Client(cluster) as client,

@@ -13,6 +13,7 @@ import pytest
 from pinhop import load_acrobot
 from pinhop.campaign import (
     COLUMNS,
+    campaign_main,
     campaign_specs,
     dask_client,
     replay,
@@ -37,8 +38,13 @@ CONTROL = TrialSpec("push", seed=0, cycles=CYCLES, size=5.0, pushes=((0.2, 5.0, 
 
 
 @pytest.fixture(scope="module")
-def plan(tmp_path_factory):
-    return plan_gait(load_acrobot(), GaitCommand(), cache_dir=tmp_path_factory.mktemp("plans"))
+def plan_cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("plans")
+
+
+@pytest.fixture(scope="module")
+def plan(plan_cache):
+    return plan_gait(load_acrobot(), GaitCommand(), cache_dir=plan_cache)
 
 
 @pytest.fixture(scope="module")
@@ -143,3 +149,14 @@ def test_replay_reruns_a_trial(campaign, plan):
     assert spec == drawn.spec
     assert result.ended == drawn.ended
     assert sum(c.outcome == "ok" for c in result.cycles) == drawn.cycles_completed
+
+
+def test_command_line_runs_a_serial_campaign(plan, plan_cache, tmp_path, capsys):
+    argv = ["--trials", "1", "--cycles", "1", "--serial", "--categories", "push"]
+    assert campaign_main([*argv, "--out", str(tmp_path), "--cache", str(plan_cache)]) == 0
+    printed = capsys.readouterr().out
+    [seed] = category_seeds(0, 1)["push"]
+    assert f"[1/1] push seed={seed} " in printed and "wall " in printed
+    with (tmp_path / "robustness.csv").open() as f:
+        [row] = list(csv.DictReader(f))
+    assert (row["category"], row["trials"]) == ("push", "1")
