@@ -31,20 +31,15 @@ from pinhop.disturbances import (
     sample_trial,
 )
 from pinhop.errors import PlanningError
-from pinhop.plan import GaitCommand, plan_gait
 
 TRIALS, CYCLES = 1, 2  # 5 tasks, about 40 s on 2 workers (a cycle costs ~5-15 s wall)
 CONTROL = TrialSpec("push", seed=0, cycles=CYCLES, size=5.0, pushes=((0.2, 5.0, 0.0, "B"),))
 
 
 @pytest.fixture(scope="module")
-def plan_cache(tmp_path_factory):
-    return tmp_path_factory.mktemp("plans")
-
-
-@pytest.fixture(scope="module")
-def plan(plan_cache):
-    return plan_gait(load_acrobot(), GaitCommand(), cache_dir=plan_cache)
+def plan(gait_plan):
+    """The nominal plan (conftest's, planned once per session into ``gait_cache``)."""
+    return gait_plan
 
 
 @pytest.fixture(scope="module")
@@ -151,9 +146,9 @@ def test_replay_reruns_a_trial(campaign, plan):
     assert sum(c.outcome == "ok" for c in result.cycles) == drawn.cycles_completed
 
 
-def test_command_line_runs_a_serial_campaign(plan, plan_cache, tmp_path, capsys):
+def test_command_line_runs_a_serial_campaign(plan, gait_cache, tmp_path, capsys):
     argv = ["--trials", "1", "--cycles", "1", "--serial", "--categories", "push"]
-    assert campaign_main([*argv, "--out", str(tmp_path), "--cache", str(plan_cache)]) == 0
+    assert campaign_main([*argv, "--out", str(tmp_path), "--cache", str(gait_cache)]) == 0
     printed = capsys.readouterr().out
     [seed] = category_seeds(0, 1)["push"]
     assert f"[1/1] push seed={seed} " in printed and "wall " in printed
