@@ -94,6 +94,8 @@ class PlanSettings:
     Attributes:
         friction_margin: |lam_x| <= friction_margin mu lam_z in stance, and for the impulse.
         clearance: elbow and tip at least this high above the ground [m].
+        swing_height: the foot in flight stays above 4 h s (1 - s), s the fraction of the
+            flight: h above the take-off ground at mid-flight [m].
         release_normal_force: at the release the pinned contact with the flight's first torque
             would need lam_z <= this [N] (negative).
         release_foot_acceleration: ... and the free foot accelerates upward at least this
@@ -113,6 +115,7 @@ class PlanSettings:
 
     friction_margin: float = 0.8
     clearance: float = 0.02
+    swing_height: float = 0.05
     release_normal_force: float = -0.1
     release_foot_acceleration: float = 1.0
     touchdown_speed: float = 0.5

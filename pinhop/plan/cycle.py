@@ -126,7 +126,7 @@ def build_cycle(
     torque_release(nlp, model, x_lo, f.U[0, 0], settings)
     nlp.constraint("dynamics", f.X[:, 0] - x_lo, 0.0, 0.0)
     c0, vc0 = flight_start(model, x_lo)
-    flight_path_constraints(nlp, functions, f, c0, vc0, settings.clearance)
+    flight_path_constraints(nlp, functions, f, c0, vc0, settings.clearance, settings.swing_height)
     dth_plus, _ = touchdown(nlp, model, f, c0, vc0, p["step"], p["mu_c"], settings)
     nlp.constraint("dynamics", a.X[:, 0] - ca.vertcat(f.X[:2, -1], dth_plus), 0.0, 0.0)
     nlp.constraint("dynamics", a.X[:, -1] - rest, 0.0, 0.0)

@@ -66,10 +66,18 @@ def flight_start(model: SymbolicAcrobot, x_lo: ca.SX) -> tuple[ca.SX, ca.SX]:
 
 
 def flight_path_constraints(
-    nlp: NLP, functions: PhaseFunctions, flight: Phase, c0: ca.SX, vc0: ca.SX, clearance: float
+    nlp: NLP,
+    functions: PhaseFunctions,
+    flight: Phase,
+    c0: ca.SX,
+    vc0: ca.SX,
+    clearance: float,
+    swing_height: float,
 ) -> None:
-    """The foot above the ground until the touchdown; elbow and tip above the clearance (at
-    the knots, midpoints and the quarters of the interpolant)."""
+    """The foot above the ground until the touchdown, and above the swing profile
+    4 h s (1 - s) (s the fraction of the flight, h the swing height: a foot that skims the
+    ground is not a hop); elbow and tip above the clearance (at the knots, midpoints and the
+    quarters of the interpolant)."""
     n = 2 * flight.intervals
     knots = np.linspace(0.0, 1.0, n + 1)[1:-1]
     quarters = (
@@ -79,7 +87,9 @@ def flight_path_constraints(
     times = flight.T * ca.DM(np.concatenate([knots, quarters])).T
     m = X.shape[1]
     rows = functions.flight_path.map(m)(X, times, ca.repmat(c0, 1, m), ca.repmat(vc0, 1, m))
-    nlp.constraint("clearance", rows[0, :], 0.0, np.inf)
+    fractions = np.concatenate([knots, quarters])
+    swing = ca.DM(4 * swing_height * fractions * (1 - fractions)).T
+    nlp.constraint("clearance", rows[0, :] - swing, 0.0, np.inf)
     nlp.constraint("clearance", rows[1:, :], clearance, np.inf)
 
 
