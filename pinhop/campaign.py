@@ -97,7 +97,8 @@ class TrialResult:
         lambda_z_min: smallest lam_z over the cycles' stances [N].
         friction_ratio_max: largest |lam_x| / lam_z [-].
         misses: number of controller misses recorded.
-        push_survived: per push, whether its cycle ended "ok" within the survival limits.
+        push_survived: per push, whether its cycle passed the survival rule (None: the run
+            ended before the push's cycle, the push was never applied).
         wall: wall time of the trial [s].
     """
 
@@ -112,7 +113,7 @@ class TrialResult:
     lambda_z_min: float
     friction_ratio_max: float
     misses: int
-    push_survived: list[bool] = field(default_factory=list)
+    push_survived: list[bool | None] = field(default_factory=list)
     wall: float = math.nan
 
     def to_json(self) -> dict[str, Any]:
@@ -184,7 +185,7 @@ def run_trial(spec: TrialSpec, plan: GaitPlan | str) -> TrialResult:
     result = _trial_run(spec, plan, load_acrobot(), None)
     survived, reason, verdicts = survival(result, spec.cycles)
     cycles = result.cycles
-    pushed = [verdicts[k] if k < len(verdicts) else False for k in range(len(spec.pushes))]
+    pushed = [verdicts[k] if k < len(verdicts) else None for k in range(len(spec.pushes))]
     return TrialResult(
         spec=spec,
         survived=survived,
@@ -280,10 +281,13 @@ class Campaign:
         return rows
 
     def pushes(self) -> list[dict[str, Any]]:
-        """Every push: its trial's seed, cycle, phase, size [N s] and whether its cycle passed."""
+        """Every push applied (its cycle was reached): its trial's seed, cycle, phase, size
+        [N s] and whether its cycle passed."""
         out = []
         for t in self.trials:
             for k, (time_, px, pz, phase) in enumerate(t.spec.pushes):
+                if t.push_survived[k] is None:
+                    continue
                 out.append(
                     {
                         "seed": t.spec.seed,

@@ -126,7 +126,13 @@ def test_campaign_table_counts_every_trial(campaign, tmp_path):
     ]
     data = json.loads(paths["json"].read_text())
     assert len(data["trials"]) == len(campaign.trials)
-    assert len(data["pushes"]) == TRIALS * CYCLES + 1
+    reached = [p for t in campaign.trials for p in t.push_survived if p is not None]
+    assert len(data["pushes"]) == len(reached) >= TRIALS + 1  # every trial runs its cycle 0
+    for t in campaign.trials:  # a push is judged by its cycle, if the run reached it
+        if t.survived:
+            assert t.push_survived == [True] * len(t.spec.pushes)
+        run = len(t.push_survived) - t.push_survived.count(None)
+        assert t.push_survived[:run].count(None) == 0
     assert paths["figure"].stat().st_size > 10_000
 
 
