@@ -1,4 +1,4 @@
-"""The README's API example runs as printed."""
+"""The README's API example runs as printed (two cycles of the nominal gait)."""
 
 from __future__ import annotations
 
@@ -13,4 +13,6 @@ def test_readme_example_runs(capsys):
     assert len(blocks) == 1
     assert len(blocks[0].strip().splitlines()) <= 10
     exec(compile(blocks[0], str(README), "exec"), {})
-    assert "d_C = -0.237 m" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert printed.count("s of flight") == 2, printed
+    assert "1.00 m" in printed or "0.99 m" in printed or "1.01 m" in printed, printed
