@@ -10,6 +10,8 @@
   ``out/``).
 - ``pinhop plan [command options] [--save FILE] [--load FILE]``: plans one cycle (or reads a
   saved one) and prints what it reports.
+- ``pinhop robustness --trials N --cycles M --out DIR [--scheduler ADDRESS] [--serial]``: the
+  robustness campaign of :mod:`pinhop.campaign` (model error, pushes, steps, friction).
 - ``pinhop demo [--out DIR]``: a passive drop that touches down, rocks on its foot and falls
   over; prints the hybrid events and writes ``demo_com.png`` and ``demo.html``.
 
@@ -208,6 +210,15 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``pinhop`` console script; returns the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["robustness"]:  # the campaign has its own options (pinhop.campaign)
+        from pinhop.campaign import campaign_main
+
+        try:
+            return campaign_main(argv[1:])
+        except PinhopError as exc:
+            print(f"pinhop: error: {exc}", file=sys.stderr)
+            return 2
     args = _parser().parse_args(argv)
     try:
         if args.command == "demo":
