@@ -108,7 +108,10 @@ class PlanSettings:
         durations: (low, high) [s] of phase B, flight, phase A and the rest at x_eq.
         intervals: collocation intervals of phase B, flight and phase A.
         dense_check: points per interval where the constraints are checked on the interpolant.
-        refinements: mesh doublings allowed when the dense check fails.
+        refinements: mesh doublings allowed when the dense check fails (default none: the
+            doubled problem costs tens of seconds to build and, on the nominal command, did
+            not converge; the planning margins cover the between-knot excursions, see
+            ``GaitPlan.check``).
         tolerance: IPOPT's tolerance.
         max_iterations: IPOPT's iteration cap per solve.
     """
@@ -130,7 +133,7 @@ class PlanSettings:
     )
     intervals: dict[str, int] = field(default_factory=lambda: {"B": 30, "F": 20, "A": 30})
     dense_check: int = 8
-    refinements: int = 1
+    refinements: int = 0
     tolerance: float = 1e-8
     max_iterations: int = 500
 
