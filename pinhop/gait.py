@@ -38,11 +38,13 @@ from pinhop.qp import SolverError, StanceQP, stance_affine
 from pinhop.simulate import Event, Trajectory, simulate
 from pinhop.world import World
 
-__all__ = ["CycleMetrics", "GaitController", "GaitResult", "run_gait"]
+__all__ = ["FAILURES", "CycleMetrics", "GaitController", "GaitResult", "run_gait"]
 
 _THETA2_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 _RELEASE_GRACE = 0.02  # [s] a release that has not lifted off after this is a miss
 _SAMPLE = 1e-3  # [s] dense sampling of a cycle's stance for its contact metrics
+FAILURES = ("slip", "fall", "inconsistent_liftoff", "inconsistent_touchdown")
+"""The physical events that end a run (a push, a lift-off or a touchdown does not)."""
 _REST_MIN = 0.1  # [s] least rest a re-planned phase A leaves before the cycle's end
 
 
@@ -443,8 +445,8 @@ def run_gait(
             pieces.append(piece)
             phase, q, v = piece.final
             last = piece.events[-1].kind if piece.events else None
-            t = t_end if last is None else piece.t_end
-            if last not in (None, "touchdown", "liftoff"):
+            t = piece.t_end if last == "touchdown" or last in FAILURES else t_end
+            if last in FAILURES:
                 outcome = last
                 break
             if last == "touchdown":
@@ -459,7 +461,7 @@ def run_gait(
             pieces.append(settle)
             _, q, v = settle.final
             t = settle.t_end
-            if settle.events:
+            if settle.events and settle.events[-1].kind in FAILURES:
                 outcome = settle.events[-1].kind
         elif outcome == "ok":
             outcome = "no touchdown"
