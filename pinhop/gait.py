@@ -316,7 +316,6 @@ class GaitResult:
 
 def _cycle_metrics(
     plant: Acrobot,
-    plan: GaitPlan,
     part: Trajectory,
     index: int,
     world: World,
@@ -467,7 +466,7 @@ def run_gait(
             outcome = "no touchdown"
         part = Trajectory.concatenate(pieces)
         parts.append(part)
-        cycle = _cycle_metrics(plant, plan, part, k, world, report, controller.misses)
+        cycle = _cycle_metrics(plant, part, k, world, report, controller.misses)
         cycle.outcome = outcome
         metrics.append(cycle)
         say(

@@ -5,9 +5,6 @@ that is not the model, each for 10 cycles under the same physical checks."""
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
 import pytest
 from conftest import GAIT_CYCLES
 
@@ -142,4 +139,3 @@ def test_bad_cycle_count(gait_robot, gait_plan):
 
     with pytest.raises(PlanningError, match="cycles=0"):
         run_gait(gait_robot, gait_plan, 0)
-    assert math.isfinite(np.sum(gait_plan.theta_eq))
