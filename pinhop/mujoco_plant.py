@@ -39,8 +39,8 @@ import mujoco
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
-from pinhop.errors import ControllerError, ModelError, SimulationError, StateError
-from pinhop.hybrid import world_of
+from pinhop.errors import ModelError, SimulationError, StateError
+from pinhop.hybrid import checked_torque, world_of
 from pinhop.mjcf import DEFAULT_TIMESTEP, SITES, write_mjcf
 from pinhop.model import Acrobot
 from pinhop.simulate import PHASES, Controller, Event, Trajectory
@@ -199,24 +199,6 @@ def _steps_per_tick(rate: float, timestep: float) -> int:
     return steps
 
 
-def _checked_torque(
-    controller: Controller, t: float, q: np.ndarray, v: np.ndarray, phase: str, limit: float
-) -> tuple[float, bool]:
-    tau = controller.torque(t, q, v, phase)
-    try:
-        tau = float(tau)
-    except (TypeError, ValueError):
-        raise ControllerError(f"controller returned {tau!r} at t={t}, expected a float") from None
-    if not math.isfinite(tau):
-        raise ControllerError(
-            f"controller returned tau={tau} at t={t:.6f} s in {phase}, q={q}, v={v}; "
-            "expected a finite torque [N m]"
-        )
-    if abs(tau) > limit:
-        return math.copysign(limit, tau), True
-    return tau, False
-
-
 def simulate_mujoco(
     robot: Acrobot,
     controller: Controller,
@@ -295,8 +277,8 @@ def simulate_mujoco(
         log.q[k], log.v[k] = data.qpos, data.qvel
         if k % ticks == 0:
             t = log.t[k]
-            tau, saturated = _checked_torque(
-                controller, t, log.q[k].copy(), log.v[k].copy(), PHASES[code], limit
+            tau, saturated = checked_torque(
+                controller, limit, t, log.q[k].copy(), log.v[k].copy(), PHASES[code]
             )
             data.ctrl[0] = tau
         mujoco.mj_step(model, data)
