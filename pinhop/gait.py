@@ -40,7 +40,6 @@ from pinhop.world import World
 
 __all__ = ["FAILURES", "CycleMetrics", "GaitController", "GaitResult", "run_gait"]
 
-_THETA2_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 _RELEASE_GRACE = 0.02  # [s] a release that has not lifted off after this is a miss
 _SAMPLE = 1e-3  # [s] dense sampling of a cycle's stance for its contact metrics
 FAILURES = ("slip", "fall", "inconsistent_liftoff", "inconsistent_touchdown")
@@ -90,7 +89,6 @@ class GaitController:
         command = plan.command
         lambda_min = 0.05 * model.weight if command.lambda_min is None else command.lambda_min
         self.qp = StanceQP(model, lambda_min=lambda_min, mu=command.mu)
-        self._stance = PinnedStance(model)
         self.mode, self.t_mode = "rest", 0.0
         self.cycle_end = sum(plan.durations.values())
         self.misses: list[Miss] = []
@@ -148,7 +146,9 @@ class GaitController:
         )
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
-        x = np.array([q[2], q[3], v[2], v[3]])
+        _, _, theta1, theta2 = q.tolist()
+        _, _, rate1, rate2 = v.tolist()
+        x = (theta1, theta2, rate1, rate2)
         s = t - self.t_mode
         if phase == "flight":
             return self._clip(self.trackers["F"].torque(t - self._flight_start(t), x))
@@ -175,9 +175,8 @@ class GaitController:
 
     def _through_qp(self, t: float, q: np.ndarray, v: np.ndarray, desired: float) -> float:
         """The stance QP's torque nearest to ``desired`` that keeps the contact (eq. (6))."""
-        affine = self._stance.affine(q, v)
         try:
-            return self.qp.solve(q, v, _THETA2_ROW, 0.0, affine[1] + affine[3] * desired).tau
+            return self.qp.nearest_torque(q, v, desired)
         except InfeasibleError:
             self._miss(t, "no torque keeps the stance contact (QP infeasible)")
             return self._clip(desired)

@@ -22,6 +22,13 @@ of tau. The workspace computes that interval in closed form and raises
 does not reliably flag an empty feasible set (it runs to ``max_iter``). The closed form is also
 the reference the tests compare the solver with (the optimum is a clip of the unconstrained
 one to the interval).
+
+Two entries: :meth:`StanceQP.solve` (any output rows; proxsuite at every call, warm started
+from the closed form) and :meth:`StanceQP.nearest_torque` (the controllers' tick: the torque
+nearest to a desired one that keeps the contact, from one stance-terms evaluation). Where no
+bound binds at the optimum, the optimum is the stationary point of the reduced quadratic in
+tau, which the second entry returns in closed form (proxsuite, warm started there, would
+return it with 0 iterations); where a bound binds, proxsuite solves the active-set problem.
 """
 
 from __future__ import annotations
@@ -60,6 +67,7 @@ _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 _TAU = NQ
 _LAM_X = NQ + 1
 _LAM_Z = NQ + 2
+_THETA2_ROWS = np.array([[0.0, 0.0, 0.0, 1.0]])  # the elbow's acceleration as the output
 
 
 class SolverError(PinhopError):
@@ -281,19 +289,28 @@ class StanceQP:
 
     def _interval(self, l0_x: float, l0_z: float, l1_x: float, l1_z: float) -> TorqueInterval:
         """:meth:`torque_interval` from lam = (l0_x, l0_z) + (l1_x, l1_z) tau, on floats."""
+        low, high, lines = self._limits(l0_x, l0_z, l1_x, l1_z)
+        per_bound = dict(zip(self._bound_names, lines, strict=True))
+        return TorqueInterval(low=low, high=high, per_bound=per_bound)
+
+    def _limits(
+        self, l0_x: float, l0_z: float, l1_x: float, l1_z: float
+    ) -> tuple[float, float, list[tuple[float, float]]]:
+        """(low, high) of the feasible torques [N m] and each bound's interval, in the order
+        of the workspace's bound names."""
         limit = self.torque_limit
         scale = max(1.0, abs(l0_x), abs(l0_z), limit)
-        per_bound = {"lambda_min": _halfline(l0_z - self.lambda_min, l1_z, scale)}
-        low, high = per_bound["lambda_min"]
-        if self._friction:
-            mu = self.mu
-            forward = _halfline(mu * l0_z - l0_x, mu * l1_z - l1_x, scale)
-            backward = _halfline(mu * l0_z + l0_x, mu * l1_z + l1_x, scale)
-            per_bound["friction_forward"] = forward
-            per_bound["friction_backward"] = backward
-            low, high = max(low, forward[0], backward[0]), min(high, forward[1], backward[1])
-        per_bound["torque_limit"] = (-limit, limit)
-        return TorqueInterval(low=max(low, -limit), high=min(high, limit), per_bound=per_bound)
+        normal = _halfline(l0_z - self.lambda_min, l1_z, scale)
+        if not self._friction:
+            return max(normal[0], -limit), min(normal[1], limit), [normal, (-limit, limit)]
+        mu = self.mu
+        forward = _halfline(mu * l0_z - l0_x, mu * l1_z - l1_x, scale)
+        backward = _halfline(mu * l0_z + l0_x, mu * l1_z + l1_x, scale)
+        return (
+            max(normal[0], forward[0], backward[0], -limit),
+            min(normal[1], forward[1], backward[1], limit),
+            [normal, forward, backward, (-limit, limit)],
+        )
 
     def solve(
         self,
@@ -345,25 +362,10 @@ class StanceQP:
             for name, arr in (("jacobian", rows), ("drift", drift), ("desired", desired)):
                 if not np.all(np.isfinite(arr)):
                     raise PinhopError(f"{name}={arr} is not finite, expected finite values")
-        stance = self._stance
-        affine = stance.affine(q, v)
-        interval = self._interval(*affine[4:])
-        if interval.empty:
-            raise InfeasibleError(
-                f"no elbow torque keeps the stance contact at q={q}, v={v}: the bounds "
-                f"lambda_min={self.lambda_min} N, mu={self.mu}, torque_limit={self.torque_limit} "
-                f"N m allow tau in {interval.per_bound} (intersection empty: "
-                f"[{interval.low}, {interval.high}])"
-            )
-        self._set_problem(stance.mass, stance.bias, rows, task)
-        self._qp.solve(*self._kkt_guess(affine, interval, task, stance.mass))
-        res = self._qp.results
+        affine = self._stance.affine(q, v)
+        interval = self._feasible(q, v, affine)
+        res = self._proxsuite(q, v, rows, task, affine, interval)
         info = res.info
-        if info.status != _SOLVED:
-            raise SolverError(
-                f"proxsuite status {info.status} after {info.iter} iterations at q={q}, v={v} "
-                f"(feasible torques [{interval.low}, {interval.high}] N m), expected PROXQP_SOLVED"
-            )
         z = res.x.copy()
         tau, lam_x, lam_z = z[_TAU:].tolist()
         tol = self.active_tol
@@ -387,6 +389,79 @@ class StanceQP:
             interval=interval,
             iterations=int(info.iter),
         )
+
+    def nearest_torque(self, q: np.ndarray, v: np.ndarray, desired: float) -> float:
+        """The stance torque nearest to ``desired`` [N m] that keeps the contact.
+
+        The QP of :meth:`solve` with the elbow's acceleration as its one output and, as its
+        target, the acceleration ``desired`` would give (eq. (6)): the same torque as
+        ``solve(q, v, (0, 0, 0, 1), 0.0, a0_2 + b_2 desired).tau``, from one evaluation of
+        the stance terms. No bound binding at the reduced problem's stationary point: that
+        point, in closed form; else proxsuite's solve (module docstring).
+
+        Args:
+            q: configuration (4,), foot on the ground.
+            v: velocity (4,), foot at rest.
+            desired: the torque a controller asks for [N m].
+
+        Raises:
+            PinhopError: the workspace has more than one output row, or ``desired`` is not
+                finite.
+            InfeasibleError: no torque meets lam_z >= lam_min, the cone and the torque limit.
+            SolverError: proxsuite failed on a feasible problem.
+        """
+        if self.n_outputs != 1:
+            raise PinhopError(
+                f"nearest_torque on a workspace with n_outputs={self.n_outputs}, expected 1"
+            )
+        if not math.isfinite(desired):
+            raise PinhopError(f"desired={desired!r}, expected a finite torque [N m]")
+        q = _checked(q, self.robot.check_q)
+        v = _checked(v, self.robot.check_v)
+        affine = self._stance.affine(q, v)
+        low, high, _ = self._limits(*affine[4:])
+        task = [0.0, 0.0, 0.0, 1.0, 0.0, affine[1] + affine[3] * desired]
+        if low <= high:
+            num, den, _ = self._reduced(affine, task)
+            free = -num / den
+            if low < free < high:
+                return free
+        interval = self._feasible(q, v, affine)
+        return float(self._proxsuite(q, v, _THETA2_ROWS, task, affine, interval).x[_TAU])
+
+    def _feasible(self, q: np.ndarray, v: np.ndarray, affine: tuple[float, ...]) -> TorqueInterval:
+        """The feasible torques at (q, v) from its stance affine map; raises if empty."""
+        interval = self._interval(*affine[4:])
+        if interval.empty:
+            raise InfeasibleError(
+                f"no elbow torque keeps the stance contact at q={q}, v={v}: the bounds "
+                f"lambda_min={self.lambda_min} N, mu={self.mu}, torque_limit={self.torque_limit} "
+                f"N m allow tau in {interval.per_bound} (intersection empty: "
+                f"[{interval.low}, {interval.high}])"
+            )
+        return interval
+
+    def _proxsuite(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        rows: np.ndarray,
+        task: list[float],
+        affine: tuple[float, ...],
+        interval: TorqueInterval,
+    ) -> proxsuite.proxqp.dense.Results:
+        """proxsuite's solve, warm started from the closed form; its results if solved."""
+        stance = self._stance
+        self._set_problem(stance.mass, stance.bias, rows, task)
+        self._qp.solve(*self._kkt_guess(affine, interval, task, stance.mass))
+        res = self._qp.results
+        info = res.info
+        if info.status != _SOLVED:
+            raise SolverError(
+                f"proxsuite status {info.status} after {info.iter} iterations at q={q}, v={v} "
+                f"(feasible torques [{interval.low}, {interval.high}] N m), expected PROXQP_SOLVED"
+            )
+        return res
 
     def _set_problem(
         self,
@@ -426,6 +501,27 @@ class StanceQP:
             )
             self._initialised = True
 
+    def _reduced(
+        self, affine: tuple[float, ...], task: list[float]
+    ) -> tuple[float, float, list[tuple[float, list[float], float, float]]]:
+        """The objective on the line the equalities leave: f'(tau) = den tau + num, and each
+        output's (w_k, j_k, e0_k, e1_k) with the output error e_k = e0_k + e1_k tau
+        (:meth:`_kkt_guess`)."""
+        a0_1, a0_2, b_1, b_2, l0_x, l0_z, l1_x, l1_z = affine
+        eps = self.regularization
+        k = self.n_outputs
+        errors = []
+        for i, w in enumerate(self._weight_list):
+            row = task[4 * i : 4 * i + 4]
+            c = task[4 * k + i] - task[5 * k + i]
+            errors.append((w, row, row[2] * a0_1 + row[3] * a0_2 + c, row[2] * b_1 + row[3] * b_2))
+        num = eps * (b_1 * a0_1 + b_2 * a0_2 + l1_x * l0_x + l1_z * l0_z)
+        den = eps * (b_1 * b_1 + b_2 * b_2 + 1.0 + l1_x * l1_x + l1_z * l1_z)
+        for w, _, e0, e1 in errors:
+            num += w * e1 * e0
+            den += w * e1 * e1
+        return num, den, errors
+
     def _kkt_guess(
         self,
         affine: tuple[float, ...],
@@ -450,21 +546,7 @@ class StanceQP:
         """
         a0_1, a0_2, b_1, b_2, l0_x, l0_z, l1_x, l1_z = affine
         eps, mu = self.regularization, self.mu
-        k = self.n_outputs
-        outputs = [
-            (w, task[4 * i : 4 * i + 4], task[4 * k + i] - task[5 * k + i])
-            for i, w in enumerate(self._weight_list)
-        ]
-        # e_k = e0_k + e1_k tau, f'(tau) = den tau + num
-        errors = [
-            (w, row, row[2] * a0_1 + row[3] * a0_2 + c, row[2] * b_1 + row[3] * b_2)
-            for w, row, c in outputs
-        ]
-        num = eps * (b_1 * a0_1 + b_2 * a0_2 + l1_x * l0_x + l1_z * l0_z)
-        den = eps * (b_1 * b_1 + b_2 * b_2 + 1.0 + l1_x * l1_x + l1_z * l1_z)
-        for w, _, e0, e1 in errors:
-            num += w * e1 * e0
-            den += w * e1 * e1
+        num, den, errors = self._reduced(affine, task)
         free = -num / den
         low, high = interval.low, interval.high
         tau = low if free < low else high if free > high else free

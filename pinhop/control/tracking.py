@@ -14,12 +14,14 @@ model. The linearisations come from the controller's model (:class:`SymbolicAcro
 model robot, exact derivatives), never from the plant.
 
 The gains live on a fixed grid (``dt``); a tick interpolates the reference and the gain
-linearly between grid points.
+linearly between grid points (on Python floats, from a table of the grid built once: the
+controller's tick is a few microseconds).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import casadi as ca
@@ -142,6 +144,11 @@ class PhaseTracker:
         self.gains = gains
         self.start_cost = p
         self._last = count
+        # (x_ref, u_ref, K) per grid point as floats, for torque()
+        self._table = [
+            (tuple(x), float(u), tuple(g))
+            for x, u, g in zip(x_ref.tolist(), u_ref.tolist(), gains.tolist(), strict=True)
+        ]
 
     def _riccati(
         self, lin: ca.Function, q: np.ndarray, r: np.ndarray, final: np.ndarray
@@ -172,10 +179,18 @@ class PhaseTracker:
         gain = (1 - w) * self.gains[k] + w * self.gains[k + 1]
         return x, float(u), gain
 
-    def torque(self, s: float, x: np.ndarray) -> float:
-        """u_ref(s) - K(s) (x - x_ref(s)) [N m]."""
-        x_ref, u_ref, gain = self.reference(s)
-        return u_ref - float(gain @ (x - x_ref))
+    def torque(self, s: float, x: Sequence[float]) -> float:
+        """u_ref(s) - K(s) (x - x_ref(s)) [N m] at the state x (4 floats), with the linear
+        interpolation of :meth:`reference`."""
+        position = min(max(s, 0.0), self.duration) / self.dt
+        k = min(int(position), self._last - 1)
+        w = position - k
+        c = 1 - w
+        (x0, u0, g0), (x1, u1, g1) = self._table[k], self._table[k + 1]
+        feedback = 0.0
+        for xi, a0, a1, k0, k1 in zip(x, x0, x1, g0, g1, strict=True):
+            feedback += (c * k0 + w * k1) * (xi - (c * a0 + w * a1))
+        return c * u0 + w * u1 - feedback
 
 
 class RestBalance:
@@ -203,7 +218,11 @@ class RestBalance:
         p = solve_discrete_are(ad, bd, weights.state(), r)
         self.gain = np.linalg.solve(r + bd.T @ p @ bd, bd.T @ p @ ad)[0]
         self.cost = p
+        self._pairs = tuple(zip(self.gain.tolist(), self.x_eq.tolist(), strict=True))
 
-    def torque(self, x: np.ndarray) -> float:
-        """tau_hold - K (x - x_eq) [N m]."""
-        return self.tau_hold - float(self.gain @ (x - self.x_eq))
+    def torque(self, x: Sequence[float]) -> float:
+        """tau_hold - K (x - x_eq) [N m] at the state x (4 floats)."""
+        feedback = 0.0
+        for xi, (k, xe) in zip(x, self._pairs, strict=True):
+            feedback += k * (xi - xe)
+        return self.tau_hold - feedback
