@@ -227,3 +227,42 @@ def test_bad_task_shape_raises(robot):
     q = np.array([0.0, 0.0, 1.2, 0.5])
     with pytest.raises(PinhopError, match=r"jacobian.shape=\(1, 4\)"):
         qp.solve(q, np.zeros(4), THETA2_ROW, 0.0, 0.0)
+
+
+def test_nearest_torque_is_proxsuites_answer(robot):
+    """The tick's entry against the general one: on seeded states and desired torques, the
+    torque of ``solve`` on the elbow's acceleration that the desired torque gives (Pinocchio's
+    constrained dynamics), inside the interval (closed form) and at a bound (proxsuite); the
+    same states infeasible for both."""
+    rng = np.random.default_rng(31)
+    workspaces = [StanceQP(robot, lambda_min=c[0], mu=c[1], torque_limit=c[2]) for c in CONFIGS]
+    workspaces.append(StanceQP(robot, mu=math.inf))
+    inside = bound = infeasible = 0
+    for i in range(400):
+        q, v = _random_state(rng)
+        desired = float(rng.uniform(-30.0, 30.0))
+        qp = workspaces[i % len(workspaces)]
+        acceleration = stance_dynamics(robot, q, v, desired).a[3]
+        try:
+            expected = qp.solve(q, v, THETA2_ROW, 0.0, acceleration)
+        except InfeasibleError:
+            with pytest.raises(InfeasibleError, match=r"q=.*v=.*lambda_min="):
+                qp.nearest_torque(q, v, desired)
+            infeasible += 1
+            continue
+        tau = qp.nearest_torque(q, v, desired)
+        assert tau == pytest.approx(expected.tau, abs=1e-9)
+        if expected.active:
+            bound += 1
+        else:
+            assert tau == pytest.approx(desired, abs=1e-6)  # eps moves it by ~1e-9 |z|
+            inside += 1
+    assert inside >= 40 and bound >= 40 and infeasible >= 10, (inside, bound, infeasible)
+
+
+def test_nearest_torque_bad_input_raises(robot):
+    q, v = np.array([0.0, 0.0, 1.2, 0.5]), np.zeros(4)
+    with pytest.raises(PinhopError, match="desired=nan"):
+        StanceQP(robot).nearest_torque(q, v, math.nan)
+    with pytest.raises(PinhopError, match="n_outputs=2"):
+        StanceQP(robot, n_outputs=2).nearest_torque(q, v, 0.0)

@@ -64,9 +64,12 @@ def _linearisation(model: SymbolicAcrobot, kind: str) -> ca.Function:
     return ca.Function(f"lin_{kind}", [x, u], [ca.jacobian(f, x), ca.jacobian(f, u)])
 
 
-def _rk4_step(model: SymbolicAcrobot, kind: str, dt: float) -> ca.Function:
-    """(x, u) -> x after dt with u held (classical RK4 on the phase's dynamics)."""
+def _closed_loop(model: SymbolicAcrobot, kind: str, dt: float, count: int) -> ca.Function:
+    """(x0, x_plan, u_plan, K) -> (x_ref, u_ref) over ``count`` grid steps (columns): at each
+    step u = u_plan - K (x - x_plan), held over dt for one classical RK4 step of the phase's
+    dynamics; x_ref are the states after each step."""
     x, u = ca.SX.sym("x", 4), ca.SX.sym("u")
+    x_plan, u_plan, gain = ca.SX.sym("x_plan", 4), ca.SX.sym("u_plan"), ca.SX.sym("gain", 1, 4)
 
     def f(y: ca.SX) -> ca.SX:
         th, dth = y[:2], y[2:]
@@ -77,11 +80,18 @@ def _rk4_step(model: SymbolicAcrobot, kind: str, dt: float) -> ca.Function:
     k2 = f(x + dt / 2 * k1)
     k3 = f(x + dt / 2 * k2)
     k4 = f(x + dt * k3)
-    return ca.Function(f"rk4_{kind}", [x, u], [x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+    step = ca.substitute(x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4), u, u_plan - gain @ (x - x_plan))
+    closed = ca.Function(
+        f"closed_loop_{kind}",
+        [x, ca.vertcat(x_plan, u_plan, gain.T)],
+        [step, u_plan - gain @ (x - x_plan)],
+    )
+    return closed.mapaccum(count)
 
 
 def _discrete(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Second-order discretisation of x' = A x + B u over dt with u held."""
+    """Second-order discretisation of x' = A x + B u over dt with u held: A (4, 4) and B
+    (4, 1), or stacks of them (n, 4, 4) and (n, 4, 1)."""
     ad = np.eye(4) + a * dt + a @ a * (dt**2 / 2)
     bd = b * dt + a @ b * (dt**2 / 2)
     return ad, bd
@@ -132,13 +142,11 @@ class PhaseTracker:
         # the collocation interpolant is not exactly a motion of the model: the reference is
         # the model's own closed-loop response to the plan (u held over each grid step, RK4),
         # and the gains are recomputed along it
-        step = _rk4_step(model, kind, self.dt)
-        x = self.x_ref[0].copy()
-        x_ref, u_ref = np.empty_like(self.x_ref), np.empty_like(self.u_ref)
-        for k in range(count + 1):
-            x_ref[k] = x
-            u_ref[k] = self.u_ref[k] - float(gains[k] @ (x - self.x_ref[k]))
-            x = np.asarray(step(x, u_ref[k])).ravel()
+        rollout = _closed_loop(model, kind, self.dt, count + 1)
+        plan_columns = np.vstack([self.x_ref.T, self.u_ref[None, :], gains.T])
+        states, torques = rollout(self.x_ref[0], plan_columns)
+        x_ref = np.vstack([self.x_ref[:1], np.asarray(states).T[:-1]])
+        u_ref = np.asarray(torques).ravel()
         self.x_ref, self.u_ref = x_ref, u_ref
         gains, p = self._riccati(lin, q, r, final)
         self.gains = gains
@@ -155,15 +163,16 @@ class PhaseTracker:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Gains (n, 4) and the start cost-to-go of the discrete LQR along the reference."""
         jac_x, jac_u = lin(self.x_ref.T, self.u_ref[None, :])
-        jac_x, jac_u = np.asarray(jac_x), np.asarray(jac_u)
         count = self.times.size - 1
+        a = np.asarray(jac_x).reshape(4, count + 1, 4).transpose(1, 0, 2)
+        b = np.asarray(jac_u).T[:, :, None]
+        ads, bds = _discrete(a, b, self.dt)
         gains = np.zeros((count + 1, 4))
         p = final
         for k in range(count, -1, -1):
-            a = jac_x[:, 4 * k : 4 * k + 4]
-            b = jac_u[:, k : k + 1]
-            ad, bd = _discrete(a, b, self.dt)
-            gain = np.linalg.solve(r + bd.T @ p @ bd, bd.T @ p @ ad)
+            ad, bd = ads[k], bds[k]
+            bp = bd.T @ p
+            gain = (bp @ ad) / (r + bp @ bd)  # one input: the linear solve is a division
             p = q + ad.T @ p @ (ad - bd @ gain)
             p = 0.5 * (p + p.T)
             gains[k] = gain[0]
