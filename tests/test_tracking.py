@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from pinhop.control import tracking
 from pinhop.gait import GaitController
 
 
@@ -35,3 +36,48 @@ def test_rest_balance_torque_is_its_law(controller):
         x = rest.x_eq + rng.normal(scale=0.05, size=4)
         expected = rest.tau_hold - float(rest.gain @ (x - rest.x_eq))
         assert rest.torque(tuple(x.tolist())) == pytest.approx(expected, rel=1e-12, abs=1e-12)
+
+
+def _rk4(f, x, u, dt):
+    k1 = f(x, u)
+    k2 = f(x + dt / 2 * k1, u)
+    k3 = f(x + dt / 2 * k2, u)
+    k4 = f(x + dt * k3, u)
+    return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+@pytest.mark.parametrize("name", ["B", "F"])
+def test_tables_are_the_riccati_recursion_and_the_models_rollout(controller, name):
+    """The scanned CasADi tables against a plain numpy construction: the reference is the
+    model's RK4 response to u_ref over each grid step, and the gains are the backward Riccati
+    recursion (one division per step) on the linearisation along it, ending in the rest's,
+    the flight's or the terminal weight (start_cost is its value at the start)."""
+    tracker = controller.trackers[name]
+    kind = "flight" if name == "F" else "stance"
+    symbolic = controller._symbolic
+    lin = tracking._linearisation(symbolic, kind)
+
+    def f(x, u):
+        th, dth = x[:2], x[2:]
+        acc = symbolic.stance(th, dth, u)[0] if kind == "stance" else symbolic.flight(th, dth, u)
+        return np.concatenate([dth, np.asarray(acc).ravel()])
+
+    x_ref, u_ref, dt = tracker.x_ref, tracker.u_ref, tracker.dt
+    assert x_ref.shape[0] > 2 * tracking._BLOCK  # the blocks' seams are crossed
+    for k in range(0, x_ref.shape[0] - 1, 37):
+        step = _rk4(f, x_ref[k], u_ref[k], dt)
+        np.testing.assert_allclose(x_ref[k + 1], step, rtol=0, atol=1e-12)
+    weights = controller._weights[name]
+    q, r = weights.state(), weights.torque
+    p = weights.state(weights.terminal)
+    gains = np.zeros_like(tracker.gains)
+    for k in range(x_ref.shape[0] - 1, -1, -1):
+        a, b = (np.asarray(m) for m in lin(x_ref[k], u_ref[k]))
+        ad = np.eye(4) + a * dt + a @ a * dt**2 / 2
+        bd = b * dt + a @ b * dt**2 / 2
+        gain = np.linalg.solve(r + bd.T @ p @ bd, bd.T @ p @ ad)
+        p = q + ad.T @ p @ (ad - bd @ gain)
+        p = 0.5 * (p + p.T)
+        gains[k] = gain[0]
+    np.testing.assert_allclose(tracker.gains, gains, rtol=1e-10, atol=1e-10 * np.abs(gains).max())
+    np.testing.assert_allclose(tracker.start_cost, p, rtol=1e-10, atol=1e-10 * np.abs(p).max())

@@ -21,6 +21,7 @@ controller's tick is a few microseconds).
 from __future__ import annotations
 
 import math
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -32,6 +33,9 @@ from pinhop.errors import PlanningError
 from pinhop.model import Acrobot
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.plan.symbolic import SymbolicAcrobot
+
+Matrix = np.ndarray | ca.SX
+Scalar = float | ca.SX
 
 __all__ = ["LQRWeights", "PhaseTracker", "RestBalance"]
 
@@ -64,37 +68,81 @@ def _linearisation(model: SymbolicAcrobot, kind: str) -> ca.Function:
     return ca.Function(f"lin_{kind}", [x, u], [ca.jacobian(f, x), ca.jacobian(f, u)])
 
 
-def _closed_loop(model: SymbolicAcrobot, kind: str, dt: float, count: int) -> ca.Function:
-    """(x0, x_plan, u_plan, K) -> (x_ref, u_ref) over ``count`` grid steps (columns): at each
-    step u = u_plan - K (x - x_plan), held over dt for one classical RK4 step of the phase's
-    dynamics; x_ref are the states after each step."""
-    x, u = ca.SX.sym("x", 4), ca.SX.sym("u")
-    x_plan, u_plan, gain = ca.SX.sym("x_plan", 4), ca.SX.sym("u_plan"), ca.SX.sym("gain", 1, 4)
-
-    def f(y: ca.SX) -> ca.SX:
-        th, dth = y[:2], y[2:]
-        acc = model.stance(th, dth, u)[0] if kind == "stance" else model.flight(th, dth, u)
-        return ca.vertcat(dth, acc)
-
-    k1 = f(x)
-    k2 = f(x + dt / 2 * k1)
-    k3 = f(x + dt / 2 * k2)
-    k4 = f(x + dt * k3)
-    step = ca.substitute(x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4), u, u_plan - gain @ (x - x_plan))
-    closed = ca.Function(
-        f"closed_loop_{kind}",
-        [x, ca.vertcat(x_plan, u_plan, gain.T)],
-        [step, u_plan - gain @ (x - x_plan)],
-    )
-    return closed.mapaccum(count)
+def _dynamics(model: SymbolicAcrobot, kind: str, x: ca.SX, u: ca.SX) -> ca.SX:
+    """x' = f(x, u) of the stance or flight dynamics, x = (theta, theta_dot)."""
+    th, dth = x[:2], x[2:]
+    acc = model.stance(th, dth, u)[0] if kind == "stance" else model.flight(th, dth, u)
+    return ca.vertcat(dth, acc)
 
 
-def _discrete(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Second-order discretisation of x' = A x + B u over dt with u held: A (4, 4) and B
-    (4, 1), or stacks of them (n, 4, 4) and (n, 4, 1)."""
-    ad = np.eye(4) + a * dt + a @ a * (dt**2 / 2)
+def _discrete(a: Matrix, b: Matrix, dt: Scalar) -> tuple[Matrix, Matrix]:
+    """Second-order discretisation of x' = A x + B u over dt with u held: A (4, 4) and
+    B (4, 1), numeric or symbolic."""
+    eye = np.eye(4) if isinstance(a, np.ndarray) else ca.SX.eye(4)
+    ad = eye + a * dt + a @ a * (dt**2 / 2)
     bd = b * dt + a @ b * (dt**2 / 2)
     return ad, bd
+
+
+_BLOCK = 200  # grid steps per call of a scan (one CasADi call runs a block)
+_scans: weakref.WeakKeyDictionary[SymbolicAcrobot, dict[str, tuple[ca.Function, ca.Function]]]
+_scans = weakref.WeakKeyDictionary()
+
+
+def _scan_functions(model: SymbolicAcrobot, kind: str) -> tuple[ca.Function, ca.Function]:
+    """The closed-loop step and the Riccati step of a phase's dynamics, each scanned over
+    ``_BLOCK`` grid steps (``mapaccum``), built once per model and kind.
+
+    Closed loop: (x, columns (x_plan, u_plan, K, dt)) -> (x after each step, u of each step):
+    u = u_plan - K (x - x_plan), held over dt for one classical RK4 step.
+    Riccati: (P, columns (x, u, dt, Q (16, column-major), r)) -> (P after each step (4, 4 per
+    step), K' of each step): the linearisation at (x, u) discretised over dt,
+    K = (r + Bd' P Bd)^-1 Bd' P Ad and P <- Q + Ad' P (Ad - Bd K), symmetrised.
+    """
+    functions = _scans.setdefault(model, {})
+    if kind not in functions:
+        x, p = ca.SX.sym("x", 4), ca.SX.sym("p", 4, 4)
+        column = ca.SX.sym("column", 10)
+        x_plan, u_plan, gain, dt = column[:4], column[4], column[5:9].T, column[9]
+        u = u_plan - gain @ (x - x_plan)
+        k1 = _dynamics(model, kind, x, u)
+        k2 = _dynamics(model, kind, x + dt / 2 * k1, u)
+        k3 = _dynamics(model, kind, x + dt / 2 * k2, u)
+        k4 = _dynamics(model, kind, x + dt * k3, u)
+        step = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        closed = ca.Function(f"closed_loop_{kind}", [x, column], [step, u])
+        column = ca.SX.sym("column", 23)
+        xu, dt, q, r = column[:5], column[5], ca.reshape(column[6:22], 4, 4), column[22]
+        a, b = _linearisation(model, kind)(xu[:4], xu[4])
+        ad, bd = _discrete(a, b, dt)
+        bp = bd.T @ p
+        gain = bp @ ad / (r + bp @ bd)  # one input: the linear solve is a division
+        p_next = q + ad.T @ p @ (ad - bd @ gain)
+        riccati = ca.Function(f"riccati_{kind}", [p, column], [0.5 * (p_next + p_next.T), gain.T])
+        functions[kind] = (closed.mapaccum(_BLOCK), riccati.mapaccum(_BLOCK))
+    return functions[kind]
+
+
+def _scan(
+    function: ca.Function, start: np.ndarray, columns: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """A ``_BLOCK`` scan over any number of columns: the blocks chained, the last one padded
+    with copies of its last column (their results dropped). Returns (the accumulator after
+    each step, side by side; the other output of each step)."""
+    width, count = start.shape[1], columns.shape[1]
+    accumulated, outputs = [], []
+    value = start
+    for first in range(0, count, _BLOCK):
+        block = columns[:, first : first + _BLOCK]
+        used = block.shape[1]
+        if used < _BLOCK:
+            block = np.hstack([block, np.repeat(block[:, -1:], _BLOCK - used, axis=1)])
+        acc, out = function(value, block)
+        acc, out = np.asarray(acc)[:, : used * width], np.asarray(out)[:, :used]
+        accumulated.append(acc)
+        outputs.append(out)
+        value = acc[:, -width:]
+    return np.hstack(accumulated), np.hstack(outputs)
 
 
 class PhaseTracker:
@@ -135,20 +183,22 @@ class PhaseTracker:
         self.x_ref = plan.state(robot, name, self.times)
         self.u_ref = np.asarray(plan.torque(name, self.times), dtype=float)
         kind = "flight" if name == "F" else "stance"
-        lin = _linearisation(model, kind).map(count + 1)
         final = weights.state(weights.terminal) if terminal is None else np.asarray(terminal)
-        q, r = weights.state(), np.array([[weights.torque]])
-        gains, p = self._riccati(lin, q, r, final)
+        rollout, sweep = _scan_functions(model, kind)
+        # per grid step: dt, the state weight (column-major) and the torque weight
+        self._weights = np.concatenate([[self.dt], weights.state().ravel("F"), [weights.torque]])
+        gains, p = self._riccati(sweep, final)
         # the collocation interpolant is not exactly a motion of the model: the reference is
         # the model's own closed-loop response to the plan (u held over each grid step, RK4),
         # and the gains are recomputed along it
-        rollout = _closed_loop(model, kind, self.dt, count + 1)
-        plan_columns = np.vstack([self.x_ref.T, self.u_ref[None, :], gains.T])
-        states, torques = rollout(self.x_ref[0], plan_columns)
-        x_ref = np.vstack([self.x_ref[:1], np.asarray(states).T[:-1]])
-        u_ref = np.asarray(torques).ravel()
+        columns = np.vstack(
+            [self.x_ref.T, self.u_ref[None, :], gains.T, np.full((1, count + 1), self.dt)]
+        )
+        states, torques = _scan(rollout, self.x_ref[:1].T, columns)
+        x_ref = np.vstack([self.x_ref[:1], states.T[:-1]])
+        u_ref = torques.ravel()
         self.x_ref, self.u_ref = x_ref, u_ref
-        gains, p = self._riccati(lin, q, r, final)
+        gains, p = self._riccati(sweep, final)
         self.gains = gains
         self.start_cost = p
         self._last = count
@@ -158,25 +208,14 @@ class PhaseTracker:
             for x, u, g in zip(x_ref.tolist(), u_ref.tolist(), gains.tolist(), strict=True)
         ]
 
-    def _riccati(
-        self, lin: ca.Function, q: np.ndarray, r: np.ndarray, final: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def _riccati(self, sweep: ca.Function, final: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Gains (n, 4) and the start cost-to-go of the discrete LQR along the reference."""
-        jac_x, jac_u = lin(self.x_ref.T, self.u_ref[None, :])
-        count = self.times.size - 1
-        a = np.asarray(jac_x).reshape(4, count + 1, 4).transpose(1, 0, 2)
-        b = np.asarray(jac_u).T[:, :, None]
-        ads, bds = _discrete(a, b, self.dt)
-        gains = np.zeros((count + 1, 4))
-        p = final
-        for k in range(count, -1, -1):
-            ad, bd = ads[k], bds[k]
-            bp = bd.T @ p
-            gain = (bp @ ad) / (r + bp @ bd)  # one input: the linear solve is a division
-            p = q + ad.T @ p @ (ad - bd @ gain)
-            p = 0.5 * (p + p.T)
-            gains[k] = gain[0]
-        return gains, p
+        count = self.times.size
+        columns = np.vstack(
+            [self.x_ref.T, self.u_ref[None, :], np.repeat(self._weights[:, None], count, axis=1)]
+        )
+        p, gains = _scan(sweep, final, columns[:, ::-1])
+        return gains.T[::-1].copy(), p[:, -4:]
 
     def reference(self, s: float) -> tuple[np.ndarray, float, np.ndarray]:
         """(x_ref, u_ref, K) at time s [s] into the phase (held at the ends)."""
