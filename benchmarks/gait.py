@@ -1,12 +1,18 @@
 """Speed of the gait: planning (cold, cached, a family of commands), the closed loop at 1 kHz
-and in continuous time, the controller tick per mode, and MuJoCo's passive reference.
+and in continuous time, the controller tick per mode, where the closed loop's time goes, and
+MuJoCo's passive reference.
 
-Run: ``python benchmarks/gait.py [--cycles N] [--no-continuous]``. Prints, on this machine:
+Run: ``python benchmarks/gait.py [--cycles N] [--no-continuous] [--no-family]`` (on one core,
+e.g. ``taskset -c 1``). Prints, on this machine:
 - planning the nominal cycle cold (no plan cache; from the shipped seed, the solver built in
   this process), cached, and a family of 5 commands;
-- the closed-loop real-time factor (simulated s per wall s) at the 1 kHz control rate and in
-  continuous time (DOP853, rtol = atol = 1e-10), re-plans of phase A included;
+- the closed-loop real-time factor (simulated s per wall s) at the 1 kHz control rate, re-plans
+  of phase A included, on a second run in the process (the first builds the re-planner's NLP,
+  once per process), and in continuous time (DOP853, rtol = atol = 1e-10, one cycle);
 - the controller tick (state -> torque) median, p99 and max per mode, at 1 kHz;
+- where the 1 kHz run's wall time goes: the simulator (integrator, events, log), the ticks,
+  the phase-A re-plans (IPOPT), the tracking tables of the re-planned phase A, the cycle
+  metrics; and the real-time factor of the simulator and the ticks alone;
 - MuJoCo's passive RK4 at 1 ms on the same robot (pinhop.mujoco_plant.passive_speed) and the
   ratio of the 1 kHz closed loop to it (line ``ratio to MuJoCo passive RK4:``).
 """
@@ -17,12 +23,17 @@ import argparse
 import tempfile
 import time
 from collections import defaultdict
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
 
 import numpy as np
 
-from pinhop import load_acrobot
+from pinhop import gait, load_acrobot
+from pinhop.control.tracking import PhaseTracker
 from pinhop.gait import GaitController, run_gait
 from pinhop.plan import GaitCommand, plan_gait
+from pinhop.plan.replan import PhaseAReplanner
 
 FAMILY = (
     GaitCommand(step=0.5, speed=0.2),
@@ -31,24 +42,60 @@ FAMILY = (
     GaitCommand(step=0.0, speed=None),
     GaitCommand(step=-1.0, speed=-0.3),
 )
+PARTS = {  # what the 1 kHz run's wall time is split into: (owner, attribute)
+    "re-plans of phase A (IPOPT)": (PhaseAReplanner, "replan"),
+    "tracking tables (controller setup, re-plans)": (PhaseTracker, "__init__"),
+    "cycle metrics": (gait, "_cycle_metrics"),
+}
 
 
-def _timed(calls: dict[str, list[float]]):
-    torque = GaitController.torque
+@contextmanager
+def timed_parts(ticks: dict[str, list[float]], parts: dict[str, float]) -> Iterator[None]:
+    """Time every controller tick (per mode) and the ``PARTS`` (exclusive of the ticks)."""
+    originals: list[tuple[Any, str, Callable]] = []
 
-    def timed(self, t, q, v, phase):
-        begin = time.perf_counter()
-        tau = torque(self, t, q, v, phase)
-        calls["F" if phase == "flight" else self.mode].append(time.perf_counter() - begin)
-        return tau
+    def patch(owner: Any, name: str, make: Callable[[Callable], Callable]) -> None:
+        original = getattr(owner, name)
+        originals.append((owner, name, original))
+        setattr(owner, name, make(original))
 
-    return torque, timed
+    def tick(torque: Callable) -> Callable:
+        def timed(self, t, q, v, phase):
+            begin = time.perf_counter()
+            tau = torque(self, t, q, v, phase)
+            ticks["F" if phase == "flight" else self.mode].append(time.perf_counter() - begin)
+            return tau
+
+        return timed
+
+    def part(label: str) -> Callable[[Callable], Callable]:
+        def make(function: Callable) -> Callable:
+            def timed(*args, **kwargs):
+                begin = time.perf_counter()
+                try:
+                    return function(*args, **kwargs)
+                finally:
+                    parts[label] += time.perf_counter() - begin
+
+            return timed
+
+        return make
+
+    patch(GaitController, "torque", tick)
+    for label, (owner, name) in PARTS.items():
+        patch(owner, name, part(label))
+    try:
+        yield
+    finally:
+        for owner, name, original in originals:
+            setattr(owner, name, original)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cycles", type=int, default=3)
     parser.add_argument("--no-continuous", action="store_true")
+    parser.add_argument("--no-family", action="store_true", help="skip the family's planning")
     args = parser.parse_args()
     robot = load_acrobot()
     with tempfile.TemporaryDirectory() as cache:
@@ -58,36 +105,50 @@ def main() -> None:
         start = time.perf_counter()
         plan_gait(robot, GaitCommand(), cache_dir=cache)
         cached = time.perf_counter() - start
-        start = time.perf_counter()
-        for command in FAMILY:
-            plan_gait(robot, command, cache_dir=cache, diagnose=False)
-        family = time.perf_counter() - start
-    print(f"planning the nominal cycle: cold {cold:.2f} s, cached {cached * 1e3:.1f} ms")
-    print(f"planning a family of {len(FAMILY)} commands: {family:.2f} s")
+        print(f"planning the nominal cycle: cold {cold:.2f} s, cached {cached * 1e3:.1f} ms")
+        if not args.no_family:
+            start = time.perf_counter()
+            for command in FAMILY:
+                plan_gait(robot, command, cache_dir=cache, diagnose=False)
+            family = time.perf_counter() - start
+            print(f"planning a family of {len(FAMILY)} commands: {family:.2f} s")
 
-    calls: dict[str, list[float]] = defaultdict(list)
-    original, timed = _timed(calls)
-    GaitController.torque = timed
     start = time.perf_counter()
-    result = run_gait(robot, plan, args.cycles)
-    wall = time.perf_counter() - start
-    GaitController.torque = original
+    run_gait(robot, plan, 1)
+    print(f"first 1 kHz run in the process (builds the re-planner's NLP), one cycle: "
+          f"{time.perf_counter() - start:.2f} s")  # fmt: skip
+    ticks: dict[str, list[float]] = defaultdict(list)
+    parts: dict[str, float] = defaultdict(float)
+    with timed_parts(ticks, parts):
+        start = time.perf_counter()
+        result = run_gait(robot, plan, args.cycles)
+        wall = time.perf_counter() - start
     simulated = result.trajectory.t_end
     rtf = simulated / wall
-    print(f"closed loop at 1 kHz: {simulated:.2f} s simulated in {wall:.2f} s, RTF {rtf:.2f}")
-    for mode, values in sorted(calls.items()):
+    print(
+        f"closed loop at 1 kHz, {args.cycles} cycles: {simulated:.2f} s simulated in "
+        f"{wall:.2f} s, RTF {rtf:.2f} (re-plans included)"
+    )
+    for mode, values in sorted(ticks.items()):
         us = np.array(values) * 1e6
         print(
             f"  tick {mode:<7s} median {np.median(us):7.1f} us, p99 {np.percentile(us, 99):8.1f}"
             f" us, max {us.max():9.1f} us ({us.size} ticks)"
         )
+    parts["controller ticks"] = sum(sum(values) for values in ticks.values())
+    parts["simulator (integrator, events, log), the rest"] = wall - sum(parts.values())
+    print("  where the wall time goes:")
+    for label, seconds in sorted(parts.items(), key=lambda item: -item[1]):
+        print(f"    {label:<46s} {seconds:6.2f} s  {100 * seconds / wall:5.1f} %")
+    loop = parts["simulator (integrator, events, log), the rest"] + parts["controller ticks"]
+    print(f"  RTF of the simulator and the ticks alone: {simulated / loop:.2f}")
     if not args.no_continuous:
         start = time.perf_counter()
         slow = run_gait(robot, plan, 1, rate=None)
         wall = time.perf_counter() - start
         print(
-            f"closed loop in continuous time: {slow.trajectory.t_end:.2f} s simulated in "
-            f"{wall:.2f} s, RTF {slow.trajectory.t_end / wall:.2f}"
+            f"closed loop in continuous time, 1 cycle: {slow.trajectory.t_end:.2f} s simulated "
+            f"in {wall:.2f} s, RTF {slow.trajectory.t_end / wall:.2f}"
         )
     try:
         from pinhop.mujoco_plant import passive_speed
@@ -97,6 +158,7 @@ def main() -> None:
     mujoco_rtf, us_per_step = passive_speed(robot, 2.0)
     print(f"MuJoCo passive RK4 at 1 ms: RTF {mujoco_rtf:.1f}, {us_per_step:.1f} us per step")
     print(f"ratio to MuJoCo passive RK4: {rtf / mujoco_rtf:.3f}")
+    print(f"ratio of the simulator and the ticks alone: {simulated / loop / mujoco_rtf:.3f}")
 
 
 if __name__ == "__main__":
