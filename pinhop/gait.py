@@ -30,7 +30,7 @@ import numpy as np
 from pinhop.contact import PinnedStance
 from pinhop.control.tracking import LQRWeights, PhaseTracker, RestBalance
 from pinhop.errors import InfeasibleError, PlanningError
-from pinhop.model import Acrobot
+from pinhop.model import Acrobot, AcrobotParams
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.plan.replan import PhaseAReplanner
 from pinhop.plan.symbolic import SymbolicAcrobot
@@ -277,6 +277,7 @@ class GaitResult:
         world: the world the plant ran in.
         ended: "cycles" (all cycles run) or the physical event that ended the run.
         plan_report: what the plan reports (:meth:`GaitPlan.report` on the model).
+        plant: the simulated robot's parameters; model: the controllers' robot's.
     """
 
     trajectory: Trajectory
@@ -286,6 +287,8 @@ class GaitResult:
     world: World
     ended: str
     plan_report: dict[str, Any]
+    plant: AcrobotParams | None = None
+    model: AcrobotParams | None = None
 
     def sample_labels(self) -> np.ndarray:
         """For each trajectory sample its mode: "phase_b", "flight", "phase_a" or "rest"."""
@@ -308,6 +311,8 @@ class GaitResult:
             "command": self.plan.command.key(),
             "world": {"mu": self.world.mu, "ground": asdict(self.world.ground)},
             "plan": self.plan_report,
+            "plant": None if self.plant is None else asdict(self.plant),
+            "model": None if self.model is None else asdict(self.model),
             "ended": {"how": self.ended, "t": self.trajectory.t_end, "last_event": last},
             "cycles": [c.to_json() for c in self.cycles],
         }
@@ -389,6 +394,7 @@ def run_gait(
     model: Acrobot | None = None,
     progress: Callable[[str], None] | None = None,
     rate: float | None = 1000.0,
+    simulator: Callable[..., Trajectory] = simulate,
     **simulation: Any,
 ) -> GaitResult:
     """Simulate ``cycles`` hopping cycles from x_eq at rest, chained without any reset.
@@ -402,7 +408,9 @@ def run_gait(
         progress: called with one line per phase and per cycle, e.g. ``print``.
         rate: control rate [Hz] (sampled data, zero-order hold; default 1 kHz); None runs
             the continuous-time law (the accuracy reference, far slower).
-        **simulation: passed to :func:`pinhop.simulate.simulate` (``rtol``, ``atol``, ...).
+        simulator: the plant's simulator, with the arguments of :func:`pinhop.simulate.simulate`
+            (e.g. :func:`pinhop.mujoco_plant.simulate_mujoco`); default pinhop's own.
+        **simulation: passed to the simulator (``rtol``, ``atol``, ``pushes``, ...).
 
     Returns:
         The :class:`GaitResult`; a run that ends in a physical event (slip, fall, inconsistent
@@ -437,25 +445,24 @@ def run_gait(
         for stage, (t_end, stop) in enumerate(stages):
             if stage == 1:
                 controller.release(t)
-            piece = simulate(
+            piece = simulator(
                 plant, controller, q, v, t_end, phase, t0=t, stop_after=stop, **options
             )
             pieces.append(piece)
             phase, q, v = piece.final
             last = piece.events[-1].kind if piece.events else None
-            t = piece.t_end if last == "touchdown" or last in FAILURES else t_end
+            t = piece.t_end  # a soft contact's touchdown ends its piece after the event
             if last in FAILURES:
                 outcome = last
                 break
             if last == "touchdown":
                 break
         if outcome == "ok" and pieces[-1].events and pieces[-1].events[-1].kind == "touchdown":
-            t = pieces[-1].events[-1].t
             say(f"cycle {k + 1}/{cycles}: phase A from t = {t:.3f} s")
             end = max(controller.cycle_end, controller.phase_a_end + _REST_MIN)
             # sampled data: the torque of the last tick acts across the impact until the next
             hold = None if rate is None else float(pieces[-1].tau[-1])
-            settle = simulate(plant, controller, q, v, end, "stance", t0=t, hold=hold, **options)
+            settle = simulator(plant, controller, q, v, end, "stance", t0=t, hold=hold, **options)
             pieces.append(settle)
             _, q, v = settle.final
             t = settle.t_end
@@ -479,4 +486,14 @@ def run_gait(
             ended = outcome
             break
     trajectory = Trajectory.concatenate(parts)
-    return GaitResult(trajectory, metrics, plan, list(controller.log), world, ended, report)
+    return GaitResult(
+        trajectory,
+        metrics,
+        plan,
+        list(controller.log),
+        world,
+        ended,
+        report,
+        plant.params,
+        model.params,
+    )
