@@ -1,13 +1,15 @@
 """The ``pinhop`` command.
 
 - ``pinhop hop [--step M] [--speed V] [--mu MU] [--planner-mu MU] [--phi-d DEG]
-  [--theta-td DEG,DEG] [--cycles N] [--out DIR] [--viewer]`` (also plain ``pinhop [--out DIR]``
-  and ``python -m pinhop``): plans the cycle for the command (or loads it from the plan cache;
-  the nominal command is a 1.0 m step at 0.3 m/s on mu = 1) and simulates that many cycles on a
-  flat ground with the one friction coefficient ``--mu`` (the planner assumes ``--planner-mu``,
-  default the same), printing a line per phase and cycle, and writes ``gait.html`` (meshcat
-  animation), the figures (PNG), ``trajectory.npz`` and ``summary.json`` to DIR (default
-  ``out/``).
+  [--theta-td DEG,DEG] [--plant SPEC] [--simulator pinhop|mujoco] [--cycles N] [--out DIR]
+  [--viewer]`` (also plain ``pinhop [--out DIR]`` and ``python -m pinhop``): plans the cycle
+  for the command (or loads it from the plan cache; the nominal command is a 1.0 m step at
+  0.3 m/s on mu = 1) on the model (the shipped URDF's robot) and simulates that many cycles of
+  the plant (the model's robot changed by ``--plant``, :func:`plant_params`) on a flat ground
+  with the one friction coefficient ``--mu`` (the planner assumes ``--planner-mu``, default the
+  same) in pinhop's simulator or MuJoCo's, printing a line per phase and cycle, and writes
+  ``gait.html`` (meshcat animation), the figures (PNG), ``trajectory.npz`` and ``summary.json``
+  (with the plant's and the model's parameters) to DIR (default ``out/``).
 - ``pinhop plan [command options] [--save FILE] [--load FILE]``: plans one cycle (or reads a
   saved one) and prints what it reports.
 - ``pinhop robustness --trials N --cycles M --out DIR [--scheduler ADDRESS] [--serial]``: the
@@ -25,20 +27,35 @@ import argparse
 import json
 import math
 import os
+import re
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pinhop.errors import PinhopError
+from pinhop.errors import ModelError, PinhopError
+from pinhop.model import AcrobotParams
 
 if TYPE_CHECKING:
     from pinhop.plan import GaitCommand
 
-__all__ = ["default_cache_dir", "main", "run_demo", "run_hop", "run_plan"]
+__all__ = [
+    "PLANT_KEYS",
+    "default_cache_dir",
+    "main",
+    "plant_params",
+    "run_demo",
+    "run_hop",
+    "run_plan",
+]
+
+PLANT_KEYS = tuple(f.name for f in fields(AcrobotParams))
+"""The parameters ``--plant`` may change (:class:`pinhop.model.AcrobotParams`)."""
+_PLANT_ITEM = re.compile(r"^\s*(\w+)\s*([=*])\s*(.*?)\s*$")
 
 
 class _Passive:
@@ -77,6 +94,47 @@ def run_demo(out: Path) -> Path:
     html = write_trajectory_html(robot, traj, out / "demo.html", title="pinhop demo: passive drop")
     print(f"wrote {html} (open it in a browser: a self-contained meshcat animation)")
     return path
+
+
+def plant_params(spec: str, nominal: AcrobotParams) -> AcrobotParams:
+    """The plant's parameters: ``nominal`` changed by a ``--plant`` spec.
+
+    Args:
+        spec: comma-separated items, each ``NAME=VALUE`` (the value itself, SI units: kg, m,
+            kg m^2 about the link's CoM, N m, rad/s) or ``NAME*FACTOR`` (the nominal value
+            times FACTOR), NAME one of :data:`PLANT_KEYS`; e.g. ``m2*1.1,I1=0.1``. An empty
+            spec is the nominal robot.
+        nominal: the model's parameters.
+
+    Raises:
+        ModelError: an item that is not NAME=VALUE or NAME*FACTOR, an unknown or repeated
+            NAME, a VALUE or FACTOR that is not a finite number, or a resulting parameter
+            that is not > 0 (each message names the item and what is accepted).
+    """
+    changes: dict[str, float] = {}
+    accepted = f"NAME=VALUE or NAME*FACTOR with NAME one of {', '.join(PLANT_KEYS)}"
+    for item in filter(None, (part.strip() for part in spec.split(","))):
+        match = _PLANT_ITEM.match(item)
+        if match is None:
+            raise ModelError(f"--plant item {item!r}, expected {accepted}")
+        name, op, text = match.groups()
+        if name not in PLANT_KEYS:
+            raise ModelError(
+                f"--plant item {item!r}: unknown parameter {name!r}, expected {accepted}"
+            )
+        if name in changes:
+            raise ModelError(f"--plant item {item!r}: {name} given twice, expected it once")
+        try:
+            number = float(text)
+        except ValueError:
+            number = math.nan
+        if not math.isfinite(number):
+            raise ModelError(f"--plant item {item!r}: {text!r} is not a finite number")
+        changes[name] = number if op == "=" else getattr(nominal, name) * number
+    try:
+        return replace(nominal, **changes)
+    except ModelError as exc:
+        raise ModelError(f"--plant {spec!r}: {exc}") from None
 
 
 def _angles(text: str) -> tuple[float, float]:
@@ -121,10 +179,19 @@ def run_hop(args: argparse.Namespace) -> dict:
     from pinhop.model import load_acrobot
     from pinhop.plan import plan_gait
     from pinhop.report import write_gait_outputs
+    from pinhop.simulate import simulate
     from pinhop.viz import play_live
     from pinhop.world import World
 
-    robot = load_acrobot()
+    robot = load_acrobot()  # the model: what the planner and the controllers know
+    plant = robot
+    if args.plant:
+        plant = load_acrobot(params=plant_params(args.plant, robot.params))
+        print(f"plant: {args.plant} (the model is the nominal robot)")
+    if args.simulator == "mujoco":
+        from pinhop.mujoco_plant import simulate_mujoco as simulator
+    else:
+        simulator = simulate
     command = _command(args)
     cache = None if args.no_cache else args.cache
     start = time.perf_counter()
@@ -138,11 +205,14 @@ def run_hop(args: argparse.Namespace) -> dict:
         f"({report['touchdown_posture_deg'][0]:.2f}, {report['touchdown_posture_deg'][1]:.2f})"
         f" deg, peak torque {report['peak_torque']:.1f} N m"
     )
-    result = run_gait(robot, plan, args.cycles, world=World(mu=args.mu), progress=print)
-    for path in write_gait_outputs(robot, result, args.out):
+    world = World(mu=args.mu)
+    result = run_gait(
+        plant, plan, args.cycles, world=world, model=robot, progress=print, simulator=simulator
+    )
+    for path in write_gait_outputs(plant, result, args.out):
         print(f"wrote {path}")
     if args.viewer:
-        play_live(robot, result.trajectory, repeat=None)
+        play_live(plant, result.trajectory, repeat=None)
     return result.summary()
 
 
@@ -201,6 +271,22 @@ def _parser() -> argparse.ArgumentParser:
     _gait_arguments(plan)
     hop.add_argument("--cycles", type=_positive_int, default=3, help="gait cycles (default 3)")
     hop.add_argument("--viewer", action="store_true", help="play it in meshcat's web viewer")
+    hop.add_argument(
+        "--plant",
+        default="",
+        metavar="SPEC",
+        help="the simulated robot, changed from the model (the shipped URDF's robot, which the "
+        "planner and the controllers keep): comma-separated NAME=VALUE (SI units) or "
+        "NAME*FACTOR (relative), NAME one of " + ", ".join(PLANT_KEYS) + "; e.g. "
+        "m2*1.1,I1=0.1 (default: the plant is the model)",
+    )
+    hop.add_argument(
+        "--simulator",
+        choices=("pinhop", "mujoco"),
+        default="pinhop",
+        help="the plant's simulator: pinhop's rigid contact (default) or MuJoCo's soft one "
+        "(pinhop.mujoco_plant)",
+    )
     plan.add_argument("--save", type=Path, default=None, help="write the plan to this JSON file")
     plan.add_argument("--load", type=Path, default=None, help="inspect a saved plan instead")
     for p in (parser, hop, demo):

@@ -3,10 +3,12 @@
 The second plant (the robustness issue: the plant is not the model) and the speed reference
 (the speed issue: MuJoCo's passive real-time factor).
 
-Closed loop (:func:`simulate_mujoco`). The controller is ticked at a fixed rate: at each tick it
-reads MuJoCo's state (qpos, qvel, which are pinhop's q and v) and its torque is held on the
-elbow motor until the next tick (zero-order hold; clipped to the torque limit, as the motor's
-``ctrlrange``). MuJoCo steps in between (``mj_step``, ``timestep`` each).
+Closed loop (:func:`simulate_mujoco`). The controller is ticked at the times k / rate (k
+integer, the first step at or after each; and at the start unless a ``hold`` torque is given,
+as in pinhop's sampled mode): at each tick it reads MuJoCo's state (qpos, qvel, which are
+pinhop's q and v) and its torque is held on the elbow motor until the next tick (zero-order
+hold; clipped to the torque limit, as the motor's ``ctrlrange``). MuJoCo steps in between
+(``mj_step``, ``timestep`` each).
 
 Phases and events from MuJoCo's contacts. After each step the ground's force on the foot at the
 state the step started from is read (:meth:`MujocoPlant.contact_force`: MuJoCo's contact force,
@@ -216,6 +218,7 @@ def simulate_mujoco(
     max_events: int = 100,
     progress: Callable[[str], None] | None = None,
     t0: float = 0.0,
+    hold: float | None = None,
     **mjcf: object,
 ) -> Trajectory:
     """Run a pinhop controller on MuJoCo's plant from (q0, v0) until t_end or a stopping event.
@@ -241,6 +244,8 @@ def simulate_mujoco(
         max_events: cap on phase changes; reaching it raises SimulationError.
         progress: called with one line per event, e.g. ``print``.
         t0: initial time [s].
+        hold: the torque [N m] held from t0 until the first tick (a run that continues
+            another between two ticks: its ``tau[-1]``); None ticks at t0.
         **mjcf: further arguments of :func:`pinhop.mjcf.write_mjcf` (solref, solimp, ...).
 
     Returns:
@@ -255,12 +260,14 @@ def simulate_mujoco(
         raise SimulationError(f"debounce_steps={debounce_steps!r}, expected an integer >= 1")
     if not (math.isfinite(t0) and math.isfinite(t_end) and t_end > t0):
         raise StateError(f"t_end={t_end}, expected a finite time > t0={t0} [s]")
+    if hold is not None and not (isinstance(hold, (int, float)) and math.isfinite(hold)):
+        raise StateError(f"hold={hold!r}, expected a finite torque [N m] (or None)")
     q = robot.check_q(q0).copy()
     v = robot.check_v(v0).copy()
     world = world_of(world, mu)
     plant = MujocoPlant(robot, world, timestep=timestep, integrator=integrator, **mjcf)
     _check_start(plant, robot, q, v, phase)
-    ticks = _steps_per_tick(rate, timestep)
+    _steps_per_tick(rate, timestep)
     model, data = plant.model, plant.data
     data.qpos[:], data.qvel[:] = q, v
     on_event = getattr(controller, "on_event", None)
@@ -269,13 +276,14 @@ def simulate_mujoco(
     if n_steps < 1:
         raise StateError(f"t_end - t0 = {t_end - t0} s, expected at least one {timestep=} s")
     log = _Log(n_steps + 1, t0, timestep)
+    tick = _ticks(log.t, rate, hold is None)
     events: list[Event] = []
     onset: int | None = None  # first step disagreeing with the phase
     code = PHASES.index(phase)
-    tau, saturated, fell = 0.0, False, False
+    tau, saturated, fell = (0.0 if hold is None else float(hold)), False, False
     for k in range(n_steps):
         log.q[k], log.v[k] = data.qpos, data.qvel
-        if k % ticks == 0:
+        if tick[k]:
             t = log.t[k]
             tau, saturated = checked_torque(
                 controller, limit, t, log.q[k].copy(), log.v[k].copy(), PHASES[code]
@@ -320,6 +328,16 @@ def simulate_mujoco(
 
 
 _STANCE = PHASES.index("stance")
+
+
+def _ticks(t: np.ndarray, rate: float, at_start: bool) -> np.ndarray:
+    """For each step start time, whether a tick k / rate fell in (previous start, this one]
+    (the first: at the start if ``at_start``, else if it is on the grid)."""
+    count = np.floor(t * rate + 1e-6)
+    tick = np.empty(t.size, dtype=bool)
+    tick[1:] = count[1:] > count[:-1]
+    tick[0] = at_start or abs(t[0] * rate - round(t[0] * rate)) < 1e-6
+    return tick
 
 
 class _Log:
