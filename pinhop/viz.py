@@ -13,13 +13,19 @@ The HTML is built without a meshcat server: the scene commands are recorded, pac
 msgpack and replayed synchronously by meshcat's viewer script, which is inlined in the file,
 so the page needs no network at all. The live viewer runs meshcat's server
 (``meshcat.Visualizer()``), prints its URL and plays a trajectory at real time; its server
-process is killed by :meth:`LiveViewer.close` (also on ``with`` exit).
+process is killed by :meth:`LiveViewer.close` (also on ``with`` exit). The server runs in its
+own session, so it would outlive its parent; while a viewer is open in the main thread, SIGTERM
+(``kill``, ``timeout``) and SIGHUP (a closed terminal) raise ``SystemExit(128 + signal)`` in
+the parent, as Ctrl-C raises KeyboardInterrupt, so the ``with`` block closes the server and the
+process ends with the shell's code for that signal. (SIGKILL cannot be caught.)
 """
 
 from __future__ import annotations
 
 import base64
 import math
+import signal
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -461,7 +467,12 @@ class LiveViewer:
         import meshcat
 
         self.robot = robot
-        self._vis = meshcat.Visualizer()
+        self._handlers = _exit_on_termination()  # before the server exists: no gap
+        try:
+            self._vis = meshcat.Visualizer()
+        except BaseException:
+            _restore(self._handlers)
+            raise
         self.url: str = self._vis.url()
         try:
             self._scene = _Scene(robot, self._vis, phases, True, force_scale)
@@ -548,12 +559,35 @@ class LiveViewer:
         window.server_proc.wait()
         window.zmq_socket.close(linger=0)
         self._vis = None
+        _restore(self._handlers)
 
     def __enter__(self) -> LiveViewer:
         return self
 
     def __exit__(self, *exc_info: object) -> None:
         self.close()
+
+
+_TERMINATING = tuple(
+    getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name)
+)
+
+
+def _raise_exit(signum: int, frame: object) -> None:
+    raise SystemExit(128 + signum)
+
+
+def _exit_on_termination() -> dict[int, Any]:
+    """Make SIGTERM and SIGHUP raise SystemExit (module docstring); returns the previous
+    handlers. Only the main thread can set handlers: elsewhere nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    return {number: signal.signal(number, _raise_exit) for number in _TERMINATING}
+
+
+def _restore(handlers: dict[int, Any]) -> None:
+    for number, handler in handlers.items():  # None: a handler set outside Python
+        signal.signal(number, signal.SIG_DFL if handler is None else handler)
 
 
 def play_live(

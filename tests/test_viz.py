@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import base64
 import math
+import os
 import re
 from types import SimpleNamespace
 
@@ -336,10 +337,67 @@ def test_play_live_a_simulated_trajectory(robot, simulated, capsys):
     assert set(_meshcat_servers()) <= before, "play_live left its meshcat server running"
 
 
-def _meshcat_servers() -> list[int]:
-    """Process ids of running meshcat servers started by this test process."""
-    import os
+_LIVE_SCRIPT = """
+import numpy as np
+from pinhop import load_acrobot
+from pinhop.simulate import simulate
+from pinhop.viz import play_live
 
+class Passive:
+    def torque(self, t, q, v, phase):
+        return 0.0
+
+robot = load_acrobot()
+traj = simulate(robot, Passive(), np.array([0.0, 0.3, 1.3, 1.0]), np.zeros(4), 0.5, "flight")
+play_live(robot, traj, repeat=None)  # as ``pinhop hop --viewer``: until interrupted
+"""
+
+
+@pytest.mark.parametrize("name", ["SIGTERM", "SIGHUP"])
+def test_live_viewer_server_dies_with_its_parent_on_termination(name):
+    """``kill`` or a closed terminal ends the viewer's process and its meshcat server (which
+    runs in its own session: the default action would leave it serving its port)."""
+    import signal
+    import socket
+    import subprocess
+    import sys
+    import time
+
+    process = subprocess.Popen(
+        [sys.executable, "-c", _LIVE_SCRIPT], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    server = None
+    try:
+        url = b""
+        deadline = time.monotonic() + 60.0
+        while b"http://" not in url and time.monotonic() < deadline:
+            url = process.stdout.readline()
+            if not url and process.poll() is not None:
+                pytest.skip(f"the live viewer did not start: {process.stderr.read()[-500:]!r}")
+        if b"http://" not in url:
+            pytest.skip("the live viewer printed no URL within 60 s")
+        port = int(re.search(rb"http://127\.0\.0\.1:(\d+)", url).group(1))
+        [server] = _meshcat_servers(process.pid)
+        with socket.create_connection(("127.0.0.1", port), timeout=5.0):
+            pass  # serving
+        time.sleep(0.5)  # inside the playback loop
+        process.send_signal(getattr(signal, name))
+        code = process.wait(timeout=30.0)
+        survived = os.path.exists(f"/proc/{server}")
+    finally:
+        if process.poll() is None:
+            process.kill()
+        if server is not None and os.path.exists(f"/proc/{server}"):
+            os.kill(server, signal.SIGKILL)  # the test's own orphan, should it fail
+    assert code == 128 + getattr(signal, name), process.stderr.read()[-500:]
+    assert not survived, "the meshcat server outlived its parent"
+    with pytest.raises(ConnectionRefusedError):
+        socket.create_connection(("127.0.0.1", port), timeout=5.0)
+
+
+def _meshcat_servers(parent_pid: int | None = None) -> list[int]:
+    """Process ids of running meshcat servers started by this test process (or another)."""
+    parent_pid = os.getpid() if parent_pid is None else parent_pid
     children = []
     for entry in os.listdir("/proc"):
         if entry.isdigit():
@@ -350,6 +408,6 @@ def _meshcat_servers() -> list[int]:
                     parent = int(f.read().rsplit(")", 1)[1].split()[1])
             except OSError:
                 continue
-            if b"meshcat.servers.zmqserver" in command and parent == os.getpid():
+            if b"meshcat.servers.zmqserver" in command and parent == parent_pid:
                 children.append(int(entry))
     return children
