@@ -40,14 +40,19 @@ MuJoCo's contact is soft: ``solref = (timeconst, dampratio)`` makes the penetrat
 mass-spring-damper of that time constant and damping ratio, ``solimp`` sets the impedance (how
 much of that reference the constraint enforces) as a function of the penetration. MuJoCo's
 default (0.02 s, 1) lets the robot's weight press the foot 0.1 mm in and a 10 cm drop 10 mm; the
-defaults here: solref (2 ms, 2) = 4 steps of 0.5 ms (MuJoCo asks for timeconst >= 2 timesteps),
-the stiffness of a 4 ms critically damped spring with twice its damping, solimp (0.99, 0.999, 1
-mm, 0.5, 2), and ``impratio = 10`` (the friction rows' impedance 10 times the normal row's,
-MuJoCo's documented remedy for the creep of soft friction under elliptic cones). Measured on the
-default robot: a 10 cm drop (1.4 m/s) presses the foot 1.2 mm in and stays down (at dampratio 1
-it bounced off at 0.2 m/s); standing at theta2 = -67.8 deg the foot is 4.3 um in the ground and
-slides a few micrometres while the contact first takes the weight, then less than 0.01 um in 2
-s.
+defaults here: solref (1 ms, 4) = 2 steps of 0.5 ms (MuJoCo's least timeconst), the stiffness of
+a 4 ms critically damped spring with 4 times its damping, solimp (0.99, 0.999, 1 mm, 0.5, 2), and
+``impratio = 10`` (the friction rows' impedance 10 times the normal row's, MuJoCo's documented
+remedy for the creep of soft friction under elliptic cones). The damping decides the gait's
+touchdowns: the overdamped contact gives the pressed-in foot back at about the penetration times
+its slow rate stiffness / damping, so a touchdown at 3.4 m/s with solref (2 ms, 2) (the same
+stiffness, half the damping) pressed the foot 2.8 mm in and lifted it off again at 0.14 m/s
+20 ms later, under a phase A that loaded the contact lightly; with (1 ms, 4) the nominal gait
+runs 10 cycles (benchmarks/mujoco_gait.py). Measured on the default robot: a 10 cm drop
+(1.4 m/s) presses the foot 0.65 mm in and stays down (the foot rises at most 0.015 m/s after
+10 ms; 1.2 mm and 0.05 m/s at (2 ms, 2), and it bounced off at dampratio 1); standing at
+theta2 = -67.8 deg the foot is 4.3 um in the ground and slides a few micrometres while the
+contact first takes the weight, then less than 0.01 um in 2 s.
 """
 
 from __future__ import annotations
@@ -75,7 +80,7 @@ DEFAULT_TIMESTEP = 0.5e-3
 """MuJoCo's time step of the plant [s]."""
 DEFAULT_FOOT_RADIUS = 0.01
 """Radius of the foot sphere [m]."""
-DEFAULT_SOLREF = (0.002, 2.0)
+DEFAULT_SOLREF = (0.001, 4.0)
 """(timeconst [s], dampratio) of the foot contact."""
 DEFAULT_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
 """(dmin, dmax, width [m], midpoint, power) of the foot contact's impedance."""

@@ -19,11 +19,13 @@ changes after ``debounce_steps`` consecutive steps that all disagree with it (4 
 default), so the chatter of a soft landing does not count as hops. The event (``touchdown`` or
 ``liftoff``) is dated at the first of those steps, with the state there; the samples from that
 step on carry the new phase, and the controller is told the new phase (and ``on_event`` is
-called) at the confirmation. A touchdown's ``info`` holds ``v_plus`` and ``q_plus`` (the state
-at the confirmation; the soft impact may still go on) and ``impulse``, the contact force
-integrated from the onset to the confirmation [N s]. A ``fall`` (the elbow or the tip at or
-below the ground) ends the run. MuJoCo has no slip event: its friction is soft, so the foot
-creeps in stance; :func:`foot_creep` reports it.
+called) at the confirmation. While a change is pending the controller is not ticked: the torque
+of its last tick is held (as across pinhop's instantaneous impact), so a flight controller does
+not answer the impact's first milliseconds as a tracking error. A touchdown's ``info`` holds
+``v_plus`` and ``q_plus`` (the state at the confirmation; the soft impact may still go on) and
+``impulse``, the contact force integrated from the onset to the confirmation [N s]. A
+``fall`` (the elbow or the tip at or below the ground) ends the run. MuJoCo has no slip event:
+its friction is soft, so the foot creeps in stance; :func:`foot_creep` reports it.
 
 Passive speed (:func:`passive_speed`): the same robot, RK4 at 1 ms, ``mj_step`` in a Python
 loop, from a start state high enough above the ground that no contact can act.
@@ -41,6 +43,7 @@ import mujoco
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
+from pinhop.contact import stance_dynamics
 from pinhop.errors import ModelError, SimulationError, StateError
 from pinhop.hybrid import checked_torque, world_of
 from pinhop.mjcf import DEFAULT_TIMESTEP, SITES, write_mjcf
@@ -53,9 +56,11 @@ __all__ = [
     "DEFAULT_DEBOUNCE_STEPS",
     "MujocoPlant",
     "StanceCreep",
+    "StanceForces",
     "foot_creep",
     "passive_speed",
     "simulate_mujoco",
+    "stance_forces",
 ]
 
 DEFAULT_DEBOUNCE_STEPS = 4
@@ -158,6 +163,52 @@ def foot_creep(traj: Trajectory) -> list[StanceCreep]:
             )
         )
     return creep
+
+
+@dataclass(frozen=True)
+class StanceForces:
+    """MuJoCo's contact force beside Pinocchio's pinned lambda (eq. (6)) at the same states.
+
+    Attributes:
+        t: sample times [s].
+        mujoco: MuJoCo's force of the ground on the robot (lam_x, lam_z) per sample [N].
+        pinocchio: Pinocchio's lam at the sample's (q, v, tau) with the foot pinned [N].
+    """
+
+    t: np.ndarray
+    mujoco: np.ndarray
+    pinocchio: np.ndarray
+
+    def gap(self, weight: float) -> tuple[np.ndarray, np.ndarray]:
+        """(max, rms) of |mujoco - pinocchio| per axis (x, z), as fractions of ``weight``."""
+        gap = np.abs(self.mujoco - self.pinocchio) / weight
+        return gap.max(axis=0), np.sqrt((gap**2).mean(axis=0))
+
+
+def stance_forces(robot: Acrobot, traj: Trajectory, settle: float = 0.1) -> StanceForces:
+    """The stance samples of a MuJoCo run with both contact forces (:class:`StanceForces`).
+
+    The soft contact's transients are left out: the first ``settle`` seconds of each stance (a
+    touchdown's soft impact and the slow return of the pressed-in foot, whose time constant is
+    about 2 timeconst dampratio^2 = 32 ms at the default solref; or a start's first loading)
+    and its last sample (the step on which a torque step releases the foot: MuJoCo's contact
+    still acts over it).
+
+    Args:
+        robot: the plant's robot.
+        traj: a trajectory of :func:`simulate_mujoco`.
+        settle: the part of each stance's start left out [s].
+    """
+    keep = []
+    for start, stop in _runs(traj.phase):
+        if traj.phase[start] == "stance":
+            inside = np.arange(start, stop - 1)
+            keep.append(inside[traj.t[inside] >= traj.t[start] + settle])
+    index = np.concatenate(keep) if keep else np.zeros(0, dtype=int)
+    pinned = np.array(
+        [stance_dynamics(robot, traj.q[k], traj.v[k], float(traj.tau[k])).lam for k in index]
+    ).reshape(-1, 2)
+    return StanceForces(traj.t[index], traj.lam[index], pinned)
 
 
 def _runs(labels: np.ndarray) -> list[tuple[int, int]]:
@@ -283,7 +334,7 @@ def simulate_mujoco(
     tau, saturated, fell = (0.0 if hold is None else float(hold)), False, False
     for k in range(n_steps):
         log.q[k], log.v[k] = data.qpos, data.qvel
-        if tick[k]:
+        if tick[k] and onset is None:  # no tick while a phase change is pending
             t = log.t[k]
             tau, saturated = checked_torque(
                 controller, limit, t, log.q[k].copy(), log.v[k].copy(), PHASES[code]

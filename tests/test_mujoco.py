@@ -4,7 +4,8 @@ Physics against physics: the MJCF writer's model has Pinocchio's mass matrix and
 its passive flight (RK4) conserves the angular momentum about the CoM, keeps the CoM on its
 parabola and follows pinhop's flight; the plant's contact force obeys Newton's law for the whole
 robot and is MuJoCo's own contact force in world axes; a balance controller holds an
-equilibrium on the soft contact, with MuJoCo's contact force beside Pinocchio's lambda.
+equilibrium on the soft contact, with MuJoCo's contact force beside Pinocchio's lambda; the
+nominal gait (pinhop's plan and controllers on the default robot) hops on MuJoCo's plant.
 """
 
 from __future__ import annotations
@@ -18,9 +19,16 @@ import pytest
 from pinhop.contact import stance_dynamics
 from pinhop.control.touchdown import BalanceController, equilibrium_theta1
 from pinhop.errors import ModelError, SimulationError, StateError
+from pinhop.gait import run_gait
 from pinhop.mjcf import SITES, write_mjcf
 from pinhop.model import AcrobotParams, load_acrobot
-from pinhop.mujoco_plant import MujocoPlant, foot_creep, passive_speed, simulate_mujoco
+from pinhop.mujoco_plant import (
+    MujocoPlant,
+    foot_creep,
+    passive_speed,
+    simulate_mujoco,
+    stance_forces,
+)
 from pinhop.qp import StanceQP
 from pinhop.simulate import simulate
 from pinhop.world import Ground, World
@@ -326,3 +334,42 @@ def test_passive_speed_runs_clear_of_the_ground(robot):
     assert factor * per_step == pytest.approx(1e3, rel=1e-9)  # 1 ms steps
     with pytest.raises(StateError, match="can reach the ground"):
         passive_speed(robot, seconds=1.0, q0=np.array([0.0, 1.0, 1.2, -1.0]))
+
+
+# ---------------------------------------------------------------- the gait on MuJoCo's plant
+GAIT_CYCLES_MUJOCO = 2  # 10 cycles: benchmarks/mujoco_gait.py
+
+
+def test_nominal_gait_hops_on_mujocos_plant(robot, gait_plan):
+    """The plan and the controllers are pinhop's on the default robot; the plant is MuJoCo's
+    soft contact. Measured (10 cycles, the benchmark): every cycle ok, no miss, advance
+    0.984-0.986 m, lift-off direction +0.21..+0.28 deg and L -1.07..-1.20 % off the plan (on
+    pinhop's plant +0.03..+0.04 deg, -0.03..-0.06 %: MuJoCo's elliptic cone still acts on the
+    step of the torque release), touchdown theta1 -0.76..-1.08 deg, creep < 4 um per stance."""
+    result = run_gait(
+        robot, gait_plan, GAIT_CYCLES_MUJOCO, world=World(mu=1.0), simulator=simulate_mujoco
+    )
+    assert result.ended == "cycles" and len(result.cycles) == GAIT_CYCLES_MUJOCO
+    kinds = [e.kind for e in result.trajectory.events]
+    assert kinds == ["liftoff", "touchdown"] * GAIT_CYCLES_MUJOCO  # no bounce, no fall
+    step = gait_plan.command.step
+    for c in result.cycles:
+        assert c.outcome == "ok" and c.misses == [], c
+        assert abs(c.advance - step) < 0.03 * step, c.advance
+        assert abs(c.liftoff_direction_error) < 0.5, c.liftoff_direction_error
+        assert abs(c.momentum_error_relative) < 0.02, c.momentum_error_relative
+        assert abs(c.touchdown_error[0]) < 1.5 and abs(c.touchdown_error[1]) < 0.2, c
+    creep = foot_creep(result.trajectory)
+    assert len(creep) == GAIT_CYCLES_MUJOCO + 1
+    assert max(c.excursion for c in creep) < 1e-5  # [m]
+    forces = stance_forces(robot, result.trajectory)
+    worst, rms = forces.gap(robot.weight)
+    print(
+        f"\nMuJoCo gait, {GAIT_CYCLES_MUJOCO} cycles: L errors "
+        f"{[f'{100 * c.momentum_error_relative:+.2f} %' for c in result.cycles]}, touchdown "
+        f"errors {[tuple(round(e, 3) for e in c.touchdown_error) for c in result.cycles]} deg;"
+        f" MuJoCo lam - Pinocchio lam in stance (100 ms on): max {100 * worst} %, rms "
+        f"{100 * rms} % of the weight"
+    )
+    assert forces.t.size > 0.8 * np.count_nonzero(result.trajectory.phase == "stance")
+    assert worst.max() < 0.01  # measured 0.42 % of the weight
