@@ -5,7 +5,11 @@ A trial (:func:`run_trial`) runs the gait plan on the plant of its :class:`~pinh
 TrialSpec` (the nominal robot, or the model-error one) in the spec's world, with its pushes;
 the controllers always run on the nominal model and the planner's mu. It *survives* when it runs
 all its cycles (``GaitResult.ended == "cycles"``), every cycle advances at least half the
-commanded step, and no cycle lasts more than twice the planned cycle time.
+commanded step, and no cycle lasts more than twice the planned cycle time. A trial whose
+simulation raises one of pinhop's errors (:class:`~pinhop.errors.PinhopError`: the event cap,
+a non-finite state, a controller's non-finite torque, ...) has failed: ``ended`` is "error" and
+``reason`` names the error, so the campaign counts it instead of losing it (and, on Dask, the
+rest of the campaign with it); any other exception is a programming error and raises.
 
 Executors: serial (``client=None``), or a ``dask.distributed`` client (:func:`dask_client`: a
 LocalCluster on this machine, one thread per worker and BLAS threads 1, no dashboard; or a
@@ -25,6 +29,7 @@ import csv
 import json
 import math
 import os
+import re
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -42,7 +47,7 @@ from pinhop.disturbances import (
     category_seeds,
     sample_trial,
 )
-from pinhop.errors import PlanningError
+from pinhop.errors import PinhopError, PlanningError
 from pinhop.gait import GaitResult, run_gait
 from pinhop.model import Acrobot, load_acrobot
 from pinhop.plan import GaitCommand, GaitPlan, plan_gait
@@ -89,7 +94,7 @@ class TrialResult:
     Attributes:
         spec: the trial's disturbance.
         survived: the survival rule held (module docstring); reason: why not ("" if it did).
-        ended: ``GaitResult.ended``.
+        ended: ``GaitResult.ended``, or "error" (the simulation raised; module docstring).
         cycles_completed: cycles that ended "ok".
         liftoff_direction_error: largest |lift-off direction error| over the cycles [deg].
         momentum_error: largest |relative lift-off momentum error| [-].
@@ -98,7 +103,8 @@ class TrialResult:
         friction_ratio_max: largest |lam_x| / lam_z [-].
         misses: number of controller misses recorded.
         push_survived: per push, whether its cycle passed the survival rule (None: the run
-            ended before the push's cycle, the push was never applied).
+            ended before the push's cycle, the push was never applied; after an error, the
+            cycles before the one that raised, whose metrics are lost with the run).
         wall: wall time of the trial [s].
     """
 
@@ -177,12 +183,51 @@ def _trial_run(
     )
 
 
+_CYCLE_LINE = re.compile(r"cycle (\d+)/")  # run_gait's progress lines: "cycle k/N: ..."
+
+
+class _Reached:
+    """The index of the last cycle a run started (from :func:`run_gait`'s progress lines)."""
+
+    def __init__(self) -> None:
+        self.cycle = 0
+
+    def __call__(self, line: str) -> None:
+        match = _CYCLE_LINE.match(line)
+        if match:
+            self.cycle = int(match.group(1)) - 1
+
+
+def _errored(spec: TrialSpec, error: PinhopError, cycle: int, wall: float) -> TrialResult:
+    """A trial whose simulation raised in cycle ``cycle`` (module docstring)."""
+    pushed = [False if k == cycle else None for k in range(len(spec.pushes))]
+    return TrialResult(
+        spec=spec,
+        survived=False,
+        reason=f"cycle {cycle}: {type(error).__name__}: {error}",
+        ended="error",
+        cycles_completed=cycle,
+        liftoff_direction_error=math.nan,
+        momentum_error=math.nan,
+        touchdown_error=math.nan,
+        lambda_z_min=math.nan,
+        friction_ratio_max=math.nan,
+        misses=0,
+        push_survived=pushed,
+        wall=wall,
+    )
+
+
 def run_trial(spec: TrialSpec, plan: GaitPlan | str) -> TrialResult:
     """Run one trial (module docstring); ``plan`` may be a plan or its JSON text (a Dask
     task's: :meth:`GaitPlan.to_json` dumped)."""
     plan = plan if isinstance(plan, GaitPlan) else GaitPlan.from_json(json.loads(plan))
     start = time.perf_counter()
-    result = _trial_run(spec, plan, load_acrobot(), None)
+    reached = _Reached()
+    try:
+        result = _trial_run(spec, plan, load_acrobot(), reached)
+    except PinhopError as error:
+        return _errored(spec, error, reached.cycle, time.perf_counter() - start)
     survived, reason, verdicts = survival(result, spec.cycles)
     cycles = result.cycles
     pushed = [verdicts[k] if k < len(verdicts) else None for k in range(len(spec.pushes))]

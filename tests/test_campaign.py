@@ -1,5 +1,6 @@
-"""The robustness campaign (issue 11): reproducible draws, and a small campaign on a 2-worker
-LocalCluster with a negative control (a 5 N s push) that must count as a failure."""
+"""The robustness campaign (issue 11): reproducible draws, a small campaign on a 2-worker
+LocalCluster with a negative control (a 5 N s push) that must count as a failure, and a trial
+whose simulation raises counted as a failure (a programming error still raises)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import math
 
 import pytest
 
+import pinhop.campaign
 from pinhop import load_acrobot
 from pinhop.campaign import (
     COLUMNS,
@@ -18,6 +20,7 @@ from pinhop.campaign import (
     dask_client,
     replay,
     run_campaign,
+    run_trial,
     write_outputs,
 )
 from pinhop.disturbances import (
@@ -30,7 +33,8 @@ from pinhop.disturbances import (
     category_seeds,
     sample_trial,
 )
-from pinhop.errors import PlanningError
+from pinhop.errors import PlanningError, SimulationError
+from pinhop.gait import run_gait
 
 TRIALS, CYCLES = 1, 2  # 5 tasks, about 40 s on 2 workers (a cycle costs ~5-15 s wall)
 CONTROL = TrialSpec("push", seed=0, cycles=CYCLES, size=5.0, pushes=((0.2, 5.0, 0.0, "B"),))
@@ -161,3 +165,53 @@ def test_command_line_runs_a_serial_campaign(plan, gait_cache, tmp_path, capsys)
     with (tmp_path / "robustness.csv").open() as f:
         [row] = list(csv.DictReader(f))
     assert (row["category"], row["trials"]) == ("push", "1")
+
+
+class _FailingSimulator:
+    """pinhop's simulator, raising ``error`` on its first run that starts after ``after`` [s]
+    (as the event cap or a non-finite state would, mid-trial)."""
+
+    def __init__(self, error: Exception, after: float) -> None:
+        self.error, self.after = error, after
+
+    def __call__(self, *args, **kwargs):
+        from pinhop.simulate import simulate
+
+        if kwargs["t0"] > self.after:
+            raise self.error
+        return simulate(*args, **kwargs)
+
+
+def _failing_gait(monkeypatch, error: Exception, after: float) -> None:
+    simulator = _FailingSimulator(error, after)
+    monkeypatch.setattr(
+        pinhop.campaign, "run_gait", lambda *a, **k: run_gait(*a, simulator=simulator, **k)
+    )
+
+
+def test_a_trial_whose_simulation_raises_is_a_counted_failure(plan, monkeypatch):
+    """The error of cycle 1 (its phase B, after cycle 0 ran whole) fails the trial, with its
+    reason and its push's verdict; the campaign counts it."""
+    cycle = sum(plan.durations.values())
+    error = SimulationError("101 hybrid events by t=3.9 s reached max_events=100")
+    _failing_gait(monkeypatch, error, after=1.01 * cycle)
+    pushes = ((0.3, 0.0, 0.0, "B"), (cycle + 0.3, 0.0, 0.0, "B"))  # null pushes: no effect
+    spec = TrialSpec("push", seed=7, cycles=2, size=0.0, pushes=pushes)
+    campaign = run_campaign(plan, [spec])
+    [trial] = campaign.trials
+    assert not trial.survived and trial.ended == "error"
+    assert trial.reason == f"cycle 1: SimulationError: {error}"
+    assert trial.cycles_completed == 1
+    assert trial.push_survived == [None, False]  # cycle 0's verdict went with the run
+    assert math.isnan(trial.touchdown_error)
+    [row] = campaign.table()
+    assert (row["trials"], row["survived"], row["cycles_completed"]) == (1, 0, 1)
+    assert json.loads(json.dumps(campaign.to_json()))["trials"][0]["ended"] == "error"
+
+
+def test_a_programming_error_in_a_trial_still_raises(plan, monkeypatch):
+    """Negative control: an exception that is not pinhop's (a bug) is not a failed trial."""
+    _failing_gait(monkeypatch, TypeError("unsupported operand"), after=-1.0)
+    spec = TrialSpec("push", seed=7, cycles=1, size=0.0, pushes=((0.3, 0.0, 0.0, "B"),))
+    with pytest.raises(TypeError, match="unsupported operand"):
+        run_trial(spec, plan)
