@@ -36,7 +36,7 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import mujoco
@@ -270,6 +270,7 @@ def simulate_mujoco(
     progress: Callable[[str], None] | None = None,
     t0: float = 0.0,
     hold: float | None = None,
+    pushes: Sequence[object] = (),
     **mjcf: object,
 ) -> Trajectory:
     """Run a pinhop controller on MuJoCo's plant from (q0, v0) until t_end or a stopping event.
@@ -297,6 +298,8 @@ def simulate_mujoco(
         t0: initial time [s].
         hold: the torque [N m] held from t0 until the first tick (a run that continues
             another between two ticks: its ``tau[-1]``); None ticks at t0.
+        pushes: pinhop's simulator input (:class:`pinhop.push.Push`); MuJoCo's plant takes
+            none (a non-empty sequence raises).
         **mjcf: further arguments of :func:`pinhop.mjcf.write_mjcf` (solref, solimp, ...).
 
     Returns:
@@ -313,6 +316,11 @@ def simulate_mujoco(
         raise StateError(f"t_end={t_end}, expected a finite time > t0={t0} [s]")
     if hold is not None and not (isinstance(hold, (int, float)) and math.isfinite(hold)):
         raise StateError(f"hold={hold!r}, expected a finite torque [N m] (or None)")
+    if pushes:
+        raise SimulationError(
+            f"pushes={list(pushes)!r}: MuJoCo's plant takes no pushes, expected none "
+            "(pinhop.simulate.simulate applies them)"
+        )
     q = robot.check_q(q0).copy()
     v = robot.check_v(v0).copy()
     world = world_of(world, mu)

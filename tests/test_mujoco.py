@@ -29,6 +29,7 @@ from pinhop.mujoco_plant import (
     simulate_mujoco,
     stance_forces,
 )
+from pinhop.push import Push
 from pinhop.qp import StanceQP
 from pinhop.simulate import simulate
 from pinhop.world import Ground, World
@@ -317,8 +318,35 @@ def test_standing_on_a_step_carries_the_weight(robot, theta_eq):
     assert plant.fallen() == "elbow"
 
 
+class Clock(Passive):
+    """Records the times it is ticked; its torque is the tick's count [N m]."""
+
+    def __init__(self) -> None:
+        self.times: list[float] = []
+
+    def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
+        self.times.append(t)
+        return float(len(self.times))
+
+
+@pytest.mark.parametrize("hold", [None, 7.0])
+def test_ticks_on_the_rate_grid_and_a_held_start(robot, theta_eq, hold):
+    """Ticks at k / rate whatever t0 is; a start between ticks holds ``hold`` (or ticks)."""
+    clock = Clock()
+    q0 = np.array([0.0, 1.0, *theta_eq])  # in flight, far from the ground: no phase change
+    traj = simulate_mujoco(robot, clock, q0, np.zeros(4), 0.0045, "flight", t0=0.0005, hold=hold)
+    expected = [0.0005] * (hold is None) + [0.001, 0.002, 0.003, 0.004]
+    np.testing.assert_allclose(clock.times, expected, atol=1e-12)
+    held = 1.0 if hold is None else hold
+    assert traj.tau[0] == held and traj.tau[1] == (2.0 if hold is None else 1.0)
+
+
 def test_plant_settings_raise(robot):
     q0 = np.array([0.0, 0.0, math.pi / 2, 0.0])
+    with pytest.raises(SimulationError, match="MuJoCo's plant takes no pushes"):
+        simulate_mujoco(robot, Passive(), q0, np.zeros(4), 0.1, pushes=[Push(0.05, (1.0, 0.0))])
+    with pytest.raises(StateError, match="hold=nan"):
+        simulate_mujoco(robot, Passive(), q0, np.zeros(4), 0.1, hold=math.nan)
     with pytest.raises(SimulationError, match="rate=300"):
         simulate_mujoco(robot, Passive(), q0, np.zeros(4), 0.1, rate=300.0)
     with pytest.raises(SimulationError, match="integrator='RK4'"):
@@ -359,6 +387,10 @@ def test_nominal_gait_hops_on_mujocos_plant(robot, gait_plan):
         assert abs(c.liftoff_direction_error) < 0.5, c.liftoff_direction_error
         assert abs(c.momentum_error_relative) < 0.02, c.momentum_error_relative
         assert abs(c.touchdown_error[0]) < 1.5 and abs(c.touchdown_error[1]) < 0.2, c
+    traj = result.trajectory
+    for event in result.trajectory.events:  # no tick while a phase change is pending
+        pending = traj.tau[(traj.t >= event.t) & (traj.t < event.info["t_confirmed"])]
+        assert pending.size == 4 and np.all(pending == pending[0])  # 2 ms: 1 tick skipped
     creep = foot_creep(result.trajectory)
     assert len(creep) == GAIT_CYCLES_MUJOCO + 1
     assert max(c.excursion for c in creep) < 1e-5  # [m]
