@@ -113,8 +113,14 @@ def test_plan_saves_and_loads(tmp_path, capsys, gait_plan, gait_cache):
     assert printed["report"]["advance"] == pytest.approx(1.0, abs=1e-9)
 
 
-def test_infeasible_command_is_a_short_error(capsys, gait_cache):
-    code = main(["plan", "--step", "1.0", "--speed", "100", "--cache", str(gait_cache)])
+def test_bad_command_is_a_short_error(capsys, gait_cache):
+    """A command pinhop refuses is one line on stderr and exit code 2, not a traceback. (The
+    planner's diagnosis of an infeasible command, e.g. --speed 100, is test_plan's: through the
+    CLI it cost 2.5 min of CI for the same line.)"""
+    code = main(["plan", "--step", "1.0", "--speed", "-0.3", "--cache", str(gait_cache)])
     assert code == 2
     error = capsys.readouterr().err
-    assert error.startswith("pinhop: error: no gait cycle") and len(error.splitlines()) <= 2
+    assert error == (
+        "pinhop: error: speed=-0.3, expected a finite speed of the sign of step=1.0 [m/s], "
+        "or None\n"
+    )
