@@ -36,12 +36,14 @@ def test_python_dash_m_runs(tmp_path):
     assert (tmp_path / "demo_com.png").is_file()
 
 
-def test_hop_runs_a_plant_that_is_not_the_model(tmp_path, capsys, gait_plan, gait_cache):
-    """``--plant``: the plant's dynamics are simulated (Newton's law for the whole robot holds
-    on the log with the plant's masses, not the model's), the summary records both robots."""
+@pytest.mark.parametrize("simulator", ["pinhop", "mujoco"])
+def test_hop_runs_a_plant_that_is_not_the_model(tmp_path, capsys, gait_plan, gait_cache, simulator):
+    """``--plant``: the plant's dynamics are simulated, in pinhop or MuJoCo (Newton's law for
+    the whole robot holds on the log with the plant's masses, not the model's), the summary
+    records both robots."""
     out = tmp_path / "out"
     argv = ["hop", "--cycles", "1", "--plant", "m2*1.02,I1=0.085", "--cache", str(gait_cache)]
-    assert main([*argv, "--out", str(out)]) == 0
+    assert main([*argv, "--simulator", simulator, "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "plan: " in printed and "cycle 1/1: " in printed
     for name in ("gait.html", "summary.json", "trajectory.npz", "fig10_gait_com.png"):
