@@ -202,11 +202,8 @@ class PhaseTracker:
         self.gains = gains
         self.start_cost = p
         self._last = count
-        # (x_ref, u_ref, K) per grid point as floats, for torque()
-        self._table = [
-            (tuple(x), float(u), tuple(g))
-            for x, u, g in zip(x_ref.tolist(), u_ref.tolist(), gains.tolist(), strict=True)
-        ]
+        # (x_ref, u_ref, K) per grid point, 9 floats, for torque()
+        self._table = [tuple(row) for row in np.hstack([x_ref, u_ref[:, None], gains]).tolist()]
 
     def _riccati(self, sweep: ca.Function, final: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Gains (n, 4) and the start cost-to-go of the discrete LQR along the reference."""
@@ -234,11 +231,17 @@ class PhaseTracker:
         k = min(int(position), self._last - 1)
         w = position - k
         c = 1 - w
-        (x0, u0, g0), (x1, u1, g1) = self._table[k], self._table[k + 1]
-        feedback = 0.0
-        for xi, a0, a1, k0, k1 in zip(x, x0, x1, g0, g1, strict=True):
-            feedback += (c * k0 + w * k1) * (xi - (c * a0 + w * a1))
-        return c * u0 + w * u1 - feedback
+        a0, a1, a2, a3, u0, k0, k1, k2, k3 = self._table[k]
+        b0, b1, b2, b3, u1, m0, m1, m2, m3 = self._table[k + 1]
+        x0, x1, x2, x3 = x
+        return (
+            c * u0
+            + w * u1
+            - (c * k0 + w * m0) * (x0 - (c * a0 + w * b0))
+            - (c * k1 + w * m1) * (x1 - (c * a1 + w * b1))
+            - (c * k2 + w * m2) * (x2 - (c * a2 + w * b2))
+            - (c * k3 + w * m3) * (x3 - (c * a3 + w * b3))
+        )
 
 
 class RestBalance:
