@@ -277,8 +277,9 @@ def simulate(
             paper's ideal no-slip contact. Give world or mu, not both.
         rate: control rate [Hz]: the controller is called at the ticks k / rate (k integer)
             and its torque held in between (zero-order hold), integrated by a tick-aligned
-            fixed-step RK4; None: continuous-time control integrated by DOP853.
-        substeps: RK4 steps per tick (sampled mode).
+            fixed-step Dormand-Prince 5 (:mod:`pinhop.sampled`); None: continuous-time
+            control integrated by DOP853.
+        substeps: integrator steps per tick (sampled mode).
         hold: sampled mode, a start between two ticks: the torque [N m] held since the last
             tick (e.g. the ``tau[-1]`` of the run this one continues); None calls the
             controller at t0.

@@ -1,4 +1,5 @@
-"""Sampled-data simulation (issue 12): the fixed-step RK4 against DOP853 on the same held torques.
+"""Sampled-data simulation (issue 12): the fixed-step Dormand-Prince 5 against DOP853 on the
+same held torques.
 
 The reference integrates each tick interval with DOP853 at rtol = atol = 1e-12 (the
 continuous-time mode of ``simulate`` with the tick's torque held constant), chained tick by
