@@ -8,7 +8,8 @@ e.g. ``taskset -c 1``). Prints, on this machine:
   this process), cached, and a family of 5 commands;
 - the closed-loop real-time factor (simulated s per wall s) at the 1 kHz control rate, re-plans
   of phase A included, on a second run in the process (the first builds the re-planner's NLP,
-  once per process), and in continuous time (DOP853, rtol = atol = 1e-10, one cycle);
+  once per process), on the wall clock and on the process's CPU time (the two differ on a
+  shared core), and in continuous time (DOP853, rtol = atol = 1e-10, one cycle);
 - the controller tick (state -> torque) median, p99 and max per mode, at 1 kHz;
 - where the 1 kHz run's wall time goes: the simulator (integrator, events, log), the ticks,
   the phase-A re-plans (IPOPT), the tracking tables of the re-planned phase A, the cycle
@@ -120,14 +121,15 @@ def main() -> None:
     ticks: dict[str, list[float]] = defaultdict(list)
     parts: dict[str, float] = defaultdict(float)
     with timed_parts(ticks, parts):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         result = run_gait(robot, plan, args.cycles)
-        wall = time.perf_counter() - start
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     simulated = result.trajectory.t_end
     rtf = simulated / wall
     print(
         f"closed loop at 1 kHz, {args.cycles} cycles: {simulated:.2f} s simulated in "
-        f"{wall:.2f} s, RTF {rtf:.2f} (re-plans included)"
+        f"{wall:.2f} s, RTF {rtf:.2f} (re-plans included; on this process's CPU time "
+        f"{cpu:.2f} s, RTF {simulated / cpu:.2f})"
     )
     for mode, values in sorted(ticks.items()):
         us = np.array(values) * 1e6
