@@ -10,7 +10,8 @@ e.g. ``taskset -c 1``). Prints, on this machine:
   of phase A included, on a second run in the process (the first builds the re-planner's NLP,
   once per process), on the wall clock and on the process's CPU time (the two differ on a
   shared core), and in continuous time (DOP853, rtol = atol = 1e-10, one cycle);
-- the controller tick (state -> torque) median, p99 and max per mode, at 1 kHz;
+- the controller tick (state -> torque) median, p99 and max per mode, at 1 kHz, on the wall
+  clock and on the CPU time (without the time the process waits for a shared core);
 - where the 1 kHz run's wall time goes: the simulator (integrator, events, log), the ticks,
   the phase-A re-plans (IPOPT), the tracking tables of the re-planned phase A, the cycle
   metrics; and the real-time factor of the simulator and the ticks alone;
@@ -51,8 +52,10 @@ PARTS = {  # what the 1 kHz run's wall time is split into: (owner, attribute)
 
 
 @contextmanager
-def timed_parts(ticks: dict[str, list[float]], parts: dict[str, float]) -> Iterator[None]:
-    """Time every controller tick (per mode) and the ``PARTS`` (exclusive of the ticks)."""
+def timed_parts(
+    ticks: dict[str, list[float]], ticks_cpu: dict[str, list[float]], parts: dict[str, float]
+) -> Iterator[None]:
+    """Time every controller tick per mode (wall clock and CPU time) and the ``PARTS``."""
     originals: list[tuple[Any, str, Callable]] = []
 
     def patch(owner: Any, name: str, make: Callable[[Callable], Callable]) -> None:
@@ -62,9 +65,11 @@ def timed_parts(ticks: dict[str, list[float]], parts: dict[str, float]) -> Itera
 
     def tick(torque: Callable) -> Callable:
         def timed(self, t, q, v, phase):
-            begin = time.perf_counter()
+            mode = "F" if phase == "flight" else self.mode
+            begin, cpu = time.perf_counter(), time.process_time()
             tau = torque(self, t, q, v, phase)
-            ticks["F" if phase == "flight" else self.mode].append(time.perf_counter() - begin)
+            ticks[mode].append(time.perf_counter() - begin)
+            ticks_cpu[mode].append(time.process_time() - cpu)
             return tau
 
         return timed
@@ -119,8 +124,9 @@ def main() -> None:
     print(f"first 1 kHz run in the process (builds the re-planner's NLP), one cycle: "
           f"{time.perf_counter() - start:.2f} s")  # fmt: skip
     ticks: dict[str, list[float]] = defaultdict(list)
+    ticks_cpu: dict[str, list[float]] = defaultdict(list)
     parts: dict[str, float] = defaultdict(float)
-    with timed_parts(ticks, parts):
+    with timed_parts(ticks, ticks_cpu, parts):
         start, cpu = time.perf_counter(), time.process_time()
         result = run_gait(robot, plan, args.cycles)
         wall, cpu = time.perf_counter() - start, time.process_time() - cpu
@@ -131,12 +137,14 @@ def main() -> None:
         f"{wall:.2f} s, RTF {rtf:.2f} (re-plans included; on this process's CPU time "
         f"{cpu:.2f} s, RTF {simulated / cpu:.2f})"
     )
-    for mode, values in sorted(ticks.items()):
-        us = np.array(values) * 1e6
-        print(
-            f"  tick {mode:<7s} median {np.median(us):7.1f} us, p99 {np.percentile(us, 99):8.1f}"
-            f" us, max {us.max():9.1f} us ({us.size} ticks)"
-        )
+    for clock, times in (("wall clock", ticks), ("CPU time", ticks_cpu)):
+        print(f"  controller ticks on the {clock}:")
+        for mode, values in sorted(times.items()):
+            us = np.array(values) * 1e6
+            print(
+                f"    tick {mode:<7s} median {np.median(us):7.1f} us, p99 "
+                f"{np.percentile(us, 99):8.1f} us, max {us.max():9.1f} us ({us.size} ticks)"
+            )
     parts["controller ticks"] = sum(sum(values) for values in ticks.values())
     parts["simulator (integrator, events, log), the rest"] = wall - sum(parts.values())
     print("  where the wall time goes:")
