@@ -71,12 +71,12 @@ def stance_friction(
     times = np.concatenate(
         [np.linspace(0.0, t_lo - 0.01, 200), t_lo - np.geomspace(0.01, 1e-7, 400)]
     )
-    lam = []
+    forces = []
     for t in times:
         q, v = trajectory.sample(t)
         tau = np.clip(controller.torque(t, q, v, "stance"), -robot.torque_limit, robot.torque_limit)
-        lam.append(stance_dynamics(robot, q, v, tau).lam)
-    lam = np.array(lam)
+        forces.append(stance_dynamics(robot, q, v, tau).lam)
+    lam = np.array(forces)
     loaded = lam[:, 1] >= 0.05 * robot.weight
     slipping = np.abs(lam[:, 0]) > lam[:, 1]
     first = int(np.argmax(slipping))

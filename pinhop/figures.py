@@ -19,12 +19,14 @@ from typing import Any
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from numpy.typing import NDArray
 
 from pinhop.errors import PinhopError
 from pinhop.model import NQ, Acrobot
 
 __all__ = [
     "FigureError",
+    "PhaseNames",
     "frame_indices",
     "phase_colors",
     "plot_angles",
@@ -37,6 +39,8 @@ __all__ = [
 LINK1_COLOR = "#2659cc"
 LINK2_COLOR = "#e6731a"
 GROUND_COLOR = "#808080"
+PhaseNames = Sequence[str] | NDArray[np.str_]
+"""A phase name per sample: a list, or ``Trajectory.phase``."""
 _PALETTE = ("#1f77b4", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf")
 
 
@@ -51,7 +55,7 @@ def _check_q(q: np.ndarray) -> np.ndarray:
     return q
 
 
-def _check_phase(phase: Sequence[str] | None, n: int) -> list[str] | None:
+def _check_phase(phase: PhaseNames | None, n: int) -> list[str] | None:
     if phase is None:
         return None
     names = [str(name) for name in phase]
@@ -146,7 +150,7 @@ def plot_com_path(
     robot: Acrobot,
     q: np.ndarray,
     *,
-    phase: Sequence[str] | None = None,
+    phase: PhaseNames | None = None,
     ax: Axes | None = None,
 ) -> Axes:
     """Path of the centre of mass in the x-z plane (the paper's Figs. 4 and 10).
@@ -185,7 +189,7 @@ def plot_angles(
     t: np.ndarray,
     q: np.ndarray,
     *,
-    phase: Sequence[str] | None = None,
+    phase: PhaseNames | None = None,
     ax: Axes | None = None,
 ) -> Axes:
     """theta1 and theta2 against time, in degrees (the paper's Fig. 7), phases shaded.

@@ -59,6 +59,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TypedDict
 
 from pinhop.errors import ModelError
 from pinhop.model import Acrobot, AcrobotParams
@@ -73,6 +74,8 @@ __all__ = [
     "INTEGRATORS",
     "PINOCCHIO_GRAVITY",
     "SITES",
+    "ContactOptions",
+    "MjcfOptions",
     "write_mjcf",
 ]
 
@@ -92,6 +95,24 @@ PINOCCHIO_GRAVITY = 9.81
 """Gravity [m/s^2] for a model written from bare parameters (Pinocchio's default)."""
 SITES = ("foot", "elbow", "tip")
 """Names of the MJCF sites at the robot's three points, in id order."""
+
+
+class ContactOptions(TypedDict, total=False):
+    """The foot-contact keyword arguments of :func:`write_mjcf` (its defaults where left out)."""
+
+    foot_radius: float
+    solref: Sequence[float]
+    solimp: Sequence[float]
+    impratio: float
+
+
+class MjcfOptions(ContactOptions, total=False):
+    """Every keyword argument of :func:`write_mjcf` after the robot and the world."""
+
+    timestep: float
+    integrator: str
+
+
 _FOOT_MASS_FRACTION = 1e-3
 _LINK_RADIUS = 0.02  # visual capsules [m]; they do not collide
 _FAR = 1000.0  # [m] reach of the outer step boxes beyond the outer edges

@@ -157,9 +157,9 @@ def _check_urdf_structure(xml: str, source: str) -> None:
         kind = None if elbow is None else elbow.get("type")
         raise ModelError(f"{source}: joint 'elbow' of type {kind!r}, expected a 'revolute' joint")
     limit = elbow.find("limit")
-    if limit is None or limit.get("effort") is None:
+    effort = None if limit is None else limit.get("effort")
+    if effort is None:
         raise ModelError(f"{source}: joint 'elbow' has no <limit effort=...>, expected one")
-    effort = limit.get("effort")
     try:
         effort_ok = math.isfinite(float(effort)) and float(effort) > 0
     except ValueError:

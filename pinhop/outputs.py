@@ -20,12 +20,12 @@ and :class:`ComElevationOutput` phi(theta, d) - phi_d (the lift-off output h_lo 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from pinhop.contact import foot_drift, foot_jacobian, stance_kkt
 from pinhop.errors import PinhopError, SingularityError
@@ -84,7 +84,7 @@ class Output(Protocol):
 class Reference(Protocol):
     """A time-varying reference r(t) with its first and second derivatives."""
 
-    def __call__(self, t: float) -> tuple[float, float, float]:
+    def __call__(self, t: float, /) -> tuple[float, float, float]:
         """(r, rdot, rddot) at time t [rad, rad/s, rad/s^2]."""
         ...
 
@@ -106,15 +106,13 @@ class PolynomialReference:
         coefficients: polynomial coefficients, lowest degree first.
     """
 
-    def __init__(self, coefficients: Sequence[float]) -> None:
-        coefficients = np.asarray(coefficients, dtype=float)
-        if (
-            coefficients.ndim != 1
-            or coefficients.size == 0
-            or not np.all(np.isfinite(coefficients))
-        ):
-            raise OutputError(f"{coefficients=}, expected a non-empty 1-D array of finite values")
-        self.polynomial = np.polynomial.Polynomial(coefficients)
+    def __init__(self, coefficients: ArrayLike) -> None:
+        values = np.asarray(coefficients, dtype=float)
+        if values.ndim != 1 or values.size == 0 or not np.all(np.isfinite(values)):
+            raise OutputError(
+                f"coefficients={values!r}, expected a non-empty 1-D array of finite values"
+            )
+        self.polynomial = np.polynomial.Polynomial(values)
         self._first = self.polynomial.deriv(1)
         self._second = self.polynomial.deriv(2)
 

@@ -1,11 +1,22 @@
-"""The README's API example runs as printed (two cycles of the nominal gait)."""
+"""The README's API example runs as printed (two cycles of the nominal gait), and CI runs the
+README's test command word for word."""
 
 from __future__ import annotations
 
 import re
 from pathlib import Path
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+REPO = Path(__file__).resolve().parents[1]
+README = REPO / "README.md"
+
+
+def test_ci_runs_the_readme_test_command():
+    quick_start = re.search(r"## Quick start\n\n```bash\n(.*?)```", README.read_text(), re.S)
+    assert quick_start is not None, "README has no Quick start bash block"
+    commands = quick_start.group(1).strip().splitlines()
+    assert len(commands) == 2, commands
+    ci_lines = (REPO / ".ci" / "run").read_text().strip().splitlines()
+    assert ci_lines[-1] == commands[1]
 
 
 def test_readme_example_runs(capsys):

@@ -169,7 +169,7 @@ class FlightController:
         previous, self._phase = self._phase, phase
         if phase != "flight":
             return self._stance_hold.torque(t, q, v, phase)
-        if self._flight and (previous == "stance" or t > self.plan.t_f + STALE_AFTER):
+        if self._flight and (previous == "stance" or t > self._flight[-1][0].t_f + STALE_AFTER):
             self._flight = []
         if not self._flight:
             try:
@@ -190,8 +190,14 @@ class FlightController:
         return stabilised_torque(self.robot, output, q, v, t, "flight", self.k1, self.k2)
 
     def predicted_landing(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[float, float]:
-        """(theta1(t_f) [rad], t_f [s]) if the current plan is followed from (q, v) at t."""
+        """(theta1(t_f) [rad], t_f [s]) if the current plan is followed from (q, v) at t.
+
+        Raises:
+            ControllerError: there is no plan (no flight yet).
+        """
         plan = self.plan
+        if plan is None:
+            raise ControllerError("no flight plan yet: the landing is predicted during a flight")
         a, b = flight_rotation(self.robot, plan.path, plan.t_f, self.planner.maps, t)
         theta2_ref = plan.path(t)[0]
         k1, k2 = self.planner.maps.K(float(q[3]))
@@ -202,18 +208,20 @@ class FlightController:
 
     def _check(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         self._next_check = t + self.check_period
-        if self.plan.t_f - t < self.min_replan_time:
+        plan = self.plan
+        assert plan is not None, "the checks run during a flight, which has a plan"
+        if plan.t_f - t < self.min_replan_time:
             return
         try:
             theta1_f, t_f = self.predicted_landing(t, q, v)
         except InfeasibleError:
             return
         if (
-            abs(theta1_f - self.plan.theta1_f) > self.angle_tolerance
-            or abs(t_f - self.plan.t_f) > self.time_tolerance
+            abs(theta1_f - plan.theta1_f) > self.angle_tolerance
+            or abs(t_f - plan.t_f) > self.time_tolerance
         ):
             try:
-                self._replan(t, q, v, self.plan.path(t)[2], False)
+                self._replan(t, q, v, plan.path(t)[2], False)
             except InfeasibleError as exc:  # keep flying the current plan
                 self.replan_errors.append((t, str(exc)))
 

@@ -62,9 +62,11 @@ import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import numpy as np
 from numpy.polynomial import polynomial as npoly
+from numpy.typing import NDArray
 from scipy.optimize import brentq
 
 from pinhop.errors import InfeasibleError, ModelError, PlanningError
@@ -83,8 +85,10 @@ __all__ = [
     "landing_time",
 ]
 
-_FloatOrArray = float | np.ndarray
+_FloatOrArray = float | NDArray[np.float64]
 _Triple = tuple[_FloatOrArray, _FloatOrArray, _FloatOrArray]
+# a float in, floats out; an array in, arrays out (the vectorised maps and the tail)
+_F = TypeVar("_F", float, NDArray[np.float64])
 
 _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(48)
 
@@ -139,16 +143,16 @@ class PlanarMaps:
                     "(CoMs must lie on the link axes)"
                 )
 
-    def K(self, theta2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def K(self, theta2: _F) -> tuple[_F, _F]:
         """(K1, K2)(theta2) of eq. (7) [kg m^2], vectorised."""
         c = np.cos(theta2)
         return self._k1[0] + self._k1[1] * c, self._k2[0] + self._k2[1] * c
 
-    def dK1(self, theta2: np.ndarray) -> np.ndarray:
+    def dK1(self, theta2: _F) -> _F:
         """dK1/dtheta2 [kg m^2/rad], vectorised."""
         return -self._k1[1] * np.sin(theta2)
 
-    def com_offset(self, theta1: np.ndarray, theta2: np.ndarray) -> np.ndarray:
+    def com_offset(self, theta1: _FloatOrArray, theta2: _FloatOrArray) -> NDArray[np.float64]:
         """CoM minus foot (x, z) [m], stacked on the last axis."""
         phi = theta1 + theta2
         return np.stack(
@@ -160,8 +164,12 @@ class PlanarMaps:
         )
 
     def com_offset_rate(
-        self, theta1: np.ndarray, theta2: np.ndarray, rate1: np.ndarray, rate2: np.ndarray
-    ) -> np.ndarray:
+        self,
+        theta1: _FloatOrArray,
+        theta2: _FloatOrArray,
+        rate1: _FloatOrArray,
+        rate2: _FloatOrArray,
+    ) -> NDArray[np.float64]:
         """Time derivative of :meth:`com_offset` [m/s]."""
         phi = theta1 + theta2
         rate_phi = rate1 + rate2
@@ -349,7 +357,7 @@ class Theta2Path:
             _horner(self._accel, s),
         )
 
-    def _tail(self, sigma: _FloatOrArray, late: _FloatOrArray, before: _FloatOrArray) -> _Triple:
+    def _tail(self, sigma: _F, late: _F, before: _F) -> tuple[_F, _F, _F]:
         """The tail (theta2, theta2dot, theta2ddot) [rad, rad/s, rad/s^2] after t_s.
 
         Args:
@@ -364,11 +372,14 @@ class Theta2Path:
             before * w * sigma * (12.0 * sigma - 6.0) / span,
         )
 
-    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def evaluate(
+        self, t: _FloatOrArray
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """theta2, theta2dot, theta2ddot at times t >= t0 [rad, rad/s, rad/s^2], vectorised."""
         t = np.asarray(t, dtype=float)
         s = np.clip((t - self.t0) / (self.t_s - self.t0), 0.0, 1.0)
         held = t >= self.t_s
+        tail: _Triple
         if self.rate_td == 0.0:
             tail = (self.theta2_td, 0.0, 0.0)
         else:
@@ -928,8 +939,8 @@ def ballistic_liftoff_state(
             misses.append(momentum_miss(theta2))
         except (InfeasibleError, np.linalg.LinAlgError):
             misses.append(math.nan)
-    misses = np.array(misses)
-    changes = np.flatnonzero(misses[:-1] * misses[1:] < 0.0)
+    miss = np.array(misses)
+    changes = np.flatnonzero(miss[:-1] * miss[1:] < 0.0)
     if changes.size == 0:
         raise PlanningError(
             f"L - L_d does not change sign on theta2 in {np.degrees(theta2_bracket)} deg "

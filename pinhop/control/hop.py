@@ -4,10 +4,10 @@ flight controller (the paper's formulations, on its ideal contact; the gait of
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
+from pinhop.errors import ControllerError
+from pinhop.hybrid import Controller
 from pinhop.simulate import Event
 
 __all__ = ["HopController"]
@@ -21,11 +21,13 @@ class HopController:
         flight: the flight controller (section 4), e.g. with the lift-off plan's planner.
     """
 
-    def __init__(self, liftoff: Any | None, flight: Any) -> None:
+    def __init__(self, liftoff: Controller | None, flight: Controller) -> None:
         self.liftoff, self.flight = liftoff, flight
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
         controller = self.liftoff if phase == "stance" else self.flight
+        if controller is None:
+            raise ControllerError(f"a stance at t={t} s with no lift-off controller, expected one")
         return controller.torque(t, q, v, phase)
 
     def on_event(self, event: Event) -> None:

@@ -53,6 +53,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TypedDict
 
 import numpy as np
 import pinocchio as pin
@@ -69,6 +70,7 @@ from pinhop.control.flight_plan import (
 )
 from pinhop.control.liftoff_plan import LiftoffPlan, default_flight_planner
 from pinhop.errors import ControllerError, SingularityError
+from pinhop.ivp_events import TerminalEvent
 from pinhop.model import Acrobot
 from pinhop.outputs import ComElevationOutput, JointOutput, stabilised_torque
 from pinhop.simulate import Event
@@ -78,6 +80,7 @@ __all__ = [
     "LiftoffShaping",
     "PathHandover",
     "PredictedLiftoff",
+    "PredictionOptions",
     "ShapedLiftoffLaw",
     "ShapingSettings",
     "StanceTerms",
@@ -340,8 +343,6 @@ def predict_liftoff(
     def ground(t: float, y: np.ndarray) -> float:
         return float(robot.points(y[:4])[1:, 1].min())
 
-    for event in (normal_force, ground):
-        event.terminal, event.direction = True, -1.0
     y0 = np.concatenate([np.asarray(q0, float), np.asarray(v0, float)])
     y0[4:6] = 0.0
     try:
@@ -353,7 +354,7 @@ def predict_liftoff(
             rtol=tolerance,
             atol=tolerance,
             max_step=max_step,
-            events=(normal_force, ground),
+            events=(TerminalEvent(normal_force, -1.0), TerminalEvent(ground, -1.0)),
             dense_output=True,
         )
         reason, t_end, y_end = "horizon", float(sol.t[-1]), sol.y[:, -1]
@@ -383,6 +384,15 @@ def predict_liftoff(
         return terms.h, terms.h_dot
 
     return PredictedLiftoff(t_end, y_end[:4], y_end[4:], reason, peak, torques, output)
+
+
+class PredictionOptions(TypedDict, total=False):
+    """Keyword arguments of :func:`predict_liftoff` (its defaults where left out)."""
+
+    samples: int
+    min_decoupling: float
+    tolerance: float
+    max_step: float
 
 
 @dataclass(frozen=True)
@@ -420,8 +430,8 @@ class ShapingSettings:
     goal: float = 0.5
     tolerance: float = 1e-4
     max_evaluations: int = 100
-    prediction: dict[str, float] = field(
-        default_factory=lambda: {"tolerance": 1e-8, "max_step": 0.01}
+    prediction: PredictionOptions = field(
+        default_factory=lambda: PredictionOptions(tolerance=1e-8, max_step=0.01)
     )
 
 

@@ -79,6 +79,7 @@ from pinhop.control.flight_plan import (
     landing_time,
 )
 from pinhop.errors import InfeasibleError, PlanningError
+from pinhop.ivp_events import TerminalEvent
 from pinhop.model import Acrobot
 from pinhop.outputs import ComElevationOutput, affine_dynamics_full
 from pinhop.roots import Condition, RootSearch, find_roots
@@ -727,9 +728,7 @@ class LiftoffArc:
             def event(u: float, w: np.ndarray, limit=limit) -> float:
                 return limit(w)
 
-            event.terminal = True
-            event.direction = -1.0
-            events.append(event)
+            events.append(TerminalEvent(event, -1.0))
         self._cache: tuple[bytes, tuple[float, np.ndarray, float]] | None = None
         sol = solve_ivp(
             lambda u, w: -zd.rhs(u, w),
@@ -1024,6 +1023,7 @@ def plan_liftoff(
         )
     best = max(feasible, key=lambda k: sweep[k].t_f)
     chosen, limit = _refine(robot, target, planner, settings, sweep, best)
+    assert chosen.arc is not None and chosen.liftoff is not None, "a feasible point has both"
     zd = chosen.arc.zd
     arc = LiftoffArc(
         zd, chosen.liftoff, robot.torque_limit, settings.min_decoupling, settings.clearance

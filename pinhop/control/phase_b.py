@@ -379,12 +379,12 @@ def _equilibrium_theta1(robot: Acrobot, a: float, sigma: float, near: float) -> 
 
 def _decoupling_interval(robot: Acrobot, margin: float = 0.95) -> tuple[float, float]:
     """The a around 0 for which M22 - a M23 != 0 at every theta2 (scaled by ``margin``)."""
-    ratios = []
+    ratio_list = []
     for theta2 in np.linspace(-math.pi, math.pi, 721):
         m = robot.mass_matrix(np.array([0.0, 0.0, 0.0, theta2]))
         if abs(m[2, 3]) > 1e-12:
-            ratios.append(m[2, 2] / m[2, 3])
-    ratios = np.array(ratios)
+            ratio_list.append(m[2, 2] / m[2, 3])
+    ratios = np.array(ratio_list)
     low = ratios[ratios < 0].max() if np.any(ratios < 0) else -10.0
     high = ratios[ratios > 0].min() if np.any(ratios > 0) else 10.0
     return margin * low, margin * high

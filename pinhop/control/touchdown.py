@@ -556,17 +556,17 @@ class PhaseAController:
         within ``handover_distance`` of the point above the foot, or moves away from it, after
         the transition.
         """
-        if self.plan is None:
-            self.start(t, q, v)
+        plan = self.start(t, q, v) if self.plan is None else self.plan
         elapsed = t - self.t_start
-        if self.t_handover is None and elapsed >= self.plan.transition_time:
+        if self.t_handover is None and elapsed >= plan.transition_time:
             offset = self.robot.com(q)[0] - q[0]
             rate = self.robot.com_velocity(q, v)[0] - v[0]
             if abs(offset) < self.handover_distance or offset * rate >= 0:
                 self.t_handover = t
         if self.t_handover is not None and t >= self.t_handover:
+            assert self.balance is not None, "start() builds the balance controller with the plan"
             return self.balance.solve(q, v)
-        r, rdot, rddot = self.plan.curve(elapsed)
+        r, rdot, rddot = plan.curve(elapsed)
         k1, k2 = self.tracking_gains
         desired = rddot - k1 * (q[3] - r) - k2 * (v[3] - rdot)
         return self.qp.solve(q, v, _THETA2_ROW, 0.0, desired)
