@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from pinhop.contact import stance_dynamics
+from pinhop.hybrid import Controller
 from pinhop.model import Acrobot
+from pinhop.trajectory import Trajectory
 
 __all__ = ["StanceFriction", "perturbed_starts", "stance_friction"]
 
@@ -58,7 +59,7 @@ class StanceFriction:
 
 
 def stance_friction(
-    robot: Acrobot, controller: Any, trajectory: Any, t_lo: float
+    robot: Acrobot, controller: Controller, trajectory: Trajectory, t_lo: float
 ) -> StanceFriction:
     """Contact force along a simulated stance [0, t_lo), finer towards the lift-off.
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -23,6 +22,7 @@ from numpy.typing import NDArray
 
 from pinhop.errors import PinhopError
 from pinhop.model import NQ, Acrobot
+from pinhop.trajectory import Trajectory
 
 __all__ = [
     "FigureError",
@@ -224,7 +224,7 @@ def plot_angles(
     return ax
 
 
-def trajectory_figure(robot: Acrobot, trajectory: Any, *, count: int = 12) -> Figure:
+def trajectory_figure(robot: Acrobot, trajectory: Trajectory, *, count: int = 12) -> Figure:
     """Frames, CoM path and angles of a simulated ``Trajectory`` (t, q, phase) in one figure."""
     figure = Figure(figsize=(9.0, 9.0), layout="constrained")
     frames, com, angles = figure.subplots(3, 1, height_ratios=(1.4, 1.0, 1.0))

@@ -61,6 +61,7 @@ from scipy.optimize import brentq, least_squares
 
 from pinhop.contact import stance_dynamics
 from pinhop.errors import ControllerError, InfeasibleError, PlanningError, SingularityError
+from pinhop.hybrid import Controller
 from pinhop.model import Acrobot
 from pinhop.outputs import (
     LinearOutput,
@@ -71,6 +72,7 @@ from pinhop.outputs import (
     stabilised_torque,
 )
 from pinhop.qp import SolverError, StanceQP, stance_affine
+from pinhop.trajectory import Event
 
 __all__ = [
     "DEFAULT_LAMBDA_MIN_FRACTION",
@@ -643,10 +645,16 @@ def _verified_plan(
     shooting: _Shooting,
     x: np.ndarray,
     penalty_weight: float,
-    **info: Any,
+    *,
+    iterations: int,
+    started: float,
+    starts: tuple[tuple[float, float, float], ...],
+    lambda_min: float,
+    mu: float,
 ) -> PhaseBPlan:
     """Re-integrate every segment backward from its right node with the library's output zeroing
-    and stance dynamics, and sample the plan every 1 ms."""
+    and stance dynamics, and sample the plan every 1 ms (``started``: the planner's start on
+    ``time.perf_counter`` [s]; the other keywords are the plan's fields)."""
     a, t_b, free, nodes, arc = shooting.unpack(x)
     q_pl, v_pl, coefficients = shooting.output(a, t_b, free, arc)
     output = LinearOutput(a, PolynomialReference(coefficients))
@@ -714,12 +722,12 @@ def _verified_plan(
         penalty=penalty,
         max_defect=defect,
         single_shooting_cost=_single_shooting_cost(shooting, a, coefficients, t_b, q_pl, v_pl),
-        iterations=info["iterations"],
+        iterations=iterations,
         evaluations=shooting.evaluations,
-        planning_time=time.perf_counter() - info["started"],
-        starts=info["starts"],
-        lambda_min=info["lambda_min"],
-        mu=info["mu"],
+        planning_time=time.perf_counter() - started,
+        starts=starts,
+        lambda_min=lambda_min,
+        mu=mu,
         t=ts,
         q=ys[:, :4],
         v=ys[:, 4:],
@@ -804,7 +812,7 @@ class PhaseBController:
         use_qp: bool = True,
         bound_margin: float = 0.05,
         t_start: float = 0.0,
-        then: Any | None = None,
+        then: Controller | None = None,
     ) -> None:
         if not (k1 > 0 and k2 > 0):
             raise ControllerError(f"{k1=}, {k2=}, expected positive output gains")
@@ -939,7 +947,7 @@ class PhaseBController:
             self.active_log.append((t, solution.active))
         return solution.tau
 
-    def on_event(self, event: Any) -> None:
+    def on_event(self, event: Event) -> None:
         """Pass hybrid events on to the next controller."""
         handler = getattr(self.then, "on_event", None)
         if callable(handler):
