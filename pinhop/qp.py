@@ -68,6 +68,7 @@ _TAU = NQ
 _LAM_X = NQ + 1
 _LAM_Z = NQ + 2
 _THETA2_ROWS = np.array([[0.0, 0.0, 0.0, 1.0]])  # the elbow's acceleration as the output
+_FLOAT64 = np.dtype(np.float64)
 
 
 class SolverError(PinhopError):
@@ -419,14 +420,20 @@ class StanceQP:
         q = _checked(q, self.robot.check_q)
         v = _checked(v, self.robot.check_v)
         affine = self._stance.affine(q, v)
-        low, high, _ = self._limits(*affine[4:])
-        task = [0.0, 0.0, 0.0, 1.0, 0.0, affine[1] + affine[3] * desired]
+        _, a0_2, _, b_2, l0_x, l0_z, l1_x, l1_z = affine
+        low, high, _ = self._limits(l0_x, l0_z, l1_x, l1_z)
+        target = a0_2 + b_2 * desired
         if low <= high:
-            num, den, _ = self._reduced(affine, task)
+            # _reduced for the one row (0, 0, 0, 1), drift 0: e0 = a0_2 - target, e1 = b_2
+            num, den = self._regularization(affine)
+            w = self._weight_list[0]
+            num += w * b_2 * (a0_2 + (0.0 - target))
+            den += w * b_2 * b_2
             free = -num / den
             if low < free < high:
                 return free
         interval = self._feasible(q, v, affine)
+        task = [0.0, 0.0, 0.0, 1.0, 0.0, target]
         return float(self._proxsuite(q, v, _THETA2_ROWS, task, affine, interval).x[_TAU])
 
     def _feasible(self, q: np.ndarray, v: np.ndarray, affine: tuple[float, ...]) -> TorqueInterval:
@@ -507,20 +514,27 @@ class StanceQP:
         """The objective on the line the equalities leave: f'(tau) = den tau + num, and each
         output's (w_k, j_k, e0_k, e1_k) with the output error e_k = e0_k + e1_k tau
         (:meth:`_kkt_guess`)."""
-        a0_1, a0_2, b_1, b_2, l0_x, l0_z, l1_x, l1_z = affine
-        eps = self.regularization
+        a0_1, a0_2, b_1, b_2 = affine[:4]
         k = self.n_outputs
         errors = []
         for i, w in enumerate(self._weight_list):
             row = task[4 * i : 4 * i + 4]
             c = task[4 * k + i] - task[5 * k + i]
             errors.append((w, row, row[2] * a0_1 + row[3] * a0_2 + c, row[2] * b_1 + row[3] * b_2))
-        num = eps * (b_1 * a0_1 + b_2 * a0_2 + l1_x * l0_x + l1_z * l0_z)
-        den = eps * (b_1 * b_1 + b_2 * b_2 + 1.0 + l1_x * l1_x + l1_z * l1_z)
+        num, den = self._regularization(affine)
         for w, _, e0, e1 in errors:
             num += w * e1 * e0
             den += w * e1 * e1
         return num, den, errors
+
+    def _regularization(self, affine: tuple[float, ...]) -> tuple[float, float]:
+        """eps/2 |z(tau)|^2's part of f'(tau) = den tau + num: (num, den)."""
+        a0_1, a0_2, b_1, b_2, l0_x, l0_z, l1_x, l1_z = affine
+        eps = self.regularization
+        return (
+            eps * (b_1 * a0_1 + b_2 * a0_2 + l1_x * l0_x + l1_z * l0_z),
+            eps * (b_1 * b_1 + b_2 * b_2 + 1.0 + l1_x * l1_x + l1_z * l1_z),
+        )
 
     def _kkt_guess(
         self,
@@ -600,7 +614,7 @@ def _checked(x: np.ndarray, check: Callable[[np.ndarray], np.ndarray]) -> np.nda
     """x itself if it is already a finite float array of shape (4,), else ``check(x)``."""
     if (
         type(x) is np.ndarray
-        and x.dtype == np.float64
+        and x.dtype is _FLOAT64
         and x.shape == (NQ,)
         and math.isfinite(sum(x.tolist()))
     ):
