@@ -576,23 +576,23 @@ class StanceQP:
         if tau != free:
             side = 0 if tau == low else 1
             name = next(n for n, b in interval.per_bound.items() if b[side] == tau)
-            row = self._bound_names.index(name)
+            bound = self._bound_names.index(name)
             # (C z1)_i and C_i^T for the rows of BOUND_NAMES: lam_z; lam_x - mu lam_z;
             # -lam_x - mu lam_z; tau
             if name == "lambda_min":
-                z[row] = -(den * tau + num) / l1_z
-                r[_LAM_Z] += z[row]
+                z[bound] = -(den * tau + num) / l1_z
+                r[_LAM_Z] += z[bound]
             elif name == "friction_forward":
-                z[row] = -(den * tau + num) / (l1_x - mu * l1_z)
-                r[_LAM_X] += z[row]
-                r[_LAM_Z] -= mu * z[row]
+                z[bound] = -(den * tau + num) / (l1_x - mu * l1_z)
+                r[_LAM_X] += z[bound]
+                r[_LAM_Z] -= mu * z[bound]
             elif name == "friction_backward":
-                z[row] = -(den * tau + num) / (-l1_x - mu * l1_z)
-                r[_LAM_X] -= z[row]
-                r[_LAM_Z] -= mu * z[row]
+                z[bound] = -(den * tau + num) / (-l1_x - mu * l1_z)
+                r[_LAM_X] -= z[bound]
+                r[_LAM_Z] -= mu * z[bound]
             else:
-                z[row] = -(den * tau + num)
-                r[_TAU] += z[row]
+                z[bound] = -(den * tau + num)
+                r[_TAU] += z[bound]
         # A^T y = -r
         m = mass.tolist()
         y3 = r[_TAU]

@@ -6,7 +6,8 @@ DOP853's right-hand side, rtol = atol = 1e-10), over the first ``CYCLES`` cycles
 events, each within 2 ms; every cycle's lift-off direction within 0.2 deg and its angular
 momentum within 1 %, its touchdown posture within 0.2 deg; and at every tick of the 1 kHz
 run in stance lam_z >= lam_min and |lam_x| <= mu lam_z (the gait's physical checks).
-The continuous run costs about 40 s of CPU per cycle on this machine under load.
+The continuous run is the cost: about 1 min a cycle here (58 s for one in
+``benchmarks/gait.py`` on a shared core, where MuJoCo's passive RK4 took 33 us a step).
 """
 
 from __future__ import annotations
