@@ -15,8 +15,9 @@ e.g. ``taskset -c 1``). Prints, on this machine:
 - where the 1 kHz run's wall time goes: the simulator (integrator, events, log), the ticks,
   the phase-A re-plans (IPOPT), the tracking tables of the re-planned phase A, the cycle
   metrics; and the real-time factor of the simulator and the ticks alone;
-- MuJoCo's passive RK4 at 1 ms on the same robot (pinhop.mujoco_plant.passive_speed) and the
-  ratio of the 1 kHz closed loop to it (line ``ratio to MuJoCo passive RK4:``).
+- MuJoCo's passive RK4 at 1 ms on the same robot (pinhop.mujoco_plant.passive_speed), measured
+  right before and right after the 1 kHz run (a shared core's speed drifts), and the ratio of
+  the 1 kHz closed loop to it (line ``ratio to MuJoCo passive RK4:``).
 """
 
 from __future__ import annotations
@@ -123,6 +124,11 @@ def main() -> None:
     run_gait(robot, plan, 1)
     print(f"first 1 kHz run in the process (builds the re-planner's NLP), one cycle: "
           f"{time.perf_counter() - start:.2f} s")  # fmt: skip
+    try:
+        from pinhop.mujoco_plant import passive_speed
+    except ImportError:
+        passive_speed = None
+    mujoco = [passive_speed(robot, 2.0)] if passive_speed else []
     ticks: dict[str, list[float]] = defaultdict(list)
     ticks_cpu: dict[str, list[float]] = defaultdict(list)
     parts: dict[str, float] = defaultdict(float)
@@ -130,6 +136,7 @@ def main() -> None:
         start, cpu = time.perf_counter(), time.process_time()
         result = run_gait(robot, plan, args.cycles)
         wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+    mujoco += [passive_speed(robot, 2.0)] if passive_speed else []
     simulated = result.trajectory.t_end
     rtf = simulated / wall
     print(
@@ -160,14 +167,16 @@ def main() -> None:
             f"closed loop in continuous time, 1 cycle: {slow.trajectory.t_end:.2f} s simulated "
             f"in {wall:.2f} s, RTF {slow.trajectory.t_end / wall:.2f}"
         )
-    try:
-        from pinhop.mujoco_plant import passive_speed
-    except ImportError:
+    if not mujoco:
         print("mujoco is not installed (pip install '.[mujoco]'): no MuJoCo reference")
         return
-    mujoco_rtf, us_per_step = passive_speed(robot, 2.0)
-    print(f"MuJoCo passive RK4 at 1 ms: RTF {mujoco_rtf:.1f}, {us_per_step:.1f} us per step")
-    print(f"ratio to MuJoCo passive RK4: {rtf / mujoco_rtf:.3f}")
+    for when, (factor, per_step) in zip(("before", "after"), mujoco, strict=True):
+        print(
+            f"MuJoCo passive RK4 at 1 ms, {when} the 1 kHz run: RTF {factor:.1f}, "
+            f"{per_step:.1f} us per step"
+        )
+    mujoco_rtf = float(np.mean([factor for factor, _ in mujoco]))
+    print(f"ratio to MuJoCo passive RK4: {rtf / mujoco_rtf:.3f} (to the mean of its two RTFs)")
     print(f"ratio of the simulator and the ticks alone: {simulated / loop / mujoco_rtf:.3f}")
 
 
