@@ -13,7 +13,10 @@ tracking`) through the stance QP (lam_z >= lam_min, the cone at the planner's mu
 limit), the rest holds x_eq by LQR through the same QP; at the plan's release time the torque
 steps to the flight's first torque, and the simulator's lift-off event follows (or not: a
 stance that still holds after the step is recorded as a miss); the flight tracks the plan's
-elbow path and lands in its posture (section 4's purpose) with its own TVLQR. A controller that
+elbow path and lands in its posture (section 4's purpose) with its own TVLQR, the path re-timed
+at every tick so that it ends at the touchdown predicted from the CoM's parabola (a launch
+faster or slower than planned lands later or earlier: the posture is the plan's at the actual
+t_f, as section 4 asks, not at the planned one). A controller that
 cannot meet its purpose (an infeasible QP, a release that does not release) records a miss and
 does its best; only physical events end a run.
 """
@@ -90,6 +93,7 @@ class GaitController:
         lambda_min = 0.05 * model.weight if command.lambda_min is None else command.lambda_min
         self.qp = StanceQP(model, lambda_min=lambda_min, mu=command.mu)
         self.mode, self.t_mode = "rest", 0.0
+        self._landing: _LandingClock | None = None
         self.cycle_end = sum(plan.durations.values())
         self.misses: list[Miss] = []
         self.log: list[tuple[float, str]] = []
@@ -120,6 +124,7 @@ class GaitController:
     def on_event(self, event: Event) -> None:
         if event.kind == "liftoff":
             self._enter(event.t, "F")
+            self._landing = _LandingClock(self.model, self.plan, event.q)
         elif event.kind == "touchdown":
             self._enter(event.t, "A")
             self._replan_phase_a(event)
@@ -135,15 +140,19 @@ class GaitController:
             self._miss(event.t, "phase A re-plan failed; the nominal phase A is tracked")
             self.trackers["A"] = self._nominal_a
             return
-        self.trackers["A"] = PhaseTracker(
-            replanned,
-            self.model,
-            self._symbolic,
-            "A",
-            self._weights["A"],
-            self._dt,
-            self.rest.cost,
-        )
+        try:
+            self.trackers["A"] = PhaseTracker(
+                replanned,
+                self.model,
+                self._symbolic,
+                "A",
+                self._weights["A"],
+                self._dt,
+                self.rest.cost,
+            )
+        except PlanningError as error:
+            self._miss(event.t, f"{error}; the nominal phase A is tracked")
+            self.trackers["A"] = self._nominal_a
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
         _, _, theta1, theta2 = q.tolist()
@@ -151,7 +160,7 @@ class GaitController:
         x = (theta1, theta2, rate1, rate2)
         s = t - self.t_mode
         if phase == "flight":
-            return self._clip(self.trackers["F"].torque(t - self._flight_start(t), x))
+            return self._clip(self._flight_torque(t, q, v, x))
         mode = self.mode
         if mode == "release":
             if s >= _RELEASE_GRACE:
@@ -166,8 +175,17 @@ class GaitController:
             desired = self.trackers[mode].torque(s, x)
         return self._through_qp(t, q, v, desired)
 
-    def _flight_start(self, t: float) -> float:
-        return self.t_mode if self.mode == "F" else t
+    def _flight_torque(self, t: float, q: np.ndarray, v: np.ndarray, x: np.ndarray) -> float:
+        """The flight's TVLQR on the plan's path re-timed so that its end, the touchdown
+        posture, comes at the predicted touchdown (the paper's t_f, section 4)."""
+        flight = self.trackers["F"]
+        if self.mode != "F" or self._landing is None:
+            return flight.torque(0.0, x)
+        s = t - self.t_mode
+        s_ref, rate = self._landing.progress(s, q, v)
+        x_ref, u_ref, gain = flight.reference(s_ref)
+        x_ref = np.concatenate([x_ref[:2], rate * x_ref[2:]])
+        return u_ref - float(gain @ (x - x_ref))
 
     def _clip(self, tau: float) -> float:
         limit = self.model.torque_limit
@@ -185,6 +203,38 @@ class GaitController:
             self._miss(t, "proxsuite did not converge; the closed-form optimum was used")
             interval = self.qp.torque_interval(stance_affine(self.model, q, v))
             return min(max(desired, interval.low), interval.high)
+
+
+class _LandingClock:
+    """When the flight will touch down, from the CoM's parabola (eq. (4)) and the foot's
+    height below the CoM in the planned touchdown posture, on the model and the take-off
+    ground's height (the controller is not told the landing ground).
+
+    Args:
+        model: the controller's robot.
+        plan: the gait plan (its flight duration and touchdown posture).
+        q_liftoff: the configuration at the lift-off (its foot height is the ground's).
+    """
+
+    def __init__(self, model: Acrobot, plan: GaitPlan, q_liftoff: np.ndarray) -> None:
+        self.model = model
+        self.duration = plan.durations["F"]
+        q_td, _ = plan.touchdown_state(model)
+        self.foot_below_com = float(model.com(q_td)[1] - model.foot_position(q_td)[1])
+        self.ground = float(q_liftoff[1])
+
+    def remaining(self, q: np.ndarray, v: np.ndarray) -> float:
+        """Predicted time to the touchdown [s] (0 if the CoM is already that low)."""
+        g = self.model.g
+        height = float(self.model.com(q)[1]) - self.foot_below_com - self.ground
+        vz = float(self.model.com_velocity(q, v)[1])
+        return max((vz + math.sqrt(max(vz * vz + 2 * g * height, 0.0))) / g, 0.0)
+
+    def progress(self, s: float, q: np.ndarray, v: np.ndarray) -> tuple[float, float]:
+        """(time into the plan's flight, its rate per second of flight) at s [s] after the
+        lift-off: the plan's flight stretched over s + the predicted remaining time."""
+        rate = self.duration / max(s + self.remaining(q, v), 1e-6)
+        return min(rate * s, self.duration), rate
 
 
 _DEFAULT_WEIGHTS = {  # chosen on the nominal gait: tracking to ~1e-4 rad with the plant = model

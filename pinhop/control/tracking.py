@@ -197,6 +197,11 @@ class PhaseTracker:
         states, torques = _scan(rollout, self.x_ref[:1].T, columns)
         x_ref = np.vstack([self.x_ref[:1], states.T[:-1]])
         u_ref = torques.ravel()
+        if not np.all(np.isfinite(x_ref)):
+            raise PlanningError(
+                f"phase {name}: the model's closed-loop response to the plan diverges "
+                f"(lasting {self.duration:.3f} s), expected a plan the feedback can follow"
+            )
         self.x_ref, self.u_ref = x_ref, u_ref
         gains, p = self._riccati(sweep, final)
         self.gains = gains
