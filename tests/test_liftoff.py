@@ -339,14 +339,11 @@ def _liftoff_outcome(robot, controller, trajectory):
 def perturbed(robot, plan):
     rows = []
     for q0, v0 in perturbed_starts(*plan.arc.start):
-        row = {}
-        for name, replan in (("replan", True), ("baseline", False)):
-            controller = LiftoffController(robot, plan, replan=replan)
-            trajectory = simulate(
-                robot, controller, q0, v0, t_end=0.6, mu=math.inf, stop_after=("touchdown",)
-            )
-            row[name] = (controller, _liftoff_outcome(robot, controller, trajectory))
-        rows.append(row)
+        controller = LiftoffController(robot, plan, replan=True)
+        trajectory = simulate(
+            robot, controller, q0, v0, t_end=0.6, mu=math.inf, stop_after=("touchdown",)
+        )
+        rows.append((controller, _liftoff_outcome(robot, controller, trajectory)))
     return rows
 
 
@@ -355,30 +352,24 @@ def _meets(outcome):
 
 
 def test_perturbed_starts(perturbed):
-    """20 seeded perturbed starts: the distribution of both controllers (acceptance: 18/20)."""
-    print("\n  start  re-planned: dir [deg]  L err [%]  | fixed d_C: dir [deg]  L err [%]")
-    for k, row in enumerate(perturbed):
-        cells = []
-        for name in ("replan", "baseline"):
-            outcome = row[name][1]
-            cells.append(
-                "   no clean lift-off   "
-                if outcome is None
-                else f"{outcome[0]:+9.3f}  {100 * outcome[1]:+8.2f}{'' if outcome[2] else ' !'}"
-            )
-        print(f"  {k:3d}   {cells[0]}   |   {cells[1]}")
-    hits = {name: sum(_meets(row[name][1]) for row in perturbed) for name in ("replan", "baseline")}
-    print(
-        f"  within 0.5 deg and 2 %: re-planned {hits['replan']}/20, "
-        f"fixed-d baseline {hits['baseline']}/20 (acceptance: 18/20)"
-    )
-    for row in perturbed:  # the simulated lift-off is the predicted one (the plan is exact)
-        controller, outcome = row["replan"]
+    """20 seeded perturbed starts of the re-planning controller (acceptance: 18/20 within
+    0.5 deg and 2 %)."""
+    print("\n  start  re-planned: dir [deg]  L err [%]")
+    for k, (_, outcome) in enumerate(perturbed):
+        cell = (
+            "   no clean lift-off   "
+            if outcome is None
+            else f"{outcome[0]:+9.3f}  {100 * outcome[1]:+8.2f}{'' if outcome[2] else ' !'}"
+        )
+        print(f"  {k:3d}   {cell}")
+    hits = sum(_meets(outcome) for _, outcome in perturbed)
+    print(f"  within 0.5 deg and 2 %: re-planned {hits}/20 (acceptance: 18/20)")
+    for controller, outcome in perturbed:  # the simulated lift-off is the predicted one
         shaping = controller.shaping
         if outcome is not None and math.isfinite(shaping.direction_error):
             assert outcome[0] == pytest.approx(math.degrees(shaping.direction_error), abs=1e-3)
             assert outcome[1] == pytest.approx(shaping.momentum_error, abs=1e-4)
-    assert hits["replan"] >= 18
+    assert hits >= 18
 
 
 def test_replanned_nominal_start_keeps_the_plan(robot, plan):
