@@ -28,8 +28,9 @@ LOW_FRICTION_SHORTFALL = (
     "(inconsistent_touchdown; the release's 1 m/s^2 upward foot acceleration is too little)"
 )
 MODEL_ERROR_SHORTFALL = (
-    "m2 + 5 %: phase A slips 0.42 s after the first touchdown (lam_z 1.3 N, |lam_x| = lam_z): "
-    "the QP keeps the model's lam, not the plant's; with its margins raised it falls instead"
+    "m2 + 5 %: lift-off direction +2.1 deg, L +2.8 % (the plant's CoM is not the model's), the "
+    "touchdown 3.8 deg off the plan in theta1; no phase A from there keeps the tip 2 cm clear "
+    "(the re-plan fails) and the nominal phase A falls on its tip 50 ms after the touchdown"
 )
 
 
