@@ -10,7 +10,8 @@ controller is never told.
 
 Per phase: phase B and phase A track the plan with time-varying LQR (:mod:`pinhop.control.
 tracking`) through the stance QP (lam_z >= lam_min, the cone at the planner's mu, the torque
-limit), the rest holds x_eq by LQR through the same QP; at the plan's release time the torque
+limit), the rest holds x_eq by LQR through the same QP (phase A re-planned from a touchdown off the
+plan); at the plan's release time the torque
 steps to the flight's first torque, and the simulator's lift-off event follows (or not: a
 stance that still holds after the step is recorded as a miss); the flight tracks the plan's
 elbow path and lands in its posture (section 4's purpose) with its own TVLQR, the path re-timed
@@ -48,6 +49,10 @@ _SAMPLE = 1e-3  # [s] dense sampling of a cycle's stance for its contact metrics
 FAILURES = ("slip", "fall", "inconsistent_liftoff", "inconsistent_touchdown")
 """The physical events that end a run (a push, a lift-off or a touchdown does not)."""
 _REST_MIN = 0.1  # [s] least rest a re-planned phase A leaves before the cycle's end
+REPLAN_THRESHOLD = (math.radians(0.1), 0.02)
+"""A post-impact state within these of the nominal phase A's start (each angle [rad], each
+rate [rad/s]) keeps the nominal phase A: the nominal gait's touchdowns are within 0.04 deg and
+0.005 rad/s, and their re-plans changed no metric while costing half the run's time."""
 
 
 @dataclass
@@ -130,10 +135,15 @@ class GaitController:
             self._replan_phase_a(event)
 
     def _replan_phase_a(self, event: Event) -> None:
-        """Phase A re-planned from the post-impact state (:mod:`pinhop.plan.replan`); the
-        nominal phase A, with its feedback, if the re-plan fails."""
+        """Phase A re-planned from the post-impact state (:mod:`pinhop.plan.replan`) when it
+        is off the nominal phase A's start by more than :data:`REPLAN_THRESHOLD`; the
+        nominal phase A, with its feedback, near the plan or if the re-plan fails."""
         v_plus = event.info["v_plus"]
         x = np.array([event.q[2], event.q[3], v_plus[2], v_plus[3]])
+        off = np.abs(x - self._nominal_a.x_ref[0])
+        if np.all(off[:2] <= REPLAN_THRESHOLD[0]) and np.all(off[2:] <= REPLAN_THRESHOLD[1]):
+            self.trackers["A"] = self._nominal_a
+            return
         latest = self.cycle_end - event.t - _REST_MIN
         replanned = self._replanner.replan(x, latest)
         if replanned is None:

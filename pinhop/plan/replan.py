@@ -2,13 +2,14 @@
 
 Phase A ends at rest at the unstable equilibrium x_eq, and its approach is sensitive: a small
 error of the post-impact state costs large corrections along the nominal path (the
-finite-horizon LQR's cost-to-go of a 0.01 rad error in theta1 at the start of the nominal
-phase A is about 3.5 times that of the balance at x_eq). So at each touchdown the controller
-re-plans phase A alone, from the measured post-impact state to rest at the plan's theta_eq
-under tau_hold, with the cycle's stance constraints (lam_z >= lam_min, the cone, clearance,
-torque and speed bounds) and a free duration that ends before the cycle's planned end (the rest
-absorbs the difference, so the cycle keeps its time), warm started from the nominal phase A;
-the tracking then starts on its path. One NLP is built per robot and settings and kept.
+finite-horizon LQR's cost-to-go of a 0.01 rad error in theta1 at the start of the nominal phase
+A is about 3.5 times that of the balance at x_eq). So at a touchdown off the plan (by more than
+:data:`pinhop.gait.REPLAN_THRESHOLD`) the controller re-plans phase A alone, from the measured
+post-impact state to rest at the plan's theta_eq under tau_hold, with the cycle's stance
+constraints (lam_z >= lam_min, the cone, clearance, torque and speed bounds) and a free
+duration that ends before the cycle's planned end (the rest absorbs the difference, so the
+cycle keeps its time), warm started from the nominal phase A; the tracking then starts on its
+path. One NLP is built per robot and settings and kept.
 """
 
 from __future__ import annotations
