@@ -114,11 +114,14 @@ def main() -> None:
         cached = time.perf_counter() - start
         print(f"planning the nominal cycle: cold {cold:.2f} s, cached {cached * 1e3:.1f} ms")
         if not args.no_family:
-            start = time.perf_counter()
+            each = []
             for command in FAMILY:
+                start = time.perf_counter()
                 plan_gait(robot, command, cache_dir=cache, diagnose=False)
-            family = time.perf_counter() - start
-            print(f"planning a family of {len(FAMILY)} commands: {family:.2f} s")
+                each.append(time.perf_counter() - start)
+            print(f"planning a family of {len(FAMILY)} commands: {sum(each):.2f} s")
+            for command, wall in zip(FAMILY, each, strict=True):
+                print(f"  step {command.step:+.1f} m at {command.speed} m/s: {wall:.2f} s")
 
     start = time.perf_counter()
     run_gait(robot, plan, 1)

@@ -15,18 +15,6 @@ from pinhop.world import World
 
 FAILURES = ("slip", "fall", "inconsistent_liftoff", "inconsistent_touchdown")
 # targets not met this session (issue 10 note), kept as strict expected failures
-SHORT_STEP_SHORTFALL = (
-    "0.5 m at 0.2 m/s: slips in the first phase A (t = 1.42 s, |lam_x| / lam_z = 1.0, lam_z "
-    "0.92 N) on the plan continued from the swing-height seed (it held 10 cycles before)"
-)
-IN_PLACE_SHORTFALL = (
-    "hopping in place slips at t = 1.99 s, near the end of its first phase B, where the plan "
-    "rides lam_z near lam_min (0.98 N) and the 1 ms held torque takes |lam_x| / lam_z past 1"
-)
-LOW_FRICTION_SHORTFALL = (
-    "mu = 0.6, 0.5 m at 0.2 m/s: the foot touches down again 7 ms after the release "
-    "(inconsistent_touchdown; the release's 1 m/s^2 upward foot acceleration is too little)"
-)
 MODEL_ERROR_SHORTFALL = (
     "m2 + 5 %: lift-off direction +2.1 deg, L +2.8 % (the plant's CoM is not the model's), the "
     "touchdown 3.8 deg off the plan in theta1; no phase A from there keeps the tip 2 cm clear "
@@ -97,15 +85,9 @@ def test_summary_keys(gait_result):
 @pytest.mark.parametrize(
     "command",
     [
-        pytest.param(
-            GaitCommand(step=0.5, speed=0.2),
-            marks=pytest.mark.xfail(strict=True, reason=SHORT_STEP_SHORTFALL),
-        ),
+        GaitCommand(step=0.5, speed=0.2),
         GaitCommand(step=2.0, speed=0.5),
-        pytest.param(
-            GaitCommand(step=0.0, speed=None),
-            marks=pytest.mark.xfail(strict=True, reason=IN_PLACE_SHORTFALL),
-        ),
+        GaitCommand(step=0.0, speed=None),
         GaitCommand(step=-1.0, speed=-0.3),
     ],
     ids=["step-0.5", "step-2.0", "in-place", "backward-1.0"],
@@ -118,7 +100,6 @@ def test_family_runs_ten_cycles(gait_robot, gait_cache, command):
         assert abs(c.advance - command.step) <= 0.02 * max(abs(command.step), 0.5), c.advance
 
 
-@pytest.mark.xfail(strict=True, reason=LOW_FRICTION_SHORTFALL)
 def test_low_friction_gait(gait_robot, gait_cache):
     command = GaitCommand(step=0.5, speed=0.2, mu=0.6)
     plan = plan_gait(gait_robot, command, cache_dir=gait_cache)

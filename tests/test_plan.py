@@ -11,7 +11,17 @@ import pytest
 
 from pinhop.contact import PinnedStance, foot_drift, foot_jacobian, touchdown_impact
 from pinhop.errors import PlanningError
-from pinhop.plan import GaitCommand, GaitPlan, InfeasibleCommandError, plan_gait
+from pinhop.plan import (
+    GaitCommand,
+    GaitPlan,
+    InfeasibleCommandError,
+    PlanSettings,
+    plan_gait,
+    solve,
+)
+from pinhop.plan.diagnose import cycle_time_bounds
+from pinhop.plan.solve import solve_cycle, urdf_sha
+from pinhop.plan.starts import guess_from, shipped_seeds
 
 
 def test_plan_meets_the_command(gait_robot, gait_plan):
@@ -83,6 +93,80 @@ def test_save_load_and_cache(gait_robot, gait_plan, gait_cache, tmp_path):
 def test_bad_commands(kwargs, match):
     with pytest.raises(PlanningError, match=match):
         GaitCommand(**kwargs)
+
+
+def test_interval_fractions_grade_the_fast_ends():
+    """Widths sum to the phase; the last of phase B and both ends of phase A are 1/ramp of
+    the middle ones; the flight and a ramp of 1 are uniform."""
+    settings = PlanSettings(mesh_ramp=4)
+    for name in ("B", "F", "A"):
+        widths = settings.interval_fractions(name)
+        assert widths.size == settings.intervals[name]
+        assert widths.sum() == pytest.approx(1.0, abs=1e-12)
+    b, f, a = (settings.interval_fractions(name) for name in ("B", "F", "A"))
+    middle = b[0]
+    assert b[-1] == pytest.approx(middle / 4) and b[-4] == pytest.approx(middle)
+    assert a[0] == pytest.approx(a[-1]) == pytest.approx(a[10] / 4)
+    assert np.allclose(f, f[0])
+    assert np.allclose(PlanSettings(mesh_ramp=1).interval_fractions("A"), 1 / 30)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"mesh_ramp": 0}, "mesh_ramp=0"),
+        ({"mesh_ramp": 31}, "mesh_ramp=31"),
+        ({"normal_force_margin": -1.0}, "normal_force_margin=-1.0"),
+    ],
+)
+def test_bad_settings(kwargs, match):
+    with pytest.raises(PlanningError, match=match):
+        PlanSettings(**kwargs)
+
+
+def test_shipped_seeds_are_solved_cycles_of_the_current_planner(gait_robot):
+    """Each seed was planned with today's settings and URDF and meets its own command; the
+    seeds are distinct commands."""
+    seeds = shipped_seeds()
+    assert len({seed.command for seed in seeds}) == len(seeds) >= 5
+    for seed in seeds:
+        assert seed.settings == PlanSettings(), seed.command
+        assert seed.urdf_sha == urdf_sha(gait_robot), seed.command
+        report = seed.report(gait_robot)
+        assert report["advance"] == pytest.approx(seed.command.step, abs=1e-7)
+        if seed.command.speed is not None:
+            assert report["cycle_time"] == pytest.approx(seed.command.cycle_time, abs=1e-7)
+
+
+def test_a_solve_stops_at_its_iteration_cap(gait_robot, gait_plan):
+    """The cap holds per solve (IPOPT's own max_iter is fixed when the solver is built)."""
+    settings = PlanSettings()
+    command = GaitCommand(step=1.2, speed=0.3)
+    guess = guess_from(gait_plan, gait_robot, settings)
+    _, capped = solve_cycle(gait_robot, command, settings, guess, max_iterations=3)
+    assert (capped.status, capped.iterations, capped.success) == (
+        "Maximum_Iterations_Exceeded",
+        3,
+        False,
+    )
+    _, solved = solve_cycle(gait_robot, command, settings, guess)
+    assert solved.success and solved.iterations > 3
+
+
+def test_cycle_time_outside_the_duration_bounds_fails_without_a_solve(gait_robot, monkeypatch):
+    """100 m/s: a 1 m step would last 0.01 s, and the phases last at least 0.97 s, so no
+    step up to 10 m plans at that speed; said at once, with no NLP solved."""
+
+    def no_solve(*args, **kwargs):
+        raise AssertionError("an NLP was solved")
+
+    monkeypatch.setattr(solve, "solve_cycle", no_solve)
+    shortest, _ = cycle_time_bounds(PlanSettings())
+    assert shortest == pytest.approx(0.15 + 0.32 + 0.3 + 0.2)
+    with pytest.raises(InfeasibleCommandError) as info:
+        plan_gait(gait_robot, GaitCommand(step=1.0, speed=100.0))
+    assert info.value.binding == ["duration"] and info.value.largest_step is None
+    assert "binding: duration; no step plans at 100.0 m/s" in str(info.value)
 
 
 def test_infeasible_command_names_what_binds(gait_robot):

@@ -6,8 +6,9 @@ touchdown impact, phase A back to rest at x_eq one step further on.
 """
 
 from pinhop.plan.command import OBJECTIVES, GaitCommand, PlanSettings
+from pinhop.plan.diagnose import InfeasibleCommandError, largest_step
 from pinhop.plan.gait_plan import GaitPlan, PlanCheck
-from pinhop.plan.solve import InfeasibleCommandError, largest_step, plan_gait
+from pinhop.plan.planner import plan_gait
 
 __all__ = [
     "OBJECTIVES",

@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 
+import numpy as np
+
 from pinhop.errors import PlanningError
 
 __all__ = ["OBJECTIVES", "GaitCommand", "PlanSettings"]
@@ -107,6 +109,15 @@ class PlanSettings:
             may step only at the release and at the touchdown).
         durations: (low, high) [s] of phase B, flight, phase A and the rest at x_eq.
         intervals: collocation intervals of phase B, flight and phase A.
+        mesh_ramp: the intervals next to the release (end of phase B), after the touchdown
+            and before the rest (both ends of phase A), where the torque and lam change
+            fastest, are graded: the k-th interval from that end is min(1, k / mesh_ramp) of
+            the others' width (1: a uniform mesh; the flight is always uniform). See
+            :meth:`interval_fractions`.
+        normal_force_margin: the plan's stance keeps lam_z >= lam_min + this [N] (the
+            controllers and the checks keep lam_min): where lam_z is small the cone's own
+            margin, (1 - friction_margin) mu lam_z, is a fraction of a newton, less than a
+            1 ms held torque or a tracking error moves lam_x.
         dense_check: points per interval where the constraints are checked on the interpolant.
         refinements: mesh doublings allowed when the dense check fails (default none: the
             doubled problem costs tens of seconds to build and, on the nominal command, did
@@ -114,6 +125,8 @@ class PlanSettings:
             ``GaitPlan.check``).
         tolerance: IPOPT's tolerance.
         max_iterations: IPOPT's iteration cap per solve.
+        stage_iterations: IPOPT's iteration cap per continuation stage (a stage from a solved
+            neighbour converges in tens of iterations; one that has not by then fails).
     """
 
     friction_margin: float = 0.8
@@ -132,10 +145,13 @@ class PlanSettings:
         }
     )
     intervals: dict[str, int] = field(default_factory=lambda: {"B": 30, "F": 20, "A": 30})
+    mesh_ramp: int = 6
+    normal_force_margin: float = 1.0
     dense_check: int = 8
     refinements: int = 0
     tolerance: float = 1e-8
     max_iterations: int = 500
+    stage_iterations: int = 200
 
     def __post_init__(self) -> None:
         _check(
@@ -154,6 +170,27 @@ class PlanSettings:
             _check(f"durations[{name!r}]", (low, high), 0 <= low < high, "0 <= low < high [s]")
         for name, n in self.intervals.items():
             _check(f"intervals[{name!r}]", n, isinstance(n, int) and n >= 4, "an integer >= 4")
+        _check(
+            "mesh_ramp",
+            self.mesh_ramp,
+            isinstance(self.mesh_ramp, int) and 1 <= self.mesh_ramp <= min(self.intervals.values()),
+            "an integer from 1 to the fewest intervals of a phase",
+        )
+        _check(
+            "normal_force_margin",
+            self.normal_force_margin,
+            math.isfinite(self.normal_force_margin) and self.normal_force_margin >= 0,
+            "a force >= 0 [N]",
+        )
+
+    def interval_fractions(self, name: str) -> np.ndarray:
+        """Widths of phase ``name``'s collocation intervals as fractions of its duration
+        (they sum to 1): graded towards the release at the end of phase B and at both ends
+        of phase A, uniform in the flight."""
+        n = self.intervals[name]
+        ramp = np.minimum(1.0, np.arange(1, n + 1) / self.mesh_ramp)
+        widths = {"B": ramp[::-1], "F": np.ones(n), "A": np.minimum(ramp, ramp[::-1])}[name]
+        return widths / widths.sum()
 
     def key(self) -> dict[str, object]:
         """The settings as plain data (cache keys)."""

@@ -70,7 +70,8 @@ class CycleProblem:
 
 
 def command_parameters(robot: Acrobot, command: GaitCommand, settings: PlanSettings) -> dict:
-    """The parameter values of :data:`PARAMETERS` for ``command``."""
+    """The parameter values of :data:`PARAMETERS` for ``command`` (``lambda_min`` is the
+    plan's bound: the command's lam_min plus the settings' normal-force margin)."""
     phi = 0.0 if command.phi_d is None else command.phi_d
     theta_td = (0.0, 0.0) if command.theta_td is None else command.theta_td
     return {
@@ -78,7 +79,8 @@ def command_parameters(robot: Acrobot, command: GaitCommand, settings: PlanSetti
         "cycle_time": 0.0 if command.cycle_time is None else command.cycle_time,
         "free_time": float(command.cycle_time is None),
         "mu_c": settings.friction_margin * command.mu,
-        "lambda_min": 0.05 * robot.weight if command.lambda_min is None else command.lambda_min,
+        "lambda_min": settings.normal_force_margin
+        + (0.05 * robot.weight if command.lambda_min is None else command.lambda_min),
         "torque_bound": command.torque_budget * robot.torque_limit,
         "effort_weight": float(command.objective == "effort"),
         "work_weight": float(command.objective == "work"),
@@ -106,7 +108,7 @@ def build_cycle(
             functions,
             name,
             "flight" if name == "F" else "stance",
-            settings.intervals[name],
+            settings.interval_fractions(name),
             settings.durations[name],
             p["torque_bound"],
             robot.velocity_limit,

@@ -27,8 +27,8 @@ from pinhop.plan.command import GaitCommand, PlanSettings
 
 __all__ = ["FORMAT", "GaitPlan", "PlanCheck"]
 
-FORMAT = 1
-"""Version of the saved plan format (part of the cache key)."""
+FORMAT = 2
+"""Version of the saved plan format (part of the cache key; 2: graded meshes)."""
 
 
 def _rhs(robot: Acrobot, stance: PinnedStance, name: str, x: np.ndarray, u: float) -> np.ndarray:
@@ -47,7 +47,8 @@ class PlanCheck:
     """Worst margins of the plan's constraints on its interpolant (Pinocchio's lam).
 
     Attributes:
-        normal_force: least lam_z - lam_min over both stance phases [N].
+        normal_force: least lam_z - (lam_min + the settings' normal-force margin) over both
+            stance phases [N].
         friction: least c mu lam_z - |lam_x| over both stance phases [N].
         clearance: least height of elbow and tip above the clearance [m].
         foot_height: least foot height inside the flight [m].
@@ -99,11 +100,16 @@ class GaitPlan:
     )
 
     # ------------------------------------------------------------------ interpolation
+    def interval_edges(self, name: str) -> np.ndarray:
+        """Times of the knots of phase ``name`` [s] (N + 1,; the mesh of its settings)."""
+        fractions = self.settings.interval_fractions(name)
+        return self.durations[name] * np.concatenate([[0.0], np.cumsum(fractions)])
+
     def _spline(self, robot: Acrobot, name: str) -> tuple[CubicHermiteSpline, np.ndarray]:
         if name not in self._splines:
             x = self.knots[name][:, ::2]
             u = self.torques[name][::2]
-            times = np.linspace(0.0, self.durations[name], x.shape[1])
+            times = self.interval_edges(name)
             stance = PinnedStance(robot)
             rates = np.array(
                 [_rhs(robot, stance, name, xk, uk) for xk, uk in zip(x.T, u, strict=True)]
@@ -119,10 +125,10 @@ class GaitPlan:
     def torque(self, name: str, t: float | np.ndarray) -> np.ndarray | float:
         """The planned torque at time(s) t [s] into phase ``name`` (quadratic per interval)."""
         u = self.torques[name]
-        n = (u.size - 1) // 2
-        s = np.clip(np.asarray(t, dtype=float) / self.durations[name], 0.0, 1.0) * n
-        k = np.minimum(np.floor(s).astype(int), n - 1)
-        r = s - k
+        edges = self.interval_edges(name)
+        s = np.clip(np.asarray(t, dtype=float), 0.0, self.durations[name])
+        k = np.clip(np.searchsorted(edges, s, side="right") - 1, 0, edges.size - 2)
+        r = (s - edges[k]) / (edges[k + 1] - edges[k])
         u0, um, u1 = u[2 * k], u[2 * k + 1], u[2 * k + 2]
         value = u0 * (1 - r) * (1 - 2 * r) + 4 * um * r * (1 - r) + u1 * r * (2 * r - 1)
         return float(value) if np.ndim(value) == 0 else value
@@ -194,14 +200,15 @@ class GaitPlan:
         Pinocchio's contact force under the interpolated torque."""
         count = per_interval or self.settings.dense_check
         command, settings = self.command, self.settings
-        lam_min = self.lambda_min(robot)
+        lam_min = self.lambda_min(robot) + settings.normal_force_margin
         mu_c = settings.friction_margin * command.mu
         budget = command.torque_budget * robot.torque_limit
         stance = PinnedStance(robot)
         worst = dict.fromkeys(PlanCheck.__dataclass_fields__, math.inf)
         for name in ("B", "F", "A"):
-            n = (self.torques[name].size - 1) // 2
-            t = np.linspace(0.0, self.durations[name], n * count + 1)
+            edges = self.interval_edges(name)
+            fill = np.linspace(0.0, 1.0, count, endpoint=False)
+            t = np.append((edges[:-1, None] + np.diff(edges)[:, None] * fill).ravel(), edges[-1])
             x = self.state(robot, name, t)
             u = self.torque(name, t)
             worst["torque"] = min(worst["torque"], budget - float(np.abs(u).max()))

@@ -78,11 +78,10 @@ def flight_path_constraints(
     4 h s (1 - s) (s the fraction of the flight, h the swing height: a foot that skims the
     ground is not a hop); elbow and tip above the clearance (at the knots, midpoints and the
     quarters of the interpolant)."""
-    n = 2 * flight.intervals
-    knots = np.linspace(0.0, 1.0, n + 1)[1:-1]
-    quarters = (
-        np.arange(flight.intervals)[:, None] + np.array(QUARTERS)
-    ).ravel() / flight.intervals
+    edges = np.concatenate([[0.0], np.cumsum(flight.fractions)])
+    starts, widths = edges[:-1, None], flight.fractions[:, None]
+    knots = np.concatenate([(starts + widths * np.array([0.0, 0.5])).ravel(), [1.0]])[1:-1]
+    quarters = (starts + widths * np.array(QUARTERS)).ravel()
     X = ca.horzcat(flight.X[:, 1:-1], flight.Xq)
     times = flight.T * ca.DM(np.concatenate([knots, quarters])).T
     m = X.shape[1]

@@ -41,6 +41,36 @@ GROUP_SCALES = {
 relaxed; the ``dynamics`` group holds equalities)."""
 
 
+class _IterationCap(ca.Callback):
+    """IPOPT's per-iteration callback that stops a solve after ``limit`` iterations (IPOPT's
+    own ``max_iter`` is fixed when the solver is built; this cap can change per solve)."""
+
+    def __init__(self, nx: int, ng: int, np_: int) -> None:
+        ca.Callback.__init__(self)
+        self._sizes = {"x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "lam_p": np_, "f": 1}
+        self.limit, self.count = 0, 0
+        self.construct("iteration_cap", {})
+
+    def get_n_in(self) -> int:
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i: int) -> str:
+        return "stop"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self._sizes[ca.nlpsol_out(i)])
+
+    def eval(self, arg: list) -> list:
+        self.count += 1
+        return [1 if self.count > self.limit else 0]
+
+
 @dataclass
 class Solution:
     """The raw result of one IPOPT solve.
@@ -84,6 +114,7 @@ class NLP:
         self._slacks: dict[str, ca.SX] = {}
         self._params: list[tuple[str, ca.SX, tuple[int, int]]] = []
         self._solver: ca.Function | None = None
+        self._cap: _IterationCap | None = None
 
     def variable(
         self, name: str, shape: tuple[int, int], low: object, high: object, init: object = 0.0
@@ -150,7 +181,7 @@ class NLP:
             start += n
         return values
 
-    def _build(self, tolerance: float, max_iterations: int) -> ca.Function:
+    def _build(self, tolerance: float) -> ca.Function:
         cost = self._cost
         if self.elastic:
             cost = 1e-6 * cost + sum(self._slacks.values())
@@ -160,12 +191,15 @@ class NLP:
             "f": cost,
             "g": ca.vertcat(*self._g),
         }
+        self._cap = _IterationCap(
+            problem["x"].shape[0], problem["g"].shape[0], problem["p"].shape[0]
+        )
         options = {
             "ipopt.print_level": 0,
             "print_time": False,
             "ipopt.sb": "yes",
             "ipopt.tol": tolerance,
-            "ipopt.max_iter": max_iterations,
+            "iteration_callback": self._cap,
         }
         return ca.nlpsol("cycle", "ipopt", problem, options)
 
@@ -178,12 +212,16 @@ class NLP:
     ) -> Solution:
         """Run IPOPT for these parameter values from ``guess`` (by variable name; missing names
         keep their declared guess). The solver is built at the first call (seconds: the exact
-        Hessian of the Lagrangian is generated) and reused."""
+        Hessian of the Lagrangian is generated) and reused with the tolerance of that first
+        call; ``max_iterations`` holds per call (a capped solve reports
+        ``Maximum_Iterations_Exceeded``)."""
         missing = [name for name, _, _ in self._params if name not in parameters]
         if missing:
             raise PlanningError(f"parameters {missing} not given, expected values for each")
         if self._solver is None:
-            self._solver = self._build(tolerance, max_iterations)
+            self._solver = self._build(tolerance)
+        assert self._cap is not None
+        self._cap.limit, self._cap.count = max_iterations, 0
         x0 = self.initial_guess()
         for name, value in (guess or {}).items():
             if name in x0:
@@ -213,7 +251,11 @@ class NLP:
             x=x,
             values=values,
             cost=float(result["f"]),
-            status=str(stats["return_status"]),
+            status=(
+                "Maximum_Iterations_Exceeded"
+                if stats["return_status"] == "User_Requested_Stop"
+                else str(stats["return_status"])
+            ),
             success=bool(stats["success"]),
             iterations=int(stats["iter_count"]),
             slacks=slacks,

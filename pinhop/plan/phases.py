@@ -2,7 +2,9 @@
 
 A phase (phase B or phase A in stance, or the flight) of duration T on N intervals has the
 state x = (theta1, theta2, theta1dot, theta2dot) and the elbow torque u at the 2N + 1 knots and
-midpoints (separated Hermite-Simpson collocation): on each interval of length h = T / N,
+midpoints (separated Hermite-Simpson collocation): on each interval of length h = T w_k (the
+fixed fractions w_k of :meth:`PlanSettings.interval_fractions`, graded where the motion is
+fastest),
 
     x_m = (x_0 + x_1) / 2 + h (f_0 - f_1) / 8,     x_1 - x_0 = h (f_0 + 4 f_m + f_1) / 6,
 
@@ -129,6 +131,7 @@ class Phase:
         Uq: the interpolated torques there, 1 x 2N.
         T: duration [s].
         intervals: N.
+        fractions: the intervals' widths as fractions of T (N,).
         effort: int u^2 dt by Simpson's rule; work: int |u theta2dot| dt (smoothed).
     """
 
@@ -140,6 +143,7 @@ class Phase:
     Xq: ca.SX
     Uq: ca.SX
     intervals: int
+    fractions: np.ndarray
     effort: ca.SX
     work: ca.SX
 
@@ -149,14 +153,15 @@ def collocate(
     functions: PhaseFunctions,
     name: str,
     kind: str,
-    intervals: int,
+    fractions: np.ndarray,
     duration: tuple[float, float],
     torque_bound: ca.SX,
     speed_limit: float,
     torque_rate: float,
 ) -> Phase:
     """Declare one phase's variables and its collocation defects, torque, torque-rate and
-    speed bounds."""
+    speed bounds; ``fractions`` are the intervals' widths as fractions of the duration."""
+    intervals = len(fractions)
     n = 2 * intervals + 1
     X = nlp.variable(f"X_{name}", (4, n), -np.inf, np.inf)
     U = nlp.variable(f"U_{name}", (1, n), -np.inf, np.inf)
@@ -164,7 +169,7 @@ def collocate(
     nlp.constraint("duration", T, duration[0], duration[1])
     nlp.constraint("torque", ca.vertcat(U - torque_bound, -U - torque_bound), -np.inf, 0.0)
     nlp.constraint("speed_limit", X[3, :], -speed_limit, speed_limit)
-    step = ca.repmat(T / intervals, 1, intervals)
+    step = T * ca.DM(fractions).T
     # explicit indices: CasADi's X[:, 0:-1:2] on a one-row matrix returns its first element
     starts, middles, ends = (list(range(k, n, 2)) for k in (0, 1, 2))
     starts = starts[:-1]
@@ -176,10 +181,11 @@ def collocate(
         "torque", ca.vertcat(quarter_u - torque_bound, -quarter_u - torque_bound), -np.inf, 0.0
     )
     nlp.constraint("speed_limit", quarter_x[3, :], -speed_limit, speed_limit)
-    change = (U[:, 1:] - U[:, :-1]) / (T / (2 * intervals))
+    halves = ca.DM(np.repeat(fractions, 2) / 2).T
+    change = (U[:, 1:] - U[:, :-1]) / (T * halves)
     nlp.constraint("torque", change, -torque_rate, torque_rate)
     effort, work = ca.sum2(costs[0, :]), ca.sum2(costs[1, :])
-    return Phase(name, kind, X, U, T, quarter_x, quarter_u, intervals, effort, work)
+    return Phase(name, kind, X, U, T, quarter_x, quarter_u, intervals, fractions, effort, work)
 
 
 def stance_path_constraints(

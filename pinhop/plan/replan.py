@@ -47,7 +47,7 @@ def _build(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions) -> NLP:
         functions,
         "A",
         "stance",
-        settings.intervals["A"],
+        settings.interval_fractions("A"),
         settings.durations["A"],
         bound,
         robot.velocity_limit,

@@ -1,0 +1,129 @@
+"""Why a command has no cycle: what binds, and the largest step that plans at its speed.
+
+What binds comes from the search's elastic solve (:mod:`pinhop.plan.solve`), or at once, with
+no solve, when the command's cycle time lies outside the sum of the phase-duration bounds.
+The largest step is found by continuation on the step from the nearest solved cycle, then
+bisection; it only searches steps whose cycle time the duration bounds allow.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import replace
+
+from pinhop.errors import InfeasibleError
+from pinhop.model import Acrobot
+from pinhop.plan.command import GaitCommand, PlanSettings
+from pinhop.plan.solve import continue_from
+from pinhop.plan.starts import CONTINUATION_STEP, nearest_seeds
+
+__all__ = ["InfeasibleCommandError", "cycle_time_bounds", "duration_binding", "largest_step"]
+
+_MAX_STEP = 10.0  # [m] GaitCommand's largest |step|
+
+
+class InfeasibleCommandError(InfeasibleError):
+    """No cycle meets the command.
+
+    Attributes:
+        command: the command.
+        binding: the constraint groups that bind (from the elastic problem).
+        largest_step: the largest step found feasible at the command's speed [m] (None if not
+            searched or none found).
+        searched: whether the largest step was searched.
+    """
+
+    def __init__(
+        self,
+        command: GaitCommand,
+        binding: list[str],
+        largest_step: float | None,
+        searched: bool = False,
+    ) -> None:
+        self.command, self.binding = command, binding
+        self.largest_step, self.searched = largest_step, searched
+        speed = "a free cycle time" if command.speed is None else f"{command.speed} m/s"
+        if largest_step is not None:
+            largest = f"; largest feasible step at {speed}: {largest_step:.3f} m"
+        elif searched:
+            largest = f"; no step plans at {speed}"
+        else:
+            largest = ""
+        super().__init__(
+            f"no gait cycle for step {command.step} m at {speed} (mu {command.mu}): "
+            f"binding: {', '.join(binding) or 'unknown (the solver did not converge)'}{largest}"
+        )
+
+
+def cycle_time_bounds(settings: PlanSettings) -> tuple[float, float]:
+    """The shortest and longest cycle [s] the phase-duration bounds allow."""
+    lows, highs = zip(*settings.durations.values(), strict=True)
+    return sum(lows), sum(highs)
+
+
+def duration_binding(command: GaitCommand, settings: PlanSettings) -> bool:
+    """Whether the command's cycle time lies outside :func:`cycle_time_bounds`."""
+    if command.cycle_time is None:
+        return False
+    shortest, longest = cycle_time_bounds(settings)
+    return not shortest <= command.cycle_time <= longest
+
+
+def _step_range(command: GaitCommand, settings: PlanSettings) -> tuple[float, float]:
+    """The |step| range [m] whose cycle time at the command's speed the durations allow."""
+    if command.speed is None:
+        return 0.0, _MAX_STEP
+    shortest, longest = cycle_time_bounds(settings)
+    speed = abs(command.speed)
+    return speed * shortest, min(_MAX_STEP, speed * longest)
+
+
+def largest_step(
+    robot: Acrobot,
+    command: GaitCommand,
+    settings: PlanSettings,
+    progress: Callable[[str], None] | None = None,
+    resolution: float = 0.01,
+) -> float | None:
+    """The largest |step| at the command's speed reached by continuation [m] (signed like the
+    command's step; None if no step in the durations' range plans).
+
+    Starts from the shipped seed nearest to the command (its step moved into the range the
+    duration bounds allow at this speed), grows the step by continuation stages of
+    ``CONTINUATION_STEP`` until a solve fails, then bisects between the last feasible and the
+    failed step to ``resolution``.
+    """
+    say = progress or (lambda line: None)
+    sign = 1.0 if command.step >= 0 else -1.0
+    low_step, high_step = _step_range(command, settings)
+    if low_step > high_step:
+        return None
+
+    def at(step: float) -> GaitCommand:
+        speed = None if command.speed is None else sign * abs(command.speed)
+        return replace(command, step=sign * step, speed=speed)
+
+    target = at(min(max(abs(command.step), low_step), high_step))
+    [seed] = nearest_seeds(target, 1)
+    first = min(max(abs(seed.command.step), low_step), high_step)
+    plan, _ = continue_from(robot, seed, at(first), settings, say)
+    if plan is None:
+        return None
+    low, high = first, None
+    while high is None:
+        trial = min(low + CONTINUATION_STEP, high_step)
+        if trial <= low:
+            return sign * low
+        candidate, _ = continue_from(robot, plan, at(trial), settings, say)
+        if candidate is None:
+            high = trial
+        else:
+            plan, low = candidate, trial
+    while high - low > resolution:
+        middle = 0.5 * (low + high)
+        candidate, _ = continue_from(robot, plan, at(middle), settings, say)
+        if candidate is None:
+            high = middle
+        else:
+            plan, low = candidate, middle
+    return sign * low

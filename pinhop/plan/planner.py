@@ -1,0 +1,76 @@
+"""The planner's entry point, :func:`plan_gait`: a cached plan, or the search from the
+shipped seeds (:mod:`pinhop.plan.solve`), the mesh refined where its dense check asks, and an
+infeasible command diagnosed (:mod:`pinhop.plan.diagnose`: what binds, the largest step at
+that speed).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from pinhop.model import Acrobot
+from pinhop.plan.command import GaitCommand, PlanSettings
+from pinhop.plan.diagnose import InfeasibleCommandError, duration_binding, largest_step
+from pinhop.plan.gait_plan import FORMAT, GaitPlan
+from pinhop.plan.solve import refined, search, urdf_sha
+
+__all__ = ["plan_gait"]
+
+
+def _cache_path(
+    robot: Acrobot, command: GaitCommand, settings: PlanSettings, cache_dir: Path
+) -> Path:
+    from pinhop import __version__
+
+    text = json.dumps(
+        [command.key(), settings.key(), urdf_sha(robot), __version__, FORMAT], sort_keys=True
+    )
+    return cache_dir / f"gait-{hashlib.sha256(text.encode()).hexdigest()[:20]}.json"
+
+
+def plan_gait(
+    robot: Acrobot,
+    command: GaitCommand | None = None,
+    settings: PlanSettings | None = None,
+    cache_dir: str | Path | None = None,
+    progress: Callable[[str], None] | None = None,
+    diagnose: bool = True,
+) -> GaitPlan:
+    """Plan the hopping cycle that meets ``command``.
+
+    Args:
+        robot: the robot model the plan is made for.
+        command: the gait command; default the nominal one (1.0 m at 0.3 m/s, mu = 1).
+        settings: the planner's settings; default :class:`PlanSettings`.
+        cache_dir: a folder for cached plans (key: command, settings, URDF, version).
+        progress: called with one line per solve, e.g. ``print``.
+        diagnose: on failure, also search the largest feasible step at the command's speed.
+
+    Raises:
+        InfeasibleCommandError: no cycle meets the command (with what binds).
+    """
+    command = command or GaitCommand()
+    settings = settings or PlanSettings()
+    say = progress or (lambda line: None)
+    path = None if cache_dir is None else _cache_path(robot, command, settings, Path(cache_dir))
+    if path is not None and path.is_file():
+        return GaitPlan.load(path)
+    start = time.perf_counter()
+    if duration_binding(command, settings):
+        found = None
+        binding = ["duration"]
+    else:
+        outcome = search(robot, command, settings, say)
+        found, binding = outcome.plan, outcome.binding
+    if found is None:
+        largest = largest_step(robot, command, settings, say) if diagnose else None
+        raise InfeasibleCommandError(command, binding, largest, searched=diagnose)
+    plan = refined(robot, found, say)
+    plan.solver["wall_total"] = time.perf_counter() - start
+    if path is not None:
+        plan.save(path)
+    return plan
