@@ -169,6 +169,24 @@ def test_cycle_time_outside_the_duration_bounds_fails_without_a_solve(gait_robot
     assert "binding: duration; no step plans at 100.0 m/s" in str(info.value)
 
 
+# largest_step(GaitCommand(step=2.0, speed=0.5), resolution=0.01) on this planner: 2.617 m at
+# 0.5 m/s on mu = 1 (the search's continuation from the 2.0 m seed; the issue-10 note)
+LARGEST_STEP, LARGEST_STEP_SPEED = 2.617, 0.5
+
+
+def test_largest_step_bounds_what_plans(gait_robot):
+    """0.95 x the largest step found at 0.5 m/s plans (to the command); 1.05 x fails with the
+    clear error naming what binds."""
+    below = GaitCommand(step=0.95 * LARGEST_STEP, speed=LARGEST_STEP_SPEED)
+    report = plan_gait(gait_robot, below).report(gait_robot)
+    assert report["advance"] == pytest.approx(below.step, abs=1e-7)
+    above = GaitCommand(step=1.05 * LARGEST_STEP, speed=LARGEST_STEP_SPEED)
+    with pytest.raises(InfeasibleCommandError) as info:
+        plan_gait(gait_robot, above, diagnose=False)
+    assert info.value.binding, str(info.value)
+    assert len(str(info.value).splitlines()) <= 2
+
+
 def test_infeasible_command_names_what_binds(gait_robot):
     command = GaitCommand(step=1.0, speed=0.3, torque_budget=0.02)
     with pytest.raises(InfeasibleCommandError) as info:

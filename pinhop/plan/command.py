@@ -126,7 +126,8 @@ class PlanSettings:
         tolerance: IPOPT's tolerance.
         max_iterations: IPOPT's iteration cap per solve.
         stage_iterations: IPOPT's iteration cap per continuation stage (a stage from a solved
-            neighbour converges in tens of iterations; one that has not by then fails).
+            neighbour converges in 20-110 iterations, seen once in 201; one that has not by
+            then is taken as failed).
     """
 
     friction_margin: float = 0.8
@@ -151,7 +152,7 @@ class PlanSettings:
     refinements: int = 0
     tolerance: float = 1e-8
     max_iterations: int = 500
-    stage_iterations: int = 200
+    stage_iterations: int = 300
 
     def __post_init__(self) -> None:
         _check(

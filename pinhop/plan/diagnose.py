@@ -84,6 +84,7 @@ def largest_step(
     settings: PlanSettings,
     progress: Callable[[str], None] | None = None,
     resolution: float = 0.01,
+    searched: bool = False,
 ) -> float | None:
     """The largest |step| at the command's speed reached by continuation [m] (signed like the
     command's step; None if no step in the durations' range plans).
@@ -91,7 +92,9 @@ def largest_step(
     Starts from the shipped seed nearest to the command (its step moved into the range the
     duration bounds allow at this speed), grows the step by continuation stages of
     ``CONTINUATION_STEP`` until a solve fails, then bisects between the last feasible and the
-    failed step to ``resolution``.
+    failed step to ``resolution``. With ``searched`` the command itself is known to fail
+    from that seed (the planner's search tried it), so when the seed's step is the command's
+    that first continuation is not solved again.
     """
     say = progress or (lambda line: None)
     sign = 1.0 if command.step >= 0 else -1.0
@@ -106,6 +109,8 @@ def largest_step(
     target = at(min(max(abs(command.step), low_step), high_step))
     [seed] = nearest_seeds(target, 1)
     first = min(max(abs(seed.command.step), low_step), high_step)
+    if searched and at(first) == command:
+        return None
     plan, _ = continue_from(robot, seed, at(first), settings, say)
     if plan is None:
         return None

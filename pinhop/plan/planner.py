@@ -60,14 +60,16 @@ def plan_gait(
     if path is not None and path.is_file():
         return GaitPlan.load(path)
     start = time.perf_counter()
-    if duration_binding(command, settings):
-        found = None
-        binding = ["duration"]
-    else:
+    searched = not duration_binding(command, settings)
+    if searched:
         outcome = search(robot, command, settings, say)
         found, binding = outcome.plan, outcome.binding
+    else:
+        found, binding = None, ["duration"]
     if found is None:
-        largest = largest_step(robot, command, settings, say) if diagnose else None
+        largest = None
+        if diagnose:
+            largest = largest_step(robot, command, settings, say, searched=searched)
         raise InfeasibleCommandError(command, binding, largest, searched=diagnose)
     plan = refined(robot, found, say)
     plan.solver["wall_total"] = time.perf_counter() - start
