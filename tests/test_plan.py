@@ -21,7 +21,7 @@ from pinhop.plan import (
 )
 from pinhop.plan.diagnose import cycle_time_bounds
 from pinhop.plan.solve import solve_cycle, urdf_sha
-from pinhop.plan.starts import guess_from, shipped_seeds
+from pinhop.plan.starts import guess_from, nearest_seeds, shipped_seeds
 
 
 def test_plan_meets_the_command(gait_robot, gait_plan):
@@ -136,6 +136,22 @@ def test_shipped_seeds_are_solved_cycles_of_the_current_planner(gait_robot):
         assert report["advance"] == pytest.approx(seed.command.step, abs=1e-7)
         if seed.command.speed is not None:
             assert report["cycle_time"] == pytest.approx(seed.command.cycle_time, abs=1e-7)
+
+
+def test_nearest_seed_of_a_backward_step_is_the_mirrored_cycle(gait_robot):
+    """The robot is symmetric under x -> -x: the nominal seed's mirror image is a cycle of the
+    backward command (Pinocchio's report: -1 m per cycle, the same flight, the impulse
+    mirrored) and is the nearest start for it."""
+    backward = GaitCommand(step=-1.0, speed=-0.3)
+    [start] = nearest_seeds(backward, 1)
+    [nominal] = [s for s in shipped_seeds() if s.command == GaitCommand()]
+    assert start.command == backward
+    assert np.allclose(start.theta_eq, [math.pi - nominal.theta_eq[0], -nominal.theta_eq[1]])
+    mirror, original = start.report(gait_robot), nominal.report(gait_robot)
+    assert mirror["advance"] == pytest.approx(-1.0, abs=1e-7)
+    assert mirror["flight_time"] == original["flight_time"]
+    assert np.allclose(mirror["impulse"], [-original["impulse"][0], original["impulse"][1]])
+    assert mirror["liftoff_momentum"] == pytest.approx(-original["liftoff_momentum"])
 
 
 def test_a_solve_stops_at_its_iteration_cap(gait_robot, gait_plan):
