@@ -3,7 +3,8 @@
 What binds comes from the search's elastic solve (:mod:`pinhop.plan.solve`), or at once, with
 no solve, when the command's cycle time lies outside the sum of the phase-duration bounds.
 The largest step is found by continuation on the step from the nearest solved cycle, then
-bisection; it only searches steps whose cycle time the duration bounds allow.
+bisection, each trial step judged by the planner's own rule (continuation, else the elastic
+solve); it only searches steps whose cycle time the duration bounds allow.
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ from dataclasses import replace
 from pinhop.errors import InfeasibleError
 from pinhop.model import Acrobot
 from pinhop.plan.command import GaitCommand, PlanSettings
-from pinhop.plan.solve import continue_from
+from pinhop.plan.gait_plan import GaitPlan
+from pinhop.plan.solve import continue_from, from_elastic
 from pinhop.plan.starts import CONTINUATION_STEP, nearest_seeds
 
 __all__ = ["InfeasibleCommandError", "cycle_time_bounds", "duration_binding", "largest_step"]
@@ -86,13 +88,14 @@ def largest_step(
     resolution: float = 0.01,
     searched: bool = False,
 ) -> float | None:
-    """The largest |step| at the command's speed reached by continuation [m] (signed like the
-    command's step; None if no step in the durations' range plans).
+    """The largest |step| that plans at the command's speed [m] (signed like the command's
+    step; None if no step in the durations' range plans).
 
     Starts from the shipped seed nearest to the command (its step moved into the range the
-    duration bounds allow at this speed), grows the step by continuation stages of
-    ``CONTINUATION_STEP`` until a solve fails, then bisects between the last feasible and the
-    failed step to ``resolution``. With ``searched`` the command itself is known to fail
+    duration bounds allow at this speed), grows the step by ``CONTINUATION_STEP`` from the
+    last cycle planned until a trial step does not plan (by continuation, else the elastic
+    solve: the planner's rule), then bisects between the last planned and the failed step to
+    ``resolution``. With ``searched`` the command itself is known to fail
     from that seed (the planner's search tried it), so when the seed's step is the command's
     that first continuation is not solved again.
     """
@@ -111,7 +114,7 @@ def largest_step(
     first = min(max(abs(seed.command.step), low_step), high_step)
     if searched and at(first) == command:
         return None
-    plan, _ = continue_from(robot, seed, at(first), settings, say)
+    plan = _planned(robot, seed, at(first), settings, say)
     if plan is None:
         return None
     low, high = first, None
@@ -119,16 +122,31 @@ def largest_step(
         trial = min(low + CONTINUATION_STEP, high_step)
         if trial <= low:
             return sign * low
-        candidate, _ = continue_from(robot, plan, at(trial), settings, say)
+        candidate = _planned(robot, plan, at(trial), settings, say)
         if candidate is None:
             high = trial
         else:
             plan, low = candidate, trial
     while high - low > resolution:
         middle = 0.5 * (low + high)
-        candidate, _ = continue_from(robot, plan, at(middle), settings, say)
+        candidate = _planned(robot, plan, at(middle), settings, say)
         if candidate is None:
             high = middle
         else:
             plan, low = candidate, middle
     return sign * low
+
+
+def _planned(
+    robot: Acrobot,
+    start: GaitPlan,
+    command: GaitCommand,
+    settings: PlanSettings,
+    say: Callable[[str], None],
+) -> GaitPlan | None:
+    """A cycle of ``command`` from ``start`` by the planner's own rule: continuation, else
+    the elastic solve from the last cycle it reached (:func:`solve.from_elastic`)."""
+    plan, reached = continue_from(robot, start, command, settings, say)
+    if plan is None:
+        plan, _ = from_elastic(robot, command, settings, reached, say)
+    return plan

@@ -33,6 +33,7 @@ from pinhop.plan.symbolic import SymbolicAcrobot
 __all__ = [
     "Search",
     "continue_from",
+    "from_elastic",
     "phase_functions",
     "search",
     "solve_cycle",
@@ -174,6 +175,34 @@ class Search:
     nearest: GaitPlan | None
 
 
+def from_elastic(
+    robot: Acrobot,
+    command: GaitCommand,
+    settings: PlanSettings,
+    start: GaitPlan | None,
+    say: Callable[[str], None],
+) -> tuple[GaitPlan | None, list[str] | None]:
+    """The elastic solve of ``command`` from ``start`` (a generic guess if None) decides.
+
+    Returns:
+        (the plan solved from the elastic point, []) if no group needs slack and that solve
+        converges; (None, the binding groups) if some group needs slack; (None, None) if
+        neither (the elastic solve did not converge, or the plain solve from its point).
+    """
+    guess = generic_guess(settings, 0) if start is None else guess_from(start, robot, settings)
+    _, elastic = solve_cycle(robot, command, settings, guess, elastic=True)
+    binding = sorted(g for g, s in elastic.slacks.items() if s > _BINDING_SLACK)
+    say(f"  elastic solve: {elastic.status}; binding: {', '.join(binding) or 'none'}")
+    if not elastic.success:
+        return None, None
+    if binding:
+        return None, binding
+    values = {k: v for k, v in elastic.values.items() if not k.startswith("slack_")}
+    plan, solution = solve_cycle(robot, command, settings, values)
+    say(f"  from the elastic point: {solution.status} ({solution.iterations} iterations)")
+    return (plan, []) if solution.success else (None, None)
+
+
 def search(
     robot: Acrobot, command: GaitCommand, settings: PlanSettings, say: Callable[[str], None]
 ) -> Search:
@@ -184,21 +213,12 @@ def search(
         if plan is not None:
             return Search(plan, [], plan)
         nearest = nearest or reached
-    guess = generic_guess(settings, 0) if nearest is None else guess_from(nearest, robot, settings)
-    _, elastic = solve_cycle(robot, command, settings, guess, elastic=True)
-    binding = sorted(g for g, s in elastic.slacks.items() if s > _BINDING_SLACK)
-    say(f"  elastic solve: {elastic.status}; binding: {', '.join(binding) or 'none'}")
-    if elastic.success and binding:
-        return Search(None, binding, nearest)
-    if elastic.success:
-        values = {k: v for k, v in elastic.values.items() if not k.startswith("slack_")}
-        plan, solution = solve_cycle(robot, command, settings, values)
-        say(f"  from the elastic point: {solution.status} ({solution.iterations} iterations)")
-        if solution.success:
-            return Search(plan, [], plan)
+    plan, binding = from_elastic(robot, command, settings, nearest, say)
+    if plan is not None or binding:
+        return Search(plan, binding or [], nearest if plan is None else plan)
     for k in range(_GENERIC_STARTS):
         plan, solution = solve_cycle(robot, command, settings, generic_guess(settings, k))
         say(f"  generic start {k}: {solution.status} ({solution.iterations} iterations)")
         if solution.success:
             return Search(plan, [], plan)
-    return Search(None, binding, nearest)
+    return Search(None, [], nearest)
