@@ -17,7 +17,7 @@ from pinhop.model import Acrobot
 from pinhop.plan.command import GaitCommand, PlanSettings
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.plan.solve import continue_from, from_elastic
-from pinhop.plan.starts import CONTINUATION_STEP, nearest_seeds
+from pinhop.plan.starts import CONTINUATION_STEP, distance, seeds_and_mirrors
 
 __all__ = ["InfeasibleCommandError", "cycle_time_bounds", "duration_binding", "largest_step"]
 
@@ -91,13 +91,13 @@ def largest_step(
     """The largest |step| that plans at the command's speed [m] (signed like the command's
     step; None if no step in the durations' range plans).
 
-    Starts from the shipped seed nearest to the command (its step moved into the range the
-    duration bounds allow at this speed), grows the step by ``CONTINUATION_STEP`` from the
-    last cycle planned until a trial step does not plan (by continuation, else the elastic
-    solve: the planner's rule), then bisects between the last planned and the failed step to
-    ``resolution``. With ``searched`` the command itself is known to fail
-    from that seed (the planner's search tried it), so when the seed's step is the command's
-    that first continuation is not solved again.
+    Starts from the shipped seed whose own step at this speed is nearest to it (the step
+    moved into the range the duration bounds allow), grows the step by
+    ``CONTINUATION_STEP`` from the last cycle planned until a trial step does not plan (by
+    continuation, else the elastic solve: the planner's rule), then bisects between the last
+    planned and the failed step to ``resolution``. With ``searched`` the command itself is
+    known not to plan (the planner's search tried it), so when that first trial is the
+    command it is not solved again.
     """
     say = progress or (lambda line: None)
     sign = 1.0 if command.step >= 0 else -1.0
@@ -109,15 +109,22 @@ def largest_step(
         speed = None if command.speed is None else sign * abs(command.speed)
         return replace(command, step=sign * step, speed=speed)
 
+    def first(seed: GaitPlan) -> GaitCommand:
+        return at(min(max(abs(seed.command.step), low_step), high_step))
+
+    # the seed whose own step at this speed is nearest to it (its speed and mu nearest),
+    # then the one nearest to the command
     target = at(min(max(abs(command.step), low_step), high_step))
-    [seed] = nearest_seeds(target, 1)
-    first = min(max(abs(seed.command.step), low_step), high_step)
-    if searched and at(first) == command:
+    seed = min(
+        seeds_and_mirrors(),
+        key=lambda s: (distance(s.command, first(s)), distance(s.command, target)),
+    )
+    if searched and first(seed) == command:
         return None
-    plan = _planned(robot, seed, at(first), settings, say)
+    plan = _planned(robot, seed, first(seed), settings, say)
     if plan is None:
         return None
-    low, high = first, None
+    low, high = abs(first(seed).step), None
     while high is None:
         trial = min(low + CONTINUATION_STEP, high_step)
         if trial <= low:

@@ -25,10 +25,12 @@ from pinhop.plan.gait_plan import GaitPlan
 
 __all__ = [
     "SEED_DIR",
+    "distance",
     "generic_guess",
     "guess_from",
     "mirrored",
     "nearest_seeds",
+    "seeds_and_mirrors",
     "shipped_seeds",
     "stages",
 ]
@@ -47,7 +49,7 @@ def shipped_seeds() -> tuple[GaitPlan, ...]:
     return tuple(GaitPlan.load(path) for path in sorted(SEED_DIR.glob("*.json")))
 
 
-def _distance(a: GaitCommand, b: GaitCommand) -> float:
+def distance(a: GaitCommand, b: GaitCommand) -> float:
     """Continuation stages between two commands (steps, cycle times and mu on the stage
     scales; a command with a free cycle time counts half a stage from one with a speed; any
     other difference, such as the torque budget, one stage)."""
@@ -65,11 +67,16 @@ def _distance(a: GaitCommand, b: GaitCommand) -> float:
     )
 
 
+def seeds_and_mirrors() -> list[GaitPlan]:
+    """The shipped seeds and the mirror images of those that step."""
+    seeds = list(shipped_seeds())
+    return seeds + [mirrored(seed) for seed in seeds if seed.command.step != 0]
+
+
 def nearest_seeds(command: GaitCommand, count: int) -> list[GaitPlan]:
     """The ``count`` shipped seeds (or their mirror images) nearest to ``command``."""
-    seeds = list(shipped_seeds())
-    candidates = seeds + [mirrored(seed) for seed in seeds if seed.command.step != 0]
-    return sorted(candidates, key=lambda seed: _distance(seed.command, command))[:count]
+    candidates = seeds_and_mirrors()
+    return sorted(candidates, key=lambda seed: distance(seed.command, command))[:count]
 
 
 def mirrored(plan: GaitPlan) -> GaitPlan:
