@@ -185,9 +185,9 @@ def test_cycle_time_outside_the_duration_bounds_fails_without_a_solve(gait_robot
     assert "binding: duration; no step plans at 100.0 m/s" in str(info.value)
 
 
-# largest_step(GaitCommand(step=2.0, speed=0.5), resolution=0.01) on this planner: 2.617 m at
-# 0.5 m/s on mu = 1 (the search's continuation from the 2.0 m seed; the issue-10 note)
-LARGEST_STEP, LARGEST_STEP_SPEED = 2.617, 0.5
+# largest_step(robot, GaitCommand(step=2.6, speed=0.5), PlanSettings()) on this planner
+# (resolution 0.01 m): 2.7875 m at 0.5 m/s on mu = 1 (the issue-10 note)
+LARGEST_STEP, LARGEST_STEP_SPEED = 2.7875, 0.5
 
 
 def test_largest_step_bounds_what_plans(gait_robot):
