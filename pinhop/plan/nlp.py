@@ -15,6 +15,7 @@ IPOPT minimises the sum of the slacks; the groups left with a positive slack are
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -66,9 +67,9 @@ class _IterationCap(ca.Callback):
     def get_sparsity_in(self, i: int) -> ca.Sparsity:
         return ca.Sparsity.dense(self._sizes[ca.nlpsol_out(i)])
 
-    def eval(self, arg: list) -> list:
+    def eval(self, arg: Sequence[ca.DM]) -> list[ca.DM]:
         self.count += 1
-        return [1 if self.count > self.limit else 0]
+        return [ca.DM(1.0 if self.count > self.limit else 0.0)]
 
 
 @dataclass
