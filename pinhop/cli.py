@@ -30,7 +30,7 @@ import os
 import re
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import fields, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -42,6 +42,7 @@ from pinhop.model import AcrobotParams
 
 if TYPE_CHECKING:
     from pinhop.plan import GaitCommand
+    from pinhop.trajectory import Trajectory
 
 __all__ = [
     "PLANT_KEYS",
@@ -188,6 +189,7 @@ def run_hop(args: argparse.Namespace) -> dict:
     if args.plant:
         plant = load_acrobot(params=plant_params(args.plant, robot.params))
         print(f"plant: {args.plant} (the model is the nominal robot)")
+    simulator: Callable[..., Trajectory]
     if args.simulator == "mujoco":
         from pinhop.mujoco_plant import simulate_mujoco as simulator
     else:

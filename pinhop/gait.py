@@ -185,7 +185,9 @@ class GaitController:
             desired = self.trackers[mode].torque(s, x)
         return self._through_qp(t, q, v, desired)
 
-    def _flight_torque(self, t: float, q: np.ndarray, v: np.ndarray, x: np.ndarray) -> float:
+    def _flight_torque(
+        self, t: float, q: np.ndarray, v: np.ndarray, x: tuple[float, float, float, float]
+    ) -> float:
         """The flight's TVLQR on the plan's path re-timed so that its end, the touchdown
         posture, comes at the predicted touchdown (the paper's t_f, section 4)."""
         flight = self.trackers["F"]
@@ -195,7 +197,7 @@ class GaitController:
         s_ref, rate = self._landing.progress(s, q, v)
         x_ref, u_ref, gain = flight.reference(s_ref)
         x_ref = np.concatenate([x_ref[:2], rate * x_ref[2:]])
-        return u_ref - float(gain @ (x - x_ref))
+        return u_ref - float(gain @ (np.asarray(x) - x_ref))
 
     def _clip(self, tau: float) -> float:
         limit = self.model.torque_limit

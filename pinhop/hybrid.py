@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -150,7 +150,7 @@ def handle_event(
         point = kind.split(":")[1]
         position = robot.elbow_position(q) if point == "elbow" else robot.tip_position(q)
         gap = float(position[1]) - ground.height(float(position[0]))
-        info = {"point": point, "phase": phase, "surface": surface(gap)}
+        info: dict[str, Any] = {"point": point, "phase": phase, "surface": surface(gap)}
         return Event("fall", t, q, v, info), None
     if kind == "slip":
         return Event("slip", t, q, v, {"lam": lam.copy(), "mu": mu, "at": "stance"}), None
@@ -228,6 +228,11 @@ def handle_push(
         "released": response.released,
         "phase": phase,
     }
-    if phase == "stance" and not response.released and response.check.slips:
+    if (
+        phase == "stance"
+        and not response.released
+        and response.check is not None
+        and response.check.slips
+    ):
         return Event("slip", push.t, q, v, {**info, "mu": world.mu, "at": "push"}), None
     return Event("push", push.t, q, v, info), ("flight" if response.released else phase)

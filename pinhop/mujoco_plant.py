@@ -38,6 +38,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -46,11 +47,14 @@ from scipy.interpolate import CubicHermiteSpline
 from pinhop.contact import stance_dynamics
 from pinhop.errors import ModelError, SimulationError, StateError
 from pinhop.hybrid import checked_torque, world_of
-from pinhop.mjcf import DEFAULT_TIMESTEP, SITES, write_mjcf
+from pinhop.mjcf import DEFAULT_TIMESTEP, SITES, ContactOptions, MjcfOptions, write_mjcf
 from pinhop.model import Acrobot
 from pinhop.simulate import PHASES, Controller, Event, Trajectory
 from pinhop.trajectory import Segment
 from pinhop.world import World
+
+if TYPE_CHECKING:  # typing.Unpack is Python >= 3.11
+    from typing_extensions import Unpack
 
 __all__ = [
     "DEFAULT_DEBOUNCE_STEPS",
@@ -85,7 +89,7 @@ class MujocoPlant:
         foot_radius: radius of the foot sphere [m].
     """
 
-    def __init__(self, robot: Acrobot, world: World | float, **mjcf: object) -> None:
+    def __init__(self, robot: Acrobot, world: World | float, **mjcf: Unpack[MjcfOptions]) -> None:
         self.world = world if isinstance(world, World) else World(mu=world)
         self.xml = write_mjcf(robot, self.world, **mjcf)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
@@ -271,7 +275,7 @@ def simulate_mujoco(
     t0: float = 0.0,
     hold: float | None = None,
     pushes: Sequence[object] = (),
-    **mjcf: object,
+    **mjcf: Unpack[ContactOptions],
 ) -> Trajectory:
     """Run a pinhop controller on MuJoCo's plant from (q0, v0) until t_end or a stopping event.
 

@@ -50,7 +50,7 @@ from pinhop.hybrid import (
 )
 from pinhop.model import Acrobot
 from pinhop.push import Push
-from pinhop.trajectory import Segment, Trajectory, constant_dense, hermite_dense
+from pinhop.trajectory import Event, Segment, Trajectory, constant_dense, hermite_dense
 from pinhop.world import World
 
 __all__ = ["simulate_sampled"]
@@ -80,7 +80,7 @@ class _Plant:
         self.joint_torque = np.zeros(2)
         self.elbow, self.tip = robot.elbow_frame, robot.tip_frame
         self.height = world.ground.height
-        self.affine = (0.0,) * 8
+        self.affine: tuple[float, ...] = (0.0,) * 8
 
     def flight_stage(self, y: list[float], tau: float) -> list[float]:
         q, v = self.q, self.v
@@ -331,7 +331,8 @@ def simulate_sampled(
     if hold is not None:
         tau, saturated = min(max(hold, -limit), limit), abs(hold) > limit
     t = float(t0)
-    log, events, segments = _Log(), [], []
+    log, segments = _Log(), []
+    events: list[Event] = []
     on_surface = False
     while True:  # one phase per pass
         ph = _Phase(plant, phase, world.mu, on_surface, y_full)
@@ -400,9 +401,12 @@ def simulate_sampled(
         if kind == "push":
             event, next_phase = handle_push(robot, world, phase, pushes.pop(0), qe, ve)
         else:
+
+            def flight_torque(held: tuple[float, bool] = (tau, saturated)) -> tuple[float, bool]:
+                return held  # the tick's torque, held on after a lift-off
+
             event, next_phase = handle_event(
-                robot, world, kind, phase, t, qe, ve, np.array([lam_x, lam_z]),
-                lambda held=(tau, saturated): held,
+                robot, world, kind, phase, t, qe, ve, np.array([lam_x, lam_z]), flight_torque
             )  # fmt: skip
         record_event(events, event, phase, next_phase, max_events, progress, on_event)
         if next_phase is None:

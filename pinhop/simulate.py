@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from functools import partial
 
 import numpy as np
 import pinocchio as pin
@@ -70,6 +71,7 @@ from pinhop.hybrid import (
     stance_start,
     world_of,
 )
+from pinhop.ivp_events import EventFunction, TerminalEvent
 from pinhop.model import Acrobot
 from pinhop.push import Push
 from pinhop.sampled import simulate_sampled
@@ -179,11 +181,9 @@ class _PhaseDynamics:
         return self._heights
 
 
-def _terminal(direction: float) -> Callable[[Callable], Callable]:
-    def mark(fun: Callable) -> Callable:
-        fun.terminal = True
-        fun.direction = direction
-        return fun
+def _terminal(direction: float) -> Callable[[EventFunction], TerminalEvent]:
+    def mark(fun: EventFunction) -> TerminalEvent:
+        return TerminalEvent(fun, direction)
 
     return mark
 
@@ -366,7 +366,8 @@ def _simulate_continuous(
         kind = None
         t_stop = pushes[0].t if pushes else t_end
         if phase == "stance":
-            kind = stance_start(*dyn.lam(t, y0), world.mu, on_surface)
+            lam_x, lam_z = dyn.lam(t, y0)
+            kind = stance_start(lam_x, lam_z, world.mu, on_surface)
         if kind is None and t_stop <= t:  # a push now
             kind = "push"
         if kind is not None:
@@ -414,7 +415,7 @@ def _simulate_continuous(
             lam = dyn.lam(t, np.concatenate([q, v]))
             event, next_phase = handle_event(
                 robot, world, kind, phase, t, q, v, lam,
-                lambda t=t, q=q, v=v, dyn=dyn: dyn.torque(t, q, v, "flight"),
+                partial(dyn.torque, t, q, v, "flight"),
             )  # fmt: skip
         record_event(events, event, phase, next_phase, max_events, progress, on_event)
         if next_phase is None:

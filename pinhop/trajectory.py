@@ -200,12 +200,12 @@ def hermite_dense(
     """
 
     def dense(s: np.ndarray | float) -> np.ndarray:
-        s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), ts[0], ts[-1])
-        i = np.clip(np.searchsorted(ts, s, side="right") - 1, 0, max(ts.size - 2, 0))
+        times = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), ts[0], ts[-1])
+        i = np.clip(np.searchsorted(ts, times, side="right") - 1, 0, max(ts.size - 2, 0))
         if ts.size < 2:
-            return np.repeat(ys[:1].T, s.size, axis=1)
+            return np.repeat(ys[:1].T, times.size, axis=1)
         h = (ts[i + 1] - ts[i])[:, None]
-        u = (s - ts[i])[:, None] / h
+        u = (times - ts[i])[:, None] / h
         h00 = (1 + 2 * u) * (1 - u) ** 2
         h10 = u * (1 - u) ** 2
         h01 = u * u * (3 - 2 * u)

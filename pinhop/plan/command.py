@@ -25,7 +25,7 @@ OBJECTIVES = ("effort", "work")
 (smoothed as sqrt(p^2 + eps^2))."""
 
 
-def _check(name: str, value: float, ok: bool, expected: str) -> None:
+def _check(name: str, value: object, ok: bool, expected: str) -> None:
     if not ok:
         raise PlanningError(f"{name}={value!r}, expected {expected}")
 

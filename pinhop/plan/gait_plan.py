@@ -211,6 +211,7 @@ class GaitPlan:
             t = np.append((edges[:-1, None] + np.diff(edges)[:, None] * fill).ravel(), edges[-1])
             x = self.state(robot, name, t)
             u = self.torque(name, t)
+            assert isinstance(u, np.ndarray), "the torque on a time grid is an array"
             worst["torque"] = min(worst["torque"], budget - float(np.abs(u).max()))
             worst["speed"] = min(
                 worst["speed"], robot.velocity_limit - float(np.abs(x[:, 3]).max())

@@ -195,7 +195,7 @@ class NLP:
         self._cap = _IterationCap(
             problem["x"].shape[0], problem["g"].shape[0], problem["p"].shape[0]
         )
-        options = {
+        options: dict[str, bool | float | str | ca.Function] = {
             "ipopt.print_level": 0,
             "print_time": False,
             "ipopt.sb": "yes",

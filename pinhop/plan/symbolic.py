@@ -33,6 +33,10 @@ from pinhop.model import Acrobot
 
 __all__ = ["SymbolicAcrobot"]
 
+# (m11, m12, m22) of a symmetric 2x2 mass matrix; an entry that does not depend on theta2
+# is a float
+_Mass2 = tuple[ca.SX | float, ca.SX | float, ca.SX | float]
+
 
 def _e(phi: ca.SX) -> ca.SX:
     return ca.vertcat(ca.cos(phi), ca.sin(phi))
@@ -42,7 +46,7 @@ def _perp(phi: ca.SX) -> ca.SX:
     return ca.vertcat(-ca.sin(phi), ca.cos(phi))
 
 
-def _solve2(m: tuple[ca.SX, ca.SX, ca.SX], r: ca.SX) -> ca.SX:
+def _solve2(m: _Mass2, r: ca.SX) -> ca.SX:
     """[[m11, m12], [m12, m22]]^-1 r, by the adjugate."""
     m11, m12, m22 = m
     det = m11 * m22 - m12 * m12
@@ -134,5 +138,5 @@ class SymbolicAcrobot:
         self.impact = ca.Function("impact", [th, v_minus], [dth_plus, impulse])
 
 
-def _matrix(m: tuple[ca.SX, ca.SX, ca.SX]) -> ca.SX:
+def _matrix(m: _Mass2) -> ca.SX:
     return ca.vertcat(ca.horzcat(m[0], m[1]), ca.horzcat(m[1], m[2]))
