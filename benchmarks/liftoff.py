@@ -17,7 +17,7 @@ import time
 import numpy as np
 from timing import median_us
 
-from pinhop.analysis import perturbed_starts
+from pinhop.analysis import liftoff_outcome, perturbed_starts
 from pinhop.control.liftoff import LiftoffController, predict_liftoff
 from pinhop.control.liftoff_plan import (
     LiftoffPlan,
@@ -28,6 +28,7 @@ from pinhop.control.liftoff_plan import (
     plan_liftoff,
 )
 from pinhop.model import Acrobot, load_acrobot
+from pinhop.simulate import simulate
 
 SWEEP = np.round(np.arange(-0.6, 0.6 + 1e-9, 0.01), 10)  # [m] the Fig. 3 d-scan
 
@@ -59,6 +60,37 @@ def fig3_sweeps(robot: Acrobot, phi_d: float, theta_td: tuple[float, float]) -> 
         f"L_d = {plan.desired_momentum:.4f} kg m^2/s"
     )
     return plan
+
+
+def perturbed_distribution(
+    robot: Acrobot, plan: LiftoffPlan, phi_d: float, theta_td: tuple[float, float]
+) -> None:
+    """The lift-off acceptance's 20 seeded perturbed starts (18/20 within 0.5 deg and 2 %),
+    the re-planning controller beside the fixed-d_C one (tests/test_liftoff.py runs the first
+    5 of them)."""
+    start = time.perf_counter()
+    hits = {"re-planned": 0, "fixed d_C": 0}
+    print("perturbed starts: direction error [deg], L error [%] ('!' not clean)")
+    for k, (q0, v0) in enumerate(perturbed_starts(*plan.arc.start)):
+        cells = []
+        for name, replan in (("re-planned", True), ("fixed d_C", False)):
+            controller = LiftoffController(robot, plan, replan=replan)
+            trajectory = simulate(
+                robot, controller, q0, v0, t_end=0.6, mu=math.inf, stop_after=("touchdown",)
+            )
+            outcome = liftoff_outcome(robot, trajectory, phi_d, theta_td, controller.planner)
+            if outcome is None:
+                cells.append(f"{name}: no clean lift-off")
+                continue
+            direction, momentum, clean = outcome
+            hits[name] += clean and abs(direction) < 0.5 and abs(momentum) < 0.02
+            cells.append(f"{name}: {direction:+8.3f} {100 * momentum:+7.2f}{'' if clean else ' !'}")
+        print(f"  {k:3d}  " + "   ".join(cells))
+    print(
+        f"  within 0.5 deg and 2 %: re-planned {hits['re-planned']}/20, fixed d_C "
+        f"{hits['fixed d_C']}/20 (acceptance: re-planned >= 18/20); "
+        f"{time.perf_counter() - start:.0f} s"
+    )
 
 
 def main() -> None:
@@ -99,6 +131,7 @@ def main() -> None:
     print(f"(13) + U_d at one d:                                        {one_d / 1e3:8.1f} ms")
     print(f"plan_liftoff over 13 offsets (with refinement):             {planning:8.2f} s")
     print(f"d_C on 13 offsets: {plan.d:.4f} m, on the 1 cm sweep: {full.d:.4f} m")
+    perturbed_distribution(robot, plan, phi_d, theta_td)
 
 
 if __name__ == "__main__":

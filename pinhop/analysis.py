@@ -4,6 +4,8 @@
   angles +-2 deg, rates +-0.1 rad/s around a nominal stance state).
 - :func:`stance_friction`: the friction a stance needs before its lift-off (max |lam_x| / lam_z
   while lam_z >= 5 % of the weight, and the lam_z at which mu = 1 would first slip).
+- :func:`liftoff_outcome`: how a simulated lift-off meets section 3's targets A and B (its
+  direction and angular momentum) and whether it was clean.
 """
 
 from __future__ import annotations
@@ -14,11 +16,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from pinhop.contact import stance_dynamics
+from pinhop.control.flight_plan import FlightPlanner, exact_momentum
+from pinhop.errors import PinhopError
 from pinhop.hybrid import Controller
 from pinhop.model import Acrobot
 from pinhop.trajectory import Trajectory
 
-__all__ = ["StanceFriction", "perturbed_starts", "stance_friction"]
+__all__ = ["StanceFriction", "liftoff_outcome", "perturbed_starts", "stance_friction"]
 
 
 def perturbed_starts(
@@ -87,3 +91,50 @@ def stance_friction(
         lead_first_slip=float(t_lo - times[first]) if slipping.any() else math.nan,
         lam_x_at_liftoff=float(lam[-1, 0]),
     )
+
+
+def liftoff_outcome(
+    robot: Acrobot,
+    trajectory: Trajectory,
+    phi_d: float,
+    theta_td: tuple[float, float],
+    planner: FlightPlanner,
+) -> tuple[float, float, bool] | None:
+    """How the first lift-off of ``trajectory`` meets section 3's targets.
+
+    Args:
+        robot: the simulated robot.
+        trajectory: a stance that lifts off (and may touch down again).
+        phi_d: the desired lift-off direction [rad] (target A).
+        theta_td: the touchdown posture whose exact L_d is target B [rad].
+        planner: the flight planner that defines L_d (:func:`exact_momentum`).
+
+    Returns:
+        (direction error [deg], relative L error, clean), or None without a consistent
+        lift-off or a defined L_d. Clean: the free foot accelerates upward at the lift-off,
+        rises above 5 mm before any touchdown, the stance torque never saturated and lam_z
+        stayed positive before the lift-off.
+    """
+    liftoffs = trajectory.events_of("liftoff")
+    kinds = [e.kind for e in trajectory.events]
+    if not liftoffs or "inconsistent_liftoff" in kinds:
+        return None
+    event = liftoffs[0]
+    velocity = robot.com_velocity(event.q, event.v)
+    direction = math.degrees(math.atan2(velocity[1], velocity[0]) - phi_d)
+    try:
+        desired = exact_momentum(robot, event.q, event.v, theta_td, planner)
+    except PinhopError:
+        return None
+    momentum = robot.angular_momentum(event.q, event.v)
+    stance = trajectory.t <= event.t
+    touchdowns = trajectory.events_of("touchdown")
+    end = touchdowns[0].t if touchdowns else trajectory.t[-1]
+    flight = (trajectory.t > event.t) & (trajectory.t < end)
+    clean = bool(
+        event.info["foot_acceleration"][1] > 0.0
+        and trajectory.q[flight, 1].max(initial=0.0) > 0.005
+        and not trajectory.tau_saturated[stance].any()
+        and np.all(trajectory.lam[trajectory.t < event.t - 1e-9, 1] > 0.0)
+    )
+    return direction, (momentum - desired) / desired, clean

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from pinhop.analysis import perturbed_starts, stance_friction
+from pinhop.analysis import liftoff_outcome, perturbed_starts, stance_friction
 from pinhop.contact import stance_dynamics
 from pinhop.control.flight_plan import exact_momentum
 from pinhop.control.liftoff import LiftoffController, stance_terms
@@ -27,7 +27,7 @@ from pinhop.control.liftoff_plan import (
     plan_liftoff,
     solve_liftoff_conditions,
 )
-from pinhop.errors import InfeasibleError, PinhopError
+from pinhop.errors import InfeasibleError
 from pinhop.model import AcrobotParams, load_acrobot
 from pinhop.outputs import ComElevationOutput, lie_derivatives
 from pinhop.simulate import simulate
@@ -310,35 +310,16 @@ def test_canonical_form_10_matches_the_simulated_stance(robot, plan):
 
 def _liftoff_outcome(robot, controller, trajectory):
     """(direction error [deg], relative L error, clean) of the first lift-off, or None."""
-    liftoffs = trajectory.events_of("liftoff")
-    kinds = [e.kind for e in trajectory.events]
-    if not liftoffs or "inconsistent_liftoff" in kinds:
-        return None
-    event = liftoffs[0]
-    velocity = robot.com_velocity(event.q, event.v)
-    direction = math.degrees(math.atan2(velocity[1], velocity[0])) - 60.0
-    try:
-        desired = exact_momentum(robot, event.q, event.v, THETA_TD, controller.planner)
-    except PinhopError:
-        return None
-    momentum = robot.angular_momentum(event.q, event.v)
-    stance = trajectory.t <= event.t
-    touchdowns = trajectory.events_of("touchdown")
-    end = touchdowns[0].t if touchdowns else trajectory.t[-1]
-    flight = (trajectory.t > event.t) & (trajectory.t < end)
-    clean = (
-        event.info["foot_acceleration"][1] > 0.0
-        and trajectory.q[flight, 1].max(initial=0.0) > 0.005
-        and not trajectory.tau_saturated[stance].any()
-        and np.all(trajectory.lam[trajectory.t < event.t - 1e-9, 1] > 0.0)
-    )
-    return direction, (momentum - desired) / desired, clean
+    return liftoff_outcome(robot, trajectory, math.radians(60.0), THETA_TD, controller.planner)
+
+
+PERTURBED = 5  # perturbed starts run here (benchmarks/liftoff.py runs all 20)
 
 
 @pytest.fixture(scope="module")
 def perturbed(robot, plan):
     rows = []
-    for q0, v0 in perturbed_starts(*plan.arc.start):
+    for q0, v0 in perturbed_starts(*plan.arc.start, count=PERTURBED):
         controller = LiftoffController(robot, plan, replan=True)
         trajectory = simulate(
             robot, controller, q0, v0, t_end=0.6, mu=math.inf, stop_after=("touchdown",)
@@ -352,8 +333,9 @@ def _meets(outcome):
 
 
 def test_perturbed_starts(perturbed):
-    """20 seeded perturbed starts of the re-planning controller (acceptance: 18/20 within
-    0.5 deg and 2 %)."""
+    """The first PERTURBED of the seeded perturbed starts, each within 0.5 deg and 2 % (the
+    acceptance's 18 of all 20 is benchmarks/liftoff.py's: the 20 runs took 6-11 minutes of the
+    suite)."""
     print("\n  start  re-planned: dir [deg]  L err [%]")
     for k, (_, outcome) in enumerate(perturbed):
         cell = (
@@ -363,13 +345,13 @@ def test_perturbed_starts(perturbed):
         )
         print(f"  {k:3d}   {cell}")
     hits = sum(_meets(outcome) for _, outcome in perturbed)
-    print(f"  within 0.5 deg and 2 %: re-planned {hits}/20 (acceptance: 18/20)")
+    print(f"  within 0.5 deg and 2 %: re-planned {hits}/{PERTURBED}")
     for controller, outcome in perturbed:  # the simulated lift-off is the predicted one
         shaping = controller.shaping
         if outcome is not None and math.isfinite(shaping.direction_error):
             assert outcome[0] == pytest.approx(math.degrees(shaping.direction_error), abs=1e-3)
             assert outcome[1] == pytest.approx(shaping.momentum_error, abs=1e-4)
-    assert hits >= 18
+    assert hits == PERTURBED
 
 
 def test_replanned_nominal_start_keeps_the_plan(robot, plan):
