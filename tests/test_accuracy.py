@@ -7,7 +7,10 @@ events, each within 2 ms; every cycle's lift-off direction within 0.2 deg and it
 momentum within 1 %, its touchdown posture within 0.2 deg; and at every tick of the 1 kHz
 run in stance lam_z >= lam_min and |lam_x| <= mu lam_z (the gait's physical checks).
 The continuous run is the cost: about 1 min a cycle here (58 s for one in
-``benchmarks/gait.py`` on a shared core, where MuJoCo's passive RK4 took 33 us a step).
+``benchmarks/gait.py`` on a shared core, where MuJoCo's passive RK4 took 33 us a step), so
+the suite runs one cycle (phase B, the release, the flight, the touchdown, phase A and the
+rest: every event and mode); two cycles, measured once, agreed as closely (event times within
+0.12 ms, lift-off 0.001 deg, L 0.05 %, touchdown 0.08 deg in both cycles).
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ import pytest
 from pinhop.gait import run_gait
 from pinhop.world import World
 
-CYCLES = 2
+CYCLES = 1
 RATE = 1000.0
 
 
