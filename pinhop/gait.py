@@ -195,9 +195,7 @@ class GaitController:
             return flight.torque(0.0, x)
         s = t - self.t_mode
         s_ref, rate = self._landing.progress(s, q, v)
-        x_ref, u_ref, gain = flight.reference(s_ref)
-        x_ref = np.concatenate([x_ref[:2], rate * x_ref[2:]])
-        return u_ref - float(gain @ (np.asarray(x) - x_ref))
+        return flight.torque(s_ref, x, rate)
 
     def _clip(self, tau: float) -> float:
         limit = self.model.torque_limit
@@ -220,7 +218,9 @@ class GaitController:
 class _LandingClock:
     """When the flight will touch down, from the CoM's parabola (eq. (4)) and the foot's
     height below the CoM in the planned touchdown posture, on the model and the take-off
-    ground's height (the controller is not told the landing ground).
+    ground's height (the controller is not told the landing ground). The CoM's height above
+    the foot is alpha1 sin(theta1) + alpha2 sin(theta1 + theta2), alpha1 = (m1 c1 + m2 l1) / m
+    and alpha2 = m2 c2 / m (evaluated in floats: this runs at every flight tick).
 
     Args:
         model: the controller's robot.
@@ -229,7 +229,10 @@ class _LandingClock:
     """
 
     def __init__(self, model: Acrobot, plan: GaitPlan, q_liftoff: np.ndarray) -> None:
-        self.model = model
+        p = model.params
+        mass = p.m1 + p.m2
+        self.alpha = ((p.m1 * p.c1 + p.m2 * p.l1) / mass, p.m2 * p.c2 / mass)
+        self.g = model.g
         self.duration = plan.durations["F"]
         q_td, _ = plan.touchdown_state(model)
         self.foot_below_com = float(model.com(q_td)[1] - model.foot_position(q_td)[1])
@@ -237,10 +240,13 @@ class _LandingClock:
 
     def remaining(self, q: np.ndarray, v: np.ndarray) -> float:
         """Predicted time to the touchdown [s] (0 if the CoM is already that low)."""
-        g = self.model.g
-        height = float(self.model.com(q)[1]) - self.foot_below_com - self.ground
-        vz = float(self.model.com_velocity(q, v)[1])
-        return max((vz + math.sqrt(max(vz * vz + 2 * g * height, 0.0))) / g, 0.0)
+        a1, a2 = self.alpha
+        t1, t12 = float(q[2]), float(q[2] + q[3])
+        height = float(q[1]) + a1 * math.sin(t1) + a2 * math.sin(t12)
+        vz = float(v[1]) + a1 * math.cos(t1) * v[2] + a2 * math.cos(t12) * (v[2] + v[3])
+        drop = height - self.foot_below_com - self.ground
+        g = self.g
+        return max((vz + math.sqrt(max(vz * vz + 2 * g * drop, 0.0))) / g, 0.0)
 
     def progress(self, s: float, q: np.ndarray, v: np.ndarray) -> tuple[float, float]:
         """(time into the plan's flight, its rate per second of flight) at s [s] after the

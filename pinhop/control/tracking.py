@@ -229,9 +229,10 @@ class PhaseTracker:
         gain = (1 - w) * self.gains[k] + w * self.gains[k + 1]
         return x, float(u), gain
 
-    def torque(self, s: float, x: Sequence[float]) -> float:
+    def torque(self, s: float, x: Sequence[float], rate: float = 1.0) -> float:
         """u_ref(s) - K(s) (x - x_ref(s)) [N m] at the state x (4 floats), with the linear
-        interpolation of :meth:`reference`."""
+        interpolation of :meth:`reference`; the reference's rates times ``rate`` (the phase
+        re-timed: ``rate`` seconds of the plan per second)."""
         position = min(max(s, 0.0), self.duration) / self.dt
         k = min(int(position), self._last - 1)
         w = position - k
@@ -244,8 +245,8 @@ class PhaseTracker:
             + w * u1
             - (c * k0 + w * m0) * (x0 - (c * a0 + w * b0))
             - (c * k1 + w * m1) * (x1 - (c * a1 + w * b1))
-            - (c * k2 + w * m2) * (x2 - (c * a2 + w * b2))
-            - (c * k3 + w * m3) * (x3 - (c * a3 + w * b3))
+            - (c * k2 + w * m2) * (x2 - rate * (c * a2 + w * b2))
+            - (c * k3 + w * m3) * (x3 - rate * (c * a3 + w * b3))
         )
 
 
