@@ -10,16 +10,15 @@ controller is never told.
 
 Per phase: phase B and phase A track the plan with time-varying LQR (:mod:`pinhop.control.
 tracking`) through the stance QP (lam_z >= lam_min, the cone at the planner's mu, the torque
-limit), the rest holds x_eq by LQR through the same QP (phase A re-planned from a touchdown off the
-plan); at the plan's release time the torque
-steps to the flight's first torque, and the simulator's lift-off event follows (or not: a
-stance that still holds after the step is recorded as a miss); the flight tracks the plan's
-elbow path and lands in its posture (section 4's purpose) with its own TVLQR, the path re-timed
-at every tick so that it ends at the touchdown predicted from the CoM's parabola (a launch
-faster or slower than planned lands later or earlier: the posture is the plan's at the actual
-t_f, as section 4 asks, not at the planned one). A controller that
-cannot meet its purpose (an infeasible QP, a release that does not release) records a miss and
-does its best; only physical events end a run.
+limit), phase A re-planned from a touchdown off the plan (:data:`REPLAN_THRESHOLD`); the rest
+holds x_eq by LQR through the same QP; at the plan's release time the torque steps to the
+flight's first torque, and the simulator's lift-off event follows (or not: a stance that still
+holds after the step is recorded as a miss); the flight tracks the plan's elbow path and lands
+in its posture (section 4's purpose) with its own TVLQR, the path re-timed at every tick so
+that it ends at the touchdown predicted from the CoM's parabola (a launch faster or slower than
+planned lands later or earlier: the posture is the plan's at the actual t_f, as section 4 asks,
+not at the planned one). A controller that cannot meet its purpose (an infeasible QP, a release
+that does not release) records a miss and does its best; only physical events end a run.
 """
 
 from __future__ import annotations
