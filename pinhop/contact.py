@@ -24,7 +24,9 @@ the stance QP, which uses that the foot sits on the planar base (J = [I2 0], Jdo
 
 from __future__ import annotations
 
+import ctypes
 import math
+import struct
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,6 +49,7 @@ __all__ = [
 ]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_IN, _OUT = struct.Struct("4d"), struct.Struct("8d")  # the compiled affine map's I/O
 
 
 def foot_jacobian(robot: Acrobot, q: np.ndarray) -> np.ndarray:
@@ -127,31 +130,45 @@ class PinnedStance:
         lam = M[:2, 2:] thetaddot + h[:2],
 
     from one ``crba`` and one ``nonLinearEffects`` pass on the kernel's own Data and 2x2
-    arithmetic on Python floats (no 6x6 KKT solve). It agrees with :func:`stance_dynamics` to
-    rounding; that general route stays the reference.
+    arithmetic on Python floats (no 6x6 KKT solve); or, where the robot's compiled kernel
+    loads (:func:`pinhop.kernel.load_kernel`: the same closed form as C, checked against
+    Pinocchio when it is built), from one call into it (about 2 us instead of 10 here). Both
+    agree with :func:`stance_dynamics` to rounding; that general route stays the reference.
 
     :meth:`accelerations` gives thetaddot alone in one Pinocchio pass, ABA on the fixed-base arm
     (the same URDF on the foot's revolute joint, the robot's gravity; checked at construction
-    against the crba/nle route): the stages of the sampled simulator, which need no lam.
+    against the crba/nle route): the stages of the sampled simulator's Pinocchio route, which
+    need no lam.
 
     The hot-path methods :meth:`affine`, :meth:`solve` and :meth:`accelerations` take float
-    arrays and do not check them; :meth:`dynamics` does. Each call leaves M(q) and h(q, v) of
-    that state in ``mass`` (4x4) and ``bias`` (4,) (fresh arrays, for the stance QP).
+    arrays and do not check them; :meth:`dynamics` does. ``mass`` (4x4) and ``bias`` (4,) are
+    M(q) and h(q, v) at the state of the last :meth:`affine` call (fresh arrays, for the stance
+    QP; computed on first access after that call).
 
     Args:
         robot: the acrobot.
+        compiled: use the compiled kernel where it loads (False: always crba/nle).
 
     Raises:
         ModelError: the foot Jacobian is not [I2 0] or its drift is not zero, or the fixed-base
             arm disagrees with the pinned robot.
     """
 
-    def __init__(self, robot: Acrobot) -> None:
+    def __init__(self, robot: Acrobot, compiled: bool = True) -> None:
+        from pinhop.kernel import load_kernel  # the kernel checks itself against this module
+
         self.robot = robot
         self.model = robot.model
         self.data = robot.model.createData()
-        self.mass = np.zeros((4, 4))
-        self.bias = np.zeros(4)
+        self._state = ([0.0] * 4, [0.0] * 4)
+        self._mass: np.ndarray | None = np.zeros((4, 4))
+        self._bias: np.ndarray | None = np.zeros(4)
+        kernel = load_kernel(robot) if compiled else None
+        self.compiled = kernel is not None
+        if kernel is not None:
+            self._io = (ctypes.c_double * 12)()
+            self._address = ctypes.addressof(self._io)
+            self._kernel_affine = kernel.stance_affine
         self.arm = pin.buildModelFromXML(
             robot.urdf_xml, pin.JointModelRevoluteUnaligned(np.array([0.0, -1.0, 0.0]))
         )
@@ -178,6 +195,21 @@ class PinnedStance:
                     f"{pinned.tolist()} at q={q}, v={v}, tau={tau}; expected the same"
                 )
 
+    @property
+    def mass(self) -> np.ndarray:
+        """M(q) (4x4) at the last :meth:`affine` call's state."""
+        if self._mass is None:
+            self._mass = pin.crba(self.model, self.data, np.array(self._state[0]))
+        return self._mass
+
+    @property
+    def bias(self) -> np.ndarray:
+        """h(q, v) (4,) at the last :meth:`affine` call's state."""
+        if self._bias is None:
+            q, v = (np.array(x) for x in self._state)
+            self._bias = pin.nonLinearEffects(self.model, self.data, q, v)
+        return self._bias
+
     def accelerations(
         self, theta: np.ndarray, theta_dot: np.ndarray, joint_torque: np.ndarray
     ) -> np.ndarray:
@@ -192,11 +224,17 @@ class PinnedStance:
             (a0_1, a0_2, b_1, b_2, l0_x, l0_z, l1_x, l1_z) as floats [rad/s^2, rad/(s^2 N m),
             N, N/(N m)]; the base accelerations are 0.
         """
+        if self.compiled:
+            x, w = self._state = (q.tolist(), v.tolist())
+            self._mass = self._bias = None
+            _IN.pack_into(self._io, 0, x[2], x[3], w[2], w[3])
+            self._kernel_affine(self._address)
+            return _OUT.unpack_from(self._io, 32)
         model, data = self.model, self.data
-        self.mass = pin.crba(model, data, q)
-        self.bias = pin.nonLinearEffects(model, data, q, v)
-        mass = self.mass.tolist()
-        bias = self.bias.tolist()
+        self._mass = pin.crba(model, data, q)
+        self._bias = pin.nonLinearEffects(model, data, q, v)
+        mass = self._mass.tolist()
+        bias = self._bias.tolist()
         m0, m1, m2, m3 = mass
         a11, a12, a22 = m2[2], m2[3], m3[3]
         det = a11 * a22 - a12 * a12

@@ -2,17 +2,25 @@
 
 The controller is called once per tick, at t_k = k / rate (k integer, the grid anchored at
 t = 0), and its torque is held until the next tick (zero-order hold), across any event. Between
-ticks a fixed-step explicit Runge-Kutta method integrates the plant's Pinocchio dynamics in
-``substeps`` equal steps per tick, aligned with the ticks: the stance as the pinned robot (the
-inner stages by ABA on the fixed-base arm, :meth:`pinhop.contact.PinnedStance.accelerations`;
-the step end, with lam, by :meth:`pinhop.contact.PinnedStance.affine`), the flight by the free
-robot's ABA. The method is Dormand-Prince's order-5 formula at a fixed step (no error
-estimate): its seventh stage is the derivative at the step's end, which serves the events, the
-log and the next step's first stage, so a step costs six evaluations. Chosen on measurement:
-at 1 kHz with one step per tick, on a stance swung by a 60 N m push-off (theta2ddot up to
-230 rad/s^2), classical RK4 (four evaluations) stays within 8e-9 of DOP853 at rtol 1e-13 over
-40 ms and grows past 1e-8, while this method stays within 2e-12 (tests/test_sampled.py holds
-it to 1e-8 and 1e-9 s over whole stance-flight-stance runs).
+ticks a fixed-step explicit Runge-Kutta method integrates the plant's dynamics in ``substeps``
+equal steps per tick, aligned with the ticks: the stance as the pinned robot (eq. (6)), the
+flight as the free robot. The method is Dormand-Prince's order-5 formula at a fixed step (no
+error estimate; :data:`pinhop.kernel.DP5_A`), chosen on measurement: at 1 kHz with one step per
+tick, on a stance swung by a 60 N m push-off (theta2ddot up to 230 rad/s^2), classical RK4 stays
+within 8e-9 of DOP853 at rtol 1e-13 over 40 ms and grows past 1e-8, while this method stays
+within 2e-12 (tests/test_sampled.py holds it to 1e-8 and 1e-9 s over whole
+stance-flight-stance runs).
+
+Two routes compute a step, with the same results to rounding (tests/test_kernel.py: 1e-10 in
+the state, 1e-9 s in the event times): the robot's compiled kernel (:mod:`pinhop.kernel`: the
+whole step and what its end needs, one C call), used wherever it loads, and Pinocchio's (the
+reference, and the route where no C compiler is found): the stance's inner stages by ABA on the
+fixed-base arm (:meth:`pinhop.contact.PinnedStance.accelerations`), its step end with lam by
+the crba/nle route (:meth:`pinhop.contact.PinnedStance.affine`), the flight by the free robot's
+ABA. Each step writes one row of the run's log (:data:`pinhop.kernel.COLUMNS`): the end state,
+its derivative and lam under the held torque, their affine maps of the torque, the elbow and
+the tip; at a tick the row's start derivative, lam and torque are rewritten for the new torque
+from those maps (eq. (6) is affine in tau: no dynamics pass).
 
 Events inside a step (touchdown, slip, fall, lift-off by lam_z reaching 0) are found by a sign
 change of their functions between the step's ends and located by Brent's method on the step
@@ -37,7 +45,7 @@ import pinocchio as pin
 from scipy.optimize import brentq
 
 from pinhop.contact import PinnedStance
-from pinhop.errors import SimulationError
+from pinhop.errors import SimulationError, StateError
 from pinhop.hybrid import (
     HYSTERESIS_LAM,
     HYSTERESIS_Z,
@@ -48,95 +56,176 @@ from pinhop.hybrid import (
     record_event,
     stance_start,
 )
+from pinhop.kernel import COLUMNS, DP5_A, DP5_B, WIDTH, load_kernel
 from pinhop.model import Acrobot
 from pinhop.push import Push
 from pinhop.trajectory import Event, Segment, Trajectory, constant_dense, hermite_dense
 from pinhop.world import World
 
-__all__ = ["simulate_sampled"]
+__all__ = ["ROUTES", "simulate_sampled"]
+
+ROUTES = ("auto", "kernel", "pinocchio")
+"""How a step is computed: the compiled kernel where it loads, else Pinocchio ("auto"); the
+kernel or an error; Pinocchio (the reference)."""
 
 _TICK_TOL = 1e-12  # [s] an event this close before a tick is taken as at the tick
 _XTOL = 1e-13  # [s] event location tolerance of Brent's method
+_ROW_BYTES = 8 * WIDTH
+_D, _LAM, _ACC0, _ACC1 = COLUMNS["D"], COLUMNS["LAM"], COLUMNS["ACC0"], COLUMNS["ACC1"]
+_LAM0, _LAM1, _POINTS = COLUMNS["LAM0"], COLUMNS["LAM1"], COLUMNS["POINTS"]
+_DS, _LAMS, _TAU, _H, _T = (COLUMNS[c] for c in ("DS", "LAMS", "TAU", "H", "T"))
+
+Step = Callable[[int, int, float, float], object]
+"""A step entry: (start address, row address, tau [N m], h [s]) (:mod:`pinhop.kernel`)."""
 
 
-class _Plant:
-    """The plant's Pinocchio kernels on Python floats, with preallocated arrays for Pinocchio.
+class _Log:
+    """The run's log rows (:data:`pinhop.kernel.COLUMNS`) in one float64 array that grows by
+    doubling; row 0 is scratch (a phase's start state), the samples are rows 1 .. n."""
 
-    Flight state: y = (q, v), 8 floats; stance state: y = (theta1, theta2, theta1dot,
-    theta2dot), the foot fixed. ``*_stage`` give dy/dt alone (the inner Runge-Kutta stages),
-    ``*_end`` give (dy/dt, lam_x, lam_z) at a step's end (events, log, next first stage).
-    """
+    def __init__(self, capacity: int) -> None:
+        self.rows = np.zeros((max(capacity, 16), WIDTH))
+        self.n = 0
+        self._bind()
+        self.ticks: list[tuple[int, bool]] = []  # (row, saturated) where the torque was set
+        self.phases: list[tuple[int, str]] = []  # (first row, phase) of each segment
 
-    def __init__(self, robot: Acrobot, world: World) -> None:
+    def _bind(self) -> None:
+        self.base = self.rows.ctypes.data
+        self.flat = self.rows.reshape(-1).data
+
+    def grow(self) -> None:
+        """Double the capacity (the base address and ``flat`` change)."""
+        rows = np.zeros((2 * self.rows.shape[0], WIDTH))
+        rows[: self.rows.shape[0]] = self.rows
+        self.rows = rows
+        self._bind()
+
+    def segment(self, phase: str, start: int) -> Segment:
+        rows = self.rows[start : self.n + 1]
+        ts, ys = rows[:, _T], rows[:, :8]
+        if ts.size < 2:
+            return Segment(phase, float(ts[0]), float(ts[0]), constant_dense(ys[0].copy()))
+        dense = hermite_dense(ts.copy(), ys.copy(), rows[:, _DS : _DS + 8].copy(),
+                              rows[:, _D : _D + 8].copy())  # fmt: skip
+        return Segment(phase, float(ts[0]), float(ts[-1]), dense)
+
+    def samples(self) -> dict[str, np.ndarray]:
+        rows = self.rows[1 : self.n + 1]
+        index = np.arange(1, self.n + 1)
+        tick_rows = np.array([r for r, _ in self.ticks])
+        tick_sat = np.array([s for _, s in self.ticks], dtype=bool)
+        starts = np.array([r for r, _ in self.phases])
+        labels = np.array([p for _, p in self.phases], dtype=str)
+        return {
+            "t": rows[:, _T].copy(),
+            "q": rows[:, 0:4].copy(),
+            "v": rows[:, 4:8].copy(),
+            "a": rows[:, _DS + 4 : _DS + 8].copy(),
+            "tau": rows[:, _TAU].copy(),
+            "tau_saturated": tick_sat[np.searchsorted(tick_rows, index, side="right") - 1],
+            "lam": rows[:, _LAMS : _LAMS + 2].copy(),
+            "phase": labels[np.searchsorted(starts, index, side="right") - 1],
+        }
+
+
+class _PinocchioRoute:
+    """The step entries on Pinocchio (the reference route), on the rows of a :class:`_Log`."""
+
+    def __init__(self, robot: Acrobot) -> None:
         self.model = robot.model
         self.data = robot.model.createData()
-        self.pinned = PinnedStance(robot)
+        self.pinned = PinnedStance(robot, compiled=False)
         self.accelerations = self.pinned.accelerations
-        self.q = np.zeros(4)
-        self.v = np.zeros(4)
-        self.tau = np.zeros(4)
-        self.theta = np.zeros(2)
-        self.theta_dot = np.zeros(2)
-        self.joint_torque = np.zeros(2)
+        self.q, self.v, self.tau = np.zeros(4), np.zeros(4), np.zeros(4)
+        self.theta, self.theta_dot, self.joint_torque = np.zeros(2), np.zeros(2), np.zeros(2)
         self.elbow, self.tip = robot.elbow_frame, robot.tip_frame
-        self.height = world.ground.height
-        self.affine: tuple[float, ...] = (0.0,) * 8
+        self.log: _Log | None = None
 
-    def flight_stage(self, y: list[float], tau: float) -> list[float]:
+    def _rows(self, start: int, row: int) -> tuple[list[float], np.ndarray]:
+        """The start row's values and the row to write (addresses into the bound log)."""
+        assert self.log is not None
+        rows, base = self.log.rows, self.log.base
+        return rows[(start - base) // _ROW_BYTES].tolist(), rows[(row - base) // _ROW_BYTES]
+
+    def _flight_rhs(self, y: list[float], tau: float) -> list[float]:
         q, v = self.q, self.v
         q[0], q[1], q[2], q[3], v[0], v[1], v[2], v[3] = y
         self.tau[3] = tau
         a0, a1, a2, a3 = pin.aba(self.model, self.data, q, v, self.tau).tolist()
         return [y[4], y[5], y[6], y[7], a0, a1, a2, a3]
 
-    def flight_end(self, y: list[float], tau: float) -> tuple[list[float], float, float]:
-        return self.flight_stage(y, tau), 0.0, 0.0
-
-    def stance_stage(self, y: list[float], tau: float) -> list[float]:
+    def _stance_rhs(self, y: list[float], tau: float) -> list[float]:
         theta, theta_dot = self.theta, self.theta_dot
         theta[0], theta[1], theta_dot[0], theta_dot[1] = y
         self.joint_torque[1] = tau
         dd1, dd2 = self.accelerations(theta, theta_dot, self.joint_torque).tolist()
         return [y[2], y[3], dd1, dd2]
 
-    def stance_end(
-        self, y: list[float], tau: float, foot: tuple[float, float]
-    ) -> tuple[list[float], float, float]:
-        q, v = self.q, self.v
-        q[0], q[1] = foot
-        q[2], q[3], v[2], v[3] = y
-        v[0] = v[1] = 0.0
-        self.affine = self.pinned.affine(q, v)
-        return self.stance_retorque(y, tau)
-
-    def stance_retorque(self, y: list[float], tau: float) -> tuple[list[float], float, float]:
-        """``stance_end`` at the state of the last ``stance_end`` call under another torque
-        (eq. (6) is affine in tau: no Pinocchio pass)."""
-        a0_1, a0_2, b_1, b_2, l0_x, l0_z, l1_x, l1_z = self.affine
-        return (
-            [y[2], y[3], a0_1 + b_1 * tau, a0_2 + b_2 * tau],
-            l0_x + l1_x * tau,
-            l0_z + l1_z * tau,
-        )
-
-    def gaps(self, q: list[float]) -> tuple[float, float]:
-        """Heights of the elbow and the tip above the ground under each [m]."""
+    def _points(self, q: list[float]) -> list[float]:
+        """Elbow (x, z) and tip (x, z) [m]."""
         qa = self.q
         qa[0], qa[1], qa[2], qa[3] = q
         model, data = self.model, self.data
         pin.forwardKinematics(model, data, qa)
         ex, _, ez = pin.updateFramePlacement(model, data, self.elbow).translation.tolist()
         tx, _, tz = pin.updateFramePlacement(model, data, self.tip).translation.tolist()
-        return ez - self.height(ex), tz - self.height(tx)
+        return [ex, ez, tx, tz]
+
+    def stance_step(self, start: int, row: int, tau: float, h: float) -> int:
+        src, dst = self._rows(start, row)
+        x, z = src[0], src[1]
+        y = [src[2], src[3], src[6], src[7]]
+        if h > 0.0:  # the first stage: the start row's derivative if under this torque
+            d = src[_DS : _DS + 8]
+            k1 = [d[2], d[3], d[6], d[7]] if src[_TAU] == tau else self._stance_rhs(y, tau)
+            y = _dp5(self._stance_rhs, y, k1, h, tau)
+        q, v = self.q, self.v
+        q[:] = (x, z, y[0], y[1])
+        v[:] = (0.0, 0.0, y[2], y[3])
+        a0_1, a0_2, b_1, b_2, l0_x, l0_z, l1_x, l1_z = self.pinned.affine(q, v)
+        rate = [0.0, 0.0, y[2], y[3], 0.0, 0.0, a0_1 + b_1 * tau, a0_2 + b_2 * tau]
+        lam = [l0_x + l1_x * tau, l0_z + l1_z * tau]
+        dst[: _H + 1] = [
+            x, z, y[0], y[1], 0.0, 0.0, y[2], y[3], *rate, *lam,
+            0.0, 0.0, a0_1, a0_2, 0.0, 0.0, b_1, b_2, l0_x, l0_z, l1_x, l1_z,
+            *self._points([x, z, y[0], y[1]]), *rate, *lam, tau, h,
+        ]  # fmt: skip
+        return 0
+
+    def flight_step(self, start: int, row: int, tau: float, h: float) -> int:
+        src, dst = self._rows(start, row)
+        y = src[:8]
+        if h > 0.0:
+            k1 = src[_DS : _DS + 8] if src[_TAU] == tau else self._flight_rhs(y, tau)
+            y = _dp5(self._flight_rhs, y, k1, h, tau)
+        rate = self._flight_rhs(y, tau)
+        pin.computeMinverse(self.model, self.data, self.q)
+        unit = self.data.Minv[:, 3].tolist()  # the last column: in the upper triangle filled
+        acc0 = [a - b * tau for a, b in zip(rate[4:], unit, strict=True)]
+        dst[: _H + 1] = [
+            *y, *rate, 0.0, 0.0, *acc0, *unit, 0.0, 0.0, 0.0, 0.0, *self._points(y[:4]),
+            *rate, 0.0, 0.0, tau, h,
+        ]  # fmt: skip
+        return 0
+
+    def retorque(self, row: int, tau: float) -> int:
+        assert self.log is not None
+        r = self.log.rows[(row - self.log.base) // _ROW_BYTES]
+        r[_DS : _DS + 4] = r[_D : _D + 4]
+        r[_DS + 4 : _DS + 8] = r[_ACC0 : _ACC0 + 4] + r[_ACC1 : _ACC1 + 4] * tau
+        r[_LAMS : _LAMS + 2] = r[_LAM0 : _LAM0 + 2] + r[_LAM1 : _LAM1 + 2] * tau
+        r[_TAU] = tau
+        return 0
 
 
-# Dormand-Prince 5(4) coefficients (fixed step: the order-5 weights, no error estimate)
-_A21 = 1 / 5
-_A31, _A32 = 3 / 40, 9 / 40
-_A41, _A42, _A43 = 44 / 45, -56 / 15, 32 / 9
-_A51, _A52, _A53, _A54 = 19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729
-_A61, _A62, _A63, _A64, _A65 = 9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656
-_B1, _B3, _B4, _B5, _B6 = 35 / 384, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84
+_ROW2, _ROW3, _ROW4, _ROW5, _ROW6 = DP5_A[1:]
+_A21 = _ROW2[0]
+_A31, _A32 = _ROW3
+_A41, _A42, _A43 = _ROW4
+_A51, _A52, _A53, _A54 = _ROW5
+_A61, _A62, _A63, _A64, _A65 = _ROW6
+_B1, _, _B3, _B4, _B5, _B6 = DP5_B
 
 
 def _dp5(
@@ -146,11 +235,7 @@ def _dp5(
     h: float,
     tau: float,
 ) -> list[float]:
-    """One Dormand-Prince order-5 step of length h [s] from y, with first stage k1 = f(y).
-
-    Its seventh stage is f at the result (first same as last): the caller evaluates it there
-    for the events, the log and the next step's k1.
-    """
+    """One Dormand-Prince order-5 step of length h [s] from y, with first stage k1 = f(y)."""
     z = zip
     k2 = f([a + h * _A21 * b1 for a, b1 in z(y, k1)], tau)
     k3 = f([a + h * (_A31 * b1 + _A32 * b2) for a, b1, b2 in z(y, k1, k2)], tau)
@@ -175,130 +260,82 @@ def _dp5(
     ]
 
 
-class _Phase:
-    """One phase: its state, derivative and event functions, with the hysteresis of its start.
+class _Route:
+    """The step entries of a run: the compiled kernel's or Pinocchio's."""
 
-    Args:
-        plant: the kernels.
-        phase: "stance" or "flight".
-        mu: the world's friction coefficient.
-        on_surface: the phase starts on its own event surface (after a lift-off or touchdown).
-        y_full: the state (q, v) at the phase start (8 floats).
-    """
+    def __init__(self, robot: Acrobot, route: str, log: _Log) -> None:
+        if route not in ROUTES:
+            raise StateError(f"route={route!r}, expected one of {ROUTES}")
+        kernel = None if route == "pinocchio" else load_kernel(robot)
+        if kernel is None and route == "kernel":
+            raise SimulationError(
+                "route='kernel' but the robot has no compiled kernel (no C compiler found, "
+                "the build failed, or its closed form disagrees with Pinocchio); "
+                "route='auto' runs Pinocchio's"
+            )
+        self.compiled = kernel is not None
+        if kernel is not None:
+            self.stance_step: Step = kernel.stance_step
+            self.flight_step: Step = kernel.flight_step
+            self.retorque: Callable[[int, float], object] = kernel.retorque
+        else:
+            reference = _PinocchioRoute(robot)
+            reference.log = log
+            self.stance_step = reference.stance_step
+            self.flight_step = reference.flight_step
+            self.retorque = reference.retorque
 
-    def __init__(
-        self, plant: _Plant, phase: str, mu: float, on_surface: bool, y_full: list[float]
-    ) -> None:
-        self.phase = phase
-        self.plant = plant
-        self.mu = mu
-        self.foot = (y_full[0], y_full[1])
-        self._gaps_of: list[float] | None = None
-        self._gaps = (0.0, 0.0)
+
+class _Surfaces:
+    """A phase's event functions on a log row (each crosses from >= 0 to < 0 at its event),
+    with the hysteresis of a phase that starts on its own surface; lam is the row's ``LAMS``
+    (the torque acting after the row)."""
+
+    def __init__(self, phase: str, world: World, on_surface: bool) -> None:
+        self.height = world.ground.height
+        self.mu = world.mu
         if phase == "stance":
-            self.stage = plant.stance_stage
-            self.end = lambda y, tau: plant.stance_end(y, tau, self.foot)
-            self.retorque = plant.stance_retorque
             self.kinds = ["fall:elbow", "fall:tip", "liftoff"]
             self.shift = HYSTERESIS_LAM if on_surface else 0.0
-            if math.isfinite(mu):
+            if math.isfinite(world.mu):
                 self.kinds += ["slip", "slip"]
+                self.values = self._stance_cone
+            else:
+                self.values = self._stance
         else:
-            self.stage = plant.flight_stage
-            self.end = self.retorque = plant.flight_end
             self.kinds = ["fall:elbow", "fall:tip", "touchdown"]
             self.shift = HYSTERESIS_Z if on_surface else 0.0
+            self.values = self._flight
 
-    def state(self, y_full: list[float]) -> list[float]:
-        """The phase's state from (q, v)."""
-        return [y_full[2], y_full[3], y_full[6], y_full[7]] if self.phase == "stance" else y_full
+    def _stance(self, f: memoryview, o: int) -> list[float]:
+        height = self.height
+        p = o + _POINTS
+        return [
+            f[p + 1] - height(f[p]),
+            f[p + 3] - height(f[p + 2]),
+            f[o + _LAMS + 1] + self.shift,
+        ]
 
-    def full(self, y: list[float]) -> list[float]:
-        """(q, v) from the phase's state."""
-        if self.phase == "stance":
-            return [self.foot[0], self.foot[1], y[0], y[1], 0.0, 0.0, y[2], y[3]]
-        return y
+    def _stance_cone(self, f: memoryview, o: int) -> list[float]:
+        height, mu = self.height, self.mu
+        p = o + _POINTS
+        lam_x, lam_z = f[o + _LAMS], f[o + _LAMS + 1]
+        return [
+            f[p + 1] - height(f[p]),
+            f[p + 3] - height(f[p + 2]),
+            lam_z + self.shift,
+            mu * lam_z - lam_x,
+            mu * lam_z + lam_x,
+        ]
 
-    def full_derivative(self, d: list[float]) -> list[float]:
-        """d(q, v)/dt from the phase's state derivative."""
-        if self.phase == "stance":
-            return [0.0, 0.0, d[0], d[1], 0.0, 0.0, d[2], d[3]]
-        return d
-
-    def events(self, y: list[float], lam_x: float, lam_z: float) -> list[float]:
-        """Event function values at y (each crosses from >= 0 to < 0 at its event); the
-        kinematics of the last y is kept (a tick asks again at the same state)."""
-        plant = self.plant
-        if y is not self._gaps_of:
-            q = y[:4] if self.phase == "flight" else [*self.foot, y[0], y[1]]
-            self._gaps, self._gaps_of = plant.gaps(q), y
-        elbow, tip = self._gaps
-        if self.phase == "flight":
-            return [elbow, tip, y[1] - plant.height(y[0]) + self.shift]
-        values = [elbow, tip, lam_z + self.shift]
-        if len(self.kinds) == 5:
-            values += [self.mu * lam_z - lam_x, self.mu * lam_z + lam_x]
-        return values
-
-    def at(self, y: list[float], k1: list[float], s: float, tau: float) -> list[float]:
-        """Event function values after a step of length s [s] from y."""
-        y1 = _dp5(self.stage, y, k1, s, tau)
-        _, lam_x, lam_z = self.end(y1, tau)
-        return self.events(y1, lam_x, lam_z)
-
-
-class _Log:
-    """Samples as Python lists (appended per step, converted once at the end)."""
-
-    def __init__(self) -> None:
-        self.t: list[float] = []
-        self.y: list[list[float]] = []
-        self.d_end: list[list[float]] = []
-        self.d_start: list[list[float]] = []
-        self.tau: list[float] = []
-        self.saturated: list[bool] = []
-        self.lam: list[tuple[float, float]] = []
-        self.phase: list[str] = []
-
-    def add(
-        self, t: float, y: list[float], d: list[float], tau: float, sat: bool, lam, phase: str
-    ) -> None:
-        self.t.append(t)
-        self.y.append(y)
-        self.d_end.append(d)
-        self.d_start.append(d)
-        self.tau.append(tau)
-        self.saturated.append(sat)
-        self.lam.append(lam)
-        self.phase.append(phase)
-
-    def retorque(self, d: list[float], tau: float, sat: bool, lam) -> None:
-        """The last sample is a tick: it carries the new torque, acceleration and force."""
-        self.d_start[-1] = d
-        self.tau[-1] = tau
-        self.saturated[-1] = sat
-        self.lam[-1] = lam
-
-    def segment(self, phase: str, start: int) -> Segment:
-        ts = np.array(self.t[start:])
-        ys = np.array(self.y[start:])
-        if ts.size < 2:
-            return Segment(phase, float(ts[0]), float(ts[0]), constant_dense(ys[0]))
-        dense = hermite_dense(ts, ys, np.array(self.d_start[start:]), np.array(self.d_end[start:]))
-        return Segment(phase, float(ts[0]), float(ts[-1]), dense)
-
-    def samples(self) -> dict[str, np.ndarray]:
-        y = np.array(self.y)
-        return {
-            "t": np.array(self.t),
-            "q": y[:, :4].copy(),
-            "v": y[:, 4:].copy(),
-            "a": np.array(self.d_start)[:, 4:].copy(),
-            "tau": np.array(self.tau),
-            "tau_saturated": np.array(self.saturated, dtype=bool),
-            "lam": np.array(self.lam, dtype=float),
-            "phase": np.array(self.phase, dtype=str),
-        }
+    def _flight(self, f: memoryview, o: int) -> list[float]:
+        height = self.height
+        p = o + _POINTS
+        return [
+            f[p + 1] - height(f[p]),
+            f[p + 3] - height(f[p + 2]),
+            f[o + 1] - height(f[o]) + self.shift,
+        ]
 
 
 def simulate_sampled(
@@ -317,9 +354,12 @@ def simulate_sampled(
     progress: Callable[[str], None] | None,
     stop_after: Sequence[str],
     pushes: list[Push],
+    route: str = "auto",
 ) -> Trajectory:
-    """The sampled-data run of :func:`pinhop.simulate.simulate` (inputs checked there)."""
-    plant = _Plant(robot, world)
+    """The sampled-data run of :func:`pinhop.simulate.simulate` (inputs checked there);
+    ``route``: one of :data:`ROUTES`."""
+    log = _Log(math.ceil((t_end - t0) * rate * substeps) + 8)
+    plant = _Route(robot, route, log)
     limit = robot.torque_limit
     on_event = getattr(controller, "on_event", None)
     dt = 1.0 / rate
@@ -328,73 +368,88 @@ def simulate_sampled(
     if abs(k * dt - t0) <= _TICK_TOL:
         k += 1
     y_full = q.tolist() + v.tolist()
+    tau, saturated = 0.0, False
     if hold is not None:
         tau, saturated = min(max(hold, -limit), limit), abs(hold) > limit
     t = float(t0)
-    log, segments = _Log(), []
+    segments: list[Segment] = []
     events: list[Event] = []
     on_surface = False
     while True:  # one phase per pass
-        ph = _Phase(plant, phase, world.mu, on_surface, y_full)
-        stage, end, full = ph.stage, ph.end, ph.full
-        y = ph.state(y_full)
-        start = len(log.t)
+        step = plant.stance_step if phase == "stance" else plant.flight_step
+        retorque = plant.retorque
+        surfaces = _Surfaces(phase, world, on_surface)
+        values = surfaces.values
+        if phase == "stance":
+            y_full[4] = y_full[5] = 0.0
+        log.rows[0, :8] = y_full
+        if log.n + 2 >= log.rows.shape[0]:
+            log.grow()
+        n = start = log.n = log.n + 1
+        log.phases.append((n, phase))
         if tick_now:
             tau, saturated = checked_torque(
                 controller, limit, t, np.array(y_full[:4]), np.array(y_full[4:]), phase
             )
-        d, lam_x, lam_z = end(y, tau)
-        log.add(t, y_full, ph.full_derivative(d), tau, saturated, (lam_x, lam_z), phase)
+        log.ticks.append((n, saturated))
+        base, flat = log.base, log.flat
+        step(base, base + n * _ROW_BYTES, tau, 0.0)
+        o = n * WIDTH
+        log.rows[n, _T] = t
+        lam_x, lam_z = flat[o + _LAMS], flat[o + _LAMS + 1]
         kind = stance_start(lam_x, lam_z, world.mu, on_surface) if phase == "stance" else None
-        g = ph.events(y, lam_x, lam_z)
+        g = values(flat, o)
         t_push = pushes[0].t if pushes else math.inf
         if kind is None and t_push <= t:
             kind = "push"
         while kind is None and t < t_end:
             t_next = min(k * dt, t_end, t_push)
-            n = max(1, math.ceil((t_next - t) / dt * substeps - 1e-9))
-            for j in range(n):
-                t_step = t_next if j == n - 1 else t + (t_next - t) / (n - j)
+            steps = max(1, math.ceil((t_next - t) / dt * substeps - 1e-9))
+            for j in range(steps):
+                t_step = t_next if j == steps - 1 else t + (t_next - t) / (steps - j)
                 h = t_step - t
-                y1 = _dp5(stage, y, d, h, tau)
-                d1, lam_x, lam_z = end(y1, tau)
-                g1 = ph.events(y1, lam_x, lam_z)
-                crossed = (
-                    [i for i, (a, b) in enumerate(zip(g, g1, strict=True)) if b < 0 <= a]
-                    if min(g1) < 0
-                    else None
-                )
-                if crossed:
-                    s, i_hit = _locate(ph, y, d, h, tau, crossed, g)
-                    if s < h:
-                        y1 = _dp5(stage, y, d, s, tau) if s > 0 else y
-                        d1, lam_x, lam_z = end(y1, tau)
+                m = n + 1
+                if m + 1 >= log.rows.shape[0]:
+                    log.grow()
+                    base, flat = log.base, log.flat
+                row = base + m * _ROW_BYTES
+                step(base + n * _ROW_BYTES, row, tau, h)
+                o = m * WIDTH
+                g1 = values(flat, o)
+                if min(g1) < 0:
+                    crossed = [i for i, (a, b) in enumerate(zip(g, g1, strict=True)) if b < 0 <= a]
+                    if crossed:
+                        s, i_hit = _locate(step, values, flat, base + n * _ROW_BYTES, row, o,
+                                           h, tau, crossed, g)  # fmt: skip
+                        step(base + n * _ROW_BYTES, row, tau, s)  # the event state
                         t_step = t + s
-                    kind = ph.kinds[i_hit]
-                t = t_step
-                y, d, g = y1, d1, g1
-                log.add(t, full(y), ph.full_derivative(d), tau, saturated, (lam_x, lam_z), phase)
+                        kind = surfaces.kinds[i_hit]
+                log.rows[m, _T] = t = t_step
+                n = log.n = m
+                g = g1
                 if kind is not None:
                     break
             if kind is None and t == t_push:
                 kind = "push"
             if kind is None and t >= k * dt - _TICK_TOL and t < t_end:  # a tick: new torque
                 k += 1
-                y_full = full(y)
-                if not math.isfinite(sum(y_full)):
+                qv = log.rows[n, :8]
+                if not math.isfinite(qv.sum()):
                     raise SimulationError(
-                        f"state became non-finite at t={t}: q={y_full[:4]}, v={y_full[4:]}"
+                        f"state became non-finite at t={t}: q={qv[:4]}, v={qv[4:]}"
                     )
                 tau, saturated = checked_torque(
-                    controller, limit, t, np.array(y_full[:4]), np.array(y_full[4:]), phase
+                    controller, limit, t, qv[:4].copy(), qv[4:].copy(), phase
                 )
-                d, lam_x, lam_z = ph.retorque(y, tau)  # y: the last end() state
-                log.retorque(ph.full_derivative(d), tau, saturated, (lam_x, lam_z))
+                retorque(base + n * _ROW_BYTES, tau)
+                log.ticks.append((n, saturated))
+                o = n * WIDTH
                 if phase == "stance":
-                    kind = stance_start(lam_x, lam_z, world.mu, on_surface)
-                g = ph.events(y, lam_x, lam_z)
+                    kind = stance_start(flat[o + _LAMS], flat[o + _LAMS + 1], world.mu, on_surface)
+                g = values(flat, o)
         segments.append(log.segment(phase, start))
-        y_full = full(y)
+        y_full = log.rows[n, :8].tolist()
+        lam = log.rows[n, _LAMS : _LAMS + 2].copy()
         if kind is None:  # ran to t_end
             break
         qe, ve = np.array(y_full[:4]), np.array(y_full[4:])
@@ -406,7 +461,7 @@ def simulate_sampled(
                 return held  # the tick's torque, held on after a lift-off
 
             event, next_phase = handle_event(
-                robot, world, kind, phase, t, qe, ve, np.array([lam_x, lam_z]), flight_torque
+                robot, world, kind, phase, t, qe, ve, lam, flight_torque
             )  # fmt: skip
         record_event(events, event, phase, next_phase, max_events, progress, on_event)
         if next_phase is None:
@@ -428,19 +483,29 @@ def simulate_sampled(
 
 
 def _locate(
-    ph: _Phase,
-    y: list[float],
-    d: list[float],
+    step: Step,
+    values: Callable[[memoryview, int], list[float]],
+    flat: memoryview,
+    start: int,
+    row: int,
+    o: int,
     h: float,
     tau: float,
     crossed: list[int],
     g0: list[float],
 ) -> tuple[float, int]:
-    """(s, i): the earliest event i among ``crossed`` at step length s in [0, h] [s]."""
+    """(s, i): the earliest event i among ``crossed`` at step length s in [0, h] [s], the
+    step from the row at address ``start`` written to the row at ``row`` (offset ``o`` in
+    ``flat``) for each trial length."""
+
+    def at(s: float, i: int) -> float:
+        step(start, row, tau, s)
+        return values(flat, o)[i]
+
     best = (h, crossed[0])
     for i in crossed:
         if g0[i] == 0.0:
             return 0.0, i
-        s = brentq(lambda s, i=i: ph.at(y, d, s, tau)[i], 0.0, h, xtol=_XTOL, rtol=1e-15)
+        s = brentq(at, 0.0, h, args=(i,), xtol=_XTOL, rtol=1e-15)
         best = min(best, (s, i))
     return best

@@ -1,0 +1,324 @@
+"""Compiled step kernels of the sampled simulator: one C call per fixed integrator step.
+
+The sampled simulator (:mod:`pinhop.sampled`) integrates between ticks with the fixed-step
+Dormand-Prince order-5 formula (:data:`DP5_A`, :data:`DP5_B`). On Pinocchio's Python bindings a
+step costs six dynamics evaluations, each a binding call plus list arithmetic; this module
+writes the whole step, and what the simulator needs at its end, as one CasADi expression of the
+closed-form model of :class:`pinhop.plan.symbolic.SymbolicAcrobot` (eq. (6) with the foot
+pinned; eqs. (4) and (7) in flight, the foot following the CoM's parabola), generates C from it
+and compiles it with the system's C compiler at first use into a cache folder
+(:func:`kernel_dir`), so that a step is one ctypes call that writes one row of the simulator's
+log (:data:`COLUMNS`).
+
+The physics stays Pinocchio's: :func:`load_kernel` checks the compiled functions against
+Pinocchio at seeded states of the robot (flight ABA, the stance's general KKT route) and gives
+None where they disagree, where no compiler is found (``$CC``, else ``cc`` or ``gcc`` on the
+PATH) or where compiling fails; the simulator then runs its Pinocchio route, the reference that
+``tests/test_kernel.py`` holds this one to. CasADi's own virtual machine is no fallback: a call
+from Python costs about 30 us even for an empty function (75 us for a step here), more than
+the Pinocchio route's step.
+
+Entries (all on float64 memory, addresses as ints):
+
+- ``stance_step(start, row, tau, h)``, ``flight_step(...)``: one step of length h [s] under
+  the held torque tau [N m] from the state (q, v) at ``start`` (8 values; in stance the foot's
+  velocity is 0); writes the row's columns up to ``H`` (h = 0: the row at the start state);
+- ``retorque(row, tau)``: the row's start derivative, start lam and tau under a new torque
+  (a tick), from its affine maps;
+- ``stance_affine(io)``: io[4:12] = :meth:`pinhop.contact.PinnedStance.affine` at
+  io[:4] = (theta1, theta2, theta1dot, theta2dot).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import math
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+
+from pinhop.contact import stance_dynamics
+from pinhop.model import Acrobot
+from pinhop.plan.symbolic import SymbolicAcrobot
+
+__all__ = ["COLUMNS", "DP5_A", "DP5_B", "WIDTH", "StepKernel", "kernel_dir", "load_kernel"]
+
+DP5_A = (
+    (),
+    (1 / 5,),
+    (3 / 40, 9 / 40),
+    (44 / 45, -56 / 15, 32 / 9),
+    (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
+    (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656),
+)
+"""Dormand-Prince 5(4)'s stage coefficients a_ij (row i: stage i + 1)."""
+DP5_B = (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84)
+"""Its order-5 weights b_i (no error estimate: the step is fixed)."""
+
+COLUMNS = {
+    "Y": 0,  # the state (q, v) at the step's end (8)
+    "D": 8,  # its derivative under the step's torque (8): the end slope of the step's Hermite
+    "LAM": 16,  # lam (eq. (6)) under the step's torque (2) [N]; 0 in flight
+    "ACC0": 18,  # the generalized acceleration at zero torque (4)
+    "ACC1": 22,  # ... per unit torque (4): a = a0 + a1 tau
+    "LAM0": 26,  # lam at zero torque (2) [N]
+    "LAM1": 28,  # ... per unit torque (2) [N/(N m)]
+    "POINTS": 30,  # elbow (x, z) and tip (x, z) [m]
+    "DS": 34,  # the derivative under the torque that acts after the row (8): the start slope
+    "LAMS": 42,  # lam under that torque (2) [N]
+    "TAU": 44,  # that torque [N m]
+    "H": 45,  # the step's length [s]
+    "T": 46,  # the time [s] (the simulator's column)
+}
+"""Columns of a log row: the step entries write up to ``H``; ``retorque`` rewrites ``DS``,
+``LAMS`` and ``TAU``."""
+WIDTH = 48
+_C = COLUMNS
+_CHECK_TOL = 1e-9  # relative agreement with Pinocchio asked of the compiled functions
+_FLAGS = ("-O1", "-fPIC", "-shared")  # -O2 ran no faster here and compiles 40 % longer
+
+
+def _dp5_step(f: ca.Function, y: ca.SX, tau: ca.SX, h: ca.SX) -> ca.SX:
+    """One Dormand-Prince order-5 step of y' = f(y, tau) of length h [s], symbolically."""
+    stages: list[ca.SX] = []
+    for row in DP5_A:
+        increment = sum((a * k for a, k in zip(row, stages, strict=False)), ca.SX.zeros(8))
+        stages.append(f(y + h * increment, tau))
+    return y + h * sum((b * k for b, k in zip(DP5_B, stages, strict=True)), ca.SX.zeros(8))
+
+
+def _functions(robot: Acrobot) -> dict[str, ca.Function]:
+    """The kernel's CasADi functions of the robot, by entry name."""
+    sym = SymbolicAcrobot(robot)
+    y, tau, h = ca.SX.sym("y", 8), ca.SX.sym("tau"), ca.SX.sym("h")
+    zero2 = ca.SX.zeros(2)
+
+    def stance(y: ca.SX, tau: ca.SX | float) -> tuple[ca.SX, ca.SX]:
+        acc, lam = sym.stance(y[2:4], y[6:8], tau)
+        return ca.vertcat(zero2, y[6:8], zero2, acc), lam
+
+    def flight(y: ca.SX, tau: ca.SX | float) -> tuple[ca.SX, ca.SX]:
+        acc = sym.flight(y[2:4], y[6:8], tau)
+        foot = ca.vertcat(0, -sym.g) - sym.com_offset_accel(y[2:4], y[6:8], acc)
+        return ca.vertcat(y[4:8], foot, acc), zero2
+
+    functions = {}
+    for name, rhs in (("stance", stance), ("flight", flight)):
+        f = ca.Function(f"{name}_rhs", [y, tau], [rhs(y, tau)[0]])
+        rate, lam = rhs(y, tau)
+        rate0, lam0 = rhs(y, 0.0)
+        points = sym.points(y[2:4]) + ca.repmat(y[:2], 2, 1)
+        at_state = ca.vertcat(
+            rate, lam, rate0[4:], ca.jacobian(rate[4:], tau), lam0, ca.jacobian(lam, tau),
+            points, rate, lam, tau,
+        )  # fmt: skip
+        end = ca.Function(f"{name}_end", [y, tau], [at_state])  # the row's columns after Y
+        y1 = _dp5_step(f, y, tau, h)
+        row = ca.vertcat(y1, end(y1, tau), h)
+        functions[f"{name}_step"] = ca.Function(f"pinhop_{name}", [y, tau, h], [ca.densify(row)])
+    row = ca.SX.sym("row", _C["DS"])
+    acc = row[_C["ACC0"] : _C["ACC0"] + 4] + tau * row[_C["ACC1"] : _C["ACC1"] + 4]
+    lam = row[_C["LAM0"] : _C["LAM0"] + 2] + tau * row[_C["LAM1"] : _C["LAM1"] + 2]
+    start = ca.vertcat(row[_C["D"] : _C["D"] + 4], acc, lam, tau)
+    functions["retorque"] = ca.Function("pinhop_retorque", [row, tau], [start])
+    state = ca.SX.sym("x", 4)
+    acc, lam = sym.stance(state[:2], state[2:], 0.0)
+    unit, lam_unit = sym.stance(state[:2], state[2:], tau)
+    affine = ca.vertcat(acc, ca.jacobian(unit, tau), lam, ca.jacobian(lam_unit, tau))
+    functions["stance_affine"] = ca.Function("pinhop_affine", [state], [ca.densify(affine)])
+    return functions
+
+
+def _entry(f: ca.Function, name: str, params: str, args: list[str], result: str) -> str:
+    """A C entry ``name(params)`` that calls the generated ``f`` on ``args`` and writes its
+    output at ``result``, with the work arrays on the stack (reentrant)."""
+    sizes = [max(int(n), 1) for n in (f.sz_arg(), f.sz_res(), f.sz_iw(), f.sz_w())]
+    set_args = "".join(f"  arg[{i}] = {a};\n" for i, a in enumerate(args))
+    return f"""
+CASADI_SYMBOL_EXPORT int {name}({params}) {{
+  const casadi_real *arg[{sizes[0]}];
+  casadi_real *res[{sizes[1]}];
+  casadi_int iw[{sizes[2]}];
+  casadi_real w[{sizes[3]}];
+{set_args}  res[0] = {result};
+  return {f.name()}(arg, res, iw, w, 0);
+}}
+"""
+
+
+def _source(robot: Acrobot) -> str:
+    """The kernel's C source: the generated functions and their entries."""
+    functions = _functions(robot)
+    generator = ca.CodeGenerator("pinhop_kernel", {"with_header": False})
+    for f in functions.values():
+        generator.add(f)
+    source = generator.dump()
+    step = "const double *start, double *row, double tau, double h"
+    for phase in ("stance", "flight"):
+        f = functions[f"{phase}_step"]
+        source += _entry(f, f"pinhop_{phase}_step", step, ["start", "&tau", "&h"], "row")
+    retorque = functions["retorque"]
+    source += _entry(
+        retorque, "pinhop_retorque_row", "double *row, double tau", ["row", "&tau"],
+        f"row + {_C['DS']}",
+    )  # fmt: skip
+    affine = functions["stance_affine"]
+    source += _entry(affine, "pinhop_stance_affine", "double *io", ["io"], "io + 4")
+    return source
+
+
+def kernel_dir() -> Path:
+    """The compiled kernels' cache folder: ``$PINHOP_KERNEL_DIR``, else
+    ``$XDG_CACHE_HOME/pinhop/kernels`` or ``~/.cache/pinhop/kernels``."""
+    explicit = os.environ.get("PINHOP_KERNEL_DIR")
+    if explicit:
+        return Path(explicit)
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "pinhop" / "kernels"
+
+
+def _compiler() -> str | None:
+    """The C compiler: ``$CC`` if set (found on the PATH), else ``cc`` or ``gcc``."""
+    names = [os.environ["CC"]] if os.environ.get("CC") else ["cc", "gcc"]
+    for name in names:
+        path = shutil.which(name)
+        if path is not None:
+            return path
+    return None
+
+
+def _compile(source: str, compiler: str, folder: Path) -> Path:
+    """The shared library of ``source`` in ``folder``, compiled unless a file of the same key
+    (source, compiler, flags, platform) is there. Raises OSError or SubprocessError."""
+    key = hashlib.sha256(
+        "\n".join([source, compiler, *_FLAGS, platform.machine(), platform.system()]).encode()
+    ).hexdigest()[:24]
+    library = folder / f"pinhop_kernel_{key}.so"
+    if library.is_file():
+        return library
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=folder) as build:
+        c_file = Path(build) / "kernel.c"
+        c_file.write_text(source)
+        built = Path(build) / "kernel.so"
+        subprocess.run(
+            [compiler, *_FLAGS, "-o", str(built), str(c_file), "-lm"],
+            check=True,
+            capture_output=True,
+            timeout=300,
+        )
+        os.replace(built, library)  # atomic: another process may build the same key at once
+    return library
+
+
+class StepKernel:
+    """The compiled entries of one robot (module docstring), as ctypes functions.
+
+    Attributes:
+        path: the shared library.
+        stance_step, flight_step: ``(start, row, tau, h) -> int`` (0 on success).
+        retorque: ``(row, tau) -> int``.
+        stance_affine: ``(io) -> int``.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        library = ctypes.CDLL(str(path))
+        address, double = ctypes.c_void_p, ctypes.c_double
+        step = [address, address, double, double]
+        self.stance_step = self._entry(library, "pinhop_stance_step", step)
+        self.flight_step = self._entry(library, "pinhop_flight_step", step)
+        self.retorque = self._entry(library, "pinhop_retorque_row", [address, double])
+        self.stance_affine = self._entry(library, "pinhop_stance_affine", [address])
+
+    @staticmethod
+    def _entry(library: ctypes.CDLL, name: str, argtypes: Sequence[type]) -> Callable[..., int]:
+        entry = getattr(library, name)
+        entry.argtypes = argtypes
+        entry.restype = ctypes.c_int
+        return entry
+
+    def row(self, phase: str, y: list[float], tau: float, h: float) -> np.ndarray:
+        """One step's log row (:data:`COLUMNS`) from the state y (8) under tau [N m] over
+        h [s] (a convenience: the simulator writes its log's rows in place)."""
+        start, row = np.array(y, dtype=float), np.zeros(WIDTH)
+        entry = self.stance_step if phase == "stance" else self.flight_step
+        entry(start.ctypes.data, row.ctypes.data, tau, h)
+        return row
+
+    def affine(self, state: list[float]) -> list[float]:
+        """(a0_1, a0_2, b_1, b_2, l0_x, l0_z, l1_x, l1_z) of the pinned stance at
+        (theta1, theta2, theta1dot, theta2dot)."""
+        io = np.zeros(12)
+        io[:4] = state
+        self.stance_affine(io.ctypes.data)
+        return io[4:].tolist()
+
+
+def _agrees(kernel: StepKernel, robot: Acrobot) -> bool:
+    """The compiled functions against Pinocchio at seeded states: the flight's ABA (the foot's
+    acceleration included) and the stance's general KKT route
+    (:func:`pinhop.contact.stance_dynamics`), at a torque and as affine maps, within
+    :data:`_CHECK_TOL` of each quantity's size."""
+    model, data = robot.model, robot.model.createData()
+    rng = np.random.default_rng(12)
+    unit = robot.actuation()
+
+    def close(a: list[float], b: list[float]) -> bool:
+        scale = max(1.0, *(abs(x) for x in b))
+        return all(abs(x - z) <= _CHECK_TOL * scale for x, z in zip(a, b, strict=True))
+
+    d, acc0, lam = _C["D"] + 4, _C["ACC0"], _C["LAM"]  # d: the accelerations in D
+    for _ in range(4):
+        q = np.array([*rng.normal(size=2), *rng.uniform(-math.pi, math.pi, size=2)])
+        v = rng.normal(scale=3.0, size=4)
+        tau = float(rng.normal(scale=10.0))
+        row = kernel.row("flight", [*q, *v], tau, 0.0).tolist()
+        flight = [*pin.aba(model, data, q, v, unit * tau), *pin.aba(model, data, q, v, 0 * unit)]
+        if not close(row[d : d + 4] + row[acc0 : acc0 + 4], flight):
+            return False
+        v[:2] = 0.0
+        row = kernel.row("stance", [*q, *v], tau, 0.0).tolist()
+        at, free, one = (stance_dynamics(robot, q, v, x) for x in (tau, 0.0, 1.0))
+        stance = [*at.a, *at.lam, *free.a[2:], *(one.a[2:] - free.a[2:])]
+        stance += [*free.lam, *(one.lam - free.lam)]
+        affine = kernel.affine([*q[2:], *v[2:]])
+        if not close(row[d : d + 4] + row[lam : lam + 2] + affine, stance):
+            return False
+    return True
+
+
+_KERNELS: dict[tuple[str, float], StepKernel | None] = {}
+
+
+def _load(robot: Acrobot) -> StepKernel | None:
+    compiler = _compiler()
+    if compiler is None:
+        return None
+    source = _source(robot)
+    for folder in (kernel_dir(), Path(tempfile.gettempdir()) / f"pinhop-kernels-{os.getuid()}"):
+        try:
+            kernel = StepKernel(_compile(source, compiler, folder))
+        except (OSError, subprocess.SubprocessError):
+            continue
+        return kernel if _agrees(kernel, robot) else None
+    return None
+
+
+def load_kernel(robot: Acrobot) -> StepKernel | None:
+    """The robot's compiled kernel (built once per process and robot, compiled once per
+    cache folder), or None: no C compiler, compiling failed, or the closed form disagrees
+    with Pinocchio on this robot (module docstring)."""
+    key = (robot.urdf_xml, robot.g)
+    if key not in _KERNELS:
+        _KERNELS[key] = _load(robot)
+    return _KERNELS[key]
