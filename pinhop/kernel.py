@@ -26,7 +26,12 @@ Entries (all on float64 memory, addresses as ints):
 - ``retorque(row, tau)``: the row's start derivative, start lam and tau under a new torque
   (a tick), from its affine maps;
 - ``stance_affine(io)``: io[4:12] = :meth:`pinhop.contact.PinnedStance.affine` at
-  io[:4] = (theta1, theta2, theta1dot, theta2dot).
+  io[:4] = (theta1, theta2, theta1dot, theta2dot);
+- the simulator's inner loop, hand-written around those: ``surfaces(p, row)`` the phase's event
+  functions (:func:`surface_parameters`), ``tick(p, row, tau)`` retorque and surfaces, and
+  ``advance(flight, p, rows, n, t, t_next, steps)`` the steps from row n to the next tick,
+  which stops at the first step whose end crosses an event surface (the simulator then
+  locates the event with single steps).
 """
 
 from __future__ import annotations
@@ -49,8 +54,19 @@ import pinocchio as pin
 from pinhop.contact import stance_dynamics
 from pinhop.model import Acrobot
 from pinhop.plan.symbolic import SymbolicAcrobot
+from pinhop.world import Ground
 
-__all__ = ["COLUMNS", "DP5_A", "DP5_B", "WIDTH", "StepKernel", "kernel_dir", "load_kernel"]
+__all__ = [
+    "COLUMNS",
+    "DP5_A",
+    "DP5_B",
+    "N_SURFACES",
+    "WIDTH",
+    "StepKernel",
+    "kernel_dir",
+    "load_kernel",
+    "surface_parameters",
+]
 
 DP5_A = (
     (),
@@ -77,14 +93,18 @@ COLUMNS = {
     "LAMS": 42,  # lam under that torque (2) [N]
     "TAU": 44,  # that torque [N m]
     "H": 45,  # the step's length [s]
-    "T": 46,  # the time [s] (the simulator's column)
+    "T": 46,  # the time [s]
+    "G": 47,  # the phase's event functions (up to 5; :func:`surface_parameters`)
 }
 """Columns of a log row: the step entries write up to ``H``; ``retorque`` rewrites ``DS``,
-``LAMS`` and ``TAU``."""
-WIDTH = 48
+``LAMS`` and ``TAU``; ``advance`` writes ``T`` and ``G``."""
+WIDTH = 52
+N_SURFACES = 5
 _C = COLUMNS
 _CHECK_TOL = 1e-9  # relative agreement with Pinocchio asked of the compiled functions
-_FLAGS = ("-O1", "-fPIC", "-shared")  # -O2 ran no faster here and compiles 40 % longer
+# -O2 ran no faster here and compiles 40 % longer; no fused multiply-adds, so that the time
+# grid's arithmetic is Python's to the bit
+_FLAGS = ("-O1", "-ffp-contract=off", "-fPIC", "-shared")
 
 
 def _dp5_step(f: ca.Function, y: ca.SX, tau: ca.SX, h: ca.SX) -> ca.SX:
@@ -155,6 +175,73 @@ CASADI_SYMBOL_EXPORT int {name}({params}) {{
 """
 
 
+_LOOP = """
+/* the phase's event functions of a row, into its G columns (pinhop.sampled's _Surfaces):
+   p = (kind: 0 stance, 1 stance with the cone, 2 flight; mu; shift; n edges; the edges;
+   the n + 1 heights); returns how many */
+static double pinhop_height(const double *p, double x) {
+  long n = (long)p[3], i = 0;
+  while (i < n && p[4 + i] <= x) i++; /* bisect_right */
+  return p[4 + n + i];
+}
+
+CASADI_SYMBOL_EXPORT int pinhop_surfaces(const double *p, double *row) {
+  double *g = row + G_, lam_x = row[LAMS_], lam_z = row[LAMS_ + 1];
+  int kind = (int)p[0];
+  g[0] = row[POINTS_ + 1] - pinhop_height(p, row[POINTS_]);
+  g[1] = row[POINTS_ + 3] - pinhop_height(p, row[POINTS_ + 2]);
+  if (kind == 2) {
+    g[2] = row[1] - pinhop_height(p, row[0]) + p[2];
+    return 3;
+  }
+  g[2] = lam_z + p[2];
+  if (kind == 0) return 3;
+  g[3] = p[1] * lam_z - lam_x;
+  g[4] = p[1] * lam_z + lam_x;
+  return 5;
+}
+
+/* a tick: the row under the new torque, then its event functions */
+CASADI_SYMBOL_EXPORT int pinhop_tick(const double *p, double *row, double tau) {
+  if (pinhop_retorque_row(row, tau)) return -1;
+  return pinhop_surfaces(p, row);
+}
+
+/* the steps from row n to the tick time t_next under the held torque of row n (its TAU), the
+   grid of pinhop.sampled: step j ends at t + (t_next - t) / (steps - j), the last at t_next.
+   Returns steps (all taken), j < steps (step j's row, n + j + 1, crossed an event surface:
+   some G went from >= 0 to < 0) or -(j + 1) (step j's state is not finite) */
+CASADI_SYMBOL_EXPORT long pinhop_advance(int flight, const double *p, double *rows, long n,
+                                         double t, double t_next, long steps) {
+  long j;
+  int i, m;
+  for (j = 0; j < steps; j++) {
+    double t_step = j == steps - 1 ? t_next : t + (t_next - t) / (double)(steps - j);
+    double *prev = rows + n * WIDTH_, *row = prev + WIDTH_, low = 0.0;
+    if (flight) pinhop_flight_step(prev, row, prev[TAU_], t_step - t);
+    else pinhop_stance_step(prev, row, prev[TAU_], t_step - t);
+    row[T_] = t_step;
+    for (i = 0; i < 8; i++) if (!isfinite(row[i])) return -(j + 1);
+    m = pinhop_surfaces(p, row);
+    for (i = 0; i < m; i++) if (row[G_ + i] < low) low = row[G_ + i];
+    if (low < 0.0)
+      for (i = 0; i < m; i++) if (row[G_ + i] < 0.0 && prev[G_ + i] >= 0.0) return j;
+    t = t_step;
+    n++;
+  }
+  return steps;
+}
+"""
+
+
+def _loop() -> str:
+    """The hand-written entries (the event functions, the tick, the steps to a tick), with
+    the row's column offsets."""
+    names = ["G", "LAMS", "POINTS", "TAU", "T"]
+    defines = "".join(f"#define {c}_ {_C[c]}\n" for c in names) + f"#define WIDTH_ {WIDTH}\n"
+    return defines + _LOOP
+
+
 def _source(robot: Acrobot) -> str:
     """The kernel's C source: the generated functions and their entries."""
     functions = _functions(robot)
@@ -173,7 +260,14 @@ def _source(robot: Acrobot) -> str:
     )  # fmt: skip
     affine = functions["stance_affine"]
     source += _entry(affine, "pinhop_stance_affine", "double *io", ["io"], "io + 4")
-    return source
+    return source + _loop()
+
+
+def surface_parameters(kind: int, mu: float, shift: float, ground: Ground) -> list[float]:
+    """The event functions' parameters ``p`` of the ``surfaces``, ``tick`` and ``advance``
+    entries: kind (0 stance, 1 stance with the friction cone, 2 flight), mu, the hysteresis
+    shift [N or m], the ground's edges and heights [m]."""
+    return [float(kind), mu, shift, float(len(ground.edges)), *ground.edges, *ground.heights]
 
 
 def kernel_dir() -> Path:
@@ -228,6 +322,8 @@ class StepKernel:
         stance_step, flight_step: ``(start, row, tau, h) -> int`` (0 on success).
         retorque: ``(row, tau) -> int``.
         stance_affine: ``(io) -> int``.
+        surfaces: ``(p, row) -> int``; tick: ``(p, row, tau) -> int``;
+        advance: ``(flight, p, rows, n, t, t_next, steps) -> int`` (module docstring).
     """
 
     def __init__(self, path: Path) -> None:
@@ -239,12 +335,19 @@ class StepKernel:
         self.flight_step = self._entry(library, "pinhop_flight_step", step)
         self.retorque = self._entry(library, "pinhop_retorque_row", [address, double])
         self.stance_affine = self._entry(library, "pinhop_stance_affine", [address])
+        self.surfaces = self._entry(library, "pinhop_surfaces", [address, address])
+        self.tick = self._entry(library, "pinhop_tick", [address, address, double])
+        index = ctypes.c_long
+        advance = [ctypes.c_int, address, address, index, double, double, index]
+        self.advance = self._entry(library, "pinhop_advance", advance, index)
 
     @staticmethod
-    def _entry(library: ctypes.CDLL, name: str, argtypes: Sequence[type]) -> Callable[..., int]:
+    def _entry(
+        library: ctypes.CDLL, name: str, argtypes: Sequence[type], restype: type = ctypes.c_int
+    ) -> Callable[..., int]:
         entry = getattr(library, name)
         entry.argtypes = argtypes
-        entry.restype = ctypes.c_int
+        entry.restype = restype
         return entry
 
     def row(self, phase: str, y: list[float], tau: float, h: float) -> np.ndarray:

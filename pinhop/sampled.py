@@ -37,6 +37,8 @@ derivatives under that step's torque.
 
 from __future__ import annotations
 
+import bisect
+import ctypes
 import math
 from collections.abc import Callable, Sequence
 
@@ -56,7 +58,7 @@ from pinhop.hybrid import (
     record_event,
     stance_start,
 )
-from pinhop.kernel import COLUMNS, DP5_A, DP5_B, WIDTH, load_kernel
+from pinhop.kernel import COLUMNS, DP5_A, DP5_B, WIDTH, load_kernel, surface_parameters
 from pinhop.model import Acrobot
 from pinhop.push import Push
 from pinhop.trajectory import Event, Segment, Trajectory, constant_dense, hermite_dense
@@ -73,7 +75,7 @@ _XTOL = 1e-13  # [s] event location tolerance of Brent's method
 _ROW_BYTES = 8 * WIDTH
 _D, _LAM, _ACC0, _ACC1 = COLUMNS["D"], COLUMNS["LAM"], COLUMNS["ACC0"], COLUMNS["ACC1"]
 _LAM0, _LAM1, _POINTS = COLUMNS["LAM0"], COLUMNS["LAM1"], COLUMNS["POINTS"]
-_DS, _LAMS, _TAU, _H, _T = (COLUMNS[c] for c in ("DS", "LAMS", "TAU", "H", "T"))
+_DS, _LAMS, _TAU, _H, _T, _G = (COLUMNS[c] for c in ("DS", "LAMS", "TAU", "H", "T", "G"))
 
 Step = Callable[[int, int, float, float], object]
 """A step entry: (start address, row address, tau [N m], h [s]) (:mod:`pinhop.kernel`)."""
@@ -209,14 +211,43 @@ class _PinocchioRoute:
         ]  # fmt: skip
         return 0
 
-    def retorque(self, row: int, tau: float) -> int:
+    def bind_phase(self, parameters: list[float]) -> int:
+        """The phase's event functions (:func:`pinhop.kernel.surface_parameters`)."""
+        self.surfaces_of = _Surfaces(parameters)
+        return 0
+
+    def surfaces(self, p: int, row: int) -> int:
+        assert self.log is not None
+        return self.surfaces_of.write(self.log.rows[(row - self.log.base) // _ROW_BYTES])
+
+    def tick(self, p: int, row: int, tau: float) -> int:
         assert self.log is not None
         r = self.log.rows[(row - self.log.base) // _ROW_BYTES]
         r[_DS : _DS + 4] = r[_D : _D + 4]
         r[_DS + 4 : _DS + 8] = r[_ACC0 : _ACC0 + 4] + r[_ACC1 : _ACC1 + 4] * tau
         r[_LAMS : _LAMS + 2] = r[_LAM0 : _LAM0 + 2] + r[_LAM1 : _LAM1 + 2] * tau
         r[_TAU] = tau
-        return 0
+        return self.surfaces_of.write(r)
+
+    def advance(
+        self, flight: int, p: int, base: int, n: int, t: float, t_next: float, steps: int
+    ) -> int:
+        """The kernel's ``advance`` (:mod:`pinhop.kernel`) on this route."""
+        assert self.log is not None
+        step, rows = self.flight_step if flight else self.stance_step, self.log.rows
+        for j in range(steps):
+            t_step = t_next if j == steps - 1 else t + (t_next - t) / (steps - j)
+            step(base + n * _ROW_BYTES, base + (n + 1) * _ROW_BYTES, rows[n, _TAU], t_step - t)
+            rows[n + 1, _T] = t_step
+            if not math.isfinite(sum(rows[n + 1, :8].tolist())):
+                return -(j + 1)
+            m = self.surfaces_of.write(rows[n + 1])
+            g0, g1 = rows[n, _G : _G + m].tolist(), rows[n + 1, _G : _G + m].tolist()
+            if min(g1) < 0 and any(b < 0 <= a for a, b in zip(g0, g1, strict=True)):
+                return j
+            t = t_step
+            n += 1
+        return steps
 
 
 _ROW2, _ROW3, _ROW4, _ROW5, _ROW6 = DP5_A[1:]
@@ -274,68 +305,77 @@ class _Route:
                 "route='auto' runs Pinocchio's"
             )
         self.compiled = kernel is not None
+        self._parameters: ctypes.Array[ctypes.c_double] | None = None
         if kernel is not None:
             self.stance_step: Step = kernel.stance_step
             self.flight_step: Step = kernel.flight_step
-            self.retorque: Callable[[int, float], object] = kernel.retorque
+            self.surfaces: Callable[[int, int], int] = kernel.surfaces
+            self.tick: Callable[[int, int, float], int] = kernel.tick
+            self.advance: Callable[[int, int, int, int, float, float, int], int] = kernel.advance
         else:
             reference = _PinocchioRoute(robot)
             reference.log = log
+            self.reference = reference
             self.stance_step = reference.stance_step
             self.flight_step = reference.flight_step
-            self.retorque = reference.retorque
+            self.surfaces = reference.surfaces
+            self.tick = reference.tick
+            self.advance = reference.advance
+
+    def bind_phase(self, parameters: list[float]) -> int:
+        """The address ``p`` of the phase's event-function parameters for the entries."""
+        if not self.compiled:
+            return self.reference.bind_phase(parameters)
+        self._parameters = (ctypes.c_double * len(parameters))(*parameters)
+        return ctypes.addressof(self._parameters)
 
 
 class _Surfaces:
     """A phase's event functions on a log row (each crosses from >= 0 to < 0 at its event),
-    with the hysteresis of a phase that starts on its own surface; lam is the row's ``LAMS``
-    (the torque acting after the row)."""
+    from :func:`pinhop.kernel.surface_parameters`: the elbow's and the tip's height above the
+    ground under each, then in flight the foot's, in stance lam_z and, with a finite mu, the
+    cone's two sides; the hysteresis shift of a phase that starts on its own surface; lam is
+    the row's ``LAMS`` (under the torque acting after the row). The kernel's ``surfaces``
+    entry is the same in C."""
 
-    def __init__(self, phase: str, world: World, on_surface: bool) -> None:
-        self.height = world.ground.height
-        self.mu = world.mu
-        if phase == "stance":
-            self.kinds = ["fall:elbow", "fall:tip", "liftoff"]
-            self.shift = HYSTERESIS_LAM if on_surface else 0.0
-            if math.isfinite(world.mu):
-                self.kinds += ["slip", "slip"]
-                self.values = self._stance_cone
-            else:
-                self.values = self._stance
+    def __init__(self, parameters: list[float]) -> None:
+        kind, self.mu, self.shift, count = parameters[:4]
+        self.kind = int(kind)
+        self.edges = parameters[4 : 4 + int(count)]
+        self.heights = parameters[4 + int(count) :]
+
+    def height(self, x: float) -> float:
+        return self.heights[bisect.bisect_right(self.edges, x)]
+
+    def write(self, row: np.ndarray) -> int:
+        """The values into the row's ``G`` columns; returns how many."""
+        r = row.tolist()
+        height = self.height
+        p = _POINTS
+        values = [r[p + 1] - height(r[p]), r[p + 3] - height(r[p + 2])]
+        if self.kind == 2:
+            values.append(r[1] - height(r[0]) + self.shift)
         else:
-            self.kinds = ["fall:elbow", "fall:tip", "touchdown"]
-            self.shift = HYSTERESIS_Z if on_surface else 0.0
-            self.values = self._flight
+            lam_x, lam_z = r[_LAMS], r[_LAMS + 1]
+            values.append(lam_z + self.shift)
+            if self.kind == 1:
+                values += [self.mu * lam_z - lam_x, self.mu * lam_z + lam_x]
+        row[_G : _G + len(values)] = values
+        return len(values)
 
-    def _stance(self, f: memoryview, o: int) -> list[float]:
-        height = self.height
-        p = o + _POINTS
-        return [
-            f[p + 1] - height(f[p]),
-            f[p + 3] - height(f[p + 2]),
-            f[o + _LAMS + 1] + self.shift,
-        ]
 
-    def _stance_cone(self, f: memoryview, o: int) -> list[float]:
-        height, mu = self.height, self.mu
-        p = o + _POINTS
-        lam_x, lam_z = f[o + _LAMS], f[o + _LAMS + 1]
-        return [
-            f[p + 1] - height(f[p]),
-            f[p + 3] - height(f[p + 2]),
-            lam_z + self.shift,
-            mu * lam_z - lam_x,
-            mu * lam_z + lam_x,
-        ]
-
-    def _flight(self, f: memoryview, o: int) -> list[float]:
-        height = self.height
-        p = o + _POINTS
-        return [
-            f[p + 1] - height(f[p]),
-            f[p + 3] - height(f[p + 2]),
-            f[o + 1] - height(f[o]) + self.shift,
-        ]
+def _kinds(phase: str, world: World, on_surface: bool) -> tuple[list[str], list[float]]:
+    """The events of a phase's surfaces, in the order of their functions, and the functions'
+    parameters (:func:`pinhop.kernel.surface_parameters`)."""
+    if phase == "flight":
+        shift = HYSTERESIS_Z if on_surface else 0.0
+        kinds, code = ["fall:elbow", "fall:tip", "touchdown"], 2
+    else:
+        shift = HYSTERESIS_LAM if on_surface else 0.0
+        kinds, code = ["fall:elbow", "fall:tip", "liftoff"], 0
+        if math.isfinite(world.mu):
+            kinds, code = [*kinds, "slip", "slip"], 1
+    return kinds, surface_parameters(code, world.mu, shift, world.ground)
 
 
 def simulate_sampled(
@@ -360,7 +400,7 @@ def simulate_sampled(
     ``route``: one of :data:`ROUTES`."""
     log = _Log(math.ceil((t_end - t0) * rate * substeps) + 8)
     plant = _Route(robot, route, log)
-    limit = robot.torque_limit
+    limit, mu = robot.torque_limit, world.mu
     on_event = getattr(controller, "on_event", None)
     dt = 1.0 / rate
     k = math.ceil(t0 * rate - 1e-9)  # the first tick at or after t0
@@ -376,11 +416,12 @@ def simulate_sampled(
     events: list[Event] = []
     on_surface = False
     while True:  # one phase per pass
-        step = plant.stance_step if phase == "stance" else plant.flight_step
-        retorque = plant.retorque
-        surfaces = _Surfaces(phase, world, on_surface)
-        values = surfaces.values
-        if phase == "stance":
+        flight = phase == "flight"
+        step = plant.flight_step if flight else plant.stance_step
+        surfaces, tick, advance = plant.surfaces, plant.tick, plant.advance
+        kinds, parameters = _kinds(phase, world, on_surface)
+        p = plant.bind_phase(parameters)
+        if not flight:
             y_full[4] = y_full[5] = 0.0
         log.rows[0, :8] = y_full
         if log.n + 2 >= log.rows.shape[0]:
@@ -392,61 +433,62 @@ def simulate_sampled(
                 controller, limit, t, np.array(y_full[:4]), np.array(y_full[4:]), phase
             )
         log.ticks.append((n, saturated))
-        base, flat = log.base, log.flat
+        base, flat, rows = log.base, log.flat, log.rows
         step(base, base + n * _ROW_BYTES, tau, 0.0)
+        surfaces(p, base + n * _ROW_BYTES)
+        rows[n, _T] = t
         o = n * WIDTH
-        log.rows[n, _T] = t
-        lam_x, lam_z = flat[o + _LAMS], flat[o + _LAMS + 1]
-        kind = stance_start(lam_x, lam_z, world.mu, on_surface) if phase == "stance" else None
-        g = values(flat, o)
+        kind = (
+            None if flight else stance_start(flat[o + _LAMS], flat[o + _LAMS + 1], mu, on_surface)
+        )
         t_push = pushes[0].t if pushes else math.inf
         if kind is None and t_push <= t:
             kind = "push"
         while kind is None and t < t_end:
             t_next = min(k * dt, t_end, t_push)
             steps = max(1, math.ceil((t_next - t) / dt * substeps - 1e-9))
-            for j in range(steps):
-                t_step = t_next if j == steps - 1 else t + (t_next - t) / (steps - j)
-                h = t_step - t
-                m = n + 1
-                if m + 1 >= log.rows.shape[0]:
-                    log.grow()
-                    base, flat = log.base, log.flat
-                row = base + m * _ROW_BYTES
-                step(base + n * _ROW_BYTES, row, tau, h)
-                o = m * WIDTH
-                g1 = values(flat, o)
-                if min(g1) < 0:
-                    crossed = [i for i, (a, b) in enumerate(zip(g, g1, strict=True)) if b < 0 <= a]
-                    if crossed:
-                        s, i_hit = _locate(step, values, flat, base + n * _ROW_BYTES, row, o,
-                                           h, tau, crossed, g)  # fmt: skip
-                        step(base + n * _ROW_BYTES, row, tau, s)  # the event state
-                        t_step = t + s
-                        kind = surfaces.kinds[i_hit]
-                log.rows[m, _T] = t = t_step
-                n = log.n = m
-                g = g1
-                if kind is not None:
-                    break
+            while n + steps + 2 >= log.rows.shape[0]:
+                log.grow()
+                base, flat, rows = log.base, log.flat, log.rows
+            done = advance(flight, p, base, n, t, t_next, steps)
+            if done == steps:
+                n += steps
+                t = t_next
+            elif done < 0:
+                n -= done
+                raise SimulationError(
+                    f"state became non-finite at t={rows[n, _T]}: q={rows[n, :4]}, v={rows[n, 4:8]}"
+                )
+            else:  # step `done` crossed an event surface: locate the event in it
+                n += done
+                t = rows[n, _T]
+                t_full = rows[n + 1, _T]
+                g0, g1 = rows[n, _G : _G + len(kinds)].tolist(), rows[n + 1, _G : _G + len(kinds)]
+                crossed = [i for i, (a, b) in enumerate(zip(g0, g1, strict=True)) if b < 0 <= a]
+                h = t_full - t
+                start_row, row = base + n * _ROW_BYTES, base + (n + 1) * _ROW_BYTES
+                s, i_hit = _locate(step, surfaces, p, flat, start_row, row, (n + 1) * WIDTH,
+                                   h, tau, crossed, g0)  # fmt: skip
+                step(start_row, row, tau, s)  # the event state
+                surfaces(p, row)
+                n += 1
+                t = t + s if s < h else t_full
+                rows[n, _T] = t
+                kind = kinds[i_hit]
+            log.n = n
             if kind is None and t == t_push:
                 kind = "push"
             if kind is None and t >= k * dt - _TICK_TOL and t < t_end:  # a tick: new torque
                 k += 1
-                qv = log.rows[n, :8]
-                if not math.isfinite(qv.sum()):
-                    raise SimulationError(
-                        f"state became non-finite at t={t}: q={qv[:4]}, v={qv[4:]}"
-                    )
+                qv = rows[n, :8]
                 tau, saturated = checked_torque(
                     controller, limit, t, qv[:4].copy(), qv[4:].copy(), phase
                 )
-                retorque(base + n * _ROW_BYTES, tau)
+                tick(p, base + n * _ROW_BYTES, tau)
                 log.ticks.append((n, saturated))
-                o = n * WIDTH
-                if phase == "stance":
-                    kind = stance_start(flat[o + _LAMS], flat[o + _LAMS + 1], world.mu, on_surface)
-                g = values(flat, o)
+                if not flight:
+                    o = n * WIDTH
+                    kind = stance_start(flat[o + _LAMS], flat[o + _LAMS + 1], mu, on_surface)
         segments.append(log.segment(phase, start))
         y_full = log.rows[n, :8].tolist()
         lam = log.rows[n, _LAMS : _LAMS + 2].copy()
@@ -484,7 +526,8 @@ def simulate_sampled(
 
 def _locate(
     step: Step,
-    values: Callable[[memoryview, int], list[float]],
+    surfaces: Callable[[int, int], int],
+    p: int,
     flat: memoryview,
     start: int,
     row: int,
@@ -500,7 +543,8 @@ def _locate(
 
     def at(s: float, i: int) -> float:
         step(start, row, tau, s)
-        return values(flat, o)[i]
+        surfaces(p, row)
+        return float(flat[o + _G + i])
 
     best = (h, crossed[0])
     for i in crossed:

@@ -8,6 +8,7 @@ compiler, a compiler that fails, a robot the closed form does not describe.
 
 from __future__ import annotations
 
+import ctypes
 import math
 
 import numpy as np
@@ -19,7 +20,7 @@ from pinhop.errors import SimulationError, StateError
 from pinhop.kernel import COLUMNS, WIDTH, load_kernel
 from pinhop.model import Acrobot, AcrobotParams
 from pinhop.sampled import simulate_sampled
-from pinhop.world import World
+from pinhop.world import Ground, World
 
 
 @pytest.fixture(scope="module")
@@ -84,26 +85,21 @@ def test_kernel_route_reproduces_the_pinocchio_route(robot, compiled, name):
     assert np.abs(fast.tau - reference.tau).max() < 1e-12
 
 
-def _reference_rows(robot):
-    """The Pinocchio route's step entries on a scratch log."""
-    from pinhop.sampled import _Log, _PinocchioRoute
+def test_one_step_row_matches_the_pinocchio_route_column_by_column(robot, compiled):
+    """Random states, h = 0 and a 1 ms step, both phases, on steps ground: the state, its
+    derivative, lam, their affine maps, the elbow and the tip, then the row at a tick (a new
+    torque, the event functions), within 1e-11 of each column group's size (the end state
+    within 1e-13)."""
+    from pinhop.sampled import _kinds, _Log, _PinocchioRoute
 
     log = _Log(4)
     route = _PinocchioRoute(robot)
     route.log = log
-    return log, route
-
-
-def test_one_step_row_matches_the_pinocchio_route_column_by_column(robot, compiled):
-    """Random states, h = 0 and a 1 ms step, both phases: the state, its derivative, lam,
-    their affine maps, the elbow and the tip, and the row re-torqued at a tick, within 1e-11
-    of each column group's size (the end state within 1e-13)."""
-    log, route = _reference_rows(robot)
-    rows = log.rows
-    row_bytes = 8 * WIDTH
+    rows, row_bytes = log.rows, 8 * WIDTH
+    world = World(ground=Ground.steps([(-0.5, 0.1), (0.3, -0.2)]), mu=0.7)
     rng = np.random.default_rng(3)
     groups = [(c, COLUMNS[c]) for c in COLUMNS if c not in ("Y", "T")]
-    ends = [b for _, b in groups[1:]] + [COLUMNS["H"] + 1]
+    ends = [b for _, b in groups[1:]] + [WIDTH]
     for _ in range(50):
         q = np.array([*rng.normal(size=2), *rng.uniform(-math.pi, math.pi, 2)])
         v = rng.normal(scale=3.0, size=4)
@@ -111,21 +107,23 @@ def test_one_step_row_matches_the_pinocchio_route_column_by_column(robot, compil
         for phase in ("stance", "flight"):
             if phase == "stance":
                 v[:2] = 0.0
+            parameters = _kinds(phase, world, False)[1]
+            route.bind_phase(parameters)
+            p = (ctypes.c_double * len(parameters))(*parameters)
             for h in (0.0, 1e-3):
+                rows[:] = 0.0
                 rows[0, :8] = [*q, *v]
                 step = route.stance_step if phase == "stance" else route.flight_step
                 step(log.base, log.base + row_bytes, tau, 0.0)  # the start row (its slope)
                 step(log.base + row_bytes, log.base + 2 * row_bytes, tau, h)
-                route.retorque(log.base + 2 * row_bytes, new_tau)
-                expected = rows[2].copy()
+                route.tick(0, log.base + 2 * row_bytes, new_tau)
+                expected = rows[2]
                 got = compiled.row(phase, [*q, *v], tau, h)
-                got_row = np.zeros(WIDTH)
-                got_row[:] = got
-                compiled.retorque(got_row.ctypes.data, new_tau)
-                assert np.abs(got_row[:8] - expected[:8]).max() < 1e-13
+                compiled.tick(ctypes.addressof(p), got.ctypes.data, new_tau)
+                assert np.abs(got[:8] - expected[:8]).max() < 1e-13
                 for (name, start), end in zip(groups, ends, strict=True):
                     scale = max(1.0, np.abs(expected[start:end]).max())
-                    error = np.abs(got_row[start:end] - expected[start:end]).max() / scale
+                    error = np.abs(got[start:end] - expected[start:end]).max() / scale
                     assert error < 1e-11, f"{phase}, h={h}: column {name} off by {error:.1e}"
 
 
