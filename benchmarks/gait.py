@@ -4,6 +4,8 @@ MuJoCo's passive reference.
 
 Run: ``python benchmarks/gait.py [--cycles N] [--no-continuous] [--no-family]`` (on one core,
 e.g. ``taskset -c 1``). Prints, on this machine:
+- the simulator's step route: the compiled kernel (:mod:`pinhop.kernel`; the time to build or
+  load it) or Pinocchio's;
 - planning the nominal cycle cold (no plan cache; from the shipped seed, the solver built in
   this process), cached, and a family of 5 commands;
 - the closed-loop real-time factor (simulated s per wall s) at the 1 kHz control rate, re-plans
@@ -14,7 +16,8 @@ e.g. ``taskset -c 1``). Prints, on this machine:
   clock and on the CPU time (without the time the process waits for a shared core);
 - where the 1 kHz run's wall time goes: the simulator (integrator, events, log), the ticks,
   the phase-A re-plans (IPOPT), the tracking tables of the re-planned phase A, the cycle
-  metrics; and the real-time factor of the simulator and the ticks alone;
+  metrics; the simulator's share per tick; and the real-time factor of the simulator and the
+  ticks alone;
 - MuJoCo's passive RK4 at 1 ms on the same robot (pinhop.mujoco_plant.passive_speed), measured
   right before and right after the 1 kHz run (a shared core's speed drifts), and the ratio of
   the 1 kHz closed loop to it (line ``ratio to MuJoCo passive RK4:``).
@@ -35,6 +38,7 @@ import numpy as np
 from pinhop import gait, load_acrobot
 from pinhop.control.tracking import PhaseTracker
 from pinhop.gait import GaitController, run_gait
+from pinhop.kernel import load_kernel
 from pinhop.plan import GaitCommand, plan_gait
 from pinhop.plan.replan import PhaseAReplanner
 
@@ -105,6 +109,11 @@ def main() -> None:
     parser.add_argument("--no-family", action="store_true", help="skip the family's planning")
     args = parser.parse_args()
     robot = load_acrobot()
+    start = time.perf_counter()
+    kernel = load_kernel(robot)
+    took = time.perf_counter() - start
+    route = f"the compiled kernel {kernel.path}" if kernel else "Pinocchio's (no compiled kernel)"
+    print(f"simulator steps: {route}, built or loaded in {took:.2f} s")
     with tempfile.TemporaryDirectory() as cache:
         start = time.perf_counter()
         plan = plan_gait(robot, GaitCommand(), cache_dir=cache)
@@ -160,7 +169,10 @@ def main() -> None:
     print("  where the wall time goes:")
     for label, seconds in sorted(parts.items(), key=lambda item: -item[1]):
         print(f"    {label:<46s} {seconds:6.2f} s  {100 * seconds / wall:5.1f} %")
-    loop = parts["simulator (integrator, events, log), the rest"] + parts["controller ticks"]
+    count = sum(len(values) for values in ticks.values())
+    rest = parts["simulator (integrator, events, log), the rest"]
+    print(f"  the simulator and the rest per tick: {rest / count * 1e6:.1f} us ({count} ticks)")
+    loop = rest + parts["controller ticks"]
     print(f"  RTF of the simulator and the ticks alone: {simulated / loop:.2f}")
     if not args.no_continuous:
         start = time.perf_counter()

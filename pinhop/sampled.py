@@ -11,16 +11,17 @@ within 8e-9 of DOP853 at rtol 1e-13 over 40 ms and grows past 1e-8, while this m
 within 2e-12 (tests/test_sampled.py holds it to 1e-8 and 1e-9 s over whole
 stance-flight-stance runs).
 
-Two routes compute a step, with the same results to rounding (tests/test_kernel.py: 1e-10 in
-the state, 1e-9 s in the event times): the robot's compiled kernel (:mod:`pinhop.kernel`: the
-whole step and what its end needs, one C call), used wherever it loads, and Pinocchio's (the
-reference, and the route where no C compiler is found): the stance's inner stages by ABA on the
-fixed-base arm (:meth:`pinhop.contact.PinnedStance.accelerations`), its step end with lam by
+Two routes compute the steps, with the same results to rounding (tests/test_kernel.py: 1e-10
+in the state, 1e-9 s in the event times): the robot's compiled kernel (:mod:`pinhop.kernel`),
+used wherever it loads, where one C call takes the steps from a tick to the next with their
+event tests and one more sets a tick's torque; and Pinocchio's (the reference, and the route
+where no C compiler is found), the same entries in Python: the stance's inner stages by ABA on
+the fixed-base arm (:meth:`pinhop.contact.PinnedStance.accelerations`), its step end with lam by
 the crba/nle route (:meth:`pinhop.contact.PinnedStance.affine`), the flight by the free robot's
 ABA. Each step writes one row of the run's log (:data:`pinhop.kernel.COLUMNS`): the end state,
 its derivative and lam under the held torque, their affine maps of the torque, the elbow and
-the tip; at a tick the row's start derivative, lam and torque are rewritten for the new torque
-from those maps (eq. (6) is affine in tau: no dynamics pass).
+the tip, the event functions; at a tick the row's start derivative, lam and torque are
+rewritten for the new torque from those maps (eq. (6) is affine in tau: no dynamics pass).
 
 Events inside a step (touchdown, slip, fall, lift-off by lam_z reaching 0) are found by a sign
 change of their functions between the step's ends and located by Brent's method on the step
@@ -28,7 +29,8 @@ length of the step map from the step's start (to 1e-13 s); the event is applied 
 integrated state, and the rest of the tick runs from it with the same held torque. A sign
 change that comes and goes within one step is not seen (as with any step-end test). At a tick
 in stance the new torque may need lam_z < 0 (a lift-off at that tick, checked for consistency
-with the new torque in flight) or leave the friction cone (a slip at that tick).
+with the new torque in flight) or leave the friction cone (a slip at that tick). A step that
+ends in a state that is not finite ends the run with a SimulationError.
 
 The log has a sample at every step end (a tick sample carries the new torque, its acceleration
 and force); the dense output is the cubic Hermite of each step from its end states and the
@@ -461,8 +463,7 @@ def simulate_sampled(
                 )
             else:  # step `done` crossed an event surface: locate the event in it
                 n += done
-                t = rows[n, _T]
-                t_full = rows[n + 1, _T]
+                t, t_full = float(rows[n, _T]), float(rows[n + 1, _T])
                 g0, g1 = rows[n, _G : _G + len(kinds)].tolist(), rows[n + 1, _G : _G + len(kinds)]
                 crossed = [i for i, (a, b) in enumerate(zip(g0, g1, strict=True)) if b < 0 <= a]
                 h = t_full - t

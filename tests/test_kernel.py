@@ -54,6 +54,9 @@ SCENARIOS = {
              World(mu=math.inf)),
     # flight -> touchdown -> stance -> slip at a tick (mu = 1)
     "landing": (Sway, "flight", (0.0, 0.4, 1.9, 0.4), (0.3, 0.5, -0.5, 0.2), 2.0, World()),
+    # the same over steps: the foot passes an edge 4 cm down and lands below it, then slips
+    "steps": (Sway, "flight", (0.0, 0.4, 1.9, 0.4), (0.3, 0.5, -0.5, 0.2), 2.0,
+              World(ground=Ground.steps([(-0.3, 0.02), (0.1, -0.04)]))),
 }  # fmt: skip
 
 
@@ -71,6 +74,7 @@ def test_kernel_route_reproduces_the_pinocchio_route(robot, compiled, name):
     kinds = [e.kind for e in reference.events]
     assert [e.kind for e in fast.events] == kinds
     assert {"liftoff", "touchdown"} & set(kinds) and kinds[-1] in ("fall", "slip")
+    assert all(type(e.t) is float for e in fast.events)
     times = max(abs(a.t - b.t) for a, b in zip(fast.events, reference.events, strict=True))
     assert fast.t.shape == reference.t.shape
     state = max(np.abs(fast.q - reference.q).max(), np.abs(fast.v - reference.v).max())
