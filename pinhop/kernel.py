@@ -52,6 +52,7 @@ import numpy as np
 import pinocchio as pin
 
 from pinhop.contact import stance_dynamics
+from pinhop.errors import ModelError
 from pinhop.model import Acrobot
 from pinhop.plan.symbolic import SymbolicAcrobot
 from pinhop.world import Ground
@@ -62,7 +63,9 @@ __all__ = [
     "DP5_B",
     "N_SURFACES",
     "WIDTH",
+    "CompiledFunction",
     "StepKernel",
+    "compile_function",
     "kernel_dir",
     "load_kernel",
     "surface_parameters",
@@ -398,6 +401,85 @@ def _agrees(kernel: StepKernel, robot: Acrobot) -> bool:
         if not close(row[d : d + 4] + row[lam : lam + 2] + affine, stance):
             return False
     return True
+
+
+class CompiledFunction:
+    """A CasADi function of dense inputs and outputs as compiled C (:func:`compile_function`):
+    called with arrays (or floats), it returns float64 arrays of the outputs' shapes."""
+
+    def __init__(self, function: ca.Function, path: Path) -> None:
+        self.function, self.path = function, path
+        entry = ctypes.CDLL(str(path)).pinhop_call
+        entry.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+        entry.restype = ctypes.c_int
+        self._entry = entry
+        self._in = [function.size_in(i) for i in range(function.n_in())]
+        self._out = [function.size_out(i) for i in range(function.n_out())]
+
+    def __call__(self, *args: np.ndarray | float) -> list[np.ndarray]:
+        inputs = []
+        for arg, shape in zip(args, self._in, strict=True):
+            array = np.asarray(arg, dtype=float)
+            if array.size != shape[0] * shape[1]:
+                raise ModelError(
+                    f"{self.function.name()}: an input of shape {array.shape}, expected {shape}"
+                )
+            inputs.append(np.ravel(array, order="F"))  # CasADi's column-major layout
+        outputs = [np.empty(rows * cols) for rows, cols in self._out]
+        pointers_in = (ctypes.c_void_p * len(inputs))(*(a.ctypes.data for a in inputs))
+        pointers_out = (ctypes.c_void_p * len(outputs))(*(a.ctypes.data for a in outputs))
+        if self._entry(ctypes.addressof(pointers_in), ctypes.addressof(pointers_out)):
+            raise ModelError(f"{self.function.name()}: the compiled function failed")
+        return [o.reshape(shape, order="F") for o, shape in zip(outputs, self._out, strict=True)]
+
+
+def compile_function(function: ca.Function) -> CompiledFunction | ca.Function:
+    """``function`` compiled to C (cached like the kernels, :func:`kernel_dir`), or
+    ``function`` itself where no compiler is found, the build fails or an input or output is
+    not dense. Either returns its outputs as arrays from array inputs: a drop-in for a CasADi
+    function called from Python whose VM call costs more than its C (e.g. a ``mapaccum``
+    scan: tracking tables)."""
+    dense = all(function.sparsity_in(i).is_dense() for i in range(function.n_in()))
+    dense = dense and all(function.sparsity_out(i).is_dense() for i in range(function.n_out()))
+    compiler = _compiler()
+    if not dense or compiler is None:
+        return function
+    generator = ca.CodeGenerator("pinhop_function", {"with_header": False})
+    generator.add(function)
+    n_in, n_out = function.n_in(), function.n_out()
+    sizes = [max(int(n), 1) for n in (function.sz_arg(), function.sz_res())]
+    sizes += [max(int(n), 1) for n in (function.sz_iw(), function.sz_w())]
+    source = (
+        generator.dump()
+        + f"""
+#include <stdlib.h>
+/* the generated function on the caller's {n_in} inputs and {n_out} outputs, with its own
+   argument, result and work arrays (nested calls use the arrays past them) */
+CASADI_SYMBOL_EXPORT int pinhop_call(const casadi_real **inputs, casadi_real **outputs) {{
+  const casadi_real **arg = malloc({sizes[0]} * sizeof(casadi_real *));
+  casadi_real **res = malloc({sizes[1]} * sizeof(casadi_real *));
+  casadi_int *iw = malloc({sizes[2]} * sizeof(casadi_int));
+  casadi_real *w = malloc({sizes[3]} * sizeof(casadi_real));
+  int i, status = 1;
+  if (arg && res && iw && w) {{
+    for (i = 0; i < {n_in}; i++) arg[i] = inputs[i];
+    for (i = 0; i < {n_out}; i++) res[i] = outputs[i];
+    status = {function.name()}(arg, res, iw, w, 0);
+  }}
+  free(arg);
+  free(res);
+  free(iw);
+  free(w);
+  return status;
+}}
+"""
+    )
+    for folder in (kernel_dir(), Path(tempfile.gettempdir()) / f"pinhop-kernels-{os.getuid()}"):
+        try:
+            return CompiledFunction(function, _compile(source, compiler, folder))
+        except (OSError, subprocess.SubprocessError):
+            continue
+    return function
 
 
 _KERNELS: dict[tuple[str, float], StepKernel | None] = {}

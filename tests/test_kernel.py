@@ -16,7 +16,7 @@ import pytest
 
 from pinhop import kernel, load_acrobot
 from pinhop.contact import PinnedStance
-from pinhop.errors import SimulationError, StateError
+from pinhop.errors import ModelError, SimulationError, StateError
 from pinhop.kernel import COLUMNS, WIDTH, load_kernel
 from pinhop.model import Acrobot, AcrobotParams
 from pinhop.sampled import simulate_sampled
@@ -193,3 +193,28 @@ def test_a_robot_the_closed_form_does_not_describe_runs_on_pinocchio(monkeypatch
 def test_bad_route_raises(robot):
     with pytest.raises(StateError, match="route='fast'"):
         _run(robot, "landing", "fast")
+
+
+def test_compiled_function_matches_casadi(monkeypatch, tmp_path):
+    """A scan (mapaccum) of a nonlinear step compiled to C gives CasADi's own outputs; without
+    a compiler the function itself comes back."""
+    import casadi as ca
+
+    monkeypatch.setenv("PINHOP_KERNEL_DIR", str(tmp_path))
+    x, c = ca.SX.sym("x", 2), ca.SX.sym("c", 3)
+    step = ca.Function(
+        "step", [x, c], [x + c[2] * ca.vertcat(ca.sin(x[1]), -c[0] * x[0]), c[1] * x]
+    )
+    scan = step.mapaccum(50)
+    fast = kernel.compile_function(scan)
+    assert isinstance(fast, kernel.CompiledFunction)
+    start = np.array([[0.3], [-1.2]])
+    columns = np.random.default_rng(1).normal(size=(3, 50))
+    for got, value in zip(fast(start, columns), scan(start, columns), strict=True):
+        expected = np.asarray(value)
+        assert got.shape == expected.shape
+        assert np.abs(got - expected).max() <= 1e-14 * np.abs(expected).max()
+    with pytest.raises(ModelError, match="expected"):
+        fast(np.zeros(3), columns)
+    monkeypatch.setenv("CC", "no-such-compiler-here")
+    assert kernel.compile_function(scan) is scan
