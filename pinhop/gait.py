@@ -17,8 +17,13 @@ holds after the step is recorded as a miss); the flight tracks the plan's elbow 
 in its posture (section 4's purpose) with its own TVLQR, the path re-timed at every tick so
 that it ends at the touchdown predicted from the CoM's parabola (a launch faster or slower than
 planned lands later or earlier: the posture is the plan's at the actual t_f, as section 4 asks,
-not at the planned one). A controller that cannot meet its purpose (an infeasible QP, a release
-that does not release) records a miss and does its best; only physical events end a run.
+not at the planned one). A lift-off off the plan (a plant that is not the model) re-plans the
+flight with phase A from the measured launch (:class:`pinhop.plan.replan.FlightReplanner`: the
+landing that leaves a phase A to rest, not the nominal posture), and the flight is checked
+against its reference at :data:`_FLIGHT_CHECKS` of it and re-planned if off (the model's flight
+is not the plant's). A controller that cannot meet its purpose (an infeasible QP, a release
+that does not release, a re-plan that fails) records a miss and does its best; only physical
+events end a run.
 """
 
 from __future__ import annotations
@@ -35,7 +40,7 @@ from pinhop.control.tracking import LQRWeights, PhaseTracker, RestBalance
 from pinhop.errors import InfeasibleError, PlanningError
 from pinhop.model import Acrobot, AcrobotParams
 from pinhop.plan.gait_plan import GaitPlan
-from pinhop.plan.replan import PhaseAReplanner
+from pinhop.plan.replan import FlightReplanner, PhaseAReplanner
 from pinhop.plan.symbolic import SymbolicAcrobot
 from pinhop.qp import SolverError, StanceQP, stance_affine
 from pinhop.simulate import Event, Trajectory, simulate
@@ -48,6 +53,9 @@ _SAMPLE = 1e-3  # [s] dense sampling of a cycle's stance for its contact metrics
 FAILURES = ("slip", "fall", "inconsistent_liftoff", "inconsistent_touchdown")
 """The physical events that end a run (a push, a lift-off or a touchdown does not)."""
 _REST_MIN = 0.1  # [s] least rest a re-planned phase A leaves before the cycle's end
+_FLIGHT_CHECKS = (0.3, 0.6)
+"""Fractions of the planned flight after the lift-off where the flight is checked against its
+reference and re-planned if off (the model's flight is not the plant's)."""
 REPLAN_THRESHOLD = (math.radians(0.1), 0.02)
 """A post-impact state within these of the nominal phase A's start (each angle [rad], each
 rate [rad/s]) keeps the nominal phase A: the nominal gait's touchdowns are within 0.04 deg and
@@ -91,13 +99,22 @@ class GaitController:
             "F": flight,
             "A": self._nominal_a,
         }
+        self._nominal_f = flight
         self._replanner = PhaseAReplanner(model, plan)
+        self._flight_replanner = FlightReplanner(model, plan)
+        self._expected_a = self._nominal_a  # phase A as planned for this cycle's touchdown
         self._symbolic, self._weights, self._dt = symbolic, weights, dt
         command = plan.command
         lambda_min = 0.05 * model.weight if command.lambda_min is None else command.lambda_min
         self.qp = StanceQP(model, lambda_min=lambda_min, mu=command.mu)
         self.mode, self.t_mode = "rest", 0.0
-        self._landing: _LandingClock | None = None
+        self._landing = _LandingClock(model, plan, 0.0)
+        self._flight_plan, self._flight_start = plan, 0.0
+        self._foot_liftoff = np.zeros(2)
+        self._flight_checks: list[float] = []
+        # a flight re-plan leaves the plan's shortest rest, as the cycle plan does (a longer
+        # phase A is cheaper, and a re-plan would otherwise trade the landing for it)
+        self._rest_min = plan.settings.durations["rest"][0]
         self.cycle_end = sum(plan.durations.values())
         self.misses: list[Miss] = []
         self.log: list[tuple[float, str]] = []
@@ -109,6 +126,8 @@ class GaitController:
     def start_cycle(self, t: float) -> None:
         """Phase B begins at t [s]; the cycle ends at t + the plan's cycle time."""
         self._enter(t, "B")
+        self.trackers["F"], self._expected_a = self._nominal_f, self._nominal_a
+        self._replanner = PhaseAReplanner(self.model, self.plan)
         self.cycle_end = t + sum(self.plan.durations.values())
 
     @property
@@ -128,40 +147,90 @@ class GaitController:
     def on_event(self, event: Event) -> None:
         if event.kind == "liftoff":
             self._enter(event.t, "F")
-            self._landing = _LandingClock(self.model, self.plan, event.q)
+            self._start_flight(event)
         elif event.kind == "touchdown":
             self._enter(event.t, "A")
             self._replan_phase_a(event)
 
-    def _replan_phase_a(self, event: Event) -> None:
-        """Phase A re-planned from the post-impact state (:mod:`pinhop.plan.replan`) when it
-        is off the nominal phase A's start by more than :data:`REPLAN_THRESHOLD`; the
-        nominal phase A, with its feedback, near the plan or if the re-plan fails."""
-        v_plus = event.info["v_plus"]
-        x = np.array([event.q[2], event.q[3], v_plus[2], v_plus[3]])
-        off = np.abs(x - self._nominal_a.x_ref[0])
-        if np.all(off[:2] <= REPLAN_THRESHOLD[0]) and np.all(off[2:] <= REPLAN_THRESHOLD[1]):
-            self.trackers["A"] = self._nominal_a
+    def _start_flight(self, event: Event) -> None:
+        """At the lift-off: the nominal flight, re-planned if the launch is off the plan."""
+        self._foot_liftoff = self.model.foot_position(event.q)
+        self._flight_checks = [event.t + f * self.plan.durations["F"] for f in _FLIGHT_CHECKS]
+        self.trackers["F"], self._flight_plan, self._flight_start = (
+            self._nominal_f,
+            self.plan,
+            event.t,
+        )
+        self._landing = _LandingClock(self.model, self.plan, self._foot_liftoff[1])
+        self._replan_flight(event.t, event.q, event.v, self._nominal_f.x_ref[0], None)
+
+    def _replan_flight(
+        self, t: float, q: np.ndarray, v: np.ndarray, reference: np.ndarray, torque: float | None
+    ) -> None:
+        """The rest of the flight and phase A re-planned together from the state at t
+        (:class:`pinhop.plan.replan.FlightReplanner`) when it is off ``reference`` (the
+        tracked flight's state now) by more than :data:`REPLAN_THRESHOLD`: a plant that is
+        not the model launches with another CoM velocity and L, and lands in the nominal
+        touchdown posture with post-impact rates from which no phase A exists (m2 + 5 %:
+        +0.53 rad/s in theta1dot), and its flight is not the model's. Near the reference, or
+        if the re-plan fails (a miss), the tracked flight is kept. ``torque``: the torque
+        now, after the lift-off (a re-plan in flight continues it); None at the lift-off."""
+        model = self.model
+        x = np.array([q[2], q[3], v[2], v[3]])
+        if _near(x, reference):
             return
-        latest = self.cycle_end - event.t - _REST_MIN
-        replanned = self._replanner.replan(x, latest)
+        latest = self.cycle_end - t - self._landing.remaining(q, v) - self._rest_min
+        com = model.com(q) - self._foot_liftoff
+        elapsed = self._landing.progress(t - self._flight_start, q, v)[0]
+        replanned = self._flight_replanner.replan(
+            x,
+            com,
+            model.com_velocity(q, v),
+            latest,
+            self._flight_plan,
+            elapsed,
+            t - self.t_mode,
+            torque,
+        )
         if replanned is None:
-            self._miss(event.t, "phase A re-plan failed; the nominal phase A is tracked")
-            self.trackers["A"] = self._nominal_a
+            self._miss(t, "flight re-plan failed; the tracked flight is kept")
             return
         try:
-            self.trackers["A"] = PhaseTracker(
-                replanned,
-                self.model,
-                self._symbolic,
-                "A",
-                self._weights["A"],
-                self._dt,
-                self.rest.cost,
-            )
+            flight = self._tracker(replanned, "F")
+            expected_a = self._tracker(replanned, "A")
         except PlanningError as error:
-            self._miss(event.t, f"{error}; the nominal phase A is tracked")
-            self.trackers["A"] = self._nominal_a
+            self._miss(t, f"{error}; the tracked flight is kept")
+            return
+        self.trackers["F"], self._expected_a = flight, expected_a
+        self._flight_plan, self._flight_start = replanned, t
+        self._landing = _LandingClock(model, replanned, self._foot_liftoff[1])
+        self._replanner = PhaseAReplanner(model, replanned)
+
+    def _tracker(self, plan: GaitPlan, name: str) -> PhaseTracker:
+        """The TVLQR along phase ``name`` of ``plan`` (phase A ends in the rest's cost)."""
+        terminal = self.rest.cost if name == "A" else None
+        return PhaseTracker(
+            plan, self.model, self._symbolic, name, self._weights[name], self._dt, terminal
+        )
+
+    def _replan_phase_a(self, event: Event) -> None:
+        """Phase A re-planned from the post-impact state (:mod:`pinhop.plan.replan`) when it
+        is off the planned phase A's start by more than :data:`REPLAN_THRESHOLD`; the
+        planned phase A (the nominal one, or the flight re-plan's), with its feedback, near
+        the plan or if the re-plan fails."""
+        v_plus = event.info["v_plus"]
+        x = np.array([event.q[2], event.q[3], v_plus[2], v_plus[3]])
+        self.trackers["A"] = self._expected_a
+        if _near(x, self._expected_a.x_ref[0]):
+            return
+        replanned = self._replanner.replan(x, self.cycle_end - event.t - _REST_MIN)
+        if replanned is None:
+            self._miss(event.t, "phase A re-plan failed; the planned phase A is tracked")
+            return
+        try:
+            self.trackers["A"] = self._tracker(replanned, "A")
+        except PlanningError as error:
+            self._miss(event.t, f"{error}; the planned phase A is tracked")
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
         _, _, theta1, theta2 = q.tolist()
@@ -190,10 +259,16 @@ class GaitController:
         """The flight's TVLQR on the plan's path re-timed so that its end, the touchdown
         posture, comes at the predicted touchdown (the paper's t_f, section 4)."""
         flight = self.trackers["F"]
-        if self.mode != "F" or self._landing is None:
+        if self.mode != "F":
             return flight.torque(0.0, x)
-        s = t - self.t_mode
-        s_ref, rate = self._landing.progress(s, q, v)
+        if self._flight_checks and t >= self._flight_checks[0]:
+            self._flight_checks.pop(0)
+            s_ref, rate = self._landing.progress(t - self._flight_start, q, v)
+            reference, _, _ = flight.reference(s_ref)
+            reference[2:] *= rate
+            self._replan_flight(t, q, v, reference, flight.torque(s_ref, x, rate))
+            flight = self.trackers["F"]
+        s_ref, rate = self._landing.progress(t - self._flight_start, q, v)
         return flight.torque(s_ref, x, rate)
 
     def _clip(self, tau: float) -> float:
@@ -214,6 +289,12 @@ class GaitController:
             return min(max(desired, interval.low), interval.high)
 
 
+def _near(x: np.ndarray, reference: np.ndarray) -> bool:
+    """x = (theta, theta_dot) within :data:`REPLAN_THRESHOLD` of ``reference``."""
+    off = np.abs(x - reference)
+    return bool(np.all(off[:2] <= REPLAN_THRESHOLD[0]) and np.all(off[2:] <= REPLAN_THRESHOLD[1]))
+
+
 class _LandingClock:
     """When the flight will touch down, from the CoM's parabola (eq. (4)) and the foot's
     height below the CoM in the planned touchdown posture, on the model and the take-off
@@ -224,10 +305,10 @@ class _LandingClock:
     Args:
         model: the controller's robot.
         plan: the gait plan (its flight duration and touchdown posture).
-        q_liftoff: the configuration at the lift-off (its foot height is the ground's).
+        ground: the take-off ground's height (the foot's at the lift-off) [m].
     """
 
-    def __init__(self, model: Acrobot, plan: GaitPlan, q_liftoff: np.ndarray) -> None:
+    def __init__(self, model: Acrobot, plan: GaitPlan, ground: float) -> None:
         p = model.params
         mass = p.m1 + p.m2
         self.alpha = ((p.m1 * p.c1 + p.m2 * p.l1) / mass, p.m2 * p.c2 / mass)
@@ -235,7 +316,7 @@ class _LandingClock:
         self.duration = plan.durations["F"]
         q_td, _ = plan.touchdown_state(model)
         self.foot_below_com = float(model.com(q_td)[1] - model.foot_position(q_td)[1])
-        self.ground = float(q_liftoff[1])
+        self.ground = float(ground)
 
     def remaining(self, q: np.ndarray, v: np.ndarray) -> float:
         """Predicted time to the touchdown [s] (0 if the CoM is already that low)."""
@@ -249,15 +330,19 @@ class _LandingClock:
 
     def progress(self, s: float, q: np.ndarray, v: np.ndarray) -> tuple[float, float]:
         """(time into the plan's flight, its rate per second of flight) at s [s] after the
-        lift-off: the plan's flight stretched over s + the predicted remaining time."""
+        flight plan's start: the plan's flight stretched over s + the predicted remaining
+        time."""
         rate = self.duration / max(s + self.remaining(q, v), 1e-6)
         return min(rate * s, self.duration), rate
 
 
-_DEFAULT_WEIGHTS = {  # chosen on the nominal gait: tracking to ~1e-4 rad with the plant = model
+# chosen on the nominal gait (tracking to ~1e-4 rad with the plant = model); phase A's rate
+# weight 200 (was 20) on the m2 + 5 % plant: with 20 its theta2dot error reached 1 rad/s within
+# 75 ms of the touchdown and the stance slipped; the nominal metrics are unchanged
+_DEFAULT_WEIGHTS = {
     "B": LQRWeights(angles=2000.0, rates=20.0, torque=0.01, terminal=100.0),
     "F": LQRWeights(angles=2000.0, rates=20.0, torque=0.01, terminal=1000.0),
-    "A": LQRWeights(angles=2000.0, rates=20.0, torque=0.01, terminal=100.0),
+    "A": LQRWeights(angles=2000.0, rates=200.0, torque=0.01, terminal=100.0),
     "rest": LQRWeights(angles=2000.0, rates=20.0, torque=0.01),
 }
 

@@ -14,12 +14,6 @@ from pinhop.plan import GaitCommand, plan_gait
 from pinhop.world import World
 
 FAILURES = ("slip", "fall", "inconsistent_liftoff", "inconsistent_touchdown")
-# targets not met this session (issue 10 note), kept as strict expected failures
-MODEL_ERROR_SHORTFALL = (
-    "m2 + 5 %: lift-off direction +2.1 deg, L +2.8 % (the plant's CoM is not the model's), the "
-    "touchdown 3.8 deg off the plan in theta1; no phase A from there keeps the tip 2 cm clear "
-    "(the re-plan fails) and the nominal phase A falls on its tip 50 ms after the touchdown"
-)
 
 
 def assert_physical(result, mu: float, cycles: int = GAIT_CYCLES) -> None:
@@ -108,12 +102,16 @@ def test_low_friction_gait(gait_robot, gait_cache):
     assert min(c.advance for c in result.cycles) >= 0.3
 
 
-@pytest.mark.xfail(strict=True, reason=MODEL_ERROR_SHORTFALL)
 def test_plant_is_not_the_model(gait_robot, gait_plan):
-    """m2 + 5 % in the simulated robot; the controllers keep the nominal model."""
+    """m2 + 5 % in the simulated robot; the controllers keep the nominal model. The plant
+    launches off the plan (about +2 deg, +3 % L): the flight is re-planned with phase A from
+    the lift-off and re-checked twice in flight, and the gait keeps its physical checks."""
     plant = load_acrobot(params=AcrobotParams(m2=1.05))
     result = run_gait(plant, gait_plan, GAIT_CYCLES, world=World(mu=1.0), model=gait_robot)
     assert_physical(result, 1.0)
+    for c in result.cycles:
+        assert c.advance >= 0.5 * gait_plan.command.step, c.advance
+        assert not c.misses, c.misses
 
 
 def test_bad_cycle_count(gait_robot, gait_plan):

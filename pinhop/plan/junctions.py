@@ -73,22 +73,24 @@ def flight_path_constraints(
     vc0: ca.SX,
     clearance: float,
     swing_height: float,
+    elapsed: ca.SX | float = 0.0,
 ) -> None:
     """The foot above the ground until the touchdown, and above the swing profile
     4 h s (1 - s) (s the fraction of the flight, h the swing height: a foot that skims the
     ground is not a hop); elbow and tip above the clearance (at the knots, midpoints and the
-    quarters of the interpolant)."""
+    quarters of the interpolant). ``elapsed`` [s]: flight time before this phase's start (a
+    re-plan in flight), so that s counts from the lift-off."""
     edges = np.concatenate([[0.0], np.cumsum(flight.fractions)])
     starts, widths = edges[:-1, None], flight.fractions[:, None]
     knots = np.concatenate([(starts + widths * np.array([0.0, 0.5])).ravel(), [1.0]])[1:-1]
     quarters = (starts + widths * np.array(QUARTERS)).ravel()
     X = ca.horzcat(flight.X[:, 1:-1], flight.Xq)
-    times = flight.T * ca.DM(np.concatenate([knots, quarters])).T
+    fractions = ca.DM(np.concatenate([knots, quarters])).T
+    times = flight.T * fractions
     m = X.shape[1]
     rows = functions.flight_path.map(m)(X, times, ca.repmat(c0, 1, m), ca.repmat(vc0, 1, m))
-    fractions = np.concatenate([knots, quarters])
-    swing = ca.DM(4 * swing_height * fractions * (1 - fractions)).T
-    nlp.constraint("clearance", rows[0, :] - swing, 0.0, np.inf)
+    s = (elapsed + times) / (elapsed + flight.T)
+    nlp.constraint("clearance", rows[0, :] - 4 * swing_height * s * (1 - s), 0.0, np.inf)
     nlp.constraint("clearance", rows[1:, :], clearance, np.inf)
 
 

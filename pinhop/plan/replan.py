@@ -1,4 +1,5 @@
-"""Re-planning phase A from the state the touchdown actually left (section 5's phase A).
+"""Re-planning from the state the plant actually reached: phase A from the post-impact state
+(section 5's phase A), and the flight with phase A from the lift-off state (section 4).
 
 Phase A ends at rest at the unstable equilibrium x_eq, and its approach is sensitive: a small
 error of the post-impact state costs large corrections along the nominal path (the
@@ -10,6 +11,16 @@ constraints (lam_z >= lam_min, the cone, clearance, torque and speed bounds) and
 duration that ends before the cycle's planned end (the rest absorbs the difference, so the
 cycle keeps its time), warm started from the nominal phase A; the tracking then starts on its
 path. One NLP is built per robot and settings and kept.
+
+A lift-off off the plan (a plant that is not the model launches with another CoM velocity and
+angular momentum) is answered earlier, by :class:`FlightReplanner`: the rest of the flight and
+phase A are re-planned together from the measured lift-off state (the CoM on its exact
+parabola from the measured CoM position and velocity, L conserved, eq. (7)), through the
+touchdown impact, to rest at theta_eq, with the cycle's flight and stance constraints. Landing
+in the nominal touchdown posture is not the purpose then: with another L the same posture
+leaves another post-impact rate (on the m2 + 5 % plant, +0.53 rad/s in theta1dot, from which no
+phase A exists); the re-plan lands where a phase A to rest exists, and the landing spot (the
+step) is free.
 """
 
 from __future__ import annotations
@@ -23,25 +34,36 @@ import numpy as np
 from pinhop.model import Acrobot
 from pinhop.plan.cycle import command_parameters
 from pinhop.plan.gait_plan import GaitPlan
+from pinhop.plan.junctions import flight_path_constraints, touchdown
 from pinhop.plan.nlp import NLP
-from pinhop.plan.phases import PhaseFunctions, collocate, stance_path_constraints
+from pinhop.plan.phases import Phase, PhaseFunctions, collocate, stance_path_constraints
 from pinhop.plan.solve import phase_functions, urdf_sha
 
-__all__ = ["PhaseAReplanner"]
+__all__ = ["POSTURE_WEIGHT", "FlightReplanner", "PhaseAReplanner"]
 
 _problems: dict[str, NLP] = {}
+_FLIGHT_LEFT = (0.05, 1.2)  # [s] bounds of the re-planned flight's duration
+POSTURE_WEIGHT = 1e4
+"""Weight of the landing posture's distance from the plan's in a flight re-plan [N^2 m^2 s /
+rad^2]: 1 deg costs 3 (the nominal cycle's effort is 289). At 1e5 the m2 + 5 % plant landed
+within 0.5 deg and slipped in phase A; at 1e4 it lands within 0.35 deg from the second cycle on
+and keeps its checks."""
+_TRUST = np.radians(2.0)
+"""A flight re-plan lands within this of the tracked plan's touchdown posture [rad]: it
+corrects the landing rather than choosing another of the cycle's local optima (from a state
+near the reference IPOPT otherwise converged to a landing 60 deg away in theta2)."""
 
 
-def _build(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions) -> NLP:
+def _phase_a(
+    nlp: NLP, robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions
+) -> tuple[Phase, dict[str, ca.SX]]:
+    """Phase A to rest at theta_eq under tau_hold, with the stance constraints and a duration
+    of at most ``latest_end``; returns it and the parameters it declared."""
     settings = plan.settings
-    nlp = NLP()
-    start = nlp.parameter("x_start", (4, 1))
-    theta_eq = nlp.parameter("theta_eq", (2, 1))
-    hold = nlp.parameter("tau_hold")
-    mu_c = nlp.parameter("mu_c")
-    lambda_min = nlp.parameter("lambda_min")
-    bound = nlp.parameter("torque_bound")
-    latest = nlp.parameter("latest_end")
+    p = {
+        name: nlp.parameter(name, (2, 1) if name == "theta_eq" else (1, 1))
+        for name in ("theta_eq", "tau_hold", "mu_c", "lambda_min", "torque_bound", "latest_end")
+    }
     phase = collocate(
         nlp,
         functions,
@@ -49,17 +71,119 @@ def _build(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions) -> NLP:
         "stance",
         settings.interval_fractions("A"),
         settings.durations["A"],
-        bound,
+        p["torque_bound"],
         robot.velocity_limit,
         settings.torque_rate,
     )
-    stance_path_constraints(nlp, functions, phase, mu_c, lambda_min, settings.clearance)
-    nlp.constraint("duration", phase.T - latest, -np.inf, 0.0)
+    stance_path_constraints(nlp, functions, phase, p["mu_c"], p["lambda_min"], settings.clearance)
+    nlp.constraint("duration", phase.T - p["latest_end"], -np.inf, 0.0)
+    rest = ca.vertcat(p["theta_eq"], 0.0, 0.0)
+    nlp.constraint("dynamics", phase.X[:, -1] - rest, 0.0, 0.0)
+    nlp.constraint("dynamics", phase.U[0, -1] - p["tau_hold"], 0.0, 0.0)
+    return phase, p
+
+
+def _build(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions) -> NLP:
+    nlp = NLP()
+    start = nlp.parameter("x_start", (4, 1))
+    phase, _ = _phase_a(nlp, robot, plan, functions)
     nlp.constraint("dynamics", phase.X[:, 0] - start, 0.0, 0.0)
-    nlp.constraint("dynamics", phase.X[:, -1] - ca.vertcat(theta_eq, 0.0, 0.0), 0.0, 0.0)
-    nlp.constraint("dynamics", phase.U[0, -1] - hold, 0.0, 0.0)
     nlp.minimize(phase.effort)
     return nlp
+
+
+def _build_flight(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions) -> NLP:
+    """The rest of the flight from (theta, theta_dot) = ``x_start`` with the CoM at ``c0``
+    moving at ``vc0`` (relative to the take-off foot), the impact, and phase A to rest."""
+    settings = plan.settings
+    nlp = NLP()
+    start = nlp.parameter("x_start", (4, 1))
+    c0, vc0 = nlp.parameter("c0", (2, 1)), nlp.parameter("vc0", (2, 1))
+    a, p = _phase_a(nlp, robot, plan, functions)
+    f = collocate(
+        nlp,
+        functions,
+        "F",
+        "flight",
+        settings.interval_fractions("F"),
+        _FLIGHT_LEFT,
+        p["torque_bound"],
+        robot.velocity_limit,
+        settings.torque_rate,
+    )
+    nlp.constraint("dynamics", f.X[:, 0] - start, 0.0, 0.0)
+    near = nlp.parameter("theta_td_near", (2, 1))
+    nlp.constraint("posture", f.X[:2, -1] - near, -_TRUST, _TRUST)
+    # in flight the torque continues (it may jump at the lift-off and the touchdown only)
+    elapsed = nlp.parameter("since_liftoff")
+    torque, continuous = nlp.parameter("torque_now"), nlp.parameter("torque_continuous")
+    nlp.constraint("dynamics", continuous * (f.U[0, 0] - torque), 0.0, 0.0)
+    flight_path_constraints(
+        nlp, functions, f, c0, vc0, settings.clearance, settings.swing_height, elapsed
+    )
+    step = nlp.variable("step", (1, 1), -np.inf, np.inf, plan.command.step)
+    dth_plus, _ = touchdown(nlp, functions.model, f, c0, vc0, step, p["mu_c"], settings)
+    nlp.constraint("dynamics", a.X[:, 0] - ca.vertcat(f.X[:2, -1], dth_plus), 0.0, 0.0)
+    # the cycle's cost with the cycle time kept: the rest lasts what the flight and phase A
+    # leave, at hold^2 per second (pinhop.plan.cycle)
+    # section 4's purpose, landing in the plan's posture, as a penalty: kept where a phase A
+    # from there exists, given up only as far as one needs
+    planned = nlp.parameter("theta_td_plan", (2, 1))
+    landing = POSTURE_WEIGHT * ca.sumsqr(f.X[:2, -1] - planned)
+    nlp.minimize(f.effort + a.effort - p["tau_hold"] ** 2 * (f.T + a.T) + landing)
+    return nlp
+
+
+def _parameters(robot: Acrobot, plan: GaitPlan) -> dict[str, object]:
+    cycle = command_parameters(robot, plan.command, plan.settings)
+    return {
+        "theta_eq": plan.theta_eq.reshape(2, 1),
+        "tau_hold": plan.tau_hold,
+        "mu_c": cycle["mu_c"],
+        "lambda_min": cycle["lambda_min"],
+        "torque_bound": cycle["torque_bound"],
+    }
+
+
+def _problem(robot: Acrobot, plan: GaitPlan, kind: str) -> NLP:
+    """The re-planning NLP of ``kind`` ("A" or "F"), built once per robot and settings."""
+    key = json.dumps([kind, urdf_sha(robot), plan.settings.key()], sort_keys=True)
+    if key not in _problems:
+        build = _build if kind == "A" else _build_flight
+        _problems[key] = build(robot, plan, phase_functions(robot))
+    return _problems[key]
+
+
+def _with_phases(plan: GaitPlan, values: dict[str, np.ndarray], names: tuple[str, ...]) -> GaitPlan:
+    """``plan`` with the phases ``names`` replaced by a solution's."""
+    return replace(
+        plan,
+        durations={**plan.durations, **{n: float(values[f"T_{n}"][0, 0]) for n in names}},
+        knots={**plan.knots, **{n: values[f"X_{n}"].copy() for n in names}},
+        torques={**plan.torques, **{n: values[f"U_{n}"].ravel().copy() for n in names}},
+        _splines={},
+    )
+
+
+def _remaining(robot: Acrobot, plan: GaitPlan, name: str, elapsed: float) -> dict[str, np.ndarray]:
+    """The warm start of a re-plan: ``plan``'s phase ``name`` after ``elapsed`` [s] on the
+    phase's mesh (knots and midpoints; the plan's own at ``elapsed`` = 0)."""
+    if elapsed == 0.0:
+        return {
+            f"X_{name}": plan.knots[name],
+            f"U_{name}": plan.torques[name].reshape(1, -1),
+            f"T_{name}": np.array([[plan.durations[name]]]),
+        }
+    left = max(plan.durations[name] - elapsed, _FLIGHT_LEFT[0])
+    edges = np.concatenate([[0.0], np.cumsum(plan.settings.interval_fractions(name))])
+    middles = (edges[:-1] + edges[1:]) / 2
+    points = np.concatenate([np.column_stack([edges[:-1], middles]).ravel(), [1.0]])
+    times = elapsed + left * points
+    return {
+        f"X_{name}": plan.state(robot, name, times).T,
+        f"U_{name}": np.asarray(plan.torque(name, times), dtype=float).reshape(1, -1),
+        f"T_{name}": np.array([[left]]),
+    }
 
 
 class PhaseAReplanner:
@@ -72,43 +196,81 @@ class PhaseAReplanner:
 
     def __init__(self, robot: Acrobot, plan: GaitPlan) -> None:
         self.robot, self.plan = robot, plan
-        key = json.dumps([urdf_sha(robot), plan.settings.key()], sort_keys=True)
-        if key not in _problems:
-            _problems[key] = _build(robot, plan, phase_functions(robot))
-        self._nlp = _problems[key]
-        cycle = command_parameters(robot, plan.command, plan.settings)
-        self._parameters = {
-            "theta_eq": plan.theta_eq.reshape(2, 1),
-            "tau_hold": plan.tau_hold,
-            "mu_c": cycle["mu_c"],
-            "lambda_min": cycle["lambda_min"],
-            "torque_bound": cycle["torque_bound"],
-        }
+        self._nlp = _problem(robot, plan, "A")
+        self._parameters = _parameters(robot, plan)
 
     def replan(self, x_start: np.ndarray, latest_end: float) -> GaitPlan | None:
         """The plan with phase A re-solved from ``x_start`` (theta, theta_dot), lasting at most
         ``latest_end`` [s] (so that the cycle keeps its time), or None if IPOPT does not
         converge."""
-        plan = self.plan
-        guess = {
-            "X_A": plan.knots["A"],
-            "U_A": plan.torques["A"].reshape(1, -1),
-            "T_A": np.array([[plan.durations["A"]]]),
-        }
         parameters = {
             **self._parameters,
             "x_start": np.asarray(x_start).reshape(4, 1),
             "latest_end": latest_end,
         }
-        settings = plan.settings
+        settings = self.plan.settings
+        guess = _remaining(self.robot, self.plan, "A", 0.0)
         solution = self._nlp.solve(parameters, guess, settings.tolerance, settings.max_iterations)
-        if not solution.success:
-            return None
-        values = solution.values
-        return replace(
-            plan,
-            durations={**plan.durations, "A": float(values["T_A"][0, 0])},
-            knots={**plan.knots, "A": values["X_A"].copy()},
-            torques={**plan.torques, "A": values["U_A"].ravel().copy()},
-            _splines={},
-        )
+        return _with_phases(self.plan, solution.values, ("A",)) if solution.success else None
+
+
+class FlightReplanner:
+    """Re-plans the rest of the flight and phase A of ``plan`` from a measured flight state.
+
+    Args:
+        robot: the controller's model robot.
+        plan: the gait plan (its flight and phase A are the warm start, its theta_eq the goal).
+    """
+
+    def __init__(self, robot: Acrobot, plan: GaitPlan) -> None:
+        self.robot, self.plan = robot, plan
+        self._nlp = _problem(robot, plan, "F")
+        self._parameters = _parameters(robot, plan)
+
+    def replan(
+        self,
+        x_start: np.ndarray,
+        com: np.ndarray,
+        com_velocity: np.ndarray,
+        latest_end: float,
+        current: GaitPlan | None = None,
+        elapsed: float = 0.0,
+        since_liftoff: float = 0.0,
+        torque: float | None = None,
+    ) -> GaitPlan | None:
+        """The plan with the flight and phase A re-solved, or None if IPOPT does not converge.
+
+        Args:
+            x_start: (theta, theta_dot) now (4,) [rad, rad/s].
+            com: the CoM relative to the take-off foot (2,) [m] (the foot's ground is the
+                take-off ground: the controller is not told the landing ground).
+            com_velocity: the CoM velocity (2,) [m/s].
+            latest_end: the longest phase A [s] (so that the cycle keeps its time).
+            current: the plan being tracked (default ``plan``): its flight after ``elapsed``
+                and its phase A are the warm start.
+            elapsed: time into ``current``'s flight [s].
+            since_liftoff: flight time so far [s] (the swing profile counts from the lift-off).
+            torque: the torque now [N m] after the lift-off (the torque is continuous in
+                flight); None at the lift-off (the torque may jump there).
+        """
+        current = self.plan if current is None else current
+        parameters = {
+            **self._parameters,
+            "x_start": np.asarray(x_start, dtype=float).reshape(4, 1),
+            "c0": np.asarray(com, dtype=float).reshape(2, 1),
+            "vc0": np.asarray(com_velocity, dtype=float).reshape(2, 1),
+            "latest_end": latest_end,
+            "theta_td_near": current.knots["F"][:2, -1:],
+            "theta_td_plan": self.plan.knots["F"][:2, -1:],
+            "since_liftoff": since_liftoff,
+            "torque_now": 0.0 if torque is None else torque,
+            "torque_continuous": float(torque is not None),
+        }
+        guess = {
+            **_remaining(self.robot, current, "A", 0.0),
+            **_remaining(self.robot, current, "F", elapsed),
+            "step": np.array([[self.plan.command.step]]),
+        }
+        settings = self.plan.settings
+        solution = self._nlp.solve(parameters, guess, settings.tolerance, settings.max_iterations)
+        return _with_phases(self.plan, solution.values, ("F", "A")) if solution.success else None
