@@ -2,16 +2,17 @@
 and in continuous time, the controller tick per mode, where the closed loop's time goes, and
 MuJoCo's passive reference.
 
-Run: ``python benchmarks/gait.py [--cycles N] [--no-continuous] [--no-family]`` (on one core,
-e.g. ``taskset -c 1``). Prints, on this machine:
+Run: ``python benchmarks/gait.py [--cycles N] [--repeat N] [--no-continuous] [--no-family]``
+(on one core, e.g. ``taskset -c 1``). Prints, on this machine:
 - the simulator's step route: the compiled kernel (:mod:`pinhop.kernel`; the time to build or
   load it) or Pinocchio's;
 - planning the nominal cycle cold (no plan cache; from the shipped seed, the solver built in
   this process), cached, and a family of 5 commands;
 - the closed-loop real-time factor (simulated s per wall s) at the 1 kHz control rate, re-plans
-  of phase A included, on a second run in the process (the first builds the re-planner's NLP,
-  once per process), on the wall clock and on the process's CPU time (the two differ on a
-  shared core), and in continuous time (DOP853, rtol = atol = 1e-10, one cycle);
+  of phase A included, the fastest of ``--repeat`` runs (a shared core's speed drifts) after a
+  first run in the process (which builds the re-planner's NLP, once per process), on the wall
+  clock and on the process's CPU time (the two differ on a shared core), and in continuous time
+  (DOP853, rtol = atol = 1e-10, one cycle);
 - the controller tick (state -> torque) median, p99 and max per mode, at 1 kHz, on the wall
   clock and on the CPU time (without the time the process waits for a shared core);
 - where the 1 kHz run's wall time goes: the simulator (integrator, events, log), the ticks,
@@ -19,7 +20,7 @@ e.g. ``taskset -c 1``). Prints, on this machine:
   metrics; the simulator's share per tick; and the real-time factor of the simulator and the
   ticks alone;
 - MuJoCo's passive RK4 at 1 ms on the same robot (pinhop.mujoco_plant.passive_speed), measured
-  right before and right after the 1 kHz run (a shared core's speed drifts), and the ratio of
+  right before and right after the 1 kHz runs (a shared core's speed drifts), and the ratio of
   the 1 kHz closed loop to it (line ``ratio to MuJoCo passive RK4:``).
 """
 
@@ -105,6 +106,7 @@ def timed_parts(
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cycles", type=int, default=3)
+    parser.add_argument("--repeat", type=int, default=3, help="1 kHz runs; the fastest is shown")
     parser.add_argument("--no-continuous", action="store_true")
     parser.add_argument("--no-family", action="store_true", help="skip the family's planning")
     args = parser.parse_args()
@@ -141,20 +143,25 @@ def main() -> None:
     except ImportError:
         passive_speed = None
     mujoco = [passive_speed(robot, 2.0)] if passive_speed else []
-    ticks: dict[str, list[float]] = defaultdict(list)
-    ticks_cpu: dict[str, list[float]] = defaultdict(list)
-    parts: dict[str, float] = defaultdict(float)
-    with timed_parts(ticks, ticks_cpu, parts):
-        start, cpu = time.perf_counter(), time.process_time()
-        result = run_gait(robot, plan, args.cycles)
-        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+    runs = []
+    for _ in range(args.repeat):
+        ticks: dict[str, list[float]] = defaultdict(list)
+        ticks_cpu: dict[str, list[float]] = defaultdict(list)
+        parts: dict[str, float] = defaultdict(float)
+        with timed_parts(ticks, ticks_cpu, parts):
+            start, cpu = time.perf_counter(), time.process_time()
+            result = run_gait(robot, plan, args.cycles)
+            wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+        runs.append((wall, cpu, result, ticks, ticks_cpu, parts))
     mujoco += [passive_speed(robot, 2.0)] if passive_speed else []
+    walls = ", ".join(f"{run[2].trajectory.t_end / run[0]:.2f}" for run in runs)
+    wall, cpu, result, ticks, ticks_cpu, parts = min(runs, key=lambda run: run[0])
     simulated = result.trajectory.t_end
     rtf = simulated / wall
     print(
-        f"closed loop at 1 kHz, {args.cycles} cycles: {simulated:.2f} s simulated in "
-        f"{wall:.2f} s, RTF {rtf:.2f} (re-plans included; on this process's CPU time "
-        f"{cpu:.2f} s, RTF {simulated / cpu:.2f})"
+        f"closed loop at 1 kHz, {args.cycles} cycles, the fastest of {args.repeat} runs (RTFs "
+        f"{walls}): {simulated:.2f} s simulated in {wall:.2f} s, RTF {rtf:.2f} (re-plans "
+        f"included; on this process's CPU time {cpu:.2f} s, RTF {simulated / cpu:.2f})"
     )
     for clock, times in (("wall clock", ticks), ("CPU time", ticks_cpu)):
         print(f"  controller ticks on the {clock}:")
