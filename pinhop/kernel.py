@@ -110,19 +110,20 @@ _CHECK_TOL = 1e-9  # relative agreement with Pinocchio asked of the compiled fun
 _FLAGS = ("-O1", "-ffp-contract=off", "-fPIC", "-shared")
 
 
-def _dp5_step(f: ca.Function, y: ca.SX, tau: ca.SX, h: ca.SX) -> ca.SX:
-    """One Dormand-Prince order-5 step of y' = f(y, tau) of length h [s], symbolically."""
-    stages: list[ca.SX] = []
+def _dp5_step(f: ca.Function, y: ca.MX, tau: ca.MX, h: ca.MX) -> ca.MX:
+    """One Dormand-Prince order-5 step of y' = f(y, tau) of length h [s], symbolically (each
+    stage a call of f: the generated C has f once)."""
+    stages: list[ca.MX] = []
     for row in DP5_A:
-        increment = sum((a * k for a, k in zip(row, stages, strict=False)), ca.SX.zeros(8))
+        increment = sum((a * k for a, k in zip(row, stages, strict=False)), ca.MX.zeros(8))
         stages.append(f(y + h * increment, tau))
-    return y + h * sum((b * k for b, k in zip(DP5_B, stages, strict=True)), ca.SX.zeros(8))
+    return y + h * sum((b * k for b, k in zip(DP5_B, stages, strict=True)), ca.MX.zeros(8))
 
 
 def _functions(robot: Acrobot) -> dict[str, ca.Function]:
     """The kernel's CasADi functions of the robot, by entry name."""
     sym = SymbolicAcrobot(robot)
-    y, tau, h = ca.SX.sym("y", 8), ca.SX.sym("tau"), ca.SX.sym("h")
+    y, tau = ca.SX.sym("y", 8), ca.SX.sym("tau")
     zero2 = ca.SX.zeros(2)
 
     def stance(y: ca.SX, tau: ca.SX | float) -> tuple[ca.SX, ca.SX]:
@@ -144,10 +145,11 @@ def _functions(robot: Acrobot) -> dict[str, ca.Function]:
             rate, lam, rate0[4:], ca.jacobian(rate[4:], tau), lam0, ca.jacobian(lam, tau),
             points, rate, lam, tau,
         )  # fmt: skip
-        end = ca.Function(f"{name}_end", [y, tau], [at_state])  # the row's columns after Y
-        y1 = _dp5_step(f, y, tau, h)
-        row = ca.vertcat(y1, end(y1, tau), h)
-        functions[f"{name}_step"] = ca.Function(f"pinhop_{name}", [y, tau, h], [ca.densify(row)])
+        end = ca.Function(f"{name}_end", [y, tau], [ca.densify(at_state)])  # after Y
+        ym, taum, hm = ca.MX.sym("y", 8), ca.MX.sym("tau"), ca.MX.sym("h")
+        y1 = _dp5_step(f, ym, taum, hm)
+        row = ca.vertcat(y1, end(y1, taum), hm)
+        functions[f"{name}_step"] = ca.Function(f"pinhop_{name}", [ym, taum, hm], [row])
     row = ca.SX.sym("row", _C["DS"])
     acc = row[_C["ACC0"] : _C["ACC0"] + 4] + tau * row[_C["ACC1"] : _C["ACC1"] + 4]
     lam = row[_C["LAM0"] : _C["LAM0"] + 2] + tau * row[_C["LAM1"] : _C["LAM1"] + 2]
