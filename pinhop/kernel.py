@@ -148,8 +148,8 @@ def _functions(robot: Acrobot) -> dict[str, ca.Function]:
         end = ca.Function(f"{name}_end", [y, tau], [ca.densify(at_state)])  # after Y
         ym, taum, hm = ca.MX.sym("y", 8), ca.MX.sym("tau"), ca.MX.sym("h")
         y1 = _dp5_step(f, ym, taum, hm)
-        row = ca.vertcat(y1, end(y1, taum), hm)
-        functions[f"{name}_step"] = ca.Function(f"pinhop_{name}", [ym, taum, hm], [row])
+        columns = ca.vertcat(y1, end(y1, taum), hm)
+        functions[f"{name}_step"] = ca.Function(f"pinhop_{name}", [ym, taum, hm], [columns])
     row = ca.SX.sym("row", _C["DS"])
     acc = row[_C["ACC0"] : _C["ACC0"] + 4] + tau * row[_C["ACC1"] : _C["ACC1"] + 4]
     lam = row[_C["LAM0"] : _C["LAM0"] + 2] + tau * row[_C["LAM1"] : _C["LAM1"] + 2]
