@@ -51,6 +51,7 @@ from pinhop.errors import PinhopError, PlanningError
 from pinhop.gait import GaitResult, run_gait
 from pinhop.model import Acrobot, load_acrobot
 from pinhop.plan import GaitCommand, GaitPlan, plan_gait
+from pinhop.push import Push
 
 __all__ = [
     "COLUMNS",
@@ -172,6 +173,9 @@ def _trial_run(
     spec: TrialSpec, plan: GaitPlan, nominal: Acrobot, progress: Callable[[str], None] | None
 ) -> GaitResult:
     plant = nominal if spec.params is None else load_acrobot(params=spec.params)
+    # cycle k's push in its phase of the actual cycle k (a prolonged rest delays the cycle)
+    period = sum(plan.durations.values())
+    cycle_pushes = [[Push(p.t - k * period, p.impulse)] for k, p in enumerate(spec.push_list())]
     return run_gait(
         plant,
         plan,
@@ -179,7 +183,7 @@ def _trial_run(
         world=spec.world(),
         model=nominal,
         progress=progress,
-        pushes=spec.push_list(),
+        cycle_pushes=cycle_pushes,
     )
 
 

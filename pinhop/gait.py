@@ -24,12 +24,22 @@ against its reference at :data:`_FLIGHT_CHECKS` of it and re-planned if off (the
 is not the plant's). A controller that cannot meet its purpose (an infeasible QP, a release
 that does not release, a re-plan that fails) records a miss and does its best; only physical
 events end a run.
+
+A push (:mod:`pinhop.push`) that releases the foot in phase B, phase A or the rest starts an
+*unplanned* flight (mode "unplanned", recorded as a miss), not the planned one: the elbow holds
+the interrupted phase's reference angle by PD (:data:`HOLD_FREQUENCY`), and at its touchdown the
+interrupted phase resumes from the post-impact state with the cycle clock kept: phase B on its
+tracker at the time since its start, phase A re-planned from there (as after the planned
+flight; also after a push the foot holds), the rest on its balance. A push that releases the
+foot at the plan's torque step is taken as the lift-off; an unplanned flight airborne at a
+stage's end lands first. A rest ends only back near x_eq (:data:`_REST_LONGEST`), so that
+the next phase B starts where it was planned from.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -37,11 +47,12 @@ import numpy as np
 
 from pinhop.contact import PinnedStance
 from pinhop.control.tracking import LQRWeights, PhaseTracker, RestBalance
-from pinhop.errors import InfeasibleError, PlanningError
+from pinhop.errors import InfeasibleError, PlanningError, StateError
 from pinhop.model import Acrobot, AcrobotParams
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.plan.replan import FlightReplanner, PhaseAReplanner
 from pinhop.plan.symbolic import SymbolicAcrobot
+from pinhop.push import Push
 from pinhop.qp import SolverError, StanceQP, stance_affine
 from pinhop.simulate import Event, Trajectory, simulate
 from pinhop.world import World
@@ -56,6 +67,19 @@ _REST_MIN = 0.1  # [s] least rest a re-planned phase A leaves before the cycle's
 _FLIGHT_CHECKS = (0.3, 0.6)
 """Fractions of the planned flight after the lift-off where the flight is checked against its
 reference and re-planned if off (the model's flight is not the plant's)."""
+_REST_LONGEST = 1.8
+"""A rest is prolonged until the state is back within :data:`REPLAN_THRESHOLD` of x_eq (the
+next phase B starts from rest at x_eq), by at most until the cycle has lasted this many
+planned cycle times (the campaign's rule fails a cycle longer than 2; the rest's LQR halves
+an error in about 0.25 s)."""
+QP_FRICTION = 0.95
+"""The stance QP keeps |lam_x| <= QP_FRICTION mu lam_z: the torque is held between ticks and lam
+drifts, so an optimum on the cone itself (where a push drives it) slips before the next tick
+(measured on 20 pushes in phase A: 1 of 20 survived at 1.0, 6 at 0.95, 5 at 0.9 and 0.8; the
+nominal gait stays below 0.72)."""
+HOLD_FREQUENCY = 30.0
+"""[rad/s] natural frequency of the elbow's critically damped PD hold in an unplanned flight
+(its gains scaled by the elbow's effective inertia in flight, 1 / (M^-1)_22)."""
 REPLAN_THRESHOLD = (math.radians(0.1), 0.02)
 """A post-impact state within these of the nominal phase A's start (each angle [rad], each
 rate [rad/s]) keeps the nominal phase A: the nominal gait's touchdowns are within 0.04 deg and
@@ -106,7 +130,7 @@ class GaitController:
         self._symbolic, self._weights, self._dt = symbolic, weights, dt
         command = plan.command
         lambda_min = 0.05 * model.weight if command.lambda_min is None else command.lambda_min
-        self.qp = StanceQP(model, lambda_min=lambda_min, mu=command.mu)
+        self.qp = StanceQP(model, lambda_min=lambda_min, mu=QP_FRICTION * command.mu)
         self.mode, self.t_mode = "rest", 0.0
         self._landing = _LandingClock(model, plan, 0.0)
         self._flight_plan, self._flight_start = plan, 0.0
@@ -118,6 +142,8 @@ class GaitController:
         self.cycle_end = sum(plan.durations.values())
         self.misses: list[Miss] = []
         self.log: list[tuple[float, str]] = []
+        self.touchdown_t: float | None = None  # the current cycle's planned touchdown [s]
+        self._interrupted: tuple[str, float] | None = None  # (mode, its t_mode) of a push
 
     def _enter(self, t: float, mode: str) -> None:
         self.mode, self.t_mode = mode, t
@@ -129,6 +155,7 @@ class GaitController:
         self.trackers["F"], self._expected_a = self._nominal_f, self._nominal_a
         self._replanner = PhaseAReplanner(self.model, self.plan)
         self.cycle_end = t + sum(self.plan.durations.values())
+        self.touchdown_t = None
 
     @property
     def phase_a_end(self) -> float:
@@ -140,15 +167,22 @@ class GaitController:
         simulator's lift-off follows where the contact would have to pull)."""
         self._enter(t, "release")
 
+    def note(self, t: float, what: str) -> None:
+        """Record at t [s] a purpose missed, or a departure from the plan (a miss)."""
+        self._miss(t, what)
+
     def _miss(self, t: float, what: str) -> None:
         if not self.misses or self.misses[-1].what != what or self.misses[-1].mode != self.mode:
             self.misses.append(Miss(t, self.mode, what))
 
     def on_event(self, event: Event) -> None:
+        if self._off_plan(event):
+            return
         if event.kind == "liftoff":
             self._enter(event.t, "F")
             self._start_flight(event)
         elif event.kind == "touchdown":
+            self.touchdown_t = event.t
             self._enter(event.t, "A")
             self._replan_phase_a(event)
 
@@ -232,11 +266,84 @@ class GaitController:
         except PlanningError as error:
             self._miss(event.t, f"{error}; the planned phase A is tracked")
 
+    def _off_plan(self, event: Event) -> bool:
+        """Handle an event the plan does not have (True if handled): a push that releases
+        the foot (at the torque step, taken as the lift-off), a lift-off outside the release
+        (an unplanned flight begins), the touchdown of an unplanned flight (the interrupted
+        phase resumes), a push the foot holds in phase A (phase A re-planned)."""
+        released = event.kind == "push" and event.info["released"]
+        if released and self.mode == "release":
+            self._miss(event.t, "a push released the foot at the torque step: the lift-off")
+            self.on_event(Event("liftoff", event.t, event.q, event.info["v_plus"], {}))
+        elif released or (event.kind == "liftoff" and self.mode != "release"):
+            cause = "a push released the foot" if released else "unplanned lift-off"
+            self._miss(event.t, f"{cause}: unplanned flight, the elbow held")
+            self._interrupted = (self.mode, self.t_mode)
+            self._enter(event.t, "unplanned")
+        elif event.kind == "touchdown" and self.mode == "unplanned":
+            self._resume(event)
+        elif event.kind == "push" and self.mode == "A":
+            self._replan_pushed_a(event)
+        else:
+            return False
+        return True
+
+    def _resume(self, event: Event) -> None:
+        """The touchdown of an unplanned flight: the interrupted phase resumes from the
+        post-impact state (module docstring)."""
+        assert self._interrupted is not None  # set with the mode
+        mode, t_mode = self._interrupted
+        self._interrupted = None
+        airborne = 1e3 * (event.t - self.t_mode)
+        self._miss(event.t, f"touchdown of the unplanned flight after {airborne:.1f} ms")
+        self._enter(event.t, mode)
+        if mode != "rest":
+            self.t_mode = t_mode  # the cycle clock: the phase goes on at its own time
+        if mode == "A":
+            self._replan_pushed_a(event)
+
+    def _replan_pushed_a(self, event: Event) -> None:
+        """Phase A re-planned from the state after a push (or its unplanned flight's
+        touchdown) at event.t: to x_eq at rest as after the touchdown, with at least the
+        plan's phase A duration (the rest is prolonged if needed); if the re-plan fails (a
+        miss) the tracked phase A goes on."""
+        v_plus = event.info["v_plus"]
+        x = np.array([event.q[2], event.q[3], v_plus[2], v_plus[3]])
+        latest = max(self.cycle_end - event.t - _REST_MIN, self._expected_a.duration)
+        replanned = self._replanner.replan(x, latest)
+        what = "phase A re-plan after the push failed; the tracked phase A goes on"
+        if replanned is None:
+            self._miss(event.t, what)
+            return
+        try:
+            tracker = self._tracker(replanned, "A")
+        except PlanningError as error:
+            self._miss(event.t, f"{error}; {what}")
+            return
+        self.trackers["A"], self.t_mode = tracker, event.t
+
+    def _hold_torque(self, t: float, q: np.ndarray, v: np.ndarray) -> float:
+        """The unplanned flight's elbow torque: a critically damped PD on theta2 to the
+        interrupted phase's reference at its time (the rest's: theta_eq at rest), with the
+        gains scaled by the elbow's effective inertia in flight [N m]."""
+        assert self._interrupted is not None  # set with the mode
+        mode, t_mode = self._interrupted
+        if mode == "rest":
+            angle, rate = float(self.plan.theta_eq[1]), 0.0
+        else:
+            x_ref = self.trackers[mode].reference(t - t_mode)[0]
+            angle, rate = float(x_ref[1]), float(x_ref[3])
+        inertia = 1.0 / float(np.linalg.inv(self.model.mass_matrix(q))[3, 3])
+        w = HOLD_FREQUENCY
+        return inertia * (w * w * (angle - float(q[3])) + 2.0 * w * (rate - float(v[3])))
+
     def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
         _, _, theta1, theta2 = q.tolist()
         _, _, rate1, rate2 = v.tolist()
         x = (theta1, theta2, rate1, rate2)
         s = t - self.t_mode
+        if phase == "flight" and self.mode == "unplanned":
+            return self._clip(self._hold_torque(t, q, v))
         if phase == "flight":
             return self._clip(self._flight_torque(t, q, v, x))
         mode = self.mode
@@ -425,7 +532,8 @@ class GaitResult:
         trajectory: the whole run.
         cycles: one :class:`CycleMetrics` per cycle run (the last may have failed).
         plan: the plan tracked.
-        modes: (time, mode) of each controller mode ("B", "F", "A", "rest").
+        modes: (time, mode) of each controller mode ("B", "release", "F", "A", "rest",
+            "unplanned").
         world: the world the plant ran in.
         ended: "cycles" (all cycles run) or the physical event that ended the run.
         plan_report: what the plan reports (:meth:`GaitPlan.report` on the model).
@@ -450,6 +558,7 @@ class GaitResult:
             "F": "flight",
             "A": "phase_a",
             "rest": "rest",
+            "unplanned": "flight",
         }
         starts = np.array([m[0] for m in self.modes])
         labels = np.array([names[m[1]] for m in self.modes])
@@ -477,14 +586,17 @@ def _cycle_metrics(
     world: World,
     report: dict[str, Any],
     misses: list[Miss],
+    touchdown_t: float | None,
 ) -> CycleMetrics:
-    """Metrics of one cycle from its trajectory (samples and events)."""
+    """Metrics of one cycle from its trajectory (samples and events); ``touchdown_t``: the
+    time of its planned touchdown [s] (None: not reached; an unplanned flight's does not
+    count)."""
     m = CycleMetrics(index=index, t_start=float(part.t[0]), t_end=float(part.t[-1]), mu=world.mu)
     m.liftoff_direction_plan = report["liftoff_direction_deg"]
     m.liftoff_momentum_plan = report["liftoff_momentum"]
     m.touchdown_posture_plan = tuple(report["touchdown_posture_deg"])
     lift = part.events_of("liftoff")
-    land = part.events_of("touchdown")
+    land = [e for e in part.events_of("touchdown") if e.t == touchdown_t]
     if lift:
         e = lift[0]
         v_com = plant.com_velocity(e.q, e.v)
@@ -538,6 +650,76 @@ def _stance_forces(plant: Acrobot, part: Trajectory, times: np.ndarray) -> np.nd
     return np.array(forces).reshape(-1, 2)
 
 
+def _run_to(
+    simulator: Callable[..., Trajectory],
+    plant: Acrobot,
+    controller: GaitController,
+    pieces: list[Trajectory],
+    start: tuple[np.ndarray, np.ndarray, float],
+    end: float,
+    rest: float,
+    options: dict[str, Any],
+) -> tuple[str, np.ndarray, np.ndarray, float]:
+    """Simulate the stance from ``start`` = (q, v, t [s]) to ``end`` [s]; an unplanned flight
+    (a push's) still airborne then is simulated to its touchdown, followed by ``rest`` [s] of
+    stance (none if 0). The pieces are appended to ``pieces``; returns (outcome, q, v, t) at
+    the end, the outcome "ok", a failure event of :data:`FAILURES` or "no touchdown"."""
+    q, v, t = start
+    phase = "stance"
+    stop: tuple[str, ...] = ()
+    while True:
+        # sampled data: the torque of the last tick acts across an impact until the next
+        landed = (
+            bool(pieces) and bool(pieces[-1].events) and pieces[-1].events[-1].kind == "touchdown"
+        )
+        hold = float(pieces[-1].tau[-1]) if landed and options["rate"] is not None else None
+        piece = simulator(
+            plant, controller, q, v, end, phase, t0=t, hold=hold, stop_after=stop, **options
+        )
+        pieces.append(piece)
+        phase, q, v = piece.final
+        t = piece.t_end
+        last = piece.events[-1].kind if piece.events else None
+        if last in FAILURES:
+            return str(last), q, v, t
+        if phase == "flight" and stop:
+            return "no touchdown", q, v, t
+        if phase == "stance" and (not stop or rest <= 0):
+            return "ok", q, v, t
+        if phase == "flight":
+            end, stop = t + 1.0, ("touchdown",)
+        else:
+            end, stop = max(controller.cycle_end, t + rest), ()
+
+
+def _balance(
+    simulator: Callable[..., Trajectory],
+    plant: Acrobot,
+    controller: GaitController,
+    pieces: list[Trajectory],
+    state: tuple[np.ndarray, np.ndarray, float],
+    start: float,
+    options: dict[str, Any],
+) -> tuple[str, np.ndarray, np.ndarray, float]:
+    """The rest prolonged, _REST_MIN [s] at a time, until the state is back near x_eq
+    (:data:`_REST_LONGEST`); a prolonged rest is a miss. Returns (outcome, q, v, t)."""
+    q, v, t = state
+    plan = controller.plan
+    latest = start + _REST_LONGEST * sum(plan.durations.values())
+    outcome, t_rest = "ok", t
+    while outcome == "ok" and t < latest - 1e-9:
+        x = np.array([q[2], q[3], v[2], v[3]])
+        if _near(x, np.concatenate([plan.theta_eq, np.zeros(2)])):
+            break
+        end = min(t + _REST_MIN, latest)
+        outcome, q, v, t = _run_to(
+            simulator, plant, controller, pieces, (q, v, t), end, 0.0, options
+        )
+    if t > t_rest:
+        controller.note(t_rest, f"rest prolonged by {t - t_rest:.2f} s to balance at x_eq")
+    return outcome, q, v, t
+
+
 def run_gait(
     plant: Acrobot,
     plan: GaitPlan,
@@ -547,6 +729,7 @@ def run_gait(
     progress: Callable[[str], None] | None = None,
     rate: float | None = 1000.0,
     simulator: Callable[..., Trajectory] = simulate,
+    cycle_pushes: Sequence[Sequence[Push]] = (),
     **simulation: Any,
 ) -> GaitResult:
     """Simulate ``cycles`` hopping cycles from x_eq at rest, chained without any reset.
@@ -562,7 +745,10 @@ def run_gait(
             the continuous-time law (the accuracy reference, far slower).
         simulator: the plant's simulator, with the arguments of :func:`pinhop.simulate.simulate`
             (e.g. :func:`pinhop.mujoco_plant.simulate_mujoco`); default pinhop's own.
-        **simulation: passed to the simulator (``rtol``, ``atol``, ``pushes``, ...).
+        cycle_pushes: cycle k's pushes (:class:`pinhop.push.Push`) timed from that cycle's
+            start [s] (its phase B's, wherever a prolonged rest put it), k = 0, 1, ...
+        **simulation: passed to the simulator (``rtol``, ``atol``, ``pushes`` timed from
+            the run's start, ...).
 
     Returns:
         The :class:`GaitResult`; a run that ends in a physical event (slip, fall, inconsistent
@@ -583,48 +769,59 @@ def run_gait(
     parts: list[Trajectory] = []
     metrics: list[CycleMetrics] = []
     ended = "cycles"
+    if not all(isinstance(p, Push) and p.t >= 0 for c in cycle_pushes for p in c):
+        raise StateError(
+            f"cycle_pushes={cycle_pushes!r}, expected per cycle a sequence of pinhop.push.Push "
+            "timed from the cycle's start (t >= 0 [s])"
+        )
+    pushes = list(simulation.pop("pushes", ()))
     options = {"world": world, "progress": say, "rate": rate, **simulation}
     for k in range(cycles):
         say(f"cycle {k + 1}/{cycles}: phase B from t = {t:.3f} s")
         controller.start_cycle(t)
-        pieces = []
-        outcome = "ok"
-        phase = "stance"
-        stages = (
-            (t + durations["B"], ()),
-            (t + durations["B"] + durations["F"] + 1.0, ("touchdown",)),
+        pieces: list[Trajectory] = []
+        start, release = t, t + durations["B"]
+        mine = cycle_pushes[k] if k < len(cycle_pushes) else ()
+        options["pushes"] = pushes + [Push(start + p.t, p.impulse) for p in mine]
+        # phase B (a push's unplanned flight airborne at the release time lands first)
+        outcome, q, v, t = _run_to(
+            simulator, plant, controller, pieces, (q, v, t), release, 0.0, options
         )
-        for stage, (t_end, stop) in enumerate(stages):
-            if stage == 1:
-                controller.release(t)
+        if outcome == "ok":
+            controller.release(t)
             piece = simulator(
-                plant, controller, q, v, t_end, phase, t0=t, stop_after=stop, **options
+                plant,
+                controller,
+                q,
+                v,
+                release + durations["F"] + 1.0,
+                "stance",
+                t0=t,
+                stop_after=("touchdown",),
+                **options,
             )
             pieces.append(piece)
-            phase, q, v = piece.final
-            last = piece.events[-1].kind if piece.events else None
+            _, q, v = piece.final
             t = piece.t_end  # a soft contact's touchdown ends its piece after the event
-            if last in FAILURES:
-                outcome = last
-                break
-            if last == "touchdown":
-                break
-        if outcome == "ok" and pieces[-1].events and pieces[-1].events[-1].kind == "touchdown":
+            last = piece.events[-1].kind if piece.events else None
+            outcome = str(last) if last in FAILURES else "ok"
+        if outcome == "ok" and controller.touchdown_t is not None:  # the planned touchdown
             say(f"cycle {k + 1}/{cycles}: phase A from t = {t:.3f} s")
             end = max(controller.cycle_end, controller.phase_a_end + _REST_MIN)
-            # sampled data: the torque of the last tick acts across the impact until the next
-            hold = None if rate is None else float(pieces[-1].tau[-1])
-            settle = simulator(plant, controller, q, v, end, "stance", t0=t, hold=hold, **options)
-            pieces.append(settle)
-            _, q, v = settle.final
-            t = settle.t_end
-            if settle.events and settle.events[-1].kind in FAILURES:
-                outcome = settle.events[-1].kind
+            outcome, q, v, t = _run_to(
+                simulator, plant, controller, pieces, (q, v, t), end, _REST_MIN, options
+            )
+            if outcome == "ok":
+                outcome, q, v, t = _balance(
+                    simulator, plant, controller, pieces, (q, v, t), start, options
+                )
         elif outcome == "ok":
             outcome = "no touchdown"
         part = Trajectory.concatenate(pieces)
         parts.append(part)
-        cycle = _cycle_metrics(plant, part, k, world, report, controller.misses)
+        cycle = _cycle_metrics(
+            plant, part, k, world, report, controller.misses, controller.touchdown_t
+        )
         cycle.outcome = outcome
         metrics.append(cycle)
         say(
