@@ -14,7 +14,8 @@ Run: ``python benchmarks/gait.py [--cycles N] [--repeat N] [--no-continuous] [--
   clock and on the process's CPU time (the two differ on a shared core), and in continuous time
   (DOP853, rtol = atol = 1e-10, one cycle);
 - the controller tick (state -> torque) median, p99 and max per mode, at 1 kHz, on the wall
-  clock and on the CPU time (without the time the process waits for a shared core);
+  clock and on the CPU time (without the time the process waits for a shared core), from one
+  more run with the ticks and the parts below timed (the timers cost about 1 us a tick);
 - where the 1 kHz run's wall time goes: the simulator (integrator, events, log), the ticks,
   the phase-A re-plans (IPOPT), the tracking tables of the re-planned phase A, the cycle
   metrics; the simulator's share per tick; and the real-time factor of the simulator and the
@@ -144,24 +145,30 @@ def main() -> None:
         passive_speed = None
     mujoco = [passive_speed(robot, 2.0)] if passive_speed else []
     runs = []
-    for _ in range(args.repeat):
-        ticks: dict[str, list[float]] = defaultdict(list)
-        ticks_cpu: dict[str, list[float]] = defaultdict(list)
-        parts: dict[str, float] = defaultdict(float)
-        with timed_parts(ticks, ticks_cpu, parts):
-            start, cpu = time.perf_counter(), time.process_time()
-            result = run_gait(robot, plan, args.cycles)
-            wall, cpu = time.perf_counter() - start, time.process_time() - cpu
-        runs.append((wall, cpu, result, ticks, ticks_cpu, parts))
+    for _ in range(args.repeat):  # uninstrumented: the timers below cost about 1 us a tick
+        start, cpu = time.perf_counter(), time.process_time()
+        result = run_gait(robot, plan, args.cycles)
+        runs.append((time.perf_counter() - start, time.process_time() - cpu, result))
+    ticks: dict[str, list[float]] = defaultdict(list)
+    ticks_cpu: dict[str, list[float]] = defaultdict(list)
+    parts: dict[str, float] = defaultdict(float)
+    with timed_parts(ticks, ticks_cpu, parts):
+        start = time.perf_counter()
+        timed = run_gait(robot, plan, args.cycles)
+        timed_wall = time.perf_counter() - start
     mujoco += [passive_speed(robot, 2.0)] if passive_speed else []
     walls = ", ".join(f"{run[2].trajectory.t_end / run[0]:.2f}" for run in runs)
-    wall, cpu, result, ticks, ticks_cpu, parts = min(runs, key=lambda run: run[0])
+    wall, cpu, result = min(runs, key=lambda run: run[0])
     simulated = result.trajectory.t_end
     rtf = simulated / wall
     print(
         f"closed loop at 1 kHz, {args.cycles} cycles, the fastest of {args.repeat} runs (RTFs "
         f"{walls}): {simulated:.2f} s simulated in {wall:.2f} s, RTF {rtf:.2f} (re-plans "
         f"included; on this process's CPU time {cpu:.2f} s, RTF {simulated / cpu:.2f})"
+    )
+    print(
+        f"  one more run with each tick and part timed: {timed_wall:.2f} s "
+        f"(RTF {timed.trajectory.t_end / timed_wall:.2f}); its figures:"
     )
     for clock, times in (("wall clock", ticks), ("CPU time", ticks_cpu)):
         print(f"  controller ticks on the {clock}:")
@@ -172,13 +179,16 @@ def main() -> None:
                 f"{np.percentile(us, 99):8.1f} us, max {us.max():9.1f} us ({us.size} ticks)"
             )
     parts["controller ticks"] = sum(sum(values) for values in ticks.values())
-    parts["simulator (integrator, events, log), the rest"] = wall - sum(parts.values())
+    parts["simulator (integrator, events, log), the rest"] = timed_wall - sum(parts.values())
     print("  where the wall time goes:")
     for label, seconds in sorted(parts.items(), key=lambda item: -item[1]):
-        print(f"    {label:<46s} {seconds:6.2f} s  {100 * seconds / wall:5.1f} %")
+        print(f"    {label:<46s} {seconds:6.2f} s  {100 * seconds / timed_wall:5.1f} %")
     count = sum(len(values) for values in ticks.values())
     rest = parts["simulator (integrator, events, log), the rest"]
-    print(f"  the simulator and the rest per tick: {rest / count * 1e6:.1f} us ({count} ticks)")
+    print(
+        f"  the simulator and the rest per tick: {rest / count * 1e6:.1f} us ({count} ticks; "
+        "the timers' own cost included)"
+    )
     loop = rest + parts["controller ticks"]
     print(f"  RTF of the simulator and the ticks alone: {simulated / loop:.2f}")
     if not args.no_continuous:
