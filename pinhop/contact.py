@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from pinhop.errors import ModelError
+from pinhop.errors import ModelError, StateError
 from pinhop.model import Acrobot
 
 __all__ = [
@@ -169,6 +169,7 @@ class PinnedStance:
             self._io = (ctypes.c_double * 12)()
             self._address = ctypes.addressof(self._io)
             self._kernel_affine = kernel.stance_affine
+            self._kernel_affine_many = kernel.stance_affine_many
         self.arm = pin.buildModelFromXML(
             robot.urdf_xml, pin.JointModelRevoluteUnaligned(np.array([0.0, -1.0, 0.0]))
         )
@@ -258,6 +259,38 @@ class PinnedStance:
         """(theta1ddot, theta2ddot, lam_x, lam_z) under elbow torque tau [N m]."""
         a0_1, a0_2, b_1, b_2, l0_x, l0_z, l1_x, l1_z = self.affine(q, v)
         return a0_1 + b_1 * tau, a0_2 + b_2 * tau, l0_x + l1_x * tau, l0_z + l1_z * tau
+
+    def solve_many(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """:meth:`solve` at n states at once (one kernel call where compiled; ``mass`` and
+        ``bias`` are left as they were).
+
+        Args:
+            q: configurations (n, 4), feet on the ground.
+            v: velocities (n, 4), feet at rest.
+            tau: elbow torques (n,) [N m].
+
+        Returns:
+            (n, 4) rows (theta1ddot, theta2ddot, lam_x, lam_z) [rad/s^2, N].
+
+        Raises:
+            StateError: the shapes do not match.
+        """
+        q, v, tau = (np.asarray(x, dtype=float) for x in (q, v, tau))
+        n = tau.shape[0] if tau.ndim == 1 else -1
+        if q.shape != (n, 4) or v.shape != (n, 4):
+            raise StateError(
+                f"q.shape={q.shape}, v.shape={v.shape}, tau.shape={tau.shape}; expected (n, 4), "
+                "(n, 4) and (n,)"
+            )
+        if self.compiled:
+            states = np.ascontiguousarray(np.hstack([q[:, 2:], v[:, 2:]]))
+            maps = np.empty((n, 8))
+            self._kernel_affine_many(states.ctypes.data, maps.ctypes.data, n)
+        else:
+            saved = (self._state, self._mass, self._bias)
+            maps = np.array([self.affine(a, b) for a, b in zip(q, v, strict=True)]).reshape(n, 8)
+            self._state, self._mass, self._bias = saved
+        return maps[:, [0, 1, 4, 5]] + maps[:, [2, 3, 6, 7]] * tau[:, None]
 
     def dynamics(self, q: np.ndarray, v: np.ndarray, tau: float) -> StanceDynamics:
         """The same result as :func:`stance_dynamics` (inputs checked)."""

@@ -26,7 +26,8 @@ Entries (all on float64 memory, addresses as ints):
 - ``retorque(row, tau)``: the row's start derivative, start lam and tau under a new torque
   (a tick), from its affine maps;
 - ``stance_affine(io)``: io[4:12] = :meth:`pinhop.contact.PinnedStance.affine` at
-  io[:4] = (theta1, theta2, theta1dot, theta2dot);
+  io[:4] = (theta1, theta2, theta1dot, theta2dot); ``stance_affine_many(states, out, n)`` the
+  same at n states (n x 4 in, n x 8 out);
 - the simulator's inner loop, hand-written around those: ``surfaces(p, row)`` the phase's event
   functions (:func:`surface_parameters`), ``tick(p, row, tau)`` retorque and surfaces, and
   ``advance(flight, p, rows, n, t, t_next, steps)`` the steps from row n to the next tick,
@@ -206,6 +207,20 @@ CASADI_SYMBOL_EXPORT int pinhop_surfaces(const double *p, double *row) {
   return 5;
 }
 
+/* the stance's affine map at n states (theta1, theta2, theta1dot, theta2dot) (n x 4), into
+   out (n x 8) */
+CASADI_SYMBOL_EXPORT int pinhop_stance_affine_many(const double *states, double *out, long n) {
+  double io[12];
+  long i;
+  int j;
+  for (i = 0; i < n; i++) {
+    for (j = 0; j < 4; j++) io[j] = states[4 * i + j];
+    if (pinhop_stance_affine(io)) return 1;
+    for (j = 0; j < 8; j++) out[8 * i + j] = io[4 + j];
+  }
+  return 0;
+}
+
 /* a tick: the row under the new torque, then its event functions */
 CASADI_SYMBOL_EXPORT int pinhop_tick(const double *p, double *row, double tau) {
   if (pinhop_retorque_row(row, tau)) return -1;
@@ -326,7 +341,7 @@ class StepKernel:
         path: the shared library.
         stance_step, flight_step: ``(start, row, tau, h) -> int`` (0 on success).
         retorque: ``(row, tau) -> int``.
-        stance_affine: ``(io) -> int``.
+        stance_affine: ``(io) -> int``; stance_affine_many: ``(states, out, n) -> int``.
         surfaces: ``(p, row) -> int``; tick: ``(p, row, tau) -> int``;
         advance: ``(flight, p, rows, n, t, t_next, steps) -> int`` (module docstring).
     """
@@ -340,6 +355,8 @@ class StepKernel:
         self.flight_step = self._entry(library, "pinhop_flight_step", step)
         self.retorque = self._entry(library, "pinhop_retorque_row", [address, double])
         self.stance_affine = self._entry(library, "pinhop_stance_affine", [address])
+        many = [address, address, ctypes.c_long]
+        self.stance_affine_many = self._entry(library, "pinhop_stance_affine_many", many)
         self.surfaces = self._entry(library, "pinhop_surfaces", [address, address])
         self.tick = self._entry(library, "pinhop_tick", [address, address, double])
         index = ctypes.c_long

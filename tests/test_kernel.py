@@ -218,3 +218,21 @@ def test_compiled_function_matches_casadi(monkeypatch, tmp_path):
         fast(np.zeros(3), columns)
     monkeypatch.setenv("CC", "no-such-compiler-here")
     assert kernel.compile_function(scan) is scan
+
+
+def test_solve_many_is_solve_at_each_state(robot, compiled):
+    """One kernel call at 300 states gives solve()'s values at each (bit for bit: the same C
+    and the same float arithmetic); the crba/nle route's to 1e-12; bad shapes raise."""
+    fast, slow = PinnedStance(robot), PinnedStance(robot, compiled=False)
+    rng = np.random.default_rng(8)
+    n = 300
+    q = np.column_stack([rng.uniform(-2, 2, n), np.zeros(n), rng.uniform(-3, 3, (n, 2))])
+    v = np.column_stack([np.zeros((n, 2)), rng.uniform(-6, 6, (n, 2))])
+    tau = rng.uniform(-80, 80, n)
+    many = fast.solve_many(q, v, tau)
+    one = np.array([fast.solve(a, b, float(t)) for a, b, t in zip(q, v, tau, strict=True)])
+    assert np.array_equal(many, one)
+    reference = slow.solve_many(q, v, tau)
+    assert np.abs(many - reference).max() <= 1e-12 * np.abs(reference).max()
+    with pytest.raises(StateError, match=r"expected \(n, 4\)"):
+        fast.solve_many(q[:, :3], v, tau)
