@@ -67,8 +67,12 @@ _REST_MIN = 0.1  # [s] least rest a re-planned phase A leaves before the cycle's
 _FLIGHT_CHECKS = (0.3, 0.6)
 """Fractions of the planned flight after the lift-off where the flight is checked against its
 reference and re-planned if off (the model's flight is not the plant's)."""
+SETTLED = (math.radians(1.0), 0.1)
+"""A rest is over when the state is within these of x_eq (each angle [rad], each rate [rad/s]):
+a plant that is not the model balances off the model's x_eq (m2 + 5 %: 0.27 deg and 0.98 deg
+off after 2.5 s of rest), so :data:`REPLAN_THRESHOLD` would hold it at rest to the cap."""
 _REST_LONGEST = 1.8
-"""A rest is prolonged until the state is back within :data:`REPLAN_THRESHOLD` of x_eq (the
+"""A rest is prolonged until the state is back within :data:`SETTLED` of x_eq (the
 next phase B starts from rest at x_eq), by at most until the cycle has lasted this many
 planned cycle times (the campaign's rule fails a cycle longer than 2; the rest's LQR halves
 an error in about 0.25 s)."""
@@ -396,10 +400,13 @@ class GaitController:
             return min(max(desired, interval.low), interval.high)
 
 
-def _near(x: np.ndarray, reference: np.ndarray) -> bool:
-    """x = (theta, theta_dot) within :data:`REPLAN_THRESHOLD` of ``reference``."""
+def _near(
+    x: np.ndarray, reference: np.ndarray, threshold: tuple[float, float] = REPLAN_THRESHOLD
+) -> bool:
+    """x = (theta, theta_dot) within ``threshold`` (angles [rad], rates [rad/s]) of
+    ``reference``."""
     off = np.abs(x - reference)
-    return bool(np.all(off[:2] <= REPLAN_THRESHOLD[0]) and np.all(off[2:] <= REPLAN_THRESHOLD[1]))
+    return bool(np.all(off[:2] <= threshold[0]) and np.all(off[2:] <= threshold[1]))
 
 
 class _LandingClock:
@@ -701,7 +708,8 @@ def _balance(
     start: float,
     options: dict[str, Any],
 ) -> tuple[str, np.ndarray, np.ndarray, float]:
-    """The rest prolonged, _REST_MIN [s] at a time, until the state is back near x_eq
+    """The rest prolonged, _REST_MIN [s] at a time, until the state is back within
+    :data:`SETTLED` of x_eq
     (:data:`_REST_LONGEST`); a prolonged rest is a miss. Returns (outcome, q, v, t)."""
     q, v, t = state
     plan = controller.plan
@@ -709,7 +717,7 @@ def _balance(
     outcome, t_rest = "ok", t
     while outcome == "ok" and t < latest - 1e-9:
         x = np.array([q[2], q[3], v[2], v[3]])
-        if _near(x, np.concatenate([plan.theta_eq, np.zeros(2)])):
+        if _near(x, np.concatenate([plan.theta_eq, np.zeros(2)]), SETTLED):
             break
         end = min(t + _REST_MIN, latest)
         outcome, q, v, t = _run_to(

@@ -109,9 +109,11 @@ def test_plant_is_not_the_model(gait_robot, gait_plan):
     plant = load_acrobot(params=AcrobotParams(m2=1.05))
     result = run_gait(plant, gait_plan, GAIT_CYCLES, world=World(mu=1.0), model=gait_robot)
     assert_physical(result, 1.0)
+    period = sum(gait_plan.durations.values())
     for c in result.cycles:
         assert c.advance >= 0.5 * gait_plan.command.step, c.advance
-        assert not c.misses, c.misses
+        assert c.t_end - c.t_start <= 1.1 * period, c.t_end - c.t_start
+        assert not [m for m in c.misses if "failed" in m["what"]], c.misses
 
 
 def test_bad_cycle_count(gait_robot, gait_plan):

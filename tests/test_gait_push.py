@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from pinhop.errors import StateError
-from pinhop.gait import REPLAN_THRESHOLD, GaitResult, run_gait
+from pinhop.gait import SETTLED, GaitResult, run_gait
 from pinhop.push import Push, push_response
 
 
@@ -136,8 +136,8 @@ def test_a_rest_a_push_left_off_x_eq_is_prolonged_and_pushes_keep_to_their_cycle
     traj = result.trajectory
     k = np.searchsorted(traj.t, second.t_start)
     x = np.concatenate([traj.q[k, 2:] - gait_plan.theta_eq, traj.v[k, 2:]])
-    assert np.all(np.abs(x[:2]) <= REPLAN_THRESHOLD[0])
-    assert np.all(np.abs(x[2:]) <= REPLAN_THRESHOLD[1])
+    assert np.all(np.abs(x[:2]) <= SETTLED[0])
+    assert np.all(np.abs(x[2:]) <= SETTLED[1])
     pushes = traj.events_of("push")
     assert [p.t for p in pushes] == [late_a.t, second.t_start + marker.t]
 
