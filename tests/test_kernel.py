@@ -60,17 +60,18 @@ SCENARIOS = {
 }  # fmt: skip
 
 
-def _run(robot, name, route):
+def _run(robot, name, route, substeps=1):
     make, phase, q0, v0, t_end, world = SCENARIOS[name]
     return simulate_sampled(
-        robot, make(), world, np.array(q0), np.array(v0), 0.0, t_end, phase, 1000.0, 1, None,
-        100, None, (), [], route=route,
+        robot, make(), world, np.array(q0), np.array(v0), 0.0, t_end, phase, 1000.0, substeps,
+        None, 100, None, (), [], route=route,
     )  # fmt: skip
 
 
-@pytest.mark.parametrize("name", SCENARIOS)
-def test_kernel_route_reproduces_the_pinocchio_route(robot, compiled, name):
-    fast, reference = _run(robot, name, "kernel"), _run(robot, name, "pinocchio")
+@pytest.mark.parametrize(("name", "substeps"), [*((name, 1) for name in SCENARIOS), ("hops", 3)])
+def test_kernel_route_reproduces_the_pinocchio_route(robot, compiled, name, substeps):
+    fast = _run(robot, name, "kernel", substeps)
+    reference = _run(robot, name, "pinocchio", substeps)
     kinds = [e.kind for e in reference.events]
     assert [e.kind for e in fast.events] == kinds
     assert {"liftoff", "touchdown"} & set(kinds) and kinds[-1] in ("fall", "slip")
@@ -80,7 +81,8 @@ def test_kernel_route_reproduces_the_pinocchio_route(robot, compiled, name):
     state = max(np.abs(fast.q - reference.q).max(), np.abs(fast.v - reference.v).max())
     scale = np.abs(reference.lam).max()
     force = np.abs(fast.lam - reference.lam).max() / scale
-    print(f"\n{name}: {kinds}; event times {times:.1e} s, state {state:.1e}, lam {force:.1e}")
+    print(f"\n{name} ({substeps} steps a tick): {kinds}; event times {times:.1e} s, state "
+          f"{state:.1e}, lam {force:.1e}")  # fmt: skip
     assert times < 1e-9 and np.abs(fast.t - reference.t).max() < 1e-9
     assert state < 1e-10
     assert force < 1e-10
