@@ -12,8 +12,9 @@ the ground at the foot keeps the foot at rest,
 
 so the linear momentum changes by P + Lambda and the angular momentum about the foot by the
 moment of P about it. If that needs Lambda_z < 0 the ground cannot hold the foot: it is
-released (the free impulse, Lambda = 0) and the robot flies. If |Lambda_x| > mu Lambda_z the
-foot slips (the simulator ends the run with a ``slip`` event).
+released (the free impulse, Lambda = 0) and the robot flies (the gait takes it for an
+unplanned flight: :mod:`pinhop.gait`). If |Lambda_x| > mu Lambda_z the foot slips (the
+simulator ends the run with a ``slip`` event).
 """
 
 from __future__ import annotations

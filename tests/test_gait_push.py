@@ -78,6 +78,10 @@ def test_a_push_that_releases_the_foot_is_an_unplanned_flight_and_the_gait_goes_
     j = [t for t, _ in result.modes].index(push.t)
     assert modes[j - 1 : j + 2] == [phase, "unplanned", phase]
     assert result.modes[j + 1][0] == landing.t
+    traj = result.trajectory
+    airborne_samples = (traj.t > push.t) & (traj.t < landing.t)
+    assert airborne_samples.any() and np.all(traj.phase[airborne_samples] == "flight")
+    assert np.all(result.sample_labels()[airborne_samples] == "flight")
     airborne = f"{1e3 * (landing.t - push.t):.1f} ms"
     assert _misses(result)[:2] == [
         (phase, "a push released the foot: unplanned flight, the elbow held"),
