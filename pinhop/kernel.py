@@ -1,4 +1,5 @@
-"""Compiled step kernels of the sampled simulator: one C call per fixed integrator step.
+"""Compiled step kernels of the sampled simulator: the steps from a tick to the next in one C
+call (and :func:`compile_function`, any dense CasADi function as C).
 
 The sampled simulator (:mod:`pinhop.sampled`) integrates between ticks with the fixed-step
 Dormand-Prince order-5 formula (:data:`DP5_A`, :data:`DP5_B`). On Pinocchio's Python bindings a
@@ -33,6 +34,11 @@ Entries (all on float64 memory, addresses as ints):
   ``advance(flight, p, rows, n, t, t_next, steps)`` the steps from row n to the next tick,
   which stops at the first step whose end crosses an event surface (the simulator then
   locates the event with single steps).
+
+Measured here (one shared core): a ctypes call costs about 0.8 us, the C of a step about
+1.4 us; a tick of the sampled simulator (a held torque, no events) about 9-10 us in all, on
+the Pinocchio route 120-140 us (as before this module); a robot's first build about 0.7 s,
+then 0.05 s to load it from the cache.
 """
 
 from __future__ import annotations
@@ -62,7 +68,6 @@ __all__ = [
     "COLUMNS",
     "DP5_A",
     "DP5_B",
-    "N_SURFACES",
     "WIDTH",
     "CompiledFunction",
     "StepKernel",
@@ -103,7 +108,6 @@ COLUMNS = {
 """Columns of a log row: the step entries write up to ``H``; ``retorque`` rewrites ``DS``,
 ``LAMS`` and ``TAU``; ``advance`` writes ``T`` and ``G``."""
 WIDTH = 52
-N_SURFACES = 5
 _C = COLUMNS
 _CHECK_TOL = 1e-9  # relative agreement with Pinocchio asked of the compiled functions
 # -O2 ran no faster here and compiles 40 % longer; no fused multiply-adds, so that the time
