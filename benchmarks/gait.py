@@ -17,9 +17,9 @@ Run: ``python benchmarks/gait.py [--cycles N] [--repeat N] [--no-continuous] [--
   clock and on the CPU time (without the time the process waits for a shared core), from one
   more run with the ticks and the parts below timed (the timers cost about 1 us a tick);
 - where the 1 kHz run's wall time goes: the simulator (integrator, events, log), the ticks,
-  the phase-A re-plans (IPOPT), the tracking tables of the re-planned phase A, the cycle
-  metrics; the simulator's share per tick; and the real-time factor of the simulator and the
-  ticks alone;
+  the phase-A re-plans (IPOPT), the tracking tables (the controller's setup and a re-planned
+  phase A), the cycle metrics, the rest; the simulator per tick; and the real-time factor of
+  the simulator and the ticks alone;
 - MuJoCo's passive RK4 at 1 ms on the same robot (pinhop.mujoco_plant.passive_speed), measured
   right before and right after the 1 kHz runs (a shared core's speed drifts), and the ratio of
   the 1 kHz closed loop to it (line ``ratio to MuJoCo passive RK4:``).
@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from pinhop import gait, load_acrobot
+from pinhop import simulate as simulate_module
 from pinhop.control.tracking import PhaseTracker
 from pinhop.gait import GaitController, run_gait
 from pinhop.kernel import load_kernel
@@ -56,6 +57,7 @@ PARTS = {  # what the 1 kHz run's wall time is split into: (owner, attribute)
     "tracking tables (controller setup, re-plans)": (PhaseTracker, "__init__"),
     "cycle metrics": (gait, "_cycle_metrics"),
 }
+_SAMPLED = "sampled-data runs (simulator, ticks, events)"  # split below
 
 
 @contextmanager
@@ -97,6 +99,7 @@ def timed_parts(
     patch(GaitController, "torque", tick)
     for label, (owner, name) in PARTS.items():
         patch(owner, name, part(label))
+    patch(simulate_module, "simulate_sampled", part(_SAMPLED))
     try:
         yield
     finally:
@@ -179,17 +182,20 @@ def main() -> None:
                 f"{np.percentile(us, 99):8.1f} us, max {us.max():9.1f} us ({us.size} ticks)"
             )
     parts["controller ticks"] = sum(sum(values) for values in ticks.values())
-    parts["simulator (integrator, events, log), the rest"] = timed_wall - sum(parts.values())
+    sampled = parts.pop(_SAMPLED)
+    # the ticks and the phase-A re-plans run inside the sampled-data runs
+    simulator = sampled - parts["controller ticks"] - parts["re-plans of phase A (IPOPT)"]
+    parts["simulator (integrator, events, log)"] = simulator
+    parts["the rest (controller setup, logs, ...)"] = timed_wall - sum(parts.values())
     print("  where the wall time goes:")
     for label, seconds in sorted(parts.items(), key=lambda item: -item[1]):
         print(f"    {label:<46s} {seconds:6.2f} s  {100 * seconds / timed_wall:5.1f} %")
     count = sum(len(values) for values in ticks.values())
-    rest = parts["simulator (integrator, events, log), the rest"]
     print(
-        f"  the simulator and the rest per tick: {rest / count * 1e6:.1f} us ({count} ticks; "
-        "the timers' own cost included)"
+        f"  the simulator per tick: {simulator / count * 1e6:.1f} us ({count} ticks; the tick "
+        "timers' own cost included, and a re-planned phase A's tracking tables if any)"
     )
-    loop = rest + parts["controller ticks"]
+    loop = simulator + parts["controller ticks"]
     print(f"  RTF of the simulator and the ticks alone: {simulated / loop:.2f}")
     if not args.no_continuous:
         start = time.perf_counter()
