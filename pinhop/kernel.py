@@ -37,7 +37,7 @@ Entries (all on float64 memory, addresses as ints):
 
 Measured here (one shared core): a ctypes call costs about 0.8 us, the C of a step about
 1.4 us; a tick of the sampled simulator (a held torque, no events) about 9-10 us in all, on
-the Pinocchio route 120-140 us (as before this module); a robot's first build about 0.7 s,
+the Pinocchio route 120-140 us (as before this module); a robot's first build about 1.3 s,
 then 0.05 s to load it from the cache.
 """
 
@@ -117,7 +117,8 @@ _FLAGS = ("-O1", "-ffp-contract=off", "-fPIC", "-shared")
 
 def _dp5_step(f: ca.Function, y: ca.MX, tau: ca.MX, h: ca.MX) -> ca.MX:
     """One Dormand-Prince order-5 step of y' = f(y, tau) of length h [s], symbolically (each
-    stage a call of f: the generated C has f once)."""
+    stage a call of f; expanded into one SX function, whose C runs 15-50 % faster here than the
+    calls', for a first build of 1.3 s instead of 0.7 s)."""
     stages: list[ca.MX] = []
     for row in DP5_A:
         increment = sum((a * k for a, k in zip(row, stages, strict=False)), ca.MX.zeros(8))
@@ -154,7 +155,8 @@ def _functions(robot: Acrobot) -> dict[str, ca.Function]:
         ym, taum, hm = ca.MX.sym("y", 8), ca.MX.sym("tau"), ca.MX.sym("h")
         y1 = _dp5_step(f, ym, taum, hm)
         columns = ca.vertcat(y1, end(y1, taum), hm)
-        functions[f"{name}_step"] = ca.Function(f"pinhop_{name}", [ym, taum, hm], [columns])
+        step = ca.Function(f"pinhop_{name}", [ym, taum, hm], [columns])
+        functions[f"{name}_step"] = step.expand()  # inlined: shared subexpressions across stages
     row = ca.SX.sym("row", _C["DS"])
     acc = row[_C["ACC0"] : _C["ACC0"] + 4] + tau * row[_C["ACC1"] : _C["ACC1"] + 4]
     lam = row[_C["LAM0"] : _C["LAM0"] + 2] + tau * row[_C["LAM1"] : _C["LAM1"] + 2]
