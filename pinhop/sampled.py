@@ -481,10 +481,8 @@ def simulate_sampled(
                 kind = "push"
             if kind is None and t >= k * dt - _TICK_TOL and t < t_end:  # a tick: new torque
                 k += 1
-                qv = rows[n, :8]
-                tau, saturated = checked_torque(
-                    controller, limit, t, qv[:4].copy(), qv[4:].copy(), phase
-                )
+                q_tick, v_tick = rows[n, 0:4].copy(), rows[n, 4:8].copy()
+                tau, saturated = checked_torque(controller, limit, t, q_tick, v_tick, phase)
                 tick(p, base + n * _ROW_BYTES, tau)
                 log.ticks.append((n, saturated))
                 if not flight:
