@@ -173,9 +173,13 @@ def _trial_run(
     spec: TrialSpec, plan: GaitPlan, nominal: Acrobot, progress: Callable[[str], None] | None
 ) -> GaitResult:
     plant = nominal if spec.params is None else load_acrobot(params=spec.params)
-    # cycle k's push in its phase of the actual cycle k (a prolonged rest delays the cycle)
+    # a push of the planned cycle k in its phase of the actual cycle k (a prolonged rest
+    # delays the cycle)
     period = sum(plan.durations.values())
-    cycle_pushes = [[Push(p.t - k * period, p.impulse)] for k, p in enumerate(spec.push_list())]
+    cycle_pushes: list[list[Push]] = [[] for _ in range(spec.cycles)]
+    for push in spec.push_list():
+        k = min(max(int(push.t // period), 0), spec.cycles - 1)
+        cycle_pushes[k].append(Push(push.t - k * period, push.impulse))
     return run_gait(
         plant,
         plan,

@@ -16,6 +16,8 @@ import math
 import numpy as np
 import pytest
 
+from pinhop.campaign import _trial_run
+from pinhop.disturbances import TrialSpec
 from pinhop.errors import StateError
 from pinhop.gait import SETTLED, GaitResult, run_gait
 from pinhop.push import Push, push_response
@@ -150,3 +152,15 @@ def test_a_rest_a_push_left_off_x_eq_is_prolonged_and_pushes_keep_to_their_cycle
 def test_cycle_pushes_must_be_pushes_timed_within_their_cycle(gait_robot, gait_plan, bad):
     with pytest.raises(StateError, match=r"cycle_pushes=.*timed from the cycle's start"):
         run_gait(gait_robot, gait_plan, 1, cycle_pushes=bad)
+
+
+def test_a_campaign_trial_applies_each_push_in_its_planned_cycle(gait_robot, gait_plan):
+    """The campaign's pushes are drawn on the planned timeline; each acts in its phase of the
+    actual cycle it was drawn for (two null pushes in cycle 0, one in cycle 1)."""
+    period = sum(gait_plan.durations.values())
+    pushes = ((0.3, 0.0, 0.0, "B"), (0.5, 0.0, 0.0, "B"), (period + 0.3, 0.0, 0.0, "B"))
+    spec = TrialSpec("push", seed=7, cycles=2, size=0.0, pushes=pushes)
+    result = _trial_run(spec, gait_plan, gait_robot, None)
+    assert result.ended == "cycles"
+    start = result.cycles[1].t_start
+    assert [p.t for p in result.trajectory.events_of("push")] == [0.3, 0.5, start + 0.3]
