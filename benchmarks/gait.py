@@ -15,7 +15,8 @@ Run: ``python benchmarks/gait.py [--cycles N] [--repeat N] [--no-continuous] [--
   (DOP853, rtol = atol = 1e-10, one cycle);
 - the controller tick (state -> torque) median, p99 and max per mode, at 1 kHz, on the wall
   clock and on the CPU time (without the time the process waits for a shared core), from one
-  more run with the ticks and the parts below timed (the timers cost about 1 us a tick);
+  more run with the ticks and the parts below timed (the CPU clock is a system call, a few us
+  here: outside the wall-clock interval, inside the CPU one);
 - where the 1 kHz run's wall time goes: the simulator (integrator, events, log), the ticks,
   the phase-A re-plans (IPOPT), the tracking tables (the controller's setup and a re-planned
   phase A), the cycle metrics, the rest; the simulator per tick; and the real-time factor of
@@ -75,10 +76,12 @@ def timed_parts(
     def tick(torque: Callable) -> Callable:
         def timed(self, t, q, v, phase):
             mode = "F" if phase == "flight" else self.mode
-            begin, cpu = time.perf_counter(), time.process_time()
+            cpu = time.process_time()  # a system call here: outside the wall-clock interval
+            begin = time.perf_counter()
             tau = torque(self, t, q, v, phase)
-            ticks[mode].append(time.perf_counter() - begin)
+            end = time.perf_counter()
             ticks_cpu[mode].append(time.process_time() - cpu)
+            ticks[mode].append(end - begin)
             return tau
 
         return timed
@@ -148,7 +151,7 @@ def main() -> None:
         passive_speed = None
     mujoco = [passive_speed(robot, 2.0)] if passive_speed else []
     runs = []
-    for _ in range(args.repeat):  # uninstrumented: the timers below cost about 1 us a tick
+    for _ in range(args.repeat):  # uninstrumented: the timers below cost us a tick
         start, cpu = time.perf_counter(), time.process_time()
         result = run_gait(robot, plan, args.cycles)
         runs.append((time.perf_counter() - start, time.process_time() - cpu, result))
