@@ -21,7 +21,6 @@ controller's tick is a few microseconds).
 from __future__ import annotations
 
 import math
-import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -30,6 +29,7 @@ import numpy as np
 from scipy.linalg import solve_discrete_are
 
 from pinhop.errors import PlanningError
+from pinhop.kernel import CompiledFunction, compile_function
 from pinhop.model import Acrobot
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.plan.symbolic import SymbolicAcrobot
@@ -85,13 +85,16 @@ def _discrete(a: Matrix, b: Matrix, dt: Scalar) -> tuple[Matrix, Matrix]:
 
 
 _BLOCK = 200  # grid steps per call of a scan (one CasADi call runs a block)
-_scans: weakref.WeakKeyDictionary[SymbolicAcrobot, dict[str, tuple[ca.Function, ca.Function]]]
-_scans = weakref.WeakKeyDictionary()
+Scan = CompiledFunction | ca.Function
+_scans: dict[tuple[object, ...], dict[str, tuple[Scan, Scan]]] = {}
 
 
-def _scan_functions(model: SymbolicAcrobot, kind: str) -> tuple[ca.Function, ca.Function]:
+def _scan_functions(model: SymbolicAcrobot, kind: str) -> tuple[Scan, Scan]:
     """The closed-loop step and the Riccati step of a phase's dynamics, each scanned over
-    ``_BLOCK`` grid steps (``mapaccum``), built once per model and kind.
+    ``_BLOCK`` grid steps (``mapaccum``), built once per robot (its parameters and g: every
+    controller builds its own :class:`SymbolicAcrobot`) and kind, compiled to C
+    (:func:`pinhop.kernel.compile_function`; CasADi's VM where no compiler is found: a
+    controller's tables then take about twice as long to build).
 
     Closed loop: (x, columns (x_plan, u_plan, K, dt)) -> (x after each step, u of each step):
     u = u_plan - K (x - x_plan), held over dt for one classical RK4 step.
@@ -99,7 +102,7 @@ def _scan_functions(model: SymbolicAcrobot, kind: str) -> tuple[ca.Function, ca.
     step), K' of each step): the linearisation at (x, u) discretised over dt,
     K = (r + Bd' P Bd)^-1 Bd' P Ad and P <- Q + Ad' P (Ad - Bd K), symmetrised.
     """
-    functions = _scans.setdefault(model, {})
+    functions = _scans.setdefault(model.key, {})
     if kind not in functions:
         x, p = ca.SX.sym("x", 4), ca.SX.sym("p", 4, 4)
         column = ca.SX.sym("column", 10)
@@ -119,13 +122,14 @@ def _scan_functions(model: SymbolicAcrobot, kind: str) -> tuple[ca.Function, ca.
         gain = bp @ ad / (r + bp @ bd)  # one input: the linear solve is a division
         p_next = q + ad.T @ p @ (ad - bd @ gain)
         riccati = ca.Function(f"riccati_{kind}", [p, column], [0.5 * (p_next + p_next.T), gain.T])
-        functions[kind] = (closed.mapaccum(_BLOCK), riccati.mapaccum(_BLOCK))
+        functions[kind] = (
+            compile_function(closed.mapaccum(_BLOCK)),
+            compile_function(riccati.mapaccum(_BLOCK)),
+        )
     return functions[kind]
 
 
-def _scan(
-    function: ca.Function, start: np.ndarray, columns: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+def _scan(function: Scan, start: np.ndarray, columns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """A ``_BLOCK`` scan over any number of columns: the blocks chained, the last one padded
     with copies of its last column (their results dropped). Returns (the accumulator after
     each step, side by side; the other output of each step)."""
@@ -210,7 +214,7 @@ class PhaseTracker:
         # (x_ref, u_ref, K) per grid point, 9 floats, for torque()
         self._table = [tuple(row) for row in np.hstack([x_ref, u_ref[:, None], gains]).tolist()]
 
-    def _riccati(self, sweep: ca.Function, final: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _riccati(self, sweep: Scan, final: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Gains (n, 4) and the start cost-to-go of the discrete LQR along the reference."""
         count = self.times.size
         columns = np.vstack(

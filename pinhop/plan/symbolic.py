@@ -27,6 +27,8 @@ Pinocchio's.
 
 from __future__ import annotations
 
+from dataclasses import astuple
+
 import casadi as ca
 
 from pinhop.model import Acrobot
@@ -69,6 +71,7 @@ class SymbolicAcrobot:
         points: th -> elbow and tip minus foot (4,) = (xe, ze, xt, zt) [m].
         impact: (th, v_minus (4,)) -> (dth_plus (2,), Lambda (2,)).
         total_mass: m1 + m2 [kg]; g: gravity [m/s^2].
+        key: the robot's parameters and g (equal keys, equal functions).
     """
 
     def __init__(self, robot: Acrobot) -> None:
@@ -77,6 +80,7 @@ class SymbolicAcrobot:
         g = robot.g
         m = m1 + m2
         self.total_mass, self.g = m, g
+        self.key: tuple[object, ...] = (*astuple(p), g)
         th, dth, ddth = ca.SX.sym("th", 2), ca.SX.sym("dth", 2), ca.SX.sym("ddth", 2)
         tau = ca.SX.sym("tau")
         t1, t12 = th[0], th[0] + th[1]
