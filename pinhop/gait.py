@@ -76,6 +76,9 @@ _REST_LONGEST = 1.8
 next phase B starts from rest at x_eq), by at most until the cycle has lasted this many
 planned cycle times (the campaign's rule fails a cycle longer than 2; the rest's LQR halves
 an error in about 0.25 s)."""
+_PUSHED_A_LONGEST = 2.0
+"""A phase A re-planned after a push may last this many planned phase A durations (20 seeded
+pushes in phase A: 12 survive with 1, 14 with 2; the cycle stays within _REST_LONGEST)."""
 QP_FRICTION = 0.95
 """The stance QP keeps |lam_x| <= QP_FRICTION mu lam_z: the torque is held between ticks and lam
 drifts, so an optimum on the cone itself (where a push drives it) slips before the next tick
@@ -308,12 +311,15 @@ class GaitController:
 
     def _replan_pushed_a(self, event: Event) -> None:
         """Phase A re-planned from the state after a push (or its unplanned flight's
-        touchdown) at event.t: to x_eq at rest as after the touchdown, with at least the
-        plan's phase A duration (the rest is prolonged if needed); if the re-plan fails (a
+        touchdown) at event.t: to x_eq at rest as after the touchdown, in at most
+        :data:`_PUSHED_A_LONGEST` planned phase A durations, ending before the cycle's longest
+        rest (:data:`_REST_LONGEST`; run_gait prolongs the cycle); if the re-plan fails (a
         miss) the tracked phase A goes on."""
         v_plus = event.info["v_plus"]
         x = np.array([event.q[2], event.q[3], v_plus[2], v_plus[3]])
-        latest = max(self.cycle_end - event.t - _REST_MIN, self._expected_a.duration)
+        period = sum(self.plan.durations.values())
+        longest = self.cycle_end + (_REST_LONGEST - 1.0) * period - event.t - _REST_MIN
+        latest = min(_PUSHED_A_LONGEST * self._expected_a.duration, longest)
         replanned = self._replanner.replan(x, latest)
         what = "phase A re-plan after the push failed; the tracked phase A goes on"
         if replanned is None:
