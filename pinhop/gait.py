@@ -86,7 +86,10 @@ drifts, so an optimum on the cone itself (where a push drives it) slips before t
 nominal gait stays below 0.72)."""
 HOLD_FREQUENCY = 30.0
 """[rad/s] natural frequency of the elbow's critically damped PD hold in an unplanned flight
-(its gains scaled by the elbow's effective inertia in flight, 1 / (M^-1)_22)."""
+(its gains scaled by the elbow's effective inertia in flight, 1 / (M^-1)_22). Measured on the
+13 pushes that release the foot among 20 seeded in phase B and 20 in phase A: 1 survives with
+this hold, 2 with zero torque, 1 with the flight tracker at its start (the flights last 1-30
+ms; the re-touchdown's impulse, in the cone or not, decides)."""
 REPLAN_THRESHOLD = (math.radians(0.1), 0.02)
 """A post-impact state within these of the nominal phase A's start (each angle [rad], each
 rate [rad/s]) keeps the nominal phase A: the nominal gait's touchdowns are within 0.04 deg and
