@@ -652,7 +652,7 @@ def _stance_forces(plant: Acrobot, part: Trajectory, times: np.ndarray) -> np.nd
     """lam of the plant on the dense output at ``times`` that fall in stance, with the torque
     the log holds at the previous sample (zero-order reading of the logged torque)."""
     stance = PinnedStance(plant)
-    forces = []
+    forces = [np.zeros((0, 2))]
     for phase, t0, t1 in part.segments():
         if phase != "stance" or t1 <= t0:
             continue
@@ -661,9 +661,8 @@ def _stance_forces(plant: Acrobot, part: Trajectory, times: np.ndarray) -> np.nd
             continue
         qs, vs = part.sample(inside)
         index = np.clip(np.searchsorted(part.t, inside, side="right") - 1, 0, part.t.size - 1)
-        for q, v, k in zip(qs, vs, index, strict=True):
-            forces.append(stance.solve(q, v, float(part.tau[k]))[2:])
-    return np.array(forces).reshape(-1, 2)
+        forces.append(stance.solve_many(qs, vs, part.tau[index])[:, 2:])
+    return np.vstack(forces)
 
 
 def _run_to(

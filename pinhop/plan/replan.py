@@ -39,10 +39,14 @@ from pinhop.plan.nlp import NLP
 from pinhop.plan.phases import Phase, PhaseFunctions, collocate, stance_path_constraints
 from pinhop.plan.solve import phase_functions, urdf_sha
 
-__all__ = ["POSTURE_WEIGHT", "FlightReplanner", "PhaseAReplanner"]
+__all__ = ["POSTURE_WEIGHT", "REPLAN_ITERATIONS", "FlightReplanner", "PhaseAReplanner"]
 
 _problems: dict[str, NLP] = {}
 _FLIGHT_LEFT = (0.05, 1.2)  # [s] bounds of the re-planned flight's duration
+REPLAN_ITERATIONS = 500
+"""IPOPT's iteration cap of a re-plan: warm-started re-plans that converged took 14-29
+iterations (one phase A after a 2 cm step down, 294); those that did not ran to the planner's
+cap (3000, about 20 s each here), which then made most of a failing campaign trial's time."""
 POSTURE_WEIGHT = 1e4
 """Weight of the landing posture's distance from the plan's in a flight re-plan [N^2 m^2 s /
 rad^2]: 1 deg costs 3 (the nominal cycle's effort is 289). At 1e5 the m2 + 5 % plant landed
@@ -210,7 +214,7 @@ class PhaseAReplanner:
         }
         settings = self.plan.settings
         guess = _remaining(self.robot, self.plan, "A", 0.0)
-        solution = self._nlp.solve(parameters, guess, settings.tolerance, settings.max_iterations)
+        solution = self._nlp.solve(parameters, guess, settings.tolerance, REPLAN_ITERATIONS)
         return _with_phases(self.plan, solution.values, ("A",)) if solution.success else None
 
 
@@ -272,5 +276,5 @@ class FlightReplanner:
             "step": np.array([[self.plan.command.step]]),
         }
         settings = self.plan.settings
-        solution = self._nlp.solve(parameters, guess, settings.tolerance, settings.max_iterations)
+        solution = self._nlp.solve(parameters, guess, settings.tolerance, REPLAN_ITERATIONS)
         return _with_phases(self.plan, solution.values, ("F", "A")) if solution.success else None
