@@ -153,6 +153,7 @@ class GaitController:
         self.misses: list[Miss] = []
         self.log: list[tuple[float, str]] = []
         self.touchdown_t: float | None = None  # the current cycle's planned touchdown [s]
+        self.release_t: float | None = None  # the current cycle's torque step [s]
         self._interrupted: tuple[str, float] | None = None  # (mode, its t_mode) of a push
 
     def _enter(self, t: float, mode: str) -> None:
@@ -165,7 +166,7 @@ class GaitController:
         self.trackers["F"], self._expected_a = self._nominal_f, self._nominal_a
         self._replanner = PhaseAReplanner(self.model, self.plan)
         self.cycle_end = t + sum(self.plan.durations.values())
-        self.touchdown_t = None
+        self.touchdown_t = self.release_t = None
 
     @property
     def phase_a_end(self) -> float:
@@ -176,6 +177,7 @@ class GaitController:
         """The plan's torque step at t [s]: from now on the flight's first torque (the
         simulator's lift-off follows where the contact would have to pull)."""
         self._enter(t, "release")
+        self.release_t = t
 
     def note(self, t: float, what: str) -> None:
         """Record at t [s] a purpose missed, or a departure from the plan (a miss)."""
@@ -603,15 +605,17 @@ def _cycle_metrics(
     report: dict[str, Any],
     misses: list[Miss],
     touchdown_t: float | None,
+    release_t: float | None,
 ) -> CycleMetrics:
     """Metrics of one cycle from its trajectory (samples and events); ``touchdown_t``: the
     time of its planned touchdown [s] (None: not reached; an unplanned flight's does not
-    count)."""
+    count); ``release_t``: its torque step [s] (None: not reached), the planned lift-off the
+    first at or after it."""
     m = CycleMetrics(index=index, t_start=float(part.t[0]), t_end=float(part.t[-1]), mu=world.mu)
     m.liftoff_direction_plan = report["liftoff_direction_deg"]
     m.liftoff_momentum_plan = report["liftoff_momentum"]
     m.touchdown_posture_plan = tuple(report["touchdown_posture_deg"])
-    lift = part.events_of("liftoff")
+    lift = [e for e in part.events_of("liftoff") if release_t is not None and e.t >= release_t]
     land = [e for e in part.events_of("touchdown") if e.t == touchdown_t]
     if lift:
         e = lift[0]
@@ -629,11 +633,16 @@ def _cycle_metrics(
         m.speed = m.advance / (m.t_end - m.t_start)
     if lift and land:
         m.flight_time = m.t_touchdown - m.t_liftoff
-    # at a release the values before the torque step count (after it the contact is gone)
-    released = np.isin(part.t, [e.t for e in lift])
+    # at a release the values before the torque step count: after it the contact is gone
+    # (at once in pinhop's simulator; over MuJoCo's debounce, its soft contact's force
+    # decaying meanwhile)
+    end = m.t_liftoff if lift else -math.inf
+    released = (part.t >= (math.inf if release_t is None else release_t)) & (part.t <= end)
     stance = (part.phase == "stance") & ~released
     lam = part.lam[stance]
     times = np.arange(part.t[0], part.t[-1], _SAMPLE)
+    if release_t is not None:
+        times = times[(times < release_t) | (times > end)]
     dense = _stance_forces(plant, part, times)
     forces = np.vstack([lam, dense]) if dense.size else lam
     if forces.size:
@@ -836,7 +845,14 @@ def run_gait(
         part = Trajectory.concatenate(pieces)
         parts.append(part)
         cycle = _cycle_metrics(
-            plant, part, k, world, report, controller.misses, controller.touchdown_t
+            plant,
+            part,
+            k,
+            world,
+            report,
+            controller.misses,
+            controller.touchdown_t,
+            controller.release_t,
         )
         cycle.outcome = outcome
         metrics.append(cycle)

@@ -387,6 +387,9 @@ def test_nominal_gait_hops_on_mujocos_plant(robot, gait_plan):
         assert abs(c.liftoff_direction_error) < 0.5, c.liftoff_direction_error
         assert abs(c.momentum_error_relative) < 0.02, c.momentum_error_relative
         assert abs(c.touchdown_error[0]) < 1.5 and abs(c.touchdown_error[1]) < 0.2, c
+        # the cycle's cone, MuJoCo's forces from its torque step to the debounced lift-off
+        # left out (the soft contact lets go over them; measured 0.719 against 1.0 before)
+        assert c.friction_ratio_max <= gait_plan.settings.friction_margin, c.friction_ratio_max
     traj = result.trajectory
     for event in result.trajectory.events:  # no tick while a phase change is pending
         pending = traj.tau[(traj.t >= event.t) & (traj.t < event.info["t_confirmed"])]
