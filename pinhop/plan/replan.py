@@ -16,11 +16,11 @@ A lift-off off the plan (a plant that is not the model launches with another CoM
 angular momentum) is answered earlier, by :class:`FlightReplanner`: the rest of the flight and
 phase A are re-planned together from the measured lift-off state (the CoM on its exact
 parabola from the measured CoM position and velocity, L conserved, eq. (7)), through the
-touchdown impact, to rest at theta_eq, with the cycle's flight and stance constraints. Landing
-in the nominal touchdown posture is not the purpose then: with another L the same posture
-leaves another post-impact rate (on the m2 + 5 % plant, +0.53 rad/s in theta1dot, from which no
-phase A exists); the re-plan lands where a phase A to rest exists, and the landing spot (the
-step) is free.
+touchdown impact, to rest at theta_eq, with the cycle's flight and stance constraints. The
+nominal touchdown posture alone is not enough then: with another L the same posture leaves
+another post-impact rate (on the m2 + 5 % plant, +0.53 rad/s in theta1dot, from which no phase A
+exists). The re-plan keeps the planned posture as a penalty (:data:`POSTURE_WEIGHT`), gives it
+up as far as a phase A to rest needs, and leaves the landing spot (the step) free.
 """
 
 from __future__ import annotations
@@ -50,8 +50,7 @@ cap (3000, about 20 s each here), which then made most of a failing campaign tri
 POSTURE_WEIGHT = 1e4
 """Weight of the landing posture's distance from the plan's in a flight re-plan [N^2 m^2 s /
 rad^2]: 1 deg costs 3 (the nominal cycle's effort is 289). At 1e5 the m2 + 5 % plant landed
-within 0.5 deg and slipped in phase A; at 1e4 it lands within 0.35 deg from the second cycle on
-and keeps its checks."""
+within 0.5 deg and slipped in phase A; at 1e4 it lands within 0.27 deg and keeps its checks."""
 _TRUST = np.radians(2.0)
 """A flight re-plan lands within this of the tracked plan's touchdown posture [rad]: it
 corrects the landing rather than choosing another of the cycle's local optima (from a state
@@ -128,12 +127,12 @@ def _build_flight(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions) -> 
     step = nlp.variable("step", (1, 1), -np.inf, np.inf, plan.command.step)
     dth_plus, _ = touchdown(nlp, functions.model, f, c0, vc0, step, p["mu_c"], settings)
     nlp.constraint("dynamics", a.X[:, 0] - ca.vertcat(f.X[:2, -1], dth_plus), 0.0, 0.0)
-    # the cycle's cost with the cycle time kept: the rest lasts what the flight and phase A
-    # leave, at hold^2 per second (pinhop.plan.cycle)
     # section 4's purpose, landing in the plan's posture, as a penalty: kept where a phase A
     # from there exists, given up only as far as one needs
     planned = nlp.parameter("theta_td_plan", (2, 1))
     landing = POSTURE_WEIGHT * ca.sumsqr(f.X[:2, -1] - planned)
+    # the cycle's cost with the cycle time kept: the rest lasts what the flight and phase A
+    # leave, at hold^2 per second (pinhop.plan.cycle)
     nlp.minimize(f.effort + a.effort - p["tau_hold"] ** 2 * (f.T + a.T) + landing)
     return nlp
 
