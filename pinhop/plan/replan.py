@@ -42,7 +42,8 @@ from pinhop.plan.solve import phase_functions, urdf_sha
 __all__ = ["POSTURE_WEIGHT", "REPLAN_ITERATIONS", "FlightReplanner", "PhaseAReplanner"]
 
 _problems: dict[str, NLP] = {}
-_FLIGHT_LEFT = (0.05, 1.2)  # [s] bounds of the re-planned flight's duration
+_LEAST_LEFT = 0.05  # [s] the shortest rest of a phase a re-plan warm-starts from
+_FLIGHT_LEFT = (_LEAST_LEFT, 1.2)  # [s] bounds of the re-planned flight's duration
 REPLAN_ITERATIONS = 500
 """IPOPT's iteration cap of a re-plan: warm-started re-plans that converged took 14-29
 iterations (one phase A after a 2 cm step down, 294); those that did not ran to the planner's
@@ -177,7 +178,7 @@ def _remaining(robot: Acrobot, plan: GaitPlan, name: str, elapsed: float) -> dic
             f"U_{name}": plan.torques[name].reshape(1, -1),
             f"T_{name}": np.array([[plan.durations[name]]]),
         }
-    left = max(plan.durations[name] - elapsed, _FLIGHT_LEFT[0])
+    left = max(plan.durations[name] - elapsed, _LEAST_LEFT)
     edges = np.concatenate([[0.0], np.cumsum(plan.settings.interval_fractions(name))])
     middles = (edges[:-1] + edges[1:]) / 2
     points = np.concatenate([np.column_stack([edges[:-1], middles]).ravel(), [1.0]])
