@@ -19,7 +19,7 @@ that it ends at the touchdown predicted from the CoM's parabola (a launch faster
 planned lands later or earlier: the posture is the plan's at the actual t_f, as section 4 asks,
 not at the planned one). A lift-off off the plan (a plant that is not the model) re-plans the
 flight with phase A from the measured launch (:class:`pinhop.plan.replan.FlightReplanner`: the
-landing that leaves a phase A to rest, not the nominal posture), and the flight is checked
+planned posture kept as far as a phase A to rest from there allows), and the flight is checked
 against its reference at :data:`_FLIGHT_CHECKS` of it and re-planned if off (the model's flight
 is not the plant's). A controller that cannot meet its purpose (an infeasible QP, a release
 that does not release, a re-plan that fails) records a miss and does its best; only physical
@@ -32,7 +32,8 @@ interrupted phase resumes from the post-impact state with the cycle clock kept: 
 tracker at the time since its start, phase A re-planned from there (as after the planned
 flight; also after a push the foot holds), the rest on its balance. A push that releases the
 foot at the plan's torque step is taken as the lift-off; an unplanned flight airborne at a
-stage's end lands first. A rest ends only back near x_eq (:data:`_REST_LONGEST`), so that
+stage's end lands first. A rest ends only back within :data:`SETTLED` of x_eq (at most
+:data:`_REST_LONGEST`), so that
 the next phase B starts where it was planned from.
 """
 
@@ -269,14 +270,8 @@ class GaitController:
         self.trackers["A"] = self._expected_a
         if _near(x, self._expected_a.x_ref[0]):
             return
-        replanned = self._replanner.replan(x, self.cycle_end - event.t - _REST_MIN)
-        if replanned is None:
-            self._miss(event.t, "phase A re-plan failed; the planned phase A is tracked")
-            return
-        try:
-            self.trackers["A"] = self._tracker(replanned, "A")
-        except PlanningError as error:
-            self._miss(event.t, f"{error}; the planned phase A is tracked")
+        latest = self.cycle_end - event.t - _REST_MIN
+        self._track_replanned_a(event.t, x, latest)
 
     def _off_plan(self, event: Event) -> bool:
         """Handle an event the plan does not have (True if handled): a push that releases
@@ -325,17 +320,22 @@ class GaitController:
         period = sum(self.plan.durations.values())
         longest = self.cycle_end + (_REST_LONGEST - 1.0) * period - event.t - _REST_MIN
         latest = min(_PUSHED_A_LONGEST * self._expected_a.duration, longest)
+        self._track_replanned_a(event.t, x, latest)
+
+    def _track_replanned_a(self, t: float, x: np.ndarray, latest: float) -> None:
+        """Phase A re-planned from x = (theta, theta_dot) at t [s], lasting at most ``latest``
+        [s], and tracked from t; if the re-plan fails (a miss) the tracked phase A goes on."""
+        otherwise = "the tracked phase A goes on"
         replanned = self._replanner.replan(x, latest)
-        what = "phase A re-plan after the push failed; the tracked phase A goes on"
         if replanned is None:
-            self._miss(event.t, what)
+            self._miss(t, f"phase A re-plan failed; {otherwise}")
             return
         try:
             tracker = self._tracker(replanned, "A")
         except PlanningError as error:
-            self._miss(event.t, f"{error}; {what}")
+            self._miss(t, f"{error}; {otherwise}")
             return
-        self.trackers["A"], self.t_mode = tracker, event.t
+        self.trackers["A"], self.t_mode = tracker, t
 
     def _hold_torque(self, t: float, q: np.ndarray, v: np.ndarray) -> float:
         """The unplanned flight's elbow torque: a critically damped PD on theta2 to the
