@@ -51,7 +51,7 @@ from pinhop.control.tracking import LQRWeights, PhaseTracker, RestBalance
 from pinhop.errors import InfeasibleError, PlanningError, StateError
 from pinhop.model import Acrobot, AcrobotParams
 from pinhop.plan.gait_plan import GaitPlan
-from pinhop.plan.replan import FlightReplanner, PhaseAReplanner
+from pinhop.plan.replan import FlightReplanner, PhaseAReplanner, PhaseBReplanner
 from pinhop.plan.symbolic import SymbolicAcrobot
 from pinhop.push import Push
 from pinhop.qp import SolverError, StanceQP, stance_affine
@@ -77,6 +77,10 @@ _REST_LONGEST = 1.8
 next phase B starts from rest at x_eq), by at most until the cycle has lasted this many
 planned cycle times (the campaign's rule fails a cycle longer than 2; the rest's LQR halves
 an error in about 0.25 s)."""
+_PUSHED_B_LATER = 0.5
+"""[s] a phase B re-planned after a push may release this much later than planned (never
+earlier: the simulation runs phase B to the planned release); the cycle is prolonged as
+much."""
 _PUSHED_A_LONGEST = 2.0
 """A phase A re-planned after a push may last this many planned phase A durations (20 seeded
 pushes in phase A: 12 survive with 1, 14 with 2; the cycle stays within _REST_LONGEST)."""
@@ -129,11 +133,10 @@ class GaitController:
         self.rest = RestBalance(plan, symbolic, weights["rest"], dt)
         flight = PhaseTracker(plan, model, symbolic, "F", weights["F"], dt)
         self._nominal_a = PhaseTracker(plan, model, symbolic, "A", weights["A"], dt, self.rest.cost)
-        self.trackers = {
-            "B": PhaseTracker(plan, model, symbolic, "B", weights["B"], dt),
-            "F": flight,
-            "A": self._nominal_a,
-        }
+        self._nominal_b = PhaseTracker(plan, model, symbolic, "B", weights["B"], dt)
+        self.trackers = {"B": self._nominal_b, "F": flight, "A": self._nominal_a}
+        self._b_replanner = PhaseBReplanner(model, plan)
+        self._b_plan = plan  # the plan of the tracked phase B
         self._nominal_f = flight
         self._replanner = PhaseAReplanner(model, plan)
         self._flight_replanner = FlightReplanner(model, plan)
@@ -151,6 +154,7 @@ class GaitController:
         # phase A is cheaper, and a re-plan would otherwise trade the landing for it)
         self._rest_min = plan.settings.durations["rest"][0]
         self.cycle_end = sum(plan.durations.values())
+        self.release_due = plan.durations["B"]  # the current cycle's torque step is due [s]
         self.misses: list[Miss] = []
         self.log: list[tuple[float, str]] = []
         self.touchdown_t: float | None = None  # the current cycle's planned touchdown [s]
@@ -164,9 +168,11 @@ class GaitController:
     def start_cycle(self, t: float) -> None:
         """Phase B begins at t [s]; the cycle ends at t + the plan's cycle time."""
         self._enter(t, "B")
+        self.trackers["B"], self._b_plan = self._nominal_b, self.plan
         self.trackers["F"], self._expected_a = self._nominal_f, self._nominal_a
         self._replanner = PhaseAReplanner(self.model, self.plan)
         self.cycle_end = t + sum(self.plan.durations.values())
+        self.release_due = t + self.plan.durations["B"]
         self.touchdown_t = self.release_t = None
 
     @property
@@ -291,6 +297,8 @@ class GaitController:
             self._resume(event)
         elif event.kind == "push" and self.mode == "A":
             self._replan_pushed_a(event)
+        elif event.kind == "push" and self.mode == "B":
+            self._replan_pushed_b(event)
         else:
             return False
         return True
@@ -308,6 +316,38 @@ class GaitController:
             self.t_mode = t_mode  # the cycle clock: the phase goes on at its own time
         if mode == "A":
             self._replan_pushed_a(event)
+        elif mode == "B":
+            self._replan_pushed_b(event)
+
+    def _replan_pushed_b(self, event: Event) -> None:
+        """The rest of phase B re-planned from the state after a push the foot held (or its
+        unplanned flight's touchdown) at event.t, when it is off the tracked reference by
+        more than :data:`REPLAN_THRESHOLD` (:class:`pinhop.plan.replan.PhaseBReplanner`: to
+        the plan's release state, releasing up to :data:`_PUSHED_B_LATER` later than due,
+        the cycle prolonged as much): phase B's TVLQR otherwise lets a pushed theta1 drift
+        (0.003 -> 0.11 rad by the release), and the torque step does not release cleanly. If
+        the re-plan fails (a miss) the tracked phase B goes on."""
+        v_plus = event.info["v_plus"]
+        x = np.array([event.q[2], event.q[3], v_plus[2], v_plus[3]])
+        tracker, elapsed = self.trackers["B"], event.t - self.t_mode
+        if _near(x, tracker.reference(elapsed)[0]):
+            return
+        otherwise = "the tracked phase B goes on"
+        left = self.release_due - event.t
+        replanned = self._b_replanner.replan(x, left, left + _PUSHED_B_LATER, self._b_plan, elapsed)
+        if replanned is None:
+            self._miss(event.t, f"phase B re-plan failed; {otherwise}")
+            return
+        try:
+            tracker = self._tracker(replanned, "B")
+        except PlanningError as error:
+            self._miss(event.t, f"{error}; {otherwise}")
+            return
+        later = event.t + tracker.duration - self.release_due
+        self._miss(event.t, f"phase B re-planned after a push, releasing {later:+.3f} s later")
+        self.trackers["B"], self.t_mode, self._b_plan = tracker, event.t, replanned
+        self.release_due += later
+        self.cycle_end += later
 
     def _replan_pushed_a(self, event: Event) -> None:
         """Phase A re-planned from the state after a push (or its unplanned flight's
@@ -812,6 +852,17 @@ def run_gait(
         outcome, q, v, t = _run_to(
             simulator, plant, controller, pieces, (q, v, t), release, 0.0, options
         )
+        while outcome == "ok" and controller.release_due > t + 1e-9:  # a re-planned phase B
+            outcome, q, v, t = _run_to(
+                simulator,
+                plant,
+                controller,
+                pieces,
+                (q, v, t),
+                controller.release_due,
+                0.0,
+                options,
+            )
         if outcome == "ok":
             controller.release(t)
             piece = simulator(

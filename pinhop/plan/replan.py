@@ -35,11 +35,17 @@ from pinhop.model import Acrobot
 from pinhop.plan.cycle import command_parameters
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.plan.junctions import flight_path_constraints, touchdown
-from pinhop.plan.nlp import NLP
+from pinhop.plan.nlp import NLP, Solution
 from pinhop.plan.phases import Phase, PhaseFunctions, collocate, stance_path_constraints
 from pinhop.plan.solve import phase_functions, urdf_sha
 
-__all__ = ["POSTURE_WEIGHT", "REPLAN_ITERATIONS", "FlightReplanner", "PhaseAReplanner"]
+__all__ = [
+    "POSTURE_WEIGHT",
+    "REPLAN_ITERATIONS",
+    "FlightReplanner",
+    "PhaseAReplanner",
+    "PhaseBReplanner",
+]
 
 _problems: dict[str, NLP] = {}
 _LEAST_LEFT = 0.05  # [s] the shortest rest of a phase a re-plan warm-starts from
@@ -58,28 +64,44 @@ corrects the landing rather than choosing another of the cycle's local optima (f
 near the reference IPOPT otherwise converged to a landing 60 deg away in theta2)."""
 
 
-def _phase_a(
-    nlp: NLP, robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions
-) -> tuple[Phase, dict[str, ca.SX]]:
-    """Phase A to rest at theta_eq under tau_hold, with the stance constraints and a duration
-    of at most ``latest_end``; returns it and the parameters it declared."""
+def _stance(
+    nlp: NLP,
+    robot: Acrobot,
+    plan: GaitPlan,
+    functions: PhaseFunctions,
+    name: str,
+    p: dict[str, ca.SX],
+    duration: tuple[float, float],
+) -> Phase:
+    """Stance phase ``name`` on the plan's mesh, lasting within ``duration`` [s], with the
+    cycle's stance constraints (lam_z >= lam_min, the cone at the planning margin, clearance,
+    torque and speed bounds; ``p``'s mu_c, lambda_min and torque_bound)."""
     settings = plan.settings
-    p = {
-        name: nlp.parameter(name, (2, 1) if name == "theta_eq" else (1, 1))
-        for name in ("theta_eq", "tau_hold", "mu_c", "lambda_min", "torque_bound", "latest_end")
-    }
     phase = collocate(
         nlp,
         functions,
-        "A",
+        name,
         "stance",
-        settings.interval_fractions("A"),
-        settings.durations["A"],
+        settings.interval_fractions(name),
+        duration,
         p["torque_bound"],
         robot.velocity_limit,
         settings.torque_rate,
     )
     stance_path_constraints(nlp, functions, phase, p["mu_c"], p["lambda_min"], settings.clearance)
+    return phase
+
+
+def _phase_a(
+    nlp: NLP, robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions
+) -> tuple[Phase, dict[str, ca.SX]]:
+    """Phase A to rest at theta_eq under tau_hold, with the stance constraints and a duration
+    of at most ``latest_end``; returns it and the parameters it declared."""
+    p = {
+        name: nlp.parameter(name, (2, 1) if name == "theta_eq" else (1, 1))
+        for name in ("theta_eq", "tau_hold", "mu_c", "lambda_min", "torque_bound", "latest_end")
+    }
+    phase = _stance(nlp, robot, plan, functions, "A", p, plan.settings.durations["A"])
     nlp.constraint("duration", phase.T - p["latest_end"], -np.inf, 0.0)
     rest = ca.vertcat(p["theta_eq"], 0.0, 0.0)
     nlp.constraint("dynamics", phase.X[:, -1] - rest, 0.0, 0.0)
@@ -138,6 +160,22 @@ def _build_flight(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions) -> 
     return nlp
 
 
+def _build_b(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions) -> NLP:
+    """The rest of phase B from ``x_start`` to the plan's release state ``x_liftoff``, lasting
+    from ``shortest`` to ``longest`` [s]: the plan's torque step at its end releases as
+    planned (:func:`pinhop.plan.junctions.torque_release` holds on the plan's lift-off)."""
+    nlp = NLP()
+    start, end = nlp.parameter("x_start", (4, 1)), nlp.parameter("x_liftoff", (4, 1))
+    names = ("mu_c", "lambda_min", "torque_bound", "shortest", "longest")
+    p = {name: nlp.parameter(name) for name in names}
+    b = _stance(nlp, robot, plan, functions, "B", p, (_LEAST_LEFT, plan.settings.durations["B"][1]))
+    nlp.constraint("duration", ca.vertcat(b.T - p["shortest"], p["longest"] - b.T), 0.0, np.inf)
+    nlp.constraint("dynamics", b.X[:, 0] - start, 0.0, 0.0)
+    nlp.constraint("dynamics", b.X[:, -1] - end, 0.0, 0.0)
+    nlp.minimize(b.effort)
+    return nlp
+
+
 def _parameters(robot: Acrobot, plan: GaitPlan) -> dict[str, object]:
     cycle = command_parameters(robot, plan.command, plan.settings)
     return {
@@ -150,10 +188,11 @@ def _parameters(robot: Acrobot, plan: GaitPlan) -> dict[str, object]:
 
 
 def _problem(robot: Acrobot, plan: GaitPlan, kind: str) -> NLP:
-    """The re-planning NLP of ``kind`` ("A" or "F"), built once per robot and settings."""
+    """The re-planning NLP of ``kind`` ("A", "F" or "B"), built once per robot and
+    settings."""
     key = json.dumps([kind, urdf_sha(robot), plan.settings.key()], sort_keys=True)
     if key not in _problems:
-        build = _build if kind == "A" else _build_flight
+        build = {"A": _build, "F": _build_flight, "B": _build_b}[kind]
         _problems[key] = build(robot, plan, phase_functions(robot))
     return _problems[key]
 
@@ -278,3 +317,53 @@ class FlightReplanner:
         settings = self.plan.settings
         solution = self._nlp.solve(parameters, guess, settings.tolerance, REPLAN_ITERATIONS)
         return _with_phases(self.plan, solution.values, ("F", "A")) if solution.success else None
+
+
+class PhaseBReplanner:
+    """Re-plans the rest of phase B of ``plan`` from a measured stance state (after a push), to
+    the plan's release state, so that the plan's torque step releases the foot as planned.
+
+    Args:
+        robot: the controller's model robot.
+        plan: the gait plan (its phase B is the warm start, its release state the goal).
+    """
+
+    def __init__(self, robot: Acrobot, plan: GaitPlan) -> None:
+        self.robot, self.plan = robot, plan
+        self._nlp = _problem(robot, plan, "B")
+        self._parameters = {
+            **_parameters(robot, plan),
+            "x_liftoff": plan.knots["B"][:, -1:],
+        }
+        self.last: Solution | None = None
+
+    def replan(
+        self,
+        x_start: np.ndarray,
+        shortest: float,
+        longest: float,
+        current: GaitPlan | None = None,
+        elapsed: float = 0.0,
+    ) -> GaitPlan | None:
+        """The plan with phase B re-solved from ``x_start``, or None if IPOPT does not converge
+        (:attr:`last` holds the solve).
+
+        Args:
+            x_start: (theta, theta_dot) now (4,) [rad, rad/s], the foot pinned.
+            shortest: the shortest rest of phase B [s].
+            longest: the longest rest of phase B [s].
+            current: the plan being tracked (default ``plan``): its phase B after ``elapsed``
+                is the warm start.
+            elapsed: time into ``current``'s phase B [s].
+        """
+        current = self.plan if current is None else current
+        parameters = {
+            **self._parameters,
+            "x_start": np.asarray(x_start, dtype=float).reshape(4, 1),
+            "shortest": shortest,
+            "longest": longest,
+        }
+        guess = _remaining(self.robot, current, "B", elapsed)
+        settings = self.plan.settings
+        self.last = self._nlp.solve(parameters, guess, settings.tolerance, REPLAN_ITERATIONS)
+        return _with_phases(self.plan, self.last.values, ("B",)) if self.last.success else None
