@@ -12,6 +12,7 @@ and lies in the cone, and each cycle advances at least half the step."""
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -19,7 +20,7 @@ import pytest
 from pinhop.campaign import _trial_run
 from pinhop.disturbances import TrialSpec
 from pinhop.errors import StateError
-from pinhop.gait import SETTLED, GaitResult, run_gait
+from pinhop.gait import _PUSHED_B_LATER, SETTLED, GaitResult, run_gait
 from pinhop.push import Push, push_response
 
 
@@ -92,9 +93,14 @@ def test_a_push_that_releases_the_foot_is_an_unplanned_flight_and_the_gait_goes_
     # the cycle's touchdown is the planned one, not the push's
     first = result.cycles[0]
     assert first.t_liftoff < first.t_touchdown != landing.t
-    if phase == "B":  # the cycle clock kept: the lift-off at the plan's torque step
+    if phase == "B":  # the cycle clock kept: the lift-off at the plan's torque step, as
+        # late as the rest of phase B re-planned from the re-touchdown says
         assert landing.t < first.t_liftoff
-        assert first.t_liftoff == pytest.approx(gait_plan.durations["B"], abs=2e-3)
+        [replan] = [m for m in first.misses if m["what"].startswith("phase B re-planned")]
+        later = float(re.fullmatch(r".*releasing ([-+]\d\.\d{3}) s later", replan["what"])[1])
+        assert replan["t"] == landing.t and 0.0 <= later <= _PUSHED_B_LATER
+        release = gait_plan.durations["B"] + later
+        assert first.t_liftoff == pytest.approx(release, abs=2e-3)
     else:
         assert first.t_touchdown < push.t
 
@@ -130,7 +136,9 @@ def test_a_rest_a_push_left_off_x_eq_is_prolonged_and_pushes_keep_to_their_cycle
     d = gait_plan.durations
     period = sum(d.values())
     late_a = Push(d["B"] + d["F"] + 1.383, (0.058, -0.231))
-    marker = Push(0.3, (0.0, 0.0))  # a null push: an event at a known time, no effect
+    # a null push in the flight: an event at a known time, no effect (in phase B it would
+    # re-plan the rest of the phase from a state within SETTLED, not REPLAN_THRESHOLD, of it)
+    marker = Push(d["B"] + 0.5 * d["F"], (0.0, 0.0))
     result = run_gait(gait_robot, gait_plan, 2, cycle_pushes=[[late_a], [marker]])
     _assert_physical(result, gait_plan, gait_robot)
     first, second = result.cycles
