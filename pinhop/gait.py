@@ -28,9 +28,11 @@ events end a run.
 A push (:mod:`pinhop.push`) that releases the foot in phase B, phase A or the rest starts an
 *unplanned* flight (mode "unplanned", recorded as a miss), not the planned one: the elbow holds
 the interrupted phase's reference angle by PD (:data:`HOLD_FREQUENCY`), and at its touchdown the
-interrupted phase resumes from the post-impact state with the cycle clock kept: phase B on its
-tracker at the time since its start, phase A re-planned from there (as after the planned
-flight; also after a push the foot holds), the rest on its balance. A push that releases the
+interrupted phase resumes from the post-impact state with the cycle clock kept: phase B and
+phase A re-planned from there (also after a push the foot holds: phase B's rest to the plan's
+release state, :class:`pinhop.plan.replan.PhaseBReplanner`, released when it is due, up to
+:data:`_PUSHED_B_LATER` late, the cycle prolonged as much; phase A as after the planned
+flight), the rest on its balance. A push that releases the
 foot at the plan's torque step is taken as the lift-off; an unplanned flight airborne at a
 stage's end lands first. A rest ends only back within :data:`SETTLED` of x_eq (at most
 :data:`_REST_LONGEST`), so that

@@ -21,6 +21,14 @@ nominal touchdown posture alone is not enough then: with another L the same post
 another post-impact rate (on the m2 + 5 % plant, +0.53 rad/s in theta1dot, from which no phase A
 exists). The re-plan keeps the planned posture as a penalty (:data:`POSTURE_WEIGHT`), gives it
 up as far as a phase A to rest needs, and leaves the landing spot (the step) free.
+
+A push in phase B (issue 11) leaves phase B's TVLQR a theta1 error it lets grow (0.008 ->
+0.117 rad by the release on a 0.41 N s push), and the plan's torque step at the release then
+slips the foot or does not release it. :class:`PhaseBReplanner` re-plans the rest of phase B
+from the measured stance state to the plan's release state, with the stance constraints and a
+remaining time free within bounds (the pushes measured want 0-0.5 s more): the plan's torque
+step then releases as planned (the release conditions hold on the plan's lift-off state and
+flight torque) and the flight and phase A stay the plan's.
 """
 
 from __future__ import annotations
