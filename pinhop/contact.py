@@ -141,9 +141,10 @@ class PinnedStance:
     need no lam.
 
     The hot-path methods :meth:`affine`, :meth:`solve` and :meth:`accelerations` take float
-    arrays and do not check them; :meth:`dynamics` does. ``mass`` (4x4) and ``bias`` (4,) are
-    M(q) and h(q, v) at the state of the last :meth:`affine` call (fresh arrays, for the stance
-    QP; computed on first access after that call).
+    arrays (:meth:`affine_of` lists of floats) and do not check them; :meth:`dynamics` does.
+    ``mass`` (4x4) and ``bias`` (4,) are M(q) and h(q, v) at the state of the last
+    :meth:`affine` call (fresh arrays, for the stance QP; computed on first access after that
+    call).
 
     Args:
         robot: the acrobot.
@@ -200,14 +201,14 @@ class PinnedStance:
     def mass(self) -> np.ndarray:
         """M(q) (4x4) at the last :meth:`affine` call's state."""
         if self._mass is None:
-            self._mass = pin.crba(self.model, self.data, np.array(self._state[0]))
+            self._mass = pin.crba(self.model, self.data, np.array(self._state[0], dtype=float))
         return self._mass
 
     @property
     def bias(self) -> np.ndarray:
         """h(q, v) (4,) at the last :meth:`affine` call's state."""
         if self._bias is None:
-            q, v = (np.array(x) for x in self._state)
+            q, v = (np.array(x, dtype=float) for x in self._state)
             self._bias = pin.nonLinearEffects(self.model, self.data, q, v)
         return self._bias
 
@@ -226,11 +227,7 @@ class PinnedStance:
             N, N/(N m)]; the base accelerations are 0.
         """
         if self.compiled:
-            x, w = self._state = (q.tolist(), v.tolist())
-            self._mass = self._bias = None
-            _IN.pack_into(self._io, 0, x[2], x[3], w[2], w[3])
-            self._kernel_affine(self._address)
-            return _OUT.unpack_from(self._io, 32)
+            return self.affine_of(q.tolist(), v.tolist())
         model, data = self.model, self.data
         self._mass = pin.crba(model, data, q)
         self._bias = pin.nonLinearEffects(model, data, q, v)
@@ -254,6 +251,17 @@ class PinnedStance:
             m0[2] * b_1 + m0[3] * b_2,
             m1[2] * b_1 + m1[3] * b_2,
         )
+
+    def affine_of(self, q: list[float], v: list[float]) -> tuple[float, ...]:
+        """:meth:`affine` at the state given as two lists of 4 floats (a controller's tick:
+        one compiled call, no array conversion)."""
+        if not self.compiled:
+            return self.affine(np.array(q, dtype=float), np.array(v, dtype=float))
+        self._state = (q, v)
+        self._mass = self._bias = None
+        _IN.pack_into(self._io, 0, q[2], q[3], v[2], v[3])
+        self._kernel_affine(self._address)
+        return _OUT.unpack_from(self._io, 32)
 
     def solve(self, q: np.ndarray, v: np.ndarray, tau: float) -> tuple[float, float, float, float]:
         """(theta1ddot, theta2ddot, lam_x, lam_z) under elbow torque tau [N m]."""

@@ -395,14 +395,15 @@ class GaitController:
         return inertia * (w * w * (angle - float(q[3])) + 2.0 * w * (rate - float(v[3])))
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
-        _, _, theta1, theta2 = q.tolist()
-        _, _, rate1, rate2 = v.tolist()
+        state = q.tolist(), v.tolist()  # the tick's one conversion: floats from here on
+        _, _, theta1, theta2 = state[0]
+        _, _, rate1, rate2 = state[1]
         x = (theta1, theta2, rate1, rate2)
         s = t - self.t_mode
         if phase == "flight" and self.mode == "unplanned":
             return self._clip(self._hold_torque(t, q, v))
         if phase == "flight":
-            return self._clip(self._flight_torque(t, q, v, x))
+            return self._clip(self._flight_torque(t, q, v, state, x))
         mode = self.mode
         if mode == "release":
             if s >= _RELEASE_GRACE:
@@ -415,32 +416,42 @@ class GaitController:
             desired = self.rest.torque(x)
         else:
             desired = self.trackers[mode].torque(s, x)
-        return self._through_qp(t, q, v, desired)
+        return self._through_qp(t, state, desired)
 
     def _flight_torque(
-        self, t: float, q: np.ndarray, v: np.ndarray, x: tuple[float, float, float, float]
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        state: tuple[list[float], list[float]],
+        x: tuple[float, float, float, float],
     ) -> float:
         """The flight's TVLQR on the plan's path re-timed so that its end, the touchdown
-        posture, comes at the predicted touchdown (the paper's t_f, section 4)."""
+        posture, comes at the predicted touchdown (the paper's t_f, section 4); ``state`` is
+        (q, v) as lists (the landing clock's arithmetic on floats)."""
         flight = self.trackers["F"]
         if self.mode != "F":
             return flight.torque(0.0, x)
         if self._flight_checks and t >= self._flight_checks[0]:
             self._flight_checks.pop(0)
-            s_ref, rate = self._landing.progress(t - self._flight_start, q, v)
+            s_ref, rate = self._landing.progress(t - self._flight_start, *state)
             reference, _, _ = flight.reference(s_ref)
             reference[2:] *= rate
             self._replan_flight(t, q, v, reference, flight.torque(s_ref, x, rate))
             flight = self.trackers["F"]
-        s_ref, rate = self._landing.progress(t - self._flight_start, q, v)
+        s_ref, rate = self._landing.progress(t - self._flight_start, *state)
         return flight.torque(s_ref, x, rate)
 
     def _clip(self, tau: float) -> float:
         limit = self.model.torque_limit
-        return min(max(tau, -limit), limit)
+        return limit if tau > limit else -limit if tau < -limit else tau
 
-    def _through_qp(self, t: float, q: np.ndarray, v: np.ndarray, desired: float) -> float:
-        """The stance QP's torque nearest to ``desired`` that keeps the contact (eq. (6))."""
+    def _through_qp(
+        self, t: float, state: tuple[list[float], list[float]], desired: float
+    ) -> float:
+        """The stance QP's torque nearest to ``desired`` that keeps the contact (eq. (6)) at
+        the state (q, v) as lists."""
+        q, v = state
         try:
             return self.qp.nearest_torque(q, v, desired)
         except InfeasibleError:
@@ -449,7 +460,8 @@ class GaitController:
         except SolverError:
             # the QP's optimum is the clip of the desired torque to its feasible interval
             self._miss(t, "proxsuite did not converge; the closed-form optimum was used")
-            interval = self.qp.torque_interval(stance_affine(self.model, q, v))
+            affine = stance_affine(self.model, np.array(q), np.array(v))
+            interval = self.qp.torque_interval(affine)
             return min(max(desired, interval.low), interval.high)
 
 
@@ -485,7 +497,7 @@ class _LandingClock:
         self.foot_below_com = float(model.com(q_td)[1] - model.foot_position(q_td)[1])
         self.ground = float(ground)
 
-    def remaining(self, q: np.ndarray, v: np.ndarray) -> float:
+    def remaining(self, q: Sequence[float] | np.ndarray, v: Sequence[float] | np.ndarray) -> float:
         """Predicted time to the touchdown [s] (0 if the CoM is already that low)."""
         a1, a2 = self.alpha
         t1, t12 = float(q[2]), float(q[2] + q[3])
@@ -495,7 +507,9 @@ class _LandingClock:
         g = self.g
         return max((vz + math.sqrt(max(vz * vz + 2 * g * drop, 0.0))) / g, 0.0)
 
-    def progress(self, s: float, q: np.ndarray, v: np.ndarray) -> tuple[float, float]:
+    def progress(
+        self, s: float, q: Sequence[float] | np.ndarray, v: Sequence[float] | np.ndarray
+    ) -> tuple[float, float]:
         """(time into the plan's flight, its rate per second of flight) at s [s] after the
         flight plan's start: the plan's flight stretched over s + the predicted remaining
         time."""

@@ -28,7 +28,9 @@ Entries (all on float64 memory, addresses as ints):
   (a tick), from its affine maps;
 - ``stance_affine(io)``: io[4:12] = :meth:`pinhop.contact.PinnedStance.affine` at
   io[:4] = (theta1, theta2, theta1dot, theta2dot); ``stance_affine_many(states, out, n)`` the
-  same at n states (n x 4 in, n x 8 out);
+  same at n states (n x 4 in, n x 8 out); ``stance_nearest(io)`` that map with the stance
+  QP's feasible torques and its reduced problem's stationary point (the controllers' tick,
+  :meth:`pinhop.qp.StanceQP.nearest_torque`);
 - the simulator's inner loop, hand-written around those: ``surfaces(p, row)`` the phase's event
   functions (:func:`surface_parameters`), ``tick(p, row, tau)`` retorque and surfaces, and
   ``advance(flight, p, rows, n, t, t_next, steps)`` the steps from row n to the next tick,
@@ -227,6 +229,53 @@ CASADI_SYMBOL_EXPORT int pinhop_stance_affine_many(const double *states, double 
   return 0;
 }
 
+/* c0 + c1 tau >= 0 intersected into [*low, *high] (pinhop.qp's _intersect, the same
+   comparisons); returns 1 where the line holds nowhere */
+static int pinhop_line(double c0, double c1, double scale, double *low, double *high) {
+  double tiny = 1e-14 * scale, root;
+  if (c1 > tiny) {
+    root = -c0 / c1;
+    if (root > *low) *low = root;
+  } else if (c1 < -tiny) {
+    root = -c0 / c1;
+    if (root < *high) *high = root;
+  } else if (c0 < -1e-12 * scale) {
+    return 1;
+  }
+  return 0;
+}
+
+/* the stance QP's tick in closed form (pinhop.qp.StanceQP.nearest_torque's fast path, in
+   its operation order): io = (lambda_min, mu (inf: no cone), torque_limit, the tolerances'
+   least scale, eps, w; theta1, theta2, theta1dot, theta2dot, the desired torque), then
+   written: the affine map (8), low, high, the reduced problem's stationary torque. Returns
+   0 where that torque lies strictly inside (low, high), 1 where a bound binds or no torque
+   is feasible (the caller solves the QP), -1 where the affine map failed */
+CASADI_SYMBOL_EXPORT int pinhop_stance_nearest(double *io) {
+  const double lmin = io[0], mu = io[1], limit = io[2], eps = io[4], w = io[5];
+  double state[12], *a = io + 11, *out = io + 19, scale = io[3], low = -limit, high = limit;
+  double num, den, target, desired = io[10];
+  int j, empty;
+  for (j = 0; j < 4; j++) state[j] = io[6 + j];
+  if (pinhop_stance_affine(state)) return -1;
+  for (j = 0; j < 8; j++) a[j] = state[4 + j];
+  if (fabs(a[4]) > scale) scale = fabs(a[4]);
+  if (fabs(a[5]) > scale) scale = fabs(a[5]);
+  empty = pinhop_line(a[5] - lmin, a[7], scale, &low, &high);
+  if (isfinite(mu))
+    empty = empty || pinhop_line(mu * a[5] - a[4], mu * a[7] - a[6], scale, &low, &high)
+            || pinhop_line(mu * a[5] + a[4], mu * a[7] + a[6], scale, &low, &high);
+  num = eps * (a[2] * a[0] + a[3] * a[1] + a[6] * a[4] + a[7] * a[5]);
+  den = eps * (a[2] * a[2] + a[3] * a[3] + 1.0 + a[6] * a[6] + a[7] * a[7]);
+  target = a[1] + a[3] * desired;
+  num += w * a[3] * (a[1] + (0.0 - target));
+  den += w * a[3] * a[3];
+  out[0] = low;
+  out[1] = high;
+  out[2] = -num / den;
+  return empty || !(low < out[2] && out[2] < high);
+}
+
 /* a tick: the row under the new torque, then its event functions */
 CASADI_SYMBOL_EXPORT int pinhop_tick(const double *p, double *row, double tau) {
   if (pinhop_retorque_row(row, tau)) return -1;
@@ -347,7 +396,9 @@ class StepKernel:
         path: the shared library.
         stance_step, flight_step: ``(start, row, tau, h) -> int`` (0 on success).
         retorque: ``(row, tau) -> int``.
-        stance_affine: ``(io) -> int``; stance_affine_many: ``(states, out, n) -> int``.
+        stance_affine: ``(io) -> int``; stance_affine_many: ``(states, out, n) -> int``;
+        stance_nearest: ``(io) -> int`` (:meth:`pinhop.qp.StanceQP.nearest_torque`'s
+        closed form).
         surfaces: ``(p, row) -> int``; tick: ``(p, row, tau) -> int``;
         advance: ``(flight, p, rows, n, t, t_next, steps) -> int`` (module docstring).
     """
@@ -363,6 +414,7 @@ class StepKernel:
         self.stance_affine = self._entry(library, "pinhop_stance_affine", [address])
         many = [address, address, ctypes.c_long]
         self.stance_affine_many = self._entry(library, "pinhop_stance_affine_many", many)
+        self.stance_nearest = self._entry(library, "pinhop_stance_nearest", [address])
         self.surfaces = self._entry(library, "pinhop_surfaces", [address, address])
         self.tick = self._entry(library, "pinhop_tick", [address, address, double])
         index = ctypes.c_long

@@ -33,8 +33,10 @@ return it with 0 iterations); where a bound binds, proxsuite solves the active-s
 
 from __future__ import annotations
 
+import ctypes
 import math
-from collections.abc import Callable, Sequence
+import struct
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,6 +71,9 @@ _LAM_X = NQ + 1
 _LAM_Z = NQ + 2
 _THETA2_ROWS = np.array([[0.0, 0.0, 0.0, 1.0]])  # the elbow's acceleration as the output
 _FLOAT64 = np.dtype(np.float64)
+# the kernel's stance_nearest io: 6 settings, the state and the desired torque (5, packed at
+# byte _NEAREST_AT), the affine map (8), low, high and the stationary torque (_NEAREST_FREE)
+_NEAREST_IN, _NEAREST_AT, _NEAREST_FREE = struct.Struct("5d"), 6 * 8, 21
 
 
 class SolverError(PinhopError):
@@ -138,12 +143,26 @@ class TorqueInterval:
         return self.low > self.high
 
 
-def _halfline(c0: float, c1: float, scale: float) -> tuple[float, float]:
-    """The set {tau : c0 + c1 tau >= 0} as an interval (possibly empty: low = inf)."""
-    if abs(c1) <= 1e-14 * scale:
-        return (-math.inf, math.inf) if c0 >= -1e-12 * scale else (math.inf, -math.inf)
-    root = -c0 / c1
-    return (root, math.inf) if c1 > 0 else (-math.inf, root)
+def _intersect(
+    lines: Iterable[tuple[float, float]], low: float, high: float, scale: float
+) -> tuple[float, float]:
+    """The torques in [low, high] with c0 + c1 tau >= 0 for every (c0, c1) of ``lines``, as
+    (low, high) (empty: low > high); a line with |c1| <= 1e-14 scale holds everywhere if
+    c0 >= -1e-12 scale, else nowhere. Plain float comparisons (no ``min``/``max`` calls):
+    this runs at every stance tick."""
+    tiny = 1e-14 * scale
+    for c0, c1 in lines:
+        if c1 > tiny:
+            root = -c0 / c1
+            if root > low:
+                low = root
+        elif c1 < -tiny:
+            root = -c0 / c1
+            if root < high:
+                high = root
+        elif c0 < -1e-12 * scale:
+            return math.inf, -math.inf
+    return low, high
 
 
 @dataclass(frozen=True)
@@ -192,6 +211,11 @@ class StanceQP:
         eps_abs: proxsuite absolute tolerance (<= 1e-10 by default).
         max_iter: proxsuite iteration cap.
         active_tol: an inequality with slack below this [N, N m] is reported active.
+        compiled: :meth:`nearest_torque`'s closed form and the stance terms in the robot's
+            compiled kernel where it loads (:mod:`pinhop.kernel`; the same arithmetic in the
+            same order as the Python route, which False selects).
+
+    The settings are read at construction (the compiled closed form holds a copy).
     """
 
     def __init__(
@@ -206,6 +230,7 @@ class StanceQP:
         eps_abs: float = 1e-11,
         max_iter: int = 200,
         active_tol: float = 1e-7,
+        compiled: bool = True,
     ) -> None:
         if not (isinstance(n_outputs, int) and n_outputs >= 1):
             raise PinhopError(f"{n_outputs=}, expected an integer >= 1")
@@ -236,6 +261,7 @@ class StanceQP:
         self.regularization = float(regularization)
         self.active_tol = float(active_tol)
         self._friction = math.isfinite(self.mu)
+        self._scale = max(1.0, self.torque_limit)  # of the bounds' tolerances, at least
         self._c, self._l, self._u = self._inequalities()
         self._qp = proxsuite.proxqp.dense.QP(_NZ, NQ + 2, self._c.shape[0])
         self._qp.settings.eps_abs = eps_abs
@@ -246,7 +272,17 @@ class StanceQP:
         self._qp.settings.eps_dual_inf = 1e-14
         self._qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START
         self._initialised = False
-        self._stance = PinnedStance(robot)
+        self._stance = PinnedStance(robot, compiled)
+        self._kernel_nearest: Callable[[int], int] | None = None
+        if self._stance.compiled and n_outputs == 1:
+            from pinhop.kernel import load_kernel  # loaded (and cached) by PinnedStance
+
+            kernel = load_kernel(robot)
+            assert kernel is not None
+            settings = (self.lambda_min, self.mu, self.torque_limit, self._scale)
+            self._io = (ctypes.c_double * 22)(*settings, self.regularization, w[0])
+            self._io_address = ctypes.addressof(self._io)
+            self._kernel_nearest = kernel.stance_nearest
         # the problem data, updated in place: with the foot Jacobian J = [I2 0] (checked by
         # PinnedStance) only M in A, h in b, g and (when the output rows change) H vary
         self._rows_key: bytes | None = None
@@ -299,19 +335,33 @@ class StanceQP:
     ) -> tuple[float, float, list[tuple[float, float]]]:
         """(low, high) of the feasible torques [N m] and each bound's interval, in the order
         of the workspace's bound names."""
-        limit = self.torque_limit
-        scale = max(1.0, abs(l0_x), abs(l0_z), limit)
-        normal = _halfline(l0_z - self.lambda_min, l1_z, scale)
+        lines, scale = self._lines(l0_x, l0_z, l1_x, l1_z)
+        inf, limit = math.inf, self.torque_limit
+        each = [_intersect((line,), -inf, inf, scale) for line in lines]
+        return (*_intersect(lines, -limit, limit, scale), [*each, (-limit, limit)])
+
+    def _bounds(self, l0_x: float, l0_z: float, l1_x: float, l1_z: float) -> tuple[float, float]:
+        """(low, high) of :meth:`_limits` alone (the controllers' tick)."""
+        lines, scale = self._lines(l0_x, l0_z, l1_x, l1_z)
+        return _intersect(lines, -self.torque_limit, self.torque_limit, scale)
+
+    def _lines(
+        self, l0_x: float, l0_z: float, l1_x: float, l1_z: float
+    ) -> tuple[tuple[tuple[float, float], ...], float]:
+        """The contact bounds as lines c0 + c1 tau >= 0 [N] in the order of the bound names
+        (lam_z >= lam_min, then with a finite mu the cone's two sides), and the scale of
+        their tolerances [N, N m]."""
+        scale, size_x, size_z = self._scale, abs(l0_x), abs(l0_z)
+        if size_x > scale:
+            scale = size_x
+        if size_z > scale:
+            scale = size_z
+        normal = (l0_z - self.lambda_min, l1_z)
         if not self._friction:
-            return max(normal[0], -limit), min(normal[1], limit), [normal, (-limit, limit)]
+            return (normal,), scale
         mu = self.mu
-        forward = _halfline(mu * l0_z - l0_x, mu * l1_z - l1_x, scale)
-        backward = _halfline(mu * l0_z + l0_x, mu * l1_z + l1_x, scale)
-        return (
-            max(normal[0], forward[0], backward[0], -limit),
-            min(normal[1], forward[1], backward[1], limit),
-            [normal, forward, backward, (-limit, limit)],
-        )
+        forward = (mu * l0_z - l0_x, mu * l1_z - l1_x)
+        return (normal, forward, (mu * l0_z + l0_x, mu * l1_z + l1_x)), scale
 
     def solve(
         self,
@@ -334,9 +384,8 @@ class StanceQP:
             InfeasibleError: no torque meets lam_z >= lam_min, the cone and the torque limit.
             SolverError: proxsuite failed on a feasible problem.
         """
-        robot = self.robot
-        q = _checked(q, robot.check_q)
-        v = _checked(v, robot.check_v)
+        state = _values(q, self.robot.check_q), _values(v, self.robot.check_v)
+        q, v = (np.array(x, dtype=float) for x in state)
         k = self.n_outputs
         if (
             k == 1
@@ -363,7 +412,7 @@ class StanceQP:
             for name, arr in (("jacobian", rows), ("drift", drift), ("desired", desired)):
                 if not np.all(np.isfinite(arr)):
                     raise PinhopError(f"{name}={arr} is not finite, expected finite values")
-        affine = self._stance.affine(q, v)
+        affine = self._stance.affine_of(*state)
         interval = self._feasible(q, v, affine)
         res = self._proxsuite(q, v, rows, task, affine, interval)
         info = res.info
@@ -391,7 +440,9 @@ class StanceQP:
             iterations=int(info.iter),
         )
 
-    def nearest_torque(self, q: np.ndarray, v: np.ndarray, desired: float) -> float:
+    def nearest_torque(
+        self, q: np.ndarray | list[float], v: np.ndarray | list[float], desired: float
+    ) -> float:
         """The stance torque nearest to ``desired`` [N m] that keeps the contact.
 
         The QP of :meth:`solve` with the elbow's acceleration as its one output and, as its
@@ -401,8 +452,9 @@ class StanceQP:
         point, in closed form; else proxsuite's solve (module docstring).
 
         Args:
-            q: configuration (4,), foot on the ground.
-            v: velocity (4,), foot at rest.
+            q: configuration (4,), foot on the ground: a float array or a list of 4 floats
+                (a tick's ``tolist``, used without a copy).
+            v: velocity (4,), foot at rest (the same).
             desired: the torque a controller asks for [N m].
 
         Raises:
@@ -417,24 +469,39 @@ class StanceQP:
             )
         if not math.isfinite(desired):
             raise PinhopError(f"desired={desired!r}, expected a finite torque [N m]")
-        q = _checked(q, self.robot.check_q)
-        v = _checked(v, self.robot.check_v)
-        affine = self._stance.affine(q, v)
-        _, a0_2, _, b_2, l0_x, l0_z, l1_x, l1_z = affine
-        low, high, _ = self._limits(l0_x, l0_z, l1_x, l1_z)
-        target = a0_2 + b_2 * desired
-        if low <= high:
-            # _reduced for the one row (0, 0, 0, 1), drift 0: e0 = a0_2 - target, e1 = b_2
-            num, den = self._regularization(affine)
-            w = self._weight_list[0]
-            num += w * b_2 * (a0_2 + (0.0 - target))
-            den += w * b_2 * b_2
-            free = -num / den
-            if low < free < high:
+        state = _values(q, self.robot.check_q), _values(v, self.robot.check_v)
+        if self._kernel_nearest is not None:
+            (_, _, theta1, theta2), (_, _, rate1, rate2) = state
+            _NEAREST_IN.pack_into(self._io, _NEAREST_AT, theta1, theta2, rate1, rate2, desired)
+            if self._kernel_nearest(self._io_address) == 0:
+                return self._io[_NEAREST_FREE]
+            affine = self._stance.affine_of(*state)  # the proxsuite route needs its M and h
+        else:
+            affine = self._stance.affine_of(*state)
+            free = self._stationary(affine, desired)
+            if free is not None:
                 return free
+        q, v = (np.array(x, dtype=float) for x in state)
         interval = self._feasible(q, v, affine)
-        task = [0.0, 0.0, 0.0, 1.0, 0.0, target]
+        task = [0.0, 0.0, 0.0, 1.0, 0.0, affine[1] + affine[3] * desired]
         return float(self._proxsuite(q, v, _THETA2_ROWS, task, affine, interval).x[_TAU])
+
+    def _stationary(self, affine: tuple[float, ...], desired: float) -> float | None:
+        """The reduced problem's stationary torque [N m] of :meth:`nearest_torque` if no
+        bound binds there (strictly inside the feasible interval), else None; the compiled
+        kernel's ``stance_nearest`` is the same arithmetic in the same order."""
+        _, a0_2, _, b_2, l0_x, l0_z, l1_x, l1_z = affine
+        low, high = self._bounds(l0_x, l0_z, l1_x, l1_z)
+        if low > high:
+            return None
+        # _reduced for the one row (0, 0, 0, 1), drift 0: e0 = a0_2 - target, e1 = b_2
+        target = a0_2 + b_2 * desired
+        num, den = self._regularization(affine)
+        w = self._weight_list[0]
+        num += w * b_2 * (a0_2 + (0.0 - target))
+        den += w * b_2 * b_2
+        free = -num / den
+        return free if low < free < high else None
 
     def _feasible(self, q: np.ndarray, v: np.ndarray, affine: tuple[float, ...]) -> TorqueInterval:
         """The feasible torques at (q, v) from its stance affine map; raises if empty."""
@@ -610,13 +677,18 @@ class StanceQP:
         return np.array(x), np.array(y), np.array(z)
 
 
-def _checked(x: np.ndarray, check: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
-    """x itself if it is already a finite float array of shape (4,), else ``check(x)``."""
-    if (
-        type(x) is np.ndarray
-        and x.dtype is _FLOAT64
-        and x.shape == (NQ,)
-        and math.isfinite(sum(x.tolist()))
-    ):
-        return x
-    return check(x)
+def _values(x: np.ndarray | list[float], check: Callable[..., np.ndarray]) -> list[float]:
+    """x as a list of 4 floats: a list of 4 finite floats as it is, a finite float array of
+    shape (4,) by one ``tolist``, anything else through ``check`` (which raises on bad
+    input)."""
+    if type(x) is list and len(x) == NQ:
+        try:
+            if math.isfinite(sum(x)):
+                return x
+        except TypeError:
+            pass
+    elif type(x) is np.ndarray and x.dtype is _FLOAT64 and x.shape == (NQ,):
+        values: list[float] = x.tolist()
+        if math.isfinite(sum(values)):
+            return values
+    return check(x).tolist()

@@ -10,7 +10,8 @@ import pytest
 
 from pinhop import load_acrobot
 from pinhop.contact import stance_dynamics
-from pinhop.errors import InfeasibleError, PinhopError
+from pinhop.errors import InfeasibleError, PinhopError, StateError
+from pinhop.kernel import load_kernel
 from pinhop.qp import BOUND_NAMES, StanceQP
 
 THETA2_ROW = np.array([0.0, 0.0, 0.0, 1.0])
@@ -260,9 +261,52 @@ def test_nearest_torque_is_proxsuites_answer(robot):
     assert inside >= 40 and bound >= 40 and infeasible >= 10, (inside, bound, infeasible)
 
 
+def test_nearest_torque_compiled_closed_form_is_pythons(robot):
+    """The kernel's closed form of the tick (interval, stationary point) against the Python
+    route's on the same stance terms, on seeded states: the same torque to the bit where no
+    bound binds (the same arithmetic in the same order); elsewhere, and against the Python
+    route's own stance terms (Pinocchio's crba/nle), the same torque to rounding and the
+    same states infeasible."""
+    if load_kernel(robot) is None:
+        pytest.skip("no compiled kernel on this machine")
+    rng = np.random.default_rng(32)
+    pairs = [
+        (StanceQP(robot, **settings), StanceQP(robot, compiled=False, **settings))
+        for settings in (
+            *({"lambda_min": c[0], "mu": c[1], "torque_limit": c[2]} for c in CONFIGS),
+            {"mu": math.inf},
+        )
+    ]
+    assert all(fast._kernel_nearest is not None for fast, _ in pairs)
+    outcomes = {"inside": 0, "bound": 0, "infeasible": 0}
+    for i in range(300):
+        q, v = _random_state(rng)
+        desired = float(rng.uniform(-30.0, 30.0))
+        fast, slow = pairs[i % len(pairs)]
+        try:
+            expected = slow.nearest_torque(q, v, desired)
+        except InfeasibleError:
+            with pytest.raises(InfeasibleError):
+                fast.nearest_torque(q.tolist(), v.tolist(), desired)
+            outcomes["infeasible"] += 1
+            continue
+        tau = fast.nearest_torque(q.tolist(), v.tolist(), desired)
+        assert tau == pytest.approx(expected, rel=1e-12, abs=1e-12)
+        free = slow._stationary(fast._stance.affine_of(q.tolist(), v.tolist()), desired)
+        if free is None:
+            outcomes["bound"] += 1
+        else:
+            assert tau == free
+            outcomes["inside"] += 1
+    assert min(outcomes.values()) >= 10, outcomes
+
+
 def test_nearest_torque_bad_input_raises(robot):
     q, v = np.array([0.0, 0.0, 1.2, 0.5]), np.zeros(4)
     with pytest.raises(PinhopError, match="desired=nan"):
         StanceQP(robot).nearest_torque(q, v, math.nan)
     with pytest.raises(PinhopError, match="n_outputs=2"):
         StanceQP(robot, n_outputs=2).nearest_torque(q, v, 0.0)
+    for bad in ([0.0, 0.0, math.inf, 0.5], [0.0, 0.0, 1.2], ["a", 0.0, 1.2, 0.5]):
+        with pytest.raises(StateError, match="q"):
+            StanceQP(robot).nearest_torque(bad, v, 0.0)

@@ -237,8 +237,13 @@ class PhaseTracker:
         """u_ref(s) - K(s) (x - x_ref(s)) [N m] at the state x (4 floats), with the linear
         interpolation of :meth:`reference`; the reference's rates times ``rate`` (the phase
         re-timed: ``rate`` seconds of the plan per second)."""
-        position = min(max(s, 0.0), self.duration) / self.dt
-        k = min(int(position), self._last - 1)
+        # min(max(s, 0), duration) and min(int(position), last - 1) as comparisons: the
+        # builtins' calls cost a third of this tick
+        duration, last = self.duration, self._last - 1
+        position = (duration if duration < s else 0.0 if s < 0.0 else s) / self.dt
+        k = int(position)
+        if last < k:
+            k = last
         w = position - k
         c = 1 - w
         a0, a1, a2, a3, u0, k0, k1, k2, k3 = self._table[k]
