@@ -86,6 +86,13 @@ much."""
 _PUSHED_A_LONGEST = 2.0
 """A phase A re-planned after a push may last this many planned phase A durations (20 seeded
 pushes in phase A: 12 survive with 1, 14 with 2; the cycle stays within _REST_LONGEST)."""
+RELAXED_CLEARANCES = (0.005, 0.002)
+"""[m] Where no phase A with the plan's clearance exists from the post-impact state (a touchdown
+a few degrees late: after a 2 cm step down, 2.6 deg in theta1, the tip already swinging down at
+3 m/s 12 cm above the ground), phase A is re-planned with the elbow and tip this high, each in
+turn (a miss), and may last as long as a pushed phase A (:data:`_PUSHED_A_LONGEST`). Phase A
+from a 1.5 cm step down exists with 5 mm, from a 2 cm step down with 2 mm (not with 5 mm); the
+nominal gait's tracking is within 1e-4 rad."""
 QP_FRICTION = 0.95
 """The stance QP keeps |lam_x| <= QP_FRICTION mu lam_z: the torque is held between ticks and lam
 drifts, so an optimum on the cone itself (where a push drives it) slips before the next tick
@@ -142,6 +149,8 @@ class GaitController:
         self._nominal_f = flight
         self._replanner = PhaseAReplanner(model, plan)
         self._flight_replanner = FlightReplanner(model, plan)
+        # built at its first use: the degraded answer of a touchdown no phase A follows
+        self._relaxed_replanners: dict[float, PhaseAReplanner] = {}
         self._expected_a = self._nominal_a  # phase A as planned for this cycle's touchdown
         self._symbolic, self._weights, self._dt = symbolic, weights, dt
         command = plan.command
@@ -359,16 +368,32 @@ class GaitController:
         miss) the tracked phase A goes on."""
         v_plus = event.info["v_plus"]
         x = np.array([event.q[2], event.q[3], v_plus[2], v_plus[3]])
+        self._track_replanned_a(event.t, x, self._longest_a(event.t))
+
+    def _longest_a(self, t: float) -> float:
+        """The longest phase A from t [s]: :data:`_PUSHED_A_LONGEST` planned phase A
+        durations, ending before the cycle's longest rest (:data:`_REST_LONGEST`)."""
         period = sum(self.plan.durations.values())
-        longest = self.cycle_end + (_REST_LONGEST - 1.0) * period - event.t - _REST_MIN
-        latest = min(_PUSHED_A_LONGEST * self._expected_a.duration, longest)
-        self._track_replanned_a(event.t, x, latest)
+        longest = self.cycle_end + (_REST_LONGEST - 1.0) * period - t - _REST_MIN
+        return min(_PUSHED_A_LONGEST * self._expected_a.duration, longest)
 
     def _track_replanned_a(self, t: float, x: np.ndarray, latest: float) -> None:
         """Phase A re-planned from x = (theta, theta_dot) at t [s], lasting at most ``latest``
-        [s], and tracked from t; if the re-plan fails (a miss) the tracked phase A goes on."""
+        [s], and tracked from t; where none exists, re-planned with the clearance relaxed to
+        :data:`RELAXED_CLEARANCES` (a miss); if that fails too (a miss) the tracked phase A
+        goes on."""
         otherwise = "the tracked phase A goes on"
         replanned = self._replanner.replan(x, latest)
+        for clearance in RELAXED_CLEARANCES if replanned is None else ():
+            if clearance not in self._relaxed_replanners:
+                self._relaxed_replanners[clearance] = PhaseAReplanner(
+                    self.model, self.plan, clearance=clearance
+                )
+            relaxed = self._relaxed_replanners[clearance]
+            replanned = relaxed.replan(x, max(latest, self._longest_a(t)))
+            if replanned is not None:
+                self._miss(t, f"phase A re-planned with the clearance relaxed to {clearance} m")
+                break
         if replanned is None:
             self._miss(t, f"phase A re-plan failed; {otherwise}")
             return

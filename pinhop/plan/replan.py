@@ -243,11 +243,16 @@ class PhaseAReplanner:
     Args:
         robot: the controller's model robot.
         plan: the gait plan (its phase A is the warm start, its theta_eq the goal).
+        clearance: the elbow's and tip's least height in the re-plan [m]; default the plan's
+            (a smaller one is the controller's degraded answer when none exists with it).
     """
 
-    def __init__(self, robot: Acrobot, plan: GaitPlan) -> None:
+    def __init__(self, robot: Acrobot, plan: GaitPlan, clearance: float | None = None) -> None:
         self.robot, self.plan = robot, plan
-        self._nlp = _problem(robot, plan, "A")
+        margins = (
+            plan.settings if clearance is None else replace(plan.settings, clearance=clearance)
+        )
+        self._nlp = _problem(robot, replace(plan, settings=margins), "A")
         self._parameters = _parameters(robot, plan)
 
     def replan(self, x_start: np.ndarray, latest_end: float) -> GaitPlan | None:
