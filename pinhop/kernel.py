@@ -35,7 +35,9 @@ Entries (all on float64 memory, addresses as ints):
   functions (:func:`surface_parameters`), ``tick(p, row, tau)`` retorque and surfaces, and
   ``advance(flight, p, rows, n, t, t_next, steps)`` the steps from row n to the next tick,
   which stops at the first step whose end crosses an event surface (the simulator then
-  locates the event with single steps).
+  locates the event with single steps); ``advance_packed(args)`` the same with its
+  arguments in one record (:data:`ADVANCE_ARGS`: ctypes converts each argument of a call,
+  about 1 us for advance's seven here).
 
 Measured here (one shared core): a ctypes call costs about 0.8 us, the C of a step about
 1.4 us; a tick of the sampled simulator (a held torque, no events) about 9-10 us in all, on
@@ -51,6 +53,7 @@ import math
 import os
 import platform
 import shutil
+import struct
 import subprocess
 import tempfile
 from collections.abc import Callable, Sequence
@@ -67,6 +70,7 @@ from pinhop.plan.symbolic import SymbolicAcrobot
 from pinhop.world import Ground
 
 __all__ = [
+    "ADVANCE_ARGS",
     "COLUMNS",
     "DP5_A",
     "DP5_B",
@@ -110,6 +114,9 @@ COLUMNS = {
 """Columns of a log row: the step entries write up to ``H``; ``retorque`` rewrites ``DS``,
 ``LAMS`` and ``TAU``; ``advance`` writes ``T`` and ``G``."""
 WIDTH = 52
+ADVANCE_ARGS = struct.Struct("@qqqPPdd")
+"""The ``advance_packed`` entry's record: flight, n, steps, the event parameters' and the
+rows' addresses, t, t_next (native layout: the C struct's)."""
 _C = COLUMNS
 _CHECK_TOL = 1e-9  # relative agreement with Pinocchio asked of the compiled functions
 # -O2 ran no faster here and compiles 40 % longer; no fused multiply-adds, so that the time
@@ -190,6 +197,8 @@ CASADI_SYMBOL_EXPORT int {name}({params}) {{
 
 
 _LOOP = """
+#include <stdint.h>
+
 /* the phase's event functions of a row, into its G columns (pinhop.sampled's _Surfaces):
    p = (kind: 0 stance, 1 stance with the cone, 2 flight; mu; shift; n edges; the edges;
    the n + 1 heights); returns how many */
@@ -306,6 +315,20 @@ CASADI_SYMBOL_EXPORT long pinhop_advance(int flight, const double *p, double *ro
   }
   return steps;
 }
+
+/* advance's arguments as one record: one ctypes argument instead of seven (their
+   conversions cost more than the step itself) */
+typedef struct {
+  int64_t flight, n, steps;
+  const double *p;
+  double *rows;
+  double t, t_next;
+} pinhop_advance_args;
+
+CASADI_SYMBOL_EXPORT long pinhop_advance_packed(const pinhop_advance_args *a) {
+  return pinhop_advance((int)a->flight, a->p, a->rows, (long)a->n, a->t, a->t_next,
+                        (long)a->steps);
+}
 """
 
 
@@ -400,7 +423,9 @@ class StepKernel:
         stance_nearest: ``(io) -> int`` (:meth:`pinhop.qp.StanceQP.nearest_torque`'s
         closed form).
         surfaces: ``(p, row) -> int``; tick: ``(p, row, tau) -> int``;
-        advance: ``(flight, p, rows, n, t, t_next, steps) -> int`` (module docstring).
+        advance: ``(flight, p, rows, n, t, t_next, steps) -> int`` (module docstring);
+        advance_packed: ``(args) -> int``, the same on its arguments packed by
+        :data:`ADVANCE_ARGS` (one ctypes conversion instead of seven).
     """
 
     def __init__(self, path: Path) -> None:
@@ -420,6 +445,7 @@ class StepKernel:
         index = ctypes.c_long
         advance = [ctypes.c_int, address, address, index, double, double, index]
         self.advance = self._entry(library, "pinhop_advance", advance, index)
+        self.advance_packed = self._entry(library, "pinhop_advance_packed", [address], index)
 
     @staticmethod
     def _entry(

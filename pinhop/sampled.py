@@ -60,7 +60,15 @@ from pinhop.hybrid import (
     record_event,
     stance_start,
 )
-from pinhop.kernel import COLUMNS, DP5_A, DP5_B, WIDTH, load_kernel, surface_parameters
+from pinhop.kernel import (
+    ADVANCE_ARGS,
+    COLUMNS,
+    DP5_A,
+    DP5_B,
+    WIDTH,
+    load_kernel,
+    surface_parameters,
+)
 from pinhop.model import Acrobot
 from pinhop.push import Push
 from pinhop.trajectory import Event, Segment, Trajectory, constant_dense, hermite_dense
@@ -81,6 +89,9 @@ _DS, _LAMS, _TAU, _H, _T, _G = (COLUMNS[c] for c in ("DS", "LAMS", "TAU", "H", "
 
 Step = Callable[[int, int, float, float], object]
 """A step entry: (start address, row address, tau [N m], h [s]) (:mod:`pinhop.kernel`)."""
+Advance = Callable[[int, int, int, int, float, float, int], int]
+"""The steps to the next tick: (flight, p, rows address, n, t, t_next, steps) -> steps taken
+(:mod:`pinhop.kernel`'s ``advance``)."""
 
 
 class _Log:
@@ -313,7 +324,7 @@ class _Route:
             self.flight_step: Step = kernel.flight_step
             self.surfaces: Callable[[int, int], int] = kernel.surfaces
             self.tick: Callable[[int, int, float], int] = kernel.tick
-            self.advance: Callable[[int, int, int, int, float, float, int], int] = kernel.advance
+            self.advance: Advance = _packed(kernel.advance_packed)
         else:
             reference = _PinocchioRoute(robot)
             reference.log = log
@@ -330,6 +341,19 @@ class _Route:
             return self.reference.bind_phase(parameters)
         self._parameters = (ctypes.c_double * len(parameters))(*parameters)
         return ctypes.addressof(self._parameters)
+
+
+def _packed(entry: Callable[[int], int]) -> Advance:
+    """The kernel's ``advance`` called on one record of its arguments
+    (:data:`pinhop.kernel.ADVANCE_ARGS`, written in place at each call)."""
+    record = (ctypes.c_double * (ADVANCE_ARGS.size // 8))()
+    address, pack = ctypes.addressof(record), ADVANCE_ARGS.pack_into
+
+    def advance(flight: int, p: int, base: int, n: int, t: float, t_next: float, steps: int) -> int:
+        pack(record, 0, flight, n, steps, p, base, t, t_next)
+        return entry(address)
+
+    return advance
 
 
 class _Surfaces:
@@ -446,10 +470,16 @@ def simulate_sampled(
         t_push = pushes[0].t if pushes else math.inf
         if kind is None and t_push <= t:
             kind = "push"
-        while kind is None and t < t_end:
-            t_next = min(k * dt, t_end, t_push)
-            steps = max(1, math.ceil((t_next - t) / dt * substeps - 1e-9))
-            while n + steps + 2 >= log.rows.shape[0]:
+        while kind is None and t < t_end:  # the hot loop: comparisons, not min/max calls
+            t_next = k * dt
+            if t_end < t_next:
+                t_next = t_end
+            if t_push < t_next:
+                t_next = t_push
+            steps = math.ceil((t_next - t) / dt * substeps - 1e-9)
+            if steps < 1:
+                steps = 1
+            while n + steps + 2 >= len(rows):
                 log.grow()
                 base, flat, rows = log.base, log.flat, log.rows
             done = advance(flight, p, base, n, t, t_next, steps)
@@ -481,8 +511,8 @@ def simulate_sampled(
                 kind = "push"
             if kind is None and t >= k * dt - _TICK_TOL and t < t_end:  # a tick: new torque
                 k += 1
-                q_tick, v_tick = rows[n, 0:4].copy(), rows[n, 4:8].copy()
-                tau, saturated = checked_torque(controller, limit, t, q_tick, v_tick, phase)
+                y = rows[n, :8].copy()  # the controller's own (q, v): one copy, two views
+                tau, saturated = checked_torque(controller, limit, t, y[:4], y[4:], phase)
                 tick(p, base + n * _ROW_BYTES, tau)
                 log.ticks.append((n, saturated))
                 if not flight:
