@@ -38,6 +38,7 @@ import math
 import struct
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import proxsuite
@@ -384,7 +385,7 @@ class StanceQP:
             InfeasibleError: no torque meets lam_z >= lam_min, the cone and the torque limit.
             SolverError: proxsuite failed on a feasible problem.
         """
-        state = _values(q, self.robot.check_q), _values(v, self.robot.check_v)
+        state = _state(self.robot, q, v)
         q, v = (np.array(x, dtype=float) for x in state)
         k = self.n_outputs
         if (
@@ -469,7 +470,7 @@ class StanceQP:
             )
         if not math.isfinite(desired):
             raise PinhopError(f"desired={desired!r}, expected a finite torque [N m]")
-        state = _values(q, self.robot.check_q), _values(v, self.robot.check_v)
+        state = _state(self.robot, q, v)
         if self._kernel_nearest is not None:
             (_, _, theta1, theta2), (_, _, rate1, rate2) = state
             _NEAREST_IN.pack_into(self._io, _NEAREST_AT, theta1, theta2, rate1, rate2, desired)
@@ -677,18 +678,28 @@ class StanceQP:
         return np.array(x), np.array(y), np.array(z)
 
 
-def _values(x: np.ndarray | list[float], check: Callable[..., np.ndarray]) -> list[float]:
-    """x as a list of 4 floats: a list of 4 finite floats as it is, a finite float array of
-    shape (4,) by one ``tolist``, anything else through ``check`` (which raises on bad
-    input)."""
-    if type(x) is list and len(x) == NQ:
-        try:
-            if math.isfinite(sum(x)):
-                return x
-        except TypeError:
-            pass
-    elif type(x) is np.ndarray and x.dtype is _FLOAT64 and x.shape == (NQ,):
-        values: list[float] = x.tolist()
-        if math.isfinite(sum(values)):
+def _state(
+    robot: Acrobot, q: np.ndarray | list[float], v: np.ndarray | list[float]
+) -> tuple[list[float], list[float]]:
+    """(q, v) as two lists of 4 floats: two lists of 4 finite floats as they are, two finite
+    float arrays of shape (4,) by one ``tolist`` each, anything else through
+    ``robot.check_q`` and ``robot.check_v`` (which raise on bad input)."""
+    if type(q) is list and type(v) is list:
+        if len(q) == len(v) == NQ:
+            try:
+                if math.isfinite(sum(q) + sum(v)):
+                    return q, v
+            except TypeError:
+                pass
+    elif (
+        type(q) is np.ndarray
+        and type(v) is np.ndarray
+        and q.dtype is _FLOAT64
+        and v.dtype is _FLOAT64
+        and q.shape == v.shape == (NQ,)
+    ):
+        values: tuple[list[float], list[float]] = (q.tolist(), v.tolist())
+        if math.isfinite(sum(values[0]) + sum(values[1])):
             return values
-    return check(x).tolist()
+    # the checks take any array-like (np.asarray inside)
+    return robot.check_q(cast(np.ndarray, q)).tolist(), robot.check_v(cast(np.ndarray, v)).tolist()
