@@ -30,9 +30,10 @@ A push (:mod:`pinhop.push`) that releases the foot in phase B, phase A or the re
 the interrupted phase's reference angle by PD (:data:`HOLD_FREQUENCY`), and at its touchdown the
 interrupted phase resumes from the post-impact state with the cycle clock kept: phase B and
 phase A re-planned from there (also after a push the foot holds: phase B's rest to the plan's
-release state, :class:`pinhop.plan.replan.PhaseBReplanner`, released when it is due, up to
-:data:`_PUSHED_B_LATER` late, the cycle prolonged as much; phase A as after the planned
-flight), the rest on its balance. A push that releases the
+release state, :class:`pinhop.plan.replan.PhaseBReplanner`, or with the release, the flight and
+phase A, :class:`pinhop.plan.replan.TailReplanner`, released when it is due, up to
+:data:`_PUSHED_B_SHIFT` earlier or later, the cycle as much shorter or longer; phase A as after
+the planned flight), the rest on its balance. A push that releases the
 foot at the plan's torque step is taken as the lift-off; an unplanned flight airborne at a
 stage's end lands first. A rest ends only back within :data:`SETTLED` of x_eq (at most
 :data:`_REST_LONGEST`), so that
@@ -53,7 +54,13 @@ from pinhop.control.tracking import LQRWeights, PhaseTracker, RestBalance
 from pinhop.errors import InfeasibleError, PlanningError, StateError
 from pinhop.model import Acrobot, AcrobotParams
 from pinhop.plan.gait_plan import GaitPlan
-from pinhop.plan.replan import FlightReplanner, PhaseAReplanner, PhaseBReplanner
+from pinhop.plan.replan import (
+    LEAST_LEFT,
+    FlightReplanner,
+    PhaseAReplanner,
+    PhaseBReplanner,
+    TailReplanner,
+)
 from pinhop.plan.symbolic import SymbolicAcrobot
 from pinhop.push import Push
 from pinhop.qp import SolverError, StanceQP, stance_affine
@@ -79,10 +86,14 @@ _REST_LONGEST = 1.8
 next phase B starts from rest at x_eq), by at most until the cycle has lasted this many
 planned cycle times (the campaign's rule fails a cycle longer than 2; the rest's LQR halves
 an error in about 0.25 s)."""
-_PUSHED_B_LATER = 0.5
-"""[s] a phase B re-planned after a push may release this much later than planned (never
-earlier: the simulation runs phase B to the planned release); the cycle is prolonged as
-much."""
+_PUSHED_B_SHIFT = 0.5
+"""[s] a phase B re-planned after a push releases at most this much earlier or later than due
+(at least :data:`pinhop.plan.replan.LEAST_LEFT` after the re-plan), the cycle shortened or
+prolonged as much: the pushes measured wanted 0.13-0.2 s earlier (those that slowed theta1)
+to 0.5 s later."""
+_AFTER_PUSH = 1e-6
+"""[s] run_gait ends a phase B piece this long after a push, so that the next one runs to
+the release its re-plan made due (the torque of the last tick held across the push)."""
 _PUSHED_A_LONGEST = 2.0
 """A phase A re-planned after a push may last this many planned phase A durations (20 seeded
 pushes in phase A: 12 survive with 1, 14 with 2; the cycle stays within _REST_LONGEST)."""
@@ -145,7 +156,9 @@ class GaitController:
         self._nominal_b = PhaseTracker(plan, model, symbolic, "B", weights["B"], dt)
         self.trackers = {"B": self._nominal_b, "F": flight, "A": self._nominal_a}
         self._b_replanner = PhaseBReplanner(model, plan)
-        self._b_plan = plan  # the plan of the tracked phase B
+        self._tail_replanner = TailReplanner(model, plan)
+        # this cycle's plan (the nominal one, or a phase B re-plan's) and its flight's tracker
+        self._cycle_plan, self._cycle_f = plan, flight
         self._nominal_f = flight
         self._replanner = PhaseAReplanner(model, plan)
         self._flight_replanner = FlightReplanner(model, plan)
@@ -179,7 +192,11 @@ class GaitController:
     def start_cycle(self, t: float) -> None:
         """Phase B begins at t [s]; the cycle ends at t + the plan's cycle time."""
         self._enter(t, "B")
-        self.trackers["B"], self._b_plan = self._nominal_b, self.plan
+        self.trackers["B"], self._cycle_plan, self._cycle_f = (
+            self._nominal_b,
+            self.plan,
+            self._nominal_f,
+        )
         self.trackers["F"], self._expected_a = self._nominal_f, self._nominal_a
         self._replanner = PhaseAReplanner(self.model, self.plan)
         self.cycle_end = t + sum(self.plan.durations.values())
@@ -221,12 +238,12 @@ class GaitController:
         self._foot_liftoff = self.model.foot_position(event.q)
         self._flight_checks = [event.t + f * self.plan.durations["F"] for f in _FLIGHT_CHECKS]
         self.trackers["F"], self._flight_plan, self._flight_start = (
-            self._nominal_f,
-            self.plan,
+            self._cycle_f,
+            self._cycle_plan,
             event.t,
         )
-        self._landing = _LandingClock(self.model, self.plan, self._foot_liftoff[1])
-        self._replan_flight(event.t, event.q, event.v, self._nominal_f.x_ref[0], None)
+        self._landing = _LandingClock(self.model, self._cycle_plan, self._foot_liftoff[1])
+        self._replan_flight(event.t, event.q, event.v, self._cycle_f.x_ref[0], None)
 
     def _replan_flight(
         self, t: float, q: np.ndarray, v: np.ndarray, reference: np.ndarray, torque: float | None
@@ -333,31 +350,45 @@ class GaitController:
     def _replan_pushed_b(self, event: Event) -> None:
         """The rest of phase B re-planned from the state after a push the foot held (or its
         unplanned flight's touchdown) at event.t, when it is off the tracked reference by
-        more than :data:`REPLAN_THRESHOLD` (:class:`pinhop.plan.replan.PhaseBReplanner`: to
-        the plan's release state, releasing up to :data:`_PUSHED_B_LATER` later than due,
-        the cycle prolonged as much): phase B's TVLQR otherwise lets a pushed theta1 drift
-        (0.003 -> 0.11 rad by the release), and the torque step does not release cleanly. If
-        the re-plan fails (a miss) the tracked phase B goes on."""
+        more than :data:`REPLAN_THRESHOLD`: phase B's TVLQR otherwise lets a pushed theta1
+        drift (0.008 -> 0.117 rad by the release), and the torque step does not release
+        cleanly. First to this cycle's release state (:class:`pinhop.plan.replan.
+        PhaseBReplanner`), else with the release, the flight and phase A
+        (:class:`pinhop.plan.replan.TailReplanner`; phase A as long as planned), releasing up
+        to :data:`_PUSHED_B_SHIFT` earlier or later than due, the cycle as much shorter or
+        longer. If both fail (a miss) the tracked phase B goes on."""
         v_plus = event.info["v_plus"]
         x = np.array([event.q[2], event.q[3], v_plus[2], v_plus[3]])
-        tracker, elapsed = self.trackers["B"], event.t - self.t_mode
-        if _near(x, tracker.reference(elapsed)[0]):
+        elapsed = event.t - self.t_mode
+        if _near(x, self.trackers["B"].reference(elapsed)[0]):
             return
+        left, current = self.release_due - event.t, self._cycle_plan
+        shortest, longest = max(left - _PUSHED_B_SHIFT, LEAST_LEFT), left + _PUSHED_B_SHIFT
+        names: tuple[str, ...] = ("B",)
+        replanned = self._b_replanner.replan(x, shortest, longest, current, elapsed)
+        if replanned is None:
+            latest, names = current.durations["A"], ("B", "F", "A")
+            tail = self._tail_replanner
+            replanned = tail.replan(x, shortest, longest, latest, current, elapsed)
         otherwise = "the tracked phase B goes on"
-        left = self.release_due - event.t
-        replanned = self._b_replanner.replan(x, left, left + _PUSHED_B_LATER, self._b_plan, elapsed)
         if replanned is None:
             self._miss(event.t, f"phase B re-plan failed; {otherwise}")
             return
         try:
-            tracker = self._tracker(replanned, "B")
+            trackers = {name: self._tracker(replanned, name) for name in names}
         except PlanningError as error:
             self._miss(event.t, f"{error}; {otherwise}")
             return
-        later = event.t + tracker.duration - self.release_due
-        self._miss(event.t, f"phase B re-planned after a push, releasing {later:+.3f} s later")
-        self.trackers["B"], self.t_mode, self._b_plan = tracker, event.t, replanned
+        later = event.t + trackers["B"].duration - self.release_due
+        how = "to the planned lift-off" if len(names) == 1 else "with the flight and phase A"
+        self._miss(event.t, f"phase B re-planned {how}, releasing {later:+.3f} s later")
+        self.trackers["B"], self.t_mode, self._cycle_plan = trackers["B"], event.t, replanned
+        if len(names) > 1:
+            self._cycle_f, self._expected_a = trackers["F"], trackers["A"]
+            self._replanner = PhaseAReplanner(self.model, replanned)
         self.release_due += later
+        for name in names[1:]:
+            self.cycle_end += replanned.durations[name] - current.durations[name]
         self.cycle_end += later
 
     def _replan_pushed_a(self, event: Event) -> None:
@@ -774,8 +805,10 @@ def _run_to(
     stop: tuple[str, ...] = ()
     while True:
         # sampled data: the torque of the last tick acts across an impact until the next
-        landed = (
-            bool(pieces) and bool(pieces[-1].events) and pieces[-1].events[-1].kind == "touchdown"
+        impulse = pieces[-1].events[-1] if pieces and pieces[-1].events else None
+        landed = impulse is not None and (
+            impulse.kind == "touchdown"
+            or (impulse.kind == "push" and pieces[-1].t_end - impulse.t <= _AFTER_PUSH)
         )
         hold = float(pieces[-1].tau[-1]) if landed and options["rate"] is not None else None
         piece = simulator(
@@ -886,23 +919,18 @@ def run_gait(
         say(f"cycle {k + 1}/{cycles}: phase B from t = {t:.3f} s")
         controller.start_cycle(t)
         pieces: list[Trajectory] = []
-        start, release = t, t + durations["B"]
+        start = t
         mine = cycle_pushes[k] if k < len(cycle_pushes) else ()
         options["pushes"] = pushes + [Push(start + p.t, p.impulse) for p in mine]
-        # phase B (a push's unplanned flight airborne at the release time lands first)
-        outcome, q, v, t = _run_to(
-            simulator, plant, controller, pieces, (q, v, t), release, 0.0, options
-        )
-        while outcome == "ok" and controller.release_due > t + 1e-9:  # a re-planned phase B
+        # phase B to its release (a push's unplanned flight airborne then lands first)
+        outcome = "ok"
+        while outcome == "ok" and controller.release_due > t + 1e-9:
+            # to the release due, a piece ending just after each push (its re-plan may move
+            # the release)
+            due = controller.release_due
+            end = min([p.t + _AFTER_PUSH for p in options["pushes"] if t <= p.t < due] + [due])
             outcome, q, v, t = _run_to(
-                simulator,
-                plant,
-                controller,
-                pieces,
-                (q, v, t),
-                controller.release_due,
-                0.0,
-                options,
+                simulator, plant, controller, pieces, (q, v, t), end, 0.0, options
             )
         if outcome == "ok":
             controller.release(t)
@@ -911,7 +939,7 @@ def run_gait(
                 controller,
                 q,
                 v,
-                release + durations["F"] + 1.0,
+                t + durations["F"] + 1.0,
                 "stance",
                 t0=t,
                 stop_after=("touchdown",),

@@ -20,7 +20,7 @@ import pytest
 from pinhop.campaign import _trial_run
 from pinhop.disturbances import TrialSpec
 from pinhop.errors import StateError
-from pinhop.gait import _PUSHED_B_LATER, SETTLED, GaitResult, run_gait
+from pinhop.gait import _PUSHED_B_SHIFT, SETTLED, GaitResult, run_gait
 from pinhop.push import Push, push_response
 
 
@@ -98,7 +98,7 @@ def test_a_push_that_releases_the_foot_is_an_unplanned_flight_and_the_gait_goes_
         assert landing.t < first.t_liftoff
         [replan] = [m for m in first.misses if m["what"].startswith("phase B re-planned")]
         later = float(re.fullmatch(r".*releasing ([-+]\d\.\d{3}) s later", replan["what"])[1])
-        assert replan["t"] == landing.t and 0.0 <= later <= _PUSHED_B_LATER
+        assert replan["t"] == landing.t and 0.0 <= later <= _PUSHED_B_SHIFT
         release = gait_plan.durations["B"] + later
         assert first.t_liftoff == pytest.approx(release, abs=2e-3)
     else:

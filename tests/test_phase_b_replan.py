@@ -12,8 +12,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from pinhop.contact import stance_dynamics
-from pinhop.gait import _PUSHED_B_LATER, run_gait
-from pinhop.plan.replan import PhaseBReplanner
+from pinhop.gait import _PUSHED_B_SHIFT, run_gait
+from pinhop.plan.replan import PhaseBReplanner, TailReplanner
 from pinhop.push import Push, push_response
 from pinhop.world import World
 
@@ -36,7 +36,7 @@ def pushed(gait_robot, gait_plan):
     x_start = np.concatenate([x[:2], response.v_plus[2:]])
     left = gait_plan.durations["B"] - PUSH.t
     replanner = PhaseBReplanner(gait_robot, gait_plan)
-    plan = replanner.replan(x_start, left, left + _PUSHED_B_LATER, gait_plan, PUSH.t)
+    plan = replanner.replan(x_start, left, left + _PUSHED_B_SHIFT, gait_plan, PUSH.t)
     assert plan is not None, replanner.last.status
     return x_start, left, plan
 
@@ -45,7 +45,7 @@ def test_replan_starts_at_the_measured_state_and_ends_at_the_release_state(gait_
     x_start, left, plan = pushed
     np.testing.assert_allclose(plan.knots["B"][:, 0], x_start, atol=1e-9)
     np.testing.assert_allclose(plan.knots["B"][:, -1], gait_plan.knots["B"][:, -1], atol=1e-9)
-    assert left - 1e-6 <= plan.durations["B"] <= left + _PUSHED_B_LATER + 1e-6
+    assert left - 1e-6 <= plan.durations["B"] <= left + _PUSHED_B_SHIFT + 1e-6
     for name in ("F", "A"):  # the rest of the cycle is the plan's
         assert np.array_equal(plan.knots[name], gait_plan.knots[name])
 
@@ -115,7 +115,7 @@ def test_a_pushed_phase_b_lifts_off_as_planned_and_the_cycle_goes_on(gait_robot,
     [replan] = first.misses
     assert replan["t"] == PUSH.t and replan["what"].startswith("phase B re-planned")
     [release] = [t for t, mode in result.modes if mode == "release"][:1]
-    assert gait_plan.durations["B"] <= release <= gait_plan.durations["B"] + _PUSHED_B_LATER
+    assert gait_plan.durations["B"] <= release <= gait_plan.durations["B"] + _PUSHED_B_SHIFT
     assert 0.0 <= first.t_liftoff - release <= 1e-3
     lam_min = gait_plan.lambda_min(gait_robot)
     for cycle in result.cycles:
@@ -132,7 +132,8 @@ def test_a_failed_replan_is_a_miss_and_the_tracked_phase_b_goes_on(
 ):
     """The negative control: without a re-plan the same push slips the foot at the release
     (a physical end of the run, its log kept), and the controller raised nothing."""
-    monkeypatch.setattr(PhaseBReplanner, "replan", lambda self, *args, **kwargs: None)
+    for replanner in (PhaseBReplanner, TailReplanner):
+        monkeypatch.setattr(replanner, "replan", lambda self, *args, **kwargs: None)
     result = run_gait(gait_robot, gait_plan, 2, world=World(mu=1.0), cycle_pushes=[[PUSH]])
     assert result.ended == "slip" and len(result.cycles) == 1
     assert result.trajectory.events[-1].kind == "slip"

@@ -42,26 +42,44 @@ import numpy as np
 from pinhop.model import Acrobot
 from pinhop.plan.cycle import command_parameters
 from pinhop.plan.gait_plan import GaitPlan
-from pinhop.plan.junctions import flight_path_constraints, touchdown
+from pinhop.plan.junctions import (
+    flight_path_constraints,
+    flight_start,
+    torque_release,
+    touchdown,
+)
 from pinhop.plan.nlp import NLP, Solution
 from pinhop.plan.phases import Phase, PhaseFunctions, collocate, stance_path_constraints
 from pinhop.plan.solve import phase_functions, urdf_sha
 
 __all__ = [
+    "B_ITERATIONS",
+    "LEAST_LEFT",
     "POSTURE_WEIGHT",
     "REPLAN_ITERATIONS",
+    "TAIL_ITERATIONS",
     "FlightReplanner",
     "PhaseAReplanner",
     "PhaseBReplanner",
+    "TailReplanner",
 ]
 
 _problems: dict[str, NLP] = {}
-_LEAST_LEFT = 0.05  # [s] the shortest rest of a phase a re-plan warm-starts from
-_FLIGHT_LEFT = (_LEAST_LEFT, 1.2)  # [s] bounds of the re-planned flight's duration
+LEAST_LEFT = 0.05
+"""[s] the shortest rest of a phase a re-plan warm-starts from or plans (phase B's)."""
+_FLIGHT_LEFT = (LEAST_LEFT, 1.2)  # [s] bounds of the re-planned flight's duration
 REPLAN_ITERATIONS = 500
 """IPOPT's iteration cap of a re-plan: warm-started re-plans that converged took 14-29
 iterations (one phase A after a 2 cm step down, 294); those that did not ran to the planner's
 cap (3000, about 20 s each here), which then made most of a failing campaign trial's time."""
+B_ITERATIONS = 100
+"""IPOPT's iteration cap of a phase B re-plan to the plan's release state: on 20 seeded
+pushes those that converged took 16-45 iterations; those that did not (the push too late or
+too large for the plan's lift-off) ran to 500 in up to 24 s, before the tail re-plan
+(:class:`TailReplanner`) that answers them."""
+TAIL_ITERATIONS = 150
+"""IPOPT's iteration cap of a tail re-plan (:class:`TailReplanner`): those that converged
+took 28-62 iterations; those that did not ran to 500 in 30-100 s here."""
 POSTURE_WEIGHT = 1e4
 """Weight of the landing posture's distance from the plan's in a flight re-plan [N^2 m^2 s /
 rad^2]: 1 deg costs 3 (the nominal cycle's effort is 289). At 1e5 the m2 + 5 % plant landed
@@ -126,15 +144,12 @@ def _build(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions) -> NLP:
     return nlp
 
 
-def _build_flight(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions) -> NLP:
-    """The rest of the flight from (theta, theta_dot) = ``x_start`` with the CoM at ``c0``
-    moving at ``vc0`` (relative to the take-off foot), the impact, and phase A to rest."""
+def _flight(
+    nlp: NLP, robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions, p: dict[str, ca.SX]
+) -> Phase:
+    """The (rest of the) flight on the plan's mesh, lasting within :data:`_FLIGHT_LEFT`."""
     settings = plan.settings
-    nlp = NLP()
-    start = nlp.parameter("x_start", (4, 1))
-    c0, vc0 = nlp.parameter("c0", (2, 1)), nlp.parameter("vc0", (2, 1))
-    a, p = _phase_a(nlp, robot, plan, functions)
-    f = collocate(
+    return collocate(
         nlp,
         functions,
         "F",
@@ -145,18 +160,41 @@ def _build_flight(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions) -> 
         robot.velocity_limit,
         settings.torque_rate,
     )
-    nlp.constraint("dynamics", f.X[:, 0] - start, 0.0, 0.0)
+
+
+def _near_landing(nlp: NLP, f: Phase) -> None:
+    """The landing posture within :data:`_TRUST` of ``theta_td_near``."""
     near = nlp.parameter("theta_td_near", (2, 1))
     nlp.constraint("posture", f.X[:2, -1] - near, -_TRUST, _TRUST)
-    # in flight the torque continues (it may jump at the lift-off and the touchdown only)
-    elapsed = nlp.parameter("since_liftoff")
-    torque, continuous = nlp.parameter("torque_now"), nlp.parameter("torque_continuous")
-    nlp.constraint("dynamics", continuous * (f.U[0, 0] - torque), 0.0, 0.0)
+
+
+def _landing(
+    nlp: NLP,
+    plan: GaitPlan,
+    functions: PhaseFunctions,
+    f: Phase,
+    a: Phase,
+    p: dict[str, ca.SX],
+    c0: ca.SX,
+    vc0: ca.SX,
+    elapsed: ca.SX | float,
+    step: float | None,
+) -> ca.SX:
+    """The flight ``f`` (the CoM at ``c0`` moving at ``vc0`` at its start, relative to the
+    take-off foot; ``elapsed`` [s] of it flown before) to the touchdown at ``step`` (None: a
+    free landing spot), the impact, and phase A ``a`` from the post-impact state; returns the
+    flight's and phase A's share of the cycle's cost, with the planned landing posture
+    ``theta_td_plan`` as a penalty (:data:`POSTURE_WEIGHT`)."""
+    settings = plan.settings
     flight_path_constraints(
         nlp, functions, f, c0, vc0, settings.clearance, settings.swing_height, elapsed
     )
-    step = nlp.variable("step", (1, 1), -np.inf, np.inf, plan.command.step)
-    dth_plus, _ = touchdown(nlp, functions.model, f, c0, vc0, step, p["mu_c"], settings)
+    spot = (
+        nlp.variable("step", (1, 1), -np.inf, np.inf, plan.command.step)
+        if step is None
+        else ca.SX(step)
+    )
+    dth_plus, _ = touchdown(nlp, functions.model, f, c0, vc0, spot, p["mu_c"], settings)
     nlp.constraint("dynamics", a.X[:, 0] - ca.vertcat(f.X[:2, -1], dth_plus), 0.0, 0.0)
     # section 4's purpose, landing in the plan's posture, as a penalty: kept where a phase A
     # from there exists, given up only as far as one needs
@@ -164,7 +202,54 @@ def _build_flight(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions) -> 
     landing = POSTURE_WEIGHT * ca.sumsqr(f.X[:2, -1] - planned)
     # the cycle's cost with the cycle time kept: the rest lasts what the flight and phase A
     # leave, at hold^2 per second (pinhop.plan.cycle)
-    nlp.minimize(f.effort + a.effort - p["tau_hold"] ** 2 * (f.T + a.T) + landing)
+    return f.effort + a.effort - p["tau_hold"] ** 2 * (f.T + a.T) + landing
+
+
+def _build_flight(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions) -> NLP:
+    """The rest of the flight from (theta, theta_dot) = ``x_start`` with the CoM at ``c0``
+    moving at ``vc0`` (relative to the take-off foot), the impact, and phase A to rest."""
+    nlp = NLP()
+    start = nlp.parameter("x_start", (4, 1))
+    c0, vc0 = nlp.parameter("c0", (2, 1)), nlp.parameter("vc0", (2, 1))
+    a, p = _phase_a(nlp, robot, plan, functions)
+    f = _flight(nlp, robot, plan, functions, p)
+    nlp.constraint("dynamics", f.X[:, 0] - start, 0.0, 0.0)
+    _near_landing(nlp, f)
+    # in flight the torque continues (it may jump at the lift-off and the touchdown only)
+    elapsed = nlp.parameter("since_liftoff")
+    torque, continuous = nlp.parameter("torque_now"), nlp.parameter("torque_continuous")
+    nlp.constraint("dynamics", continuous * (f.U[0, 0] - torque), 0.0, 0.0)
+    nlp.minimize(_landing(nlp, plan, functions, f, a, p, c0, vc0, elapsed, None))
+    return nlp
+
+
+def _rest_of_b(
+    nlp: NLP, robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions, p: dict[str, ca.SX]
+) -> Phase:
+    """The rest of phase B from ``x_start``, lasting from ``shortest`` to ``longest`` [s]."""
+    start = nlp.parameter("x_start", (4, 1))
+    p.update({name: nlp.parameter(name) for name in ("shortest", "longest")})
+    b = _stance(nlp, robot, plan, functions, "B", p, (LEAST_LEFT, plan.settings.durations["B"][1]))
+    nlp.constraint("duration", ca.vertcat(b.T - p["shortest"], p["longest"] - b.T), 0.0, np.inf)
+    nlp.constraint("dynamics", b.X[:, 0] - start, 0.0, 0.0)
+    return b
+
+
+def _build_tail(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions) -> NLP:
+    """The rest of phase B from ``x_start``, the torque release (its two conditions) at a free
+    lift-off state, the flight to the touchdown at the command's step near the planned
+    posture, the impact, and phase A to rest: the cycle's tail from a pushed stance."""
+    nlp = NLP()
+    a, p = _phase_a(nlp, robot, plan, functions)
+    b = _rest_of_b(nlp, robot, plan, functions, p)
+    f = _flight(nlp, robot, plan, functions, p)
+    x_lo = b.X[:, -1]
+    torque_release(nlp, functions.model, x_lo, f.U[0, 0], plan.settings)
+    nlp.constraint("dynamics", f.X[:, 0] - x_lo, 0.0, 0.0)
+    _near_landing(nlp, f)
+    c0, vc0 = flight_start(functions.model, x_lo)
+    tail = _landing(nlp, plan, functions, f, a, p, c0, vc0, 0.0, plan.command.step)
+    nlp.minimize(b.effort - p["tau_hold"] ** 2 * b.T + tail)
     return nlp
 
 
@@ -173,13 +258,9 @@ def _build_b(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions) -> NLP:
     from ``shortest`` to ``longest`` [s]: the plan's torque step at its end releases as
     planned (:func:`pinhop.plan.junctions.torque_release` holds on the plan's lift-off)."""
     nlp = NLP()
-    start, end = nlp.parameter("x_start", (4, 1)), nlp.parameter("x_liftoff", (4, 1))
-    names = ("mu_c", "lambda_min", "torque_bound", "shortest", "longest")
-    p = {name: nlp.parameter(name) for name in names}
-    b = _stance(nlp, robot, plan, functions, "B", p, (_LEAST_LEFT, plan.settings.durations["B"][1]))
-    nlp.constraint("duration", ca.vertcat(b.T - p["shortest"], p["longest"] - b.T), 0.0, np.inf)
-    nlp.constraint("dynamics", b.X[:, 0] - start, 0.0, 0.0)
-    nlp.constraint("dynamics", b.X[:, -1] - end, 0.0, 0.0)
+    p = {name: nlp.parameter(name) for name in ("mu_c", "lambda_min", "torque_bound")}
+    b = _rest_of_b(nlp, robot, plan, functions, p)
+    nlp.constraint("dynamics", b.X[:, -1] - nlp.parameter("x_liftoff", (4, 1)), 0.0, 0.0)
     nlp.minimize(b.effort)
     return nlp
 
@@ -196,11 +277,11 @@ def _parameters(robot: Acrobot, plan: GaitPlan) -> dict[str, object]:
 
 
 def _problem(robot: Acrobot, plan: GaitPlan, kind: str) -> NLP:
-    """The re-planning NLP of ``kind`` ("A", "F" or "B"), built once per robot and
+    """The re-planning NLP of ``kind`` ("A", "F", "B" or "tail"), built once per robot and
     settings."""
     key = json.dumps([kind, urdf_sha(robot), plan.settings.key()], sort_keys=True)
     if key not in _problems:
-        build = {"A": _build, "F": _build_flight, "B": _build_b}[kind]
+        build = {"A": _build, "F": _build_flight, "B": _build_b, "tail": _build_tail}[kind]
         _problems[key] = build(robot, plan, phase_functions(robot))
     return _problems[key]
 
@@ -225,7 +306,7 @@ def _remaining(robot: Acrobot, plan: GaitPlan, name: str, elapsed: float) -> dic
             f"U_{name}": plan.torques[name].reshape(1, -1),
             f"T_{name}": np.array([[plan.durations[name]]]),
         }
-    left = max(plan.durations[name] - elapsed, _LEAST_LEFT)
+    left = max(plan.durations[name] - elapsed, LEAST_LEFT)
     edges = np.concatenate([[0.0], np.cumsum(plan.settings.interval_fractions(name))])
     middles = (edges[:-1] + edges[1:]) / 2
     points = np.concatenate([np.column_stack([edges[:-1], middles]).ravel(), [1.0]])
@@ -344,10 +425,7 @@ class PhaseBReplanner:
     def __init__(self, robot: Acrobot, plan: GaitPlan) -> None:
         self.robot, self.plan = robot, plan
         self._nlp = _problem(robot, plan, "B")
-        self._parameters = {
-            **_parameters(robot, plan),
-            "x_liftoff": plan.knots["B"][:, -1:],
-        }
+        self._parameters = _parameters(robot, plan)
         self.last: Solution | None = None
 
     def replan(
@@ -358,15 +436,70 @@ class PhaseBReplanner:
         current: GaitPlan | None = None,
         elapsed: float = 0.0,
     ) -> GaitPlan | None:
-        """The plan with phase B re-solved from ``x_start``, or None if IPOPT does not converge
-        (:attr:`last` holds the solve).
+        """``current`` with phase B re-solved from ``x_start`` to its release state, or None if
+        IPOPT does not converge within :data:`B_ITERATIONS` (:attr:`last` holds the solve).
 
         Args:
             x_start: (theta, theta_dot) now (4,) [rad, rad/s], the foot pinned.
             shortest: the shortest rest of phase B [s].
             longest: the longest rest of phase B [s].
             current: the plan being tracked (default ``plan``): its phase B after ``elapsed``
-                is the warm start.
+                is the warm start, its release state the goal.
+            elapsed: time into ``current``'s phase B [s].
+        """
+        current = self.plan if current is None else current
+        parameters = {
+            **self._parameters,
+            "x_start": np.asarray(x_start, dtype=float).reshape(4, 1),
+            "x_liftoff": current.knots["B"][:, -1:],
+            "shortest": shortest,
+            "longest": longest,
+        }
+        guess = _remaining(self.robot, current, "B", elapsed)
+        settings = self.plan.settings
+        self.last = self._nlp.solve(parameters, guess, settings.tolerance, B_ITERATIONS)
+        return _with_phases(current, self.last.values, ("B",)) if self.last.success else None
+
+
+class TailReplanner:
+    """Re-plans the cycle's tail from a measured stance state in phase B: the rest of phase B,
+    the torque release at a free lift-off state, the flight to the touchdown at the command's
+    step near the planned posture, and phase A to rest.
+
+    Args:
+        robot: the controller's model robot.
+        plan: the gait plan (its phases are the warm start, its theta_eq the goal).
+    """
+
+    def __init__(self, robot: Acrobot, plan: GaitPlan) -> None:
+        self.robot, self.plan = robot, plan
+        self._nlp = _problem(robot, plan, "tail")
+        self._parameters = {
+            **_parameters(robot, plan),
+            "theta_td_near": plan.knots["F"][:2, -1:],
+            "theta_td_plan": plan.knots["F"][:2, -1:],
+        }
+        self.last: Solution | None = None
+
+    def replan(
+        self,
+        x_start: np.ndarray,
+        shortest: float,
+        longest: float,
+        latest_end: float,
+        current: GaitPlan | None = None,
+        elapsed: float = 0.0,
+    ) -> GaitPlan | None:
+        """The plan with phases B, F and A re-solved from ``x_start``, or None if IPOPT does
+        not converge (:attr:`last` holds the solve).
+
+        Args:
+            x_start: (theta, theta_dot) now (4,) [rad, rad/s], the foot pinned.
+            shortest: the shortest rest of phase B [s].
+            longest: the longest rest of phase B [s].
+            latest_end: the longest phase A [s].
+            current: the plan being tracked (default ``plan``): its phase B after ``elapsed``,
+                its flight and phase A are the warm start.
             elapsed: time into ``current``'s phase B [s].
         """
         current = self.plan if current is None else current
@@ -375,8 +508,15 @@ class PhaseBReplanner:
             "x_start": np.asarray(x_start, dtype=float).reshape(4, 1),
             "shortest": shortest,
             "longest": longest,
+            "latest_end": latest_end,
         }
-        guess = _remaining(self.robot, current, "B", elapsed)
+        guess = {
+            **_remaining(self.robot, current, "A", 0.0),
+            **_remaining(self.robot, current, "F", 0.0),
+            **_remaining(self.robot, current, "B", elapsed),
+        }
         settings = self.plan.settings
-        self.last = self._nlp.solve(parameters, guess, settings.tolerance, REPLAN_ITERATIONS)
-        return _with_phases(self.plan, self.last.values, ("B",)) if self.last.success else None
+        self.last = self._nlp.solve(parameters, guess, settings.tolerance, TAIL_ITERATIONS)
+        if not self.last.success:
+            return None
+        return _with_phases(self.plan, self.last.values, ("B", "F", "A"))
