@@ -808,7 +808,7 @@ def _run_to(
         impulse = pieces[-1].events[-1] if pieces and pieces[-1].events else None
         landed = impulse is not None and (
             impulse.kind == "touchdown"
-            or (impulse.kind == "push" and pieces[-1].t_end - impulse.t <= _AFTER_PUSH)
+            or (impulse.kind == "push" and pieces[-1].t_end - impulse.t <= 2 * _AFTER_PUSH)
         )
         hold = float(pieces[-1].tau[-1]) if landed and options["rate"] is not None else None
         piece = simulator(
