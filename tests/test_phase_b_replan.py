@@ -17,7 +17,7 @@ from scipy.integrate import solve_ivp
 
 from pinhop.contact import stance_dynamics, touchdown_impact
 from pinhop.gait import _PUSHED_B_SHIFT, run_gait
-from pinhop.plan.replan import PhaseBReplanner, TailReplanner
+from pinhop.plan.replan import LEAST_LEFT, PhaseBReplanner, TailReplanner
 from pinhop.push import Push, push_response
 from pinhop.world import World
 
@@ -34,22 +34,30 @@ def _pinned(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.array([0.0, 0.0, x[0], x[1]]), np.array([0.0, 0.0, x[2], x[3]])
 
 
-@pytest.fixture(scope="module", params=list(REPLANS))
-def pushed(request, gait_robot, gait_plan):
-    """(which re-plan, x after the push, the bounds of phase B's rest [s], the plan)."""
-    kind, push = request.param, REPLANS[request.param][1]
-    x = gait_plan.state(gait_robot, "B", push.t)
+def _replanned(kind: str, robot, plan):
+    """(kind, x after the push, the bounds of phase B's rest [s], the re-planned plan)."""
+    replanner, push = REPLANS[kind][0](robot, plan), REPLANS[kind][1]
+    x = plan.state(robot, "B", push.t)
     q, v = _pinned(x)
-    response = push_response(gait_robot, q, v, np.array(push.impulse), "stance", 1.0)
+    response = push_response(robot, q, v, np.array(push.impulse), "stance", 1.0)
     assert not response.released and not response.check.slips
     x_start = np.concatenate([x[:2], response.v_plus[2:]])
-    left = gait_plan.durations["B"] - push.t
-    bounds = (max(left - _PUSHED_B_SHIFT, 0.05), left + _PUSHED_B_SHIFT)
-    replanner = REPLANS[kind][0](gait_robot, gait_plan)
-    latest = (gait_plan.durations["A"],) if kind == "tail" else ()
-    plan = replanner.replan(x_start, *bounds, *latest, gait_plan, push.t)
-    assert plan is not None, replanner.last.status
-    return kind, x_start, bounds, plan
+    left = plan.durations["B"] - push.t
+    bounds = (max(left - _PUSHED_B_SHIFT, LEAST_LEFT), left + _PUSHED_B_SHIFT)
+    latest = (plan.durations["A"],) if kind == "tail" else ()
+    replanned = replanner.replan(x_start, *bounds, *latest, plan, push.t)
+    assert replanned is not None, replanner.last.status
+    return kind, x_start, bounds, replanned
+
+
+@pytest.fixture(scope="module")
+def replans(gait_robot, gait_plan):
+    return {kind: _replanned(kind, gait_robot, gait_plan) for kind in REPLANS}
+
+
+@pytest.fixture(params=list(REPLANS))
+def pushed(request, replans):
+    return replans[request.param]
 
 
 def test_replan_starts_at_the_measured_state(gait_plan, pushed):
@@ -119,14 +127,12 @@ def test_the_torque_step_at_the_replanned_release_releases(gait_robot, gait_plan
     assert foot_z >= settings.release_foot_acceleration - 1e-6
 
 
-def test_the_tail_lands_at_the_step_and_phase_a_ends_at_rest(gait_robot, gait_plan, pushed):
+def test_the_tail_lands_at_the_step_and_phase_a_ends_at_rest(gait_robot, gait_plan, replans):
     """The tail's flight from its lift-off (the CoM on its parabola from the pinned foot,
     Pinocchio's CoM kinematics) puts the foot on the ground at the command's step; phase A
     starts from Pinocchio's impact map of the landing state, its impulse in the planning
     cone, and ends at rest at theta_eq; the landing posture within 2 deg of the plan's."""
-    kind, _, _, plan = pushed
-    if kind != "tail":
-        pytest.skip("the re-plan to the release state keeps the plan's flight and phase A")
+    _, _, _, plan = replans["tail"]
     q_lo, v_lo = _pinned(plan.knots["B"][:, -1])
     c0 = gait_robot.com(q_lo) - gait_robot.foot_position(q_lo)
     vc0 = gait_robot.com_velocity(q_lo, v_lo)
