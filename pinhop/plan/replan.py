@@ -26,9 +26,15 @@ A push in phase B (issue 11) leaves phase B's TVLQR a theta1 error it lets grow 
 0.117 rad by the release on a 0.41 N s push), and the plan's torque step at the release then
 slips the foot or does not release it. :class:`PhaseBReplanner` re-plans the rest of phase B
 from the measured stance state to the plan's release state, with the stance constraints and a
-remaining time free within bounds (the pushes measured want 0-0.5 s more): the plan's torque
-step then releases as planned (the release conditions hold on the plan's lift-off state and
-flight torque) and the flight and phase A stay the plan's.
+remaining time free within bounds: the plan's torque step then releases as planned (the
+release conditions hold on the plan's lift-off state and flight torque) and the flight and
+phase A stay the plan's. Where that does not exist (a push late in phase B, or one that slowed
+theta1 too much), :class:`TailReplanner` re-plans the tail of the cycle: the rest of phase B,
+the torque release (both conditions of :func:`pinhop.plan.junctions.torque_release`) at a free
+lift-off state, the flight to the touchdown at the command's step near the planned posture
+(within :data:`_TRUST`, the posture penalised as in the flight re-plan), and phase A to rest.
+On the campaign's first 40 phase-B pushes the first converged in 15-57 iterations, the tail in
+27-62 (0.2-6 s here, on a shared machine).
 """
 
 from __future__ import annotations
