@@ -39,10 +39,12 @@ Entries (all on float64 memory, addresses as ints):
   arguments in one record (:data:`ADVANCE_ARGS`: ctypes converts each argument of a call,
   about 1 us for advance's seven here).
 
-Measured here (one shared core): a ctypes call costs about 0.8 us, the C of a step about
-1.4 us; a tick of the sampled simulator (a held torque, no events) about 9-10 us in all, on
-the Pinocchio route 120-140 us (as before this module); a robot's first build about 1.3 s,
-then 0.05 s to load it from the cache.
+Measured here (one shared core): a ctypes call costs about 0.8 us plus about 0.3 us per
+argument it converts, the C of a step about 1.4 us; a tick of the sampled simulator (a held
+torque, no events; CPU time) about 9.3 us in stance and 7.3 us in flight (11.7 and 9.3 us
+with advance's seven arguments converted at each call), on the Pinocchio route 120-140 us
+(as before this module); a robot's first build about 1.3 s, then 0.05 s to load it from
+the cache.
 """
 
 from __future__ import annotations

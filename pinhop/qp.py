@@ -29,6 +29,9 @@ nearest to a desired one that keeps the contact, from one stance-terms evaluatio
 bound binds at the optimum, the optimum is the stationary point of the reduced quadratic in
 tau, which the second entry returns in closed form (proxsuite, warm started there, would
 return it with 0 iterations); where a bound binds, proxsuite solves the active-set problem.
+Where the robot's compiled kernel loads, that closed form (the stance terms, the interval,
+the stationary point) is one call into it (:mod:`pinhop.kernel`'s ``stance_nearest``, the
+Python route's arithmetic in the same order: tests/test_qp.py holds the two to the bit).
 """
 
 from __future__ import annotations
