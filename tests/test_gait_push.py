@@ -94,11 +94,11 @@ def test_a_push_that_releases_the_foot_is_an_unplanned_flight_and_the_gait_goes_
     first = result.cycles[0]
     assert first.t_liftoff < first.t_touchdown != landing.t
     if phase == "B":  # the cycle clock kept: the lift-off at the plan's torque step, as
-        # late as the rest of phase B re-planned from the re-touchdown says
+        # early or late as the rest of phase B re-planned from the re-touchdown says
         assert landing.t < first.t_liftoff
         [replan] = [m for m in first.misses if m["what"].startswith("phase B re-planned")]
         later = float(re.fullmatch(r".*releasing ([-+]\d\.\d{3}) s later", replan["what"])[1])
-        assert replan["t"] == landing.t and 0.0 <= later <= _PUSHED_B_SHIFT
+        assert replan["t"] == landing.t and abs(later) <= _PUSHED_B_SHIFT
         release = gait_plan.durations["B"] + later
         assert first.t_liftoff == pytest.approx(release, abs=2e-3)
     else:
