@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 
 from pinhop.contact import PinnedStance
+from pinhop.control.retouch import RetouchChooser, RetouchPredictor
 from pinhop.control.tracking import LQRWeights, PhaseTracker, RestBalance
 from pinhop.errors import InfeasibleError, PlanningError, StateError
 from pinhop.model import Acrobot, AcrobotParams
@@ -169,6 +170,8 @@ class GaitController:
         command = plan.command
         lambda_min = 0.05 * model.weight if command.lambda_min is None else command.lambda_min
         self.qp = StanceQP(model, lambda_min=lambda_min, mu=QP_FRICTION * command.mu)
+        self.retouch = RetouchChooser(RetouchPredictor(model, command.mu))
+        self._retouch_ground = 0.0  # [m] the ground under an unplanned flight's take-off foot
         self.mode, self.t_mode = "rest", 0.0
         self._landing = _LandingClock(model, plan, 0.0)
         self._flight_plan, self._flight_start = plan, 0.0
@@ -320,6 +323,7 @@ class GaitController:
             cause = "a push released the foot" if released else "unplanned lift-off"
             self._miss(event.t, f"{cause}: unplanned flight, the elbow held")
             self._interrupted = (self.mode, self.t_mode)
+            self._retouch_ground = float(self.model.foot_position(event.q)[1])
             self._enter(event.t, "unplanned")
         elif event.kind == "touchdown" and self.mode == "unplanned":
             self._resume(event)
@@ -457,7 +461,8 @@ class GaitController:
         x = (theta1, theta2, rate1, rate2)
         s = t - self.t_mode
         if phase == "flight" and self.mode == "unplanned":
-            return self._clip(self._hold_torque(t, q, v))
+            hold = self._clip(self._hold_torque(t, q, v))
+            return self.retouch.torque(q, v, hold, self._retouch_ground)
         if phase == "flight":
             return self._clip(self._flight_torque(t, q, v, state, x))
         mode = self.mode
