@@ -170,7 +170,7 @@ class GaitController:
         command = plan.command
         lambda_min = 0.05 * model.weight if command.lambda_min is None else command.lambda_min
         self.qp = StanceQP(model, lambda_min=lambda_min, mu=QP_FRICTION * command.mu)
-        self.retouch = RetouchChooser(RetouchPredictor(model, command.mu))
+        self.retouch = RetouchChooser(RetouchPredictor(model, command.mu), HOLD_FREQUENCY)
         self._retouch_ground = 0.0  # [m] the ground under an unplanned flight's take-off foot
         self.mode, self.t_mode = "rest", 0.0
         self._landing = _LandingClock(model, plan, 0.0)
@@ -439,20 +439,15 @@ class GaitController:
             return
         self.trackers["A"], self.t_mode = tracker, t
 
-    def _hold_torque(self, t: float, q: np.ndarray, v: np.ndarray) -> float:
-        """The unplanned flight's elbow torque: a critically damped PD on theta2 to the
-        interrupted phase's reference at its time (the rest's: theta_eq at rest), with the
-        gains scaled by the elbow's effective inertia in flight [N m]."""
+    def _hold_reference(self, t: float) -> tuple[float, float]:
+        """The unplanned flight's elbow reference at t [s], (theta2 [rad], its rate [rad/s]):
+        the interrupted phase's reference at its time (the rest's: theta_eq at rest)."""
         assert self._interrupted is not None  # set with the mode
         mode, t_mode = self._interrupted
         if mode == "rest":
-            angle, rate = float(self.plan.theta_eq[1]), 0.0
-        else:
-            x_ref = self.trackers[mode].reference(t - t_mode)[0]
-            angle, rate = float(x_ref[1]), float(x_ref[3])
-        inertia = 1.0 / float(np.linalg.inv(self.model.mass_matrix(q))[3, 3])
-        w = HOLD_FREQUENCY
-        return inertia * (w * w * (angle - float(q[3])) + 2.0 * w * (rate - float(v[3])))
+            return float(self.plan.theta_eq[1]), 0.0
+        x_ref = self.trackers[mode].reference(t - t_mode)[0]
+        return float(x_ref[1]), float(x_ref[3])
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
         state = q.tolist(), v.tolist()  # the tick's one conversion: floats from here on
@@ -461,8 +456,8 @@ class GaitController:
         x = (theta1, theta2, rate1, rate2)
         s = t - self.t_mode
         if phase == "flight" and self.mode == "unplanned":
-            hold = self._clip(self._hold_torque(t, q, v))
-            return self.retouch.torque(q, v, hold, self._retouch_ground)
+            angle, rate = self._hold_reference(t)
+            return self.retouch.torque(q, v, angle, rate, self._retouch_ground)
         if phase == "flight":
             return self._clip(self._flight_torque(t, q, v, state, x))
         mode = self.mode
