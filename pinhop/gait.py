@@ -27,7 +27,10 @@ events end a run.
 
 A push (:mod:`pinhop.push`) that releases the foot in phase B, phase A or the rest starts an
 *unplanned* flight (mode "unplanned", recorded as a miss), not the planned one: the elbow holds
-the interrupted phase's reference angle by PD (:data:`HOLD_FREQUENCY`), and at its touchdown the
+the interrupted phase's reference angle by PD (:data:`HOLD_FREQUENCY`) unless the re-touchdown
+predicted under the hold lands near the cone's edge, then takes the torque whose predicted
+re-touchdown has the largest cone margin (:mod:`pinhop.control.retouch`, the ground the
+take-off foot's, the plan's mu), and at its touchdown the
 interrupted phase resumes from the post-impact state with the cycle clock kept: phase B and
 phase A re-planned from there (also after a push the foot holds: phase B's rest to the plan's
 release state, :class:`pinhop.plan.replan.PhaseBReplanner`, or with the release, the flight and

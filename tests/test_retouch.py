@@ -103,13 +103,27 @@ def test_a_released_push_now_retouches_inside_the_cone_and_completes_its_cycles(
 def test_control_under_the_plain_hold_the_same_push_slips_at_the_retouchdown(
     gait_robot, gait_plan, monkeypatch
 ):
-    monkeypatch.setattr(RetouchChooser, "torque", lambda self, q, v, angle, rate, ground: self.hold(q, v, angle, rate))
+    monkeypatch.setattr(
+        RetouchChooser,
+        "torque",
+        lambda self, q, v, angle, rate, ground: self.hold(q, v, angle, rate),
+    )
     result, push = _pushed(gait_robot, gait_plan)
     _, landing = _retouch(result, push)
     assert landing.kind == "slip" and landing.info["at"] == "touchdown"
     lam_x, lam_z = landing.info["impulse"]
     assert abs(lam_x) > gait_plan.command.mu * lam_z > 0
     assert result.ended == "slip"
+
+
+@pytest.mark.parametrize("theta2", [-2.0, 0.0, 0.48, 1.7])
+def test_the_elbows_effective_inertia_is_pinocchios(gait_robot, theta2):
+    """1 / (M^-1)_22 of Pinocchio's full mass matrix (the CoM free) equals det M_f / M_f11 of
+    the reduced flight dynamics, at any base position and theta1."""
+    predictor = RetouchPredictor(gait_robot, 1.0)
+    q = np.array([0.3, 0.2, 1.1, theta2])
+    expected = 1.0 / np.linalg.inv(gait_robot.mass_matrix(q))[3, 3]
+    assert predictor.inertia(theta2) == pytest.approx(expected, rel=1e-12)
 
 
 def test_cone_margin():
