@@ -118,7 +118,10 @@ HOLD_FREQUENCY = 30.0
 (its gains scaled by the elbow's effective inertia in flight, 1 / (M^-1)_22). Measured on the
 13 pushes that release the foot among 20 seeded in phase B and 20 in phase A: 1 survives with
 this hold, 2 with zero torque, 1 with the flight tracker at its start (the flights last 1-30
-ms; the re-touchdown's impulse, in the cone or not, decides)."""
+ms; the re-touchdown's impulse, in the cone or not, decides). With the re-touchdown's choice of
+torque (:class:`pinhop.control.retouch.RetouchChooser`), of the 35 pushes that release the foot
+among 40 seeded in phase B and 40 in phase A, 33 re-touch inside the cone (25 with the hold
+alone); the two that do not come back within 0.3 ms, before the first tick."""
 REPLAN_THRESHOLD = (math.radians(0.1), 0.02)
 """A post-impact state within these of the nominal phase A's start (each angle [rad], each
 rate [rad/s]) keeps the nominal phase A: the nominal gait's touchdowns are within 0.04 deg and
