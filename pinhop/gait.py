@@ -47,7 +47,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -101,13 +101,24 @@ the release its re-plan made due (the torque of the last tick held across the pu
 _PUSHED_A_LONGEST = 2.0
 """A phase A re-planned after a push may last this many planned phase A durations (20 seeded
 pushes in phase A: 12 survive with 1, 14 with 2; the cycle stays within _REST_LONGEST)."""
-RELAXED_CLEARANCES = (0.005, 0.002)
-"""[m] Where no phase A with the plan's clearance exists from the post-impact state (a touchdown
-a few degrees late: after a 2 cm step down, 2.6 deg in theta1, the tip already swinging down at
-3 m/s 12 cm above the ground), phase A is re-planned with the elbow and tip this high, each in
-turn (a miss), and may last as long as a pushed phase A (:data:`_PUSHED_A_LONGEST`). Phase A
-from a 1.5 cm step down exists with 5 mm, from a 2 cm step down with 2 mm (not with 5 mm); the
-nominal gait's tracking is within 1e-4 rad."""
+PHASE_A_MARGINS: tuple[dict[str, float], ...] = (
+    {"normal_force_margin": 3.0},
+    {},
+    {"clearance": 0.005},
+    {"clearance": 0.002},
+)
+"""The margins a phase A re-plan keeps, tried in turn (each first within the cycle's time,
+then as long as a pushed phase A, :data:`_PUSHED_A_LONGEST`), over the plan's settings:
+
+- lam_z at least 3 N above lam_min (the nominal phase A keeps 5 N; a re-plan that keeps only
+  the plan's 1 N drove lam_z to 2 N in a fast swing of link 2 after a 1.3 cm step down, where a
+  1 ms held torque moved lam_x by more than the cone's margin, and the foot slipped);
+- the plan's margins;
+- the elbow and tip 5 mm, then 2 mm, above the ground (a miss): after a touchdown a few degrees
+  late (a 2 cm step down lands 2.6 deg late in theta1, the tip already swinging down at 3 m/s
+  12 cm above the ground) no phase A keeps the plan's 2 cm; one from a 1.5 cm step down keeps
+  5 mm, one from a 2 cm step down 2 mm.
+"""
 QP_FRICTION = 0.95
 """The stance QP keeps |lam_x| <= QP_FRICTION mu lam_z: the torque is held between ticks and lam
 drifts, so an optimum on the cone itself (where a push drives it) slips before the next tick
@@ -167,10 +178,8 @@ class GaitController:
         # this cycle's plan (the nominal one, or a phase B re-plan's) and its flight's tracker
         self._cycle_plan, self._cycle_f = plan, flight
         self._nominal_f = flight
-        self._replanner = PhaseAReplanner(model, plan)
+        self._a_plan = plan  # the plan whose phase A a phase A re-plan starts from
         self._flight_replanner = FlightReplanner(model, plan)
-        # built at its first use: the degraded answer of a touchdown no phase A follows
-        self._relaxed_replanners: dict[float, PhaseAReplanner] = {}
         self._expected_a = self._nominal_a  # phase A as planned for this cycle's touchdown
         self._symbolic, self._weights, self._dt = symbolic, weights, dt
         command = plan.command
@@ -178,6 +187,7 @@ class GaitController:
         self.qp = StanceQP(model, lambda_min=lambda_min, mu=QP_FRICTION * command.mu)
         self.retouch = RetouchChooser(RetouchPredictor(model, command.mu), HOLD_FREQUENCY)
         self._retouch_ground = 0.0  # [m] the ground under an unplanned flight's take-off foot
+        self._stance = PinnedStance(model)
         self.mode, self.t_mode = "rest", 0.0
         self._landing = _LandingClock(model, plan, 0.0)
         self._flight_plan, self._flight_start = plan, 0.0
@@ -207,7 +217,7 @@ class GaitController:
             self._nominal_f,
         )
         self.trackers["F"], self._expected_a = self._nominal_f, self._nominal_a
-        self._replanner = PhaseAReplanner(self.model, self.plan)
+        self._a_plan = self.plan
         self.cycle_end = t + sum(self.plan.durations.values())
         self.release_due = t + self.plan.durations["B"]
         self.touchdown_t = self.release_t = None
@@ -294,7 +304,7 @@ class GaitController:
         self.trackers["F"], self._expected_a = flight, expected_a
         self._flight_plan, self._flight_start = replanned, t
         self._landing = _LandingClock(model, replanned, self._foot_liftoff[1])
-        self._replanner = PhaseAReplanner(model, replanned)
+        self._a_plan = replanned
 
     def _tracker(self, plan: GaitPlan, name: str) -> PhaseTracker:
         """The TVLQR along phase ``name`` of ``plan`` (phase A ends in the rest's cost)."""
@@ -395,7 +405,7 @@ class GaitController:
         self.trackers["B"], self.t_mode, self._cycle_plan = trackers["B"], event.t, replanned
         if len(names) > 1:
             self._cycle_f, self._expected_a = trackers["F"], trackers["A"]
-            self._replanner = PhaseAReplanner(self.model, replanned)
+            self._a_plan = replanned
         self.release_due += later
         for name in names[1:]:
             self.cycle_end += replanned.durations[name] - current.durations[name]
@@ -419,31 +429,49 @@ class GaitController:
         return min(_PUSHED_A_LONGEST * self._expected_a.duration, longest)
 
     def _track_replanned_a(self, t: float, x: np.ndarray, latest: float) -> None:
-        """Phase A re-planned from x = (theta, theta_dot) at t [s], lasting at most ``latest``
-        [s], and tracked from t; where none exists, re-planned with the clearance relaxed to
-        :data:`RELAXED_CLEARANCES` (a miss); if that fails too (a miss) the tracked phase A
-        goes on."""
-        otherwise = "the tracked phase A goes on"
-        replanned = self._replanner.replan(x, latest)
-        for clearance in RELAXED_CLEARANCES if replanned is None else ():
-            if clearance not in self._relaxed_replanners:
-                self._relaxed_replanners[clearance] = PhaseAReplanner(
-                    self.model, self.plan, clearance=clearance
-                )
-            relaxed = self._relaxed_replanners[clearance]
-            replanned = relaxed.replan(x, max(latest, self._longest_a(t)))
-            if replanned is not None:
-                self._miss(t, f"phase A re-planned with the clearance relaxed to {clearance} m")
-                break
-        if replanned is None:
-            self._miss(t, f"phase A re-plan failed; {otherwise}")
-            return
-        try:
-            tracker = self._tracker(replanned, "A")
-        except PlanningError as error:
-            self._miss(t, f"{error}; {otherwise}")
-            return
-        self.trackers["A"], self.t_mode = tracker, t
+        """Phase A re-planned from x = (theta, theta_dot) at t [s] and tracked from t: the
+        first re-plan that converges and that the stance QP can follow (:meth:`_trackable`),
+        with the margins of :data:`PHASE_A_MARGINS` in turn, each lasting at most ``latest``
+        [s], then as long as a pushed phase A (:meth:`_longest_a`). One that gives up a margin
+        of the plan's or the cycle's time is a miss; if none is found the tracked phase A goes
+        on (a miss)."""
+        longest = max(latest, self._longest_a(t))
+        for margins in PHASE_A_MARGINS:
+            settings = replace(self._a_plan.settings, **margins)
+            replanner = PhaseAReplanner(self.model, self._a_plan, settings)
+            for duration in dict.fromkeys((latest, longest)):
+                replanned = replanner.replan(x, duration)
+                if replanned is None:
+                    continue
+                try:
+                    tracker = self._tracker(replanned, "A")
+                except PlanningError:
+                    continue
+                if not self._trackable(tracker):
+                    continue
+                given_up = {**margins, **({"duration": duration} if duration > latest else {})}
+                if "clearance" in given_up or "duration" in given_up:
+                    self._miss(t, f"phase A re-planned with {_plain(given_up)}")
+                self.trackers["A"], self.t_mode = tracker, t
+                return
+        self._miss(t, "phase A re-plan failed; the tracked phase A goes on")
+
+    def _trackable(self, tracker: PhaseTracker) -> bool:
+        """Whether the model's closed-loop response to a re-planned phase A (the tracker's
+        reference, on its 1 ms grid) keeps lam_z >= lam_min, the stance QP's cone
+        (:data:`QP_FRICTION`) and the torque limit: a re-plan that uses its bounds fully can
+        break them between its knots (after a 1.3 cm step down one swung link 2 through a
+        torque reversal inside one 50 ms interval; the QP clipped it and the foot slipped)."""
+        x, u = tracker.x_ref, tracker.u_ref
+        base = np.zeros((len(u), 2))
+        rows = self._stance.solve_many(np.hstack([base, x[:, :2]]), np.hstack([base, x[:, 2:]]), u)
+        lam_x, lam_z = rows[:, 2], rows[:, 3]
+        cone = QP_FRICTION * self.plan.command.mu * lam_z
+        return bool(
+            np.all(lam_z >= self.qp.lambda_min)
+            and np.all(np.abs(lam_x) <= cone)
+            and np.all(np.abs(u) <= self.model.torque_limit)
+        )
 
     def _hold_reference(self, t: float) -> tuple[float, float]:
         """The unplanned flight's elbow reference at t [s], (theta2 [rad], its rate [rad/s]):
@@ -525,6 +553,11 @@ class GaitController:
             affine = stance_affine(self.model, np.array(q), np.array(v))
             interval = self.qp.torque_interval(affine)
             return min(max(desired, interval.low), interval.high)
+
+
+def _plain(values: dict[str, float]) -> str:
+    """``{"clearance": 0.005}`` as "clearance 0.005"."""
+    return ", ".join(f"{name} {value:.3g}" for name, value in values.items())
 
 
 def _near(

@@ -9,8 +9,8 @@ import pytest
 
 from pinhop import gait
 from pinhop.gait import (
+    PHASE_A_MARGINS,
     QP_FRICTION,
-    RELAXED_CLEARANCES,
     REPLAN_THRESHOLD,
     SETTLED,
     GaitController,
@@ -58,10 +58,7 @@ def test_step_down_touchdown_relaxes_the_clearance(gait_robot, gait_plan):
     assert cycle.outcome == "ok"
     assert cycle.touchdown_error[0] > 2.0  # [deg] the late touchdown the test is about
     misses = [m["what"] for m in cycle.misses]
-    relaxed = [
-        f"phase A re-planned with the clearance relaxed to {c} m" for c in RELAXED_CLEARANCES
-    ]
-    assert any(m in relaxed for m in misses), misses
+    assert any(m.startswith("phase A re-planned with clearance") for m in misses), misses
     assert not any("re-plan failed" in m for m in misses)
     assert cycle.lambda_z_min >= 0.05 * gait_robot.weight - 1e-9
     assert cycle.friction_ratio_max <= QP_FRICTION * 1.0 + 1e-9
@@ -80,7 +77,8 @@ def test_step_down_touchdown_relaxes_the_clearance(gait_robot, gait_plan):
 def test_step_down_without_the_relaxation_fails(gait_robot, gait_plan, monkeypatch):
     """The control of the test above: with the plan's clearance only, the same touchdown
     ends the run in a physical failure within 0.2 s of the touchdown."""
-    monkeypatch.setattr(gait, "RELAXED_CLEARANCES", ())
+    kept = tuple(m for m in PHASE_A_MARGINS if "clearance" not in m)
+    monkeypatch.setattr(gait, "PHASE_A_MARGINS", kept)
     result = _step_down_run(gait_robot, gait_plan)
     assert result.ended in ("slip", "fall")
     [cycle] = result.cycles

@@ -46,6 +46,7 @@ import casadi as ca
 import numpy as np
 
 from pinhop.model import Acrobot
+from pinhop.plan.command import PlanSettings
 from pinhop.plan.cycle import command_parameters
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.plan.junctions import (
@@ -330,17 +331,17 @@ class PhaseAReplanner:
     Args:
         robot: the controller's model robot.
         plan: the gait plan (its phase A is the warm start, its theta_eq the goal).
-        clearance: the elbow's and tip's least height in the re-plan [m]; default the plan's
-            (a smaller one is the controller's degraded answer when none exists with it).
+        margins: the settings whose margins the re-plan keeps (clearance, normal-force
+            margin, friction margin); default the plan's. The normal-force and friction
+            margins are the NLP's parameters, the clearance is built into it.
     """
 
-    def __init__(self, robot: Acrobot, plan: GaitPlan, clearance: float | None = None) -> None:
+    def __init__(self, robot: Acrobot, plan: GaitPlan, margins: PlanSettings | None = None) -> None:
         self.robot, self.plan = robot, plan
-        margins = (
-            plan.settings if clearance is None else replace(plan.settings, clearance=clearance)
-        )
-        self._nlp = _problem(robot, replace(plan, settings=margins), "A")
-        self._parameters = _parameters(robot, plan)
+        margins = margins or plan.settings
+        built = replace(plan.settings, clearance=margins.clearance)
+        self._nlp = _problem(robot, replace(plan, settings=built), "A")
+        self._parameters = _parameters(robot, replace(plan, settings=margins))
 
     def replan(self, x_start: np.ndarray, latest_end: float) -> GaitPlan | None:
         """The plan with phase A re-solved from ``x_start`` (theta, theta_dot), lasting at most
