@@ -101,14 +101,15 @@ the release its re-plan made due (the torque of the last tick held across the pu
 _PUSHED_A_LONGEST = 2.0
 """A phase A re-planned after a push may last this many planned phase A durations (20 seeded
 pushes in phase A: 12 survive with 1, 14 with 2; the cycle stays within _REST_LONGEST)."""
-PHASE_A_MARGINS: tuple[dict[str, float], ...] = (
-    {"normal_force_margin": 3.0},
-    {},
-    {"clearance": 0.005},
-    {"clearance": 0.002},
+PHASE_A_MARGINS: tuple[tuple[float | None, float | None], ...] = (
+    (3.0, None),
+    (None, None),
+    (None, 0.005),
+    (None, 0.002),
 )
-"""The margins a phase A re-plan keeps, tried in turn (each first within the cycle's time,
-then as long as a pushed phase A, :data:`_PUSHED_A_LONGEST`), over the plan's settings:
+"""The margins a phase A re-plan keeps, (normal-force margin [N], clearance [m]) with None for
+the plan's, tried in turn (each first within the cycle's time, then as long as a pushed phase
+A, :data:`_PUSHED_A_LONGEST`):
 
 - lam_z at least 3 N above lam_min (the nominal phase A keeps 5 N; a re-plan that keeps only
   the plan's 1 N drove lam_z to 2 N in a fast swing of link 2 after a 1.3 cm step down, where a
@@ -436,8 +437,13 @@ class GaitController:
         of the plan's or the cycle's time is a miss; if none is found the tracked phase A goes
         on (a miss)."""
         longest = max(latest, self._longest_a(t))
-        for margins in PHASE_A_MARGINS:
-            settings = replace(self._a_plan.settings, **margins)
+        planned = self._a_plan.settings
+        for normal, clearance in PHASE_A_MARGINS:
+            settings = replace(
+                planned,
+                normal_force_margin=planned.normal_force_margin if normal is None else normal,
+                clearance=planned.clearance if clearance is None else clearance,
+            )
             replanner = PhaseAReplanner(self.model, self._a_plan, settings)
             for duration in dict.fromkeys((latest, longest)):
                 replanned = replanner.replan(x, duration)
@@ -449,9 +455,10 @@ class GaitController:
                     continue
                 if not self._trackable(tracker):
                     continue
-                given_up = {**margins, **({"duration": duration} if duration > latest else {})}
-                if "clearance" in given_up or "duration" in given_up:
-                    self._miss(t, f"phase A re-planned with {_plain(given_up)}")
+                given_up = [f"clearance {clearance} m"] if clearance is not None else []
+                given_up += [f"up to {duration:.2f} s"] if duration > latest else []
+                if given_up:
+                    self._miss(t, f"phase A re-planned with {', '.join(given_up)}")
                 self.trackers["A"], self.t_mode = tracker, t
                 return
         self._miss(t, "phase A re-plan failed; the tracked phase A goes on")
@@ -553,11 +560,6 @@ class GaitController:
             affine = stance_affine(self.model, np.array(q), np.array(v))
             interval = self.qp.torque_interval(affine)
             return min(max(desired, interval.low), interval.high)
-
-
-def _plain(values: dict[str, float]) -> str:
-    """``{"clearance": 0.005}`` as "clearance 0.005"."""
-    return ", ".join(f"{name} {value:.3g}" for name, value in values.items())
 
 
 def _near(

@@ -77,7 +77,7 @@ def test_step_down_touchdown_relaxes_the_clearance(gait_robot, gait_plan):
 def test_step_down_without_the_relaxation_fails(gait_robot, gait_plan, monkeypatch):
     """The control of the test above: with the plan's clearance only, the same touchdown
     ends the run in a physical failure within 0.2 s of the touchdown."""
-    kept = tuple(m for m in PHASE_A_MARGINS if "clearance" not in m)
+    kept = tuple(m for m in PHASE_A_MARGINS if m[1] is None)
     monkeypatch.setattr(gait, "PHASE_A_MARGINS", kept)
     result = _step_down_run(gait_robot, gait_plan)
     assert result.ended in ("slip", "fall")
