@@ -973,6 +973,8 @@ def run_gait(
             outcome, q, v, t = _run_to(
                 simulator, plant, controller, pieces, (q, v, t), end, 0.0, options
             )
+            if end == due == controller.release_due:
+                break  # at the release (a fixed-step plant, MuJoCo's, ends on its own grid)
         if outcome == "ok":
             controller.release(t)
             piece = simulator(
