@@ -195,15 +195,9 @@ class GaitPlan:
         return 0.05 * robot.weight if command.lambda_min is None else command.lambda_min
 
     # ------------------------------------------------------------------ dense check
-    def check(
-        self,
-        robot: Acrobot,
-        per_interval: int | None = None,
-        phases: tuple[str, ...] = ("B", "F", "A"),
-    ) -> PlanCheck:
-        """The constraints of ``phases`` on the interpolant, ``per_interval`` points per
-        interval, with Pinocchio's contact force under the interpolated torque (a margin of
-        a phase not checked is inf)."""
+    def check(self, robot: Acrobot, per_interval: int | None = None) -> PlanCheck:
+        """The constraints on the interpolant, ``per_interval`` points per interval, with
+        Pinocchio's contact force under the interpolated torque."""
         count = per_interval or self.settings.dense_check
         command, settings = self.command, self.settings
         lam_min = self.lambda_min(robot) + settings.normal_force_margin
@@ -211,7 +205,7 @@ class GaitPlan:
         budget = command.torque_budget * robot.torque_limit
         stance = PinnedStance(robot)
         worst = dict.fromkeys(PlanCheck.__dataclass_fields__, math.inf)
-        for name in phases:
+        for name in ("B", "F", "A"):
             edges = self.interval_edges(name)
             fill = np.linspace(0.0, 1.0, count, endpoint=False)
             t = np.append((edges[:-1, None] + np.diff(edges)[:, None] * fill).ravel(), edges[-1])
