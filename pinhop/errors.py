@@ -8,6 +8,7 @@ from __future__ import annotations
 
 __all__ = [
     "ControllerError",
+    "IdentificationError",
     "InfeasibleError",
     "ModelError",
     "PinhopError",
@@ -48,3 +49,7 @@ class InfeasibleError(PlanningError):
 
 class SingularityError(PinhopError):
     """A decoupling term vanishes: the output lost its relative degree at this state."""
+
+
+class IdentificationError(PinhopError):
+    """The sensed motion does not determine the robot's parameters, or gives no physical robot."""

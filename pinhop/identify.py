@@ -1,0 +1,241 @@
+"""Identification of the acrobot's dynamics from its own motion: the plant is not the model.
+
+Everything the controllers predict depends on the link masses, CoM offsets and inertias only
+through five *base parameters* (the lengths l1, l2 and g are the model's, known):
+
+- a = I1 + I2 + m1 c1^2 + m2 (l1^2 + c2^2) and d = I2 + m2 c2^2, the second moments about the
+  foot and the elbow;
+- e1 = m1 c1 + m2 l1 and e2 = m2 c2, the first moments about the foot and the elbow;
+- m = m1 + m2, the total mass.
+
+The pinned stance (eq. (6) with the foot fixed) is M_s = [[a + 2 l1 e2 cos th2, d + l1 e2 cos
+th2], [., d]] with the potential g (e1 sin th1 + e2 sin th12): linear in (a, d, e1, e2), and
+blind to m (a mass at the foot does not move). The contact force is lam = (e1 e(th1) + e2
+e(th12))'' + m g z (Newton for the whole body), the flight's mass matrix about the CoM is M_s -
+J^T J / m with J the Jacobian of e1 e(th1) + e2 e(th12) (König), the CoM is the foot plus that
+sum over m, and the touchdown impulse conserves M_s th' + J^T v_foot: so m comes from the
+flight, where the CoM follows its parabola (eq. (4)).
+
+The fits are linear least squares on integrals, not on differentiated rates (sensor noise):
+
+- stance, over windows [t0, t1]: [M_s th']_t0^t1 - int dL/dth dt = int (0, tau) dt (Lagrange's
+  equations integrated once, the torque held between ticks as the controller applied it);
+- flight: foot(t) = p0 + v0 t - g t^2 / 2 z - (e1 e(th1) + e2 e(th12)) / m, linear in (p0, v0,
+  1 / m).
+
+Any physical robot with the five values has the same dynamics; :meth:`BaseParameters.params`
+picks the one with the model's c2 (``tests/test_identify.py`` holds its stance, flight, lam and
+impact to Pinocchio's for the identified robot's own).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from pinhop.errors import IdentificationError
+from pinhop.model import AcrobotParams
+
+__all__ = ["BaseParameters", "MotionRecord", "flight_mass", "stance_base"]
+
+WINDOW = 0.02
+"""[s] length of the integration windows of the stance fit (each gives two equations)."""
+_CONDITION_MAX = 1e6
+"""A fit whose scaled regressor is worse conditioned than this is not excited enough."""
+
+
+@dataclass(frozen=True)
+class BaseParameters:
+    """The five combinations of the inertial parameters the dynamics depend on (module
+    docstring): a, d [kg m^2], e1, e2 [kg m], m [kg]."""
+
+    a: float
+    d: float
+    e1: float
+    e2: float
+    m: float
+
+    @classmethod
+    def of(cls, p: AcrobotParams) -> BaseParameters:
+        """The base parameters of the physical parameters ``p``."""
+        return cls(
+            a=p.I1 + p.I2 + p.m1 * p.c1**2 + p.m2 * (p.l1**2 + p.c2**2),
+            d=p.I2 + p.m2 * p.c2**2,
+            e1=p.m1 * p.c1 + p.m2 * p.l1,
+            e2=p.m2 * p.c2,
+            m=p.m1 + p.m2,
+        )
+
+    def difference(self, other: BaseParameters) -> float:
+        """The largest relative difference of one parameter from ``other``'s."""
+        mine, theirs = self.as_array(), other.as_array()
+        return float(np.max(np.abs(mine - theirs) / np.abs(theirs)))
+
+    def as_array(self) -> np.ndarray:
+        return np.array([self.a, self.d, self.e1, self.e2, self.m])
+
+    def params(self, template: AcrobotParams) -> AcrobotParams:
+        """A physical robot with these base parameters: ``template``'s lengths, limits and
+        c2, the rest solved from the definitions (module docstring).
+
+        Raises:
+            IdentificationError: no physical robot (a mass, CoM offset or inertia <= 0).
+        """
+        l1, c2 = template.l1, template.c2
+        m2 = self.e2 / c2
+        i2 = self.d - m2 * c2**2
+        m1 = self.m - m2
+        c1 = (self.e1 - m2 * l1) / m1 if m1 > 0 else math.nan
+        i1 = self.a - i2 - m1 * c1**2 - m2 * (l1**2 + c2**2)
+        values = {"m1": m1, "m2": m2, "c1": c1, "I1": i1, "I2": i2}
+        bad = {k: v for k, v in values.items() if not (math.isfinite(v) and v > 0)}
+        if bad:
+            raise IdentificationError(
+                f"base parameters {self} give {bad}, expected a robot with every mass, CoM "
+                "offset and inertia > 0"
+            )
+        return replace(template, **values)
+
+
+def stance_base(
+    t: np.ndarray,
+    x: np.ndarray,
+    tau: np.ndarray,
+    l1: float,
+    g: float,
+    window: float = WINDOW,
+) -> np.ndarray:
+    """(a, d, e1, e2) from pinned-stance samples (module docstring).
+
+    Args:
+        t: tick times (N,) [s], increasing.
+        x: (theta1, theta2, theta1dot, theta2dot) at each tick (N, 4) [rad, rad/s].
+        tau: the elbow torque applied from each tick to the next (N,) [N m].
+        l1: length of link 1 [m]; g: gravity [m/s^2].
+        window: length of the integration windows [s].
+
+    Raises:
+        IdentificationError: too few samples, or a motion that does not excite the four
+            parameters.
+    """
+    th1, th2, w1, w2 = x.T
+    cos2, sin2 = np.cos(th2), np.sin(th2)
+    # the generalised momentum M_s th' and -dL/dth, each as coefficients of (a, d, e1, e2)
+    zero = np.zeros_like(th1)
+    p1 = np.stack([w1, w2, zero, l1 * cos2 * (2 * w1 + w2)], axis=1)
+    p2 = np.stack([zero, w1 + w2, zero, l1 * cos2 * w1], axis=1)
+    f1 = np.stack([zero, zero, g * np.cos(th1), g * np.cos(th1 + th2)], axis=1)
+    f2 = np.stack(
+        [zero, zero, zero, l1 * sin2 * w1 * (w1 + w2) + g * np.cos(th1 + th2)], axis=1
+    )
+    dt = np.diff(t)
+    impulse = np.concatenate([[0.0], np.cumsum(tau[:-1] * dt)])  # the held torque, exactly
+
+    def integral(f: np.ndarray) -> np.ndarray:  # trapezoid, cumulative from t[0]
+        return np.vstack([np.zeros(f.shape[1]), np.cumsum(0.5 * (f[1:] + f[:-1]) * dt[:, None], 0)])
+
+    big1, big2 = integral(f1), integral(f2)
+    edges = np.unique(np.searchsorted(t, np.arange(t[0], t[-1] + 1e-12, window)))
+    edges = edges[edges < len(t)]
+    if len(edges) < 3:
+        raise IdentificationError(
+            f"{len(t)} stance samples over {t[-1] - t[0]:.3f} s, expected at least "
+            f"{3 * window:.3f} s of them"
+        )
+    i, j = edges[:-1], edges[1:]
+    rows = np.vstack([p1[j] - p1[i] + big1[j] - big1[i], p2[j] - p2[i] + big2[j] - big2[i]])
+    rhs = np.concatenate([np.zeros(len(i)), impulse[j] - impulse[i]])
+    return _solve(rows, rhs, "stance")
+
+
+def flight_mass(t: np.ndarray, q: np.ndarray, e1: float, e2: float, g: float) -> float:
+    """The total mass m [kg] from flight samples: the CoM, foot + (e1 e(th1) + e2 e(th12)) / m,
+    on a parabola (module docstring).
+
+    Args:
+        t: tick times (N,) [s]; q: configurations (N, 4) there.
+        e1, e2: the first moments [kg m] (from :func:`stance_base`); g: gravity [m/s^2].
+
+    Raises:
+        IdentificationError: too few samples, or a flight whose posture hardly changes.
+    """
+    s = t - t[0]
+    th1, th12 = q[:, 2], q[:, 2] + q[:, 3]
+    moment = np.stack([e1 * np.cos(th1) + e2 * np.cos(th12), e1 * np.sin(th1) + e2 * np.sin(th12)])
+    one, zero = np.ones_like(s), np.zeros_like(s)
+    rows = np.vstack(
+        [
+            np.stack([one, zero, s, zero, -moment[0]], axis=1),
+            np.stack([zero, one, zero, s, -moment[1]], axis=1),
+        ]
+    )
+    rhs = np.concatenate([q[:, 0], q[:, 1] + 0.5 * g * s**2])
+    inverse = _solve(rows, rhs, "flight")[4]
+    if not inverse > 0:
+        raise IdentificationError(f"flight fit 1/m = {inverse!r}, expected > 0")
+    return float(1.0 / inverse)
+
+
+def _solve(rows: np.ndarray, rhs: np.ndarray, what: str) -> np.ndarray:
+    """Least squares with the columns scaled to unit norm; raises if ill-conditioned."""
+    if len(rows) < 2 * rows.shape[1]:
+        raise IdentificationError(
+            f"{what} fit: {len(rows)} equations for {rows.shape[1]} parameters, expected at "
+            f"least {2 * rows.shape[1]}"
+        )
+    scale = np.linalg.norm(rows, axis=0)
+    scale[scale == 0] = 1.0
+    scaled = rows / scale
+    condition = float(np.linalg.cond(scaled))
+    if not condition < _CONDITION_MAX:
+        raise IdentificationError(
+            f"{what} fit: condition number {condition:.3g}, expected < {_CONDITION_MAX:.0e} "
+            "(a motion that excites every parameter)"
+        )
+    solution, *_ = np.linalg.lstsq(scaled, rhs, rcond=None)
+    return solution / scale
+
+
+class MotionRecord:
+    """The controller's own record of the motion it sensed and the torque it applied, for
+    the fits: phase B's ticks (pinned stance) and the first flight's.
+
+    Every tick calls :meth:`stance` or :meth:`flight` with plain floats (the 1 kHz loop);
+    ticks closer than ``spacing`` to the last one are skipped (a continuous-time law is
+    called at the integrator's stages)."""
+
+    def __init__(self, spacing: float = 0.9e-3) -> None:
+        self.spacing = spacing
+        self._stance: list[tuple[float, ...]] = []
+        self._flight: list[tuple[float, ...]] = []
+
+    def stance(self, t: float, x: tuple[float, float, float, float], tau: float) -> None:
+        if not self._stance or t >= self._stance[-1][0] + self.spacing:
+            self._stance.append((t, *x, tau))
+
+    def flight(self, t: float, q: list[float]) -> None:
+        if not self._flight or t >= self._flight[-1][0] + self.spacing:
+            self._flight.append((t, *q))
+
+    @property
+    def flight_time(self) -> float:
+        """Time covered by the flight samples [s]."""
+        return self._flight[-1][0] - self._flight[0][0] if self._flight else 0.0
+
+    def base(self, l1: float, g: float) -> BaseParameters:
+        """The five base parameters fitted to the record (module docstring).
+
+        Raises:
+            IdentificationError: too little or too poorly excited motion.
+        """
+        if not self._stance:
+            raise IdentificationError("no stance samples, expected phase B's")
+        stance = np.array(self._stance)
+        a, d, e1, e2 = stance_base(stance[:, 0], stance[:, 1:5], stance[:, 5], l1, g)
+        if not self._flight:
+            raise IdentificationError("no flight samples, expected the flight's first ticks")
+        flight = np.array(self._flight)
+        m = flight_mass(flight[:, 0], flight[:, 1:], e1, e2, g)
+        return BaseParameters(float(a), float(d), float(e1), float(e2), m)
