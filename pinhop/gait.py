@@ -55,9 +55,12 @@ import numpy as np
 from pinhop.contact import PinnedStance
 from pinhop.control.retouch import RetouchChooser, RetouchPredictor
 from pinhop.control.tracking import LQRWeights, PhaseTracker, RestBalance
-from pinhop.errors import InfeasibleError, PlanningError, StateError
-from pinhop.model import Acrobot, AcrobotParams
+from pinhop.errors import InfeasibleError, PinhopError, PlanningError, StateError
+from pinhop.identify import BaseParameters, MotionRecord
+from pinhop.model import Acrobot, AcrobotParams, load_acrobot
+from pinhop.plan.command import PlanSettings
 from pinhop.plan.gait_plan import GaitPlan
+from pinhop.plan.planner import plan_gait
 from pinhop.plan.replan import (
     LEAST_LEFT,
     FlightReplanner,
@@ -134,6 +137,18 @@ ms; the re-touchdown's impulse, in the cone or not, decides). With the re-touchd
 torque (:class:`pinhop.control.retouch.RetouchChooser`), of the 35 pushes that release the foot
 among 40 seeded in phase B and 40 in phase A, 33 re-touch inside the cone (25 with the hold
 alone); the two that do not come back within 0.3 ms, before the first tick."""
+IDENTIFY_FLIGHT = 0.08
+"""[s] of the first flight recorded before the robot is identified (with phase B's record):
+the CoM's parabola gives the total mass (:func:`pinhop.identify.flight_mass`)."""
+IDENTIFY_STANCE = 0.4
+"""[s] of the first phase B recorded before the stance QP's robot is identified
+(:meth:`GaitController._identify_stance`)."""
+MASS_PRIOR = 0.1
+"""The model's total mass is believed within this fraction of the plant's: a phase B on a
+robot identified from the stance alone keeps lam_z this many times m g further above lam_min."""
+IDENTIFY_TOLERANCE = 1e-3
+"""An identified robot whose base parameters are all within this relative difference of the
+model's keeps the model (the fit of the model's own motion is within 1e-5)."""
 REPLAN_THRESHOLD = (math.radians(0.1), 0.02)
 """A post-impact state within these of the nominal phase A's start (each angle [rad], each
 rate [rad/s]) keeps the nominal phase A: the nominal gait's touchdowns are within 0.04 deg and
@@ -157,6 +172,8 @@ class GaitController:
         plan: the gait plan.
         weights: LQR weights per mode ("B", "F", "A", "rest").
         dt: grid of the gains [s].
+        identify: identify the robot from the first phase B and flight and, if it is not the
+            model, re-plan the gait on it (:meth:`_identify`).
     """
 
     def __init__(
@@ -165,9 +182,34 @@ class GaitController:
         plan: GaitPlan,
         weights: dict[str, LQRWeights] | None = None,
         dt: float = 1e-3,
+        identify: bool = True,
     ) -> None:
+        self._weights = {**_DEFAULT_WEIGHTS, **(weights or {})}
+        self._dt = dt
+        self._build(model, plan)
+        self.mode, self.t_mode = "rest", 0.0
+        self._flight_start = 0.0
+        self._foot_liftoff = np.zeros(2)
+        self._flight_checks: list[float] = []
+        self.cycle_end = sum(plan.durations.values())
+        self.release_due = plan.durations["B"]  # the current cycle's torque step is due [s]
+        self.misses: list[Miss] = []
+        self.log: list[tuple[float, str]] = []
+        self.touchdown_t: float | None = None  # the current cycle's planned touchdown [s]
+        self.release_t: float | None = None  # the current cycle's torque step [s]
+        # the motion recorded for the identification, until it is done (None then)
+        self._record: MotionRecord | None = MotionRecord() if identify else None
+        self.identified: AcrobotParams | None = None  # the model adopted from the record
+        self._stance_due = identify  # phase B's model is still to be identified
+        self._settings = plan.settings  # the planner's settings, the user's
+        self._cautious = False  # on a plan with the margin of the mass's prior (MASS_PRIOR)
+        self._interrupted: tuple[str, float] | None = None  # (mode, its t_mode) of a push
+
+    def _build(self, model: Acrobot, plan: GaitPlan) -> None:
+        """Everything that depends on the model and its plan: the trackers, the re-planners,
+        the stance QP, the re-touchdown chooser, the landing clock."""
         self.model, self.plan = model, plan
-        weights = {**_DEFAULT_WEIGHTS, **(weights or {})}
+        weights, dt = self._weights, self._dt
         symbolic = SymbolicAcrobot(model)
         self.rest = RestBalance(plan, symbolic, weights["rest"], dt)
         flight = PhaseTracker(plan, model, symbolic, "F", weights["F"], dt)
@@ -182,28 +224,18 @@ class GaitController:
         self._a_plan = plan  # the plan whose phase A a phase A re-plan starts from
         self._flight_replanner = FlightReplanner(model, plan)
         self._expected_a = self._nominal_a  # phase A as planned for this cycle's touchdown
-        self._symbolic, self._weights, self._dt = symbolic, weights, dt
+        self._symbolic = symbolic
         command = plan.command
         lambda_min = 0.05 * model.weight if command.lambda_min is None else command.lambda_min
         self.qp = StanceQP(model, lambda_min=lambda_min, mu=QP_FRICTION * command.mu)
         self.retouch = RetouchChooser(RetouchPredictor(model, command.mu), HOLD_FREQUENCY)
         self._retouch_ground = 0.0  # [m] the ground under an unplanned flight's take-off foot
         self._stance = PinnedStance(model)
-        self.mode, self.t_mode = "rest", 0.0
         self._landing = _LandingClock(model, plan, 0.0)
-        self._flight_plan, self._flight_start = plan, 0.0
-        self._foot_liftoff = np.zeros(2)
-        self._flight_checks: list[float] = []
+        self._flight_plan = plan
         # a flight re-plan leaves the plan's shortest rest, as the cycle plan does (a longer
         # phase A is cheaper, and a re-plan would otherwise trade the landing for it)
         self._rest_min = plan.settings.durations["rest"][0]
-        self.cycle_end = sum(plan.durations.values())
-        self.release_due = plan.durations["B"]  # the current cycle's torque step is due [s]
-        self.misses: list[Miss] = []
-        self.log: list[tuple[float, str]] = []
-        self.touchdown_t: float | None = None  # the current cycle's planned touchdown [s]
-        self.release_t: float | None = None  # the current cycle's torque step [s]
-        self._interrupted: tuple[str, float] | None = None  # (mode, its t_mode) of a push
 
     def _enter(self, t: float, mode: str) -> None:
         self.mode, self.t_mode = mode, t
@@ -266,7 +298,12 @@ class GaitController:
         self._replan_flight(event.t, event.q, event.v, self._cycle_f.x_ref[0], None)
 
     def _replan_flight(
-        self, t: float, q: np.ndarray, v: np.ndarray, reference: np.ndarray, torque: float | None
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        reference: np.ndarray | None,
+        torque: float | None,
     ) -> None:
         """The rest of the flight and phase A re-planned together from the state at t
         (:class:`pinhop.plan.replan.FlightReplanner`) when it is off ``reference`` (the
@@ -274,11 +311,12 @@ class GaitController:
         not the model launches with another CoM velocity and L, and lands in the nominal
         touchdown posture with post-impact rates from which no phase A exists (m2 + 5 %:
         +0.53 rad/s in theta1dot), and its flight is not the model's. Near the reference, or
-        if the re-plan fails (a miss), the tracked flight is kept. ``torque``: the torque
-        now, after the lift-off (a re-plan in flight continues it); None at the lift-off."""
+        if the re-plan fails (a miss), the tracked flight is kept; no reference: always
+        re-planned. ``torque``: the torque now, after the lift-off (a re-plan in flight
+        continues it); None at the lift-off."""
         model = self.model
         x = np.array([q[2], q[3], v[2], v[3]])
-        if _near(x, reference):
+        if reference is not None and _near(x, reference):
             return
         latest = self.cycle_end - t - self._landing.remaining(q, v) - self._rest_min
         com = model.com(q) - self._foot_liftoff
@@ -306,6 +344,77 @@ class GaitController:
         self._flight_plan, self._flight_start = replanned, t
         self._landing = _LandingClock(model, replanned, self._foot_liftoff[1])
         self._a_plan = replanned
+
+    def _identify_stance(self, t: float, x: tuple[float, float, float, float]) -> None:
+        """Phase B on the robot identified from its record so far, with the model's total
+        mass (the pinned stance does not tell it; :mod:`pinhop.identify`): the gait planned
+        for it with lam_z :data:`MASS_PRIOR` m g further above lam_min (lam_z - m g is the
+        stance's four base parameters'), every controller rebuilt on it, and the rest of phase
+        B re-planned from x at t [s] to its release state (:meth:`_replan_b`). The nominal
+        plan's phase B comes within 1.1 N of lam_min at 0.7 s, where a plant with e1 + 3 %
+        and e2 + 6 % slipped (its lam_z 1.1 N below the model's). Kept within
+        :data:`IDENTIFY_TOLERANCE` of the model, or if the record identifies nothing (a
+        miss)."""
+        assert self._record is not None  # called while recording
+        self._stance_due = False
+        model = self.model
+        mass = model.params.m1 + model.params.m2
+        try:
+            base = self._record.stance_base(model.params.l1, model.g, mass)
+            if base.difference(BaseParameters.of(model.params)) <= IDENTIFY_TOLERANCE:
+                return
+            robot = load_acrobot(params=base.params(model.params))
+        except PinhopError as error:
+            self._miss(t, f"stance identification: {error}; the model is kept")
+            return
+        margin = self._settings.normal_force_margin + MASS_PRIOR * mass * model.g
+        cautious = replace(self._settings, normal_force_margin=margin)
+        if not self._adopt(t, robot, cautious, f"phase B's stance ({base}, m the model's)"):
+            return
+        self._cautious = True
+        self.release_due = self.t_mode + self.plan.durations["B"]
+        self.cycle_end = self.t_mode + sum(self.plan.durations.values())
+        self._replan_b(t, np.array(x), t - self.t_mode)
+
+    def _adopt(self, t: float, robot: Acrobot, settings: PlanSettings, what: str) -> bool:
+        """The gait planned for ``robot`` (the plan's command, ``settings``) and every
+        controller rebuilt on it (a miss naming ``what`` was identified); False (a miss) if
+        no gait is planned for it."""
+        try:
+            plan = plan_gait(robot, self.plan.command, settings, diagnose=False)
+        except PinhopError as error:
+            self._miss(t, f"identified {what}: {error}; the model is kept")
+            return False
+        self._build(robot, plan)
+        self.identified = robot.params
+        self._miss(t, f"identified {what} from the motion; the gait re-planned on it")
+        return True
+
+    def _identify(self, t: float, q: np.ndarray, v: np.ndarray, torque: float) -> None:
+        """The robot identified from the record of phase B and the flight so far
+        (:mod:`pinhop.identify`); if its base parameters differ from the model's by more than
+        :data:`IDENTIFY_TOLERANCE`, the gait is re-planned for it (:func:`pinhop.plan.
+        plan_gait`, the same command and settings), every controller rebuilt on it, and the
+        rest of this flight re-planned with phase A on it from the state now (a miss). A
+        record that identifies nothing, or a robot no gait is planned for, keeps the model
+        (a miss). ``torque``: the flight's torque now."""
+        record, self._record = self._record, None
+        assert record is not None  # identify is called while recording
+        model = self.model
+        try:
+            base = record.base(model.params.l1, model.g)
+            close = base.difference(BaseParameters.of(model.params)) <= IDENTIFY_TOLERANCE
+            if close and not self._cautious:
+                return
+            robot = load_acrobot(params=base.params(model.params))
+        except PinhopError as error:
+            self._miss(t, f"identification: {error}; the model is kept")
+            return
+        if not self._adopt(t, robot, self._settings, f"{base}"):
+            return
+        self._cautious = False
+        self._landing = _LandingClock(robot, self.plan, self._foot_liftoff[1])
+        self._replan_flight(t, q, v, None, torque)
 
     def _tracker(self, plan: GaitPlan, name: str) -> PhaseTracker:
         """The TVLQR along phase ``name`` of ``plan`` (phase A ends in the rest's cost)."""
@@ -381,9 +490,13 @@ class GaitController:
         v_plus = event.info["v_plus"]
         x = np.array([event.q[2], event.q[3], v_plus[2], v_plus[3]])
         elapsed = event.t - self.t_mode
-        if _near(x, self.trackers["B"].reference(elapsed)[0]):
-            return
-        left, current = self.release_due - event.t, self._cycle_plan
+        if not _near(x, self.trackers["B"].reference(elapsed)[0]):
+            self._replan_b(event.t, x, elapsed)
+
+    def _replan_b(self, t: float, x: np.ndarray, elapsed: float) -> None:
+        """The rest of phase B re-planned from x = (theta, theta_dot) at t [s], ``elapsed``
+        [s] into phase B (:meth:`_replan_pushed_b`)."""
+        left, current = self.release_due - t, self._cycle_plan
         shortest, longest = max(left - _PUSHED_B_SHIFT, LEAST_LEFT), left + _PUSHED_B_SHIFT
         names: tuple[str, ...] = ("B",)
         replanned = self._b_replanner.replan(x, shortest, longest, current, elapsed)
@@ -393,17 +506,17 @@ class GaitController:
             replanned = tail.replan(x, shortest, longest, latest, current, elapsed)
         otherwise = "the tracked phase B goes on"
         if replanned is None:
-            self._miss(event.t, f"phase B re-plan failed; {otherwise}")
+            self._miss(t, f"phase B re-plan failed; {otherwise}")
             return
         try:
             trackers = {name: self._tracker(replanned, name) for name in names}
         except PlanningError as error:
-            self._miss(event.t, f"{error}; {otherwise}")
+            self._miss(t, f"{error}; {otherwise}")
             return
-        later = event.t + trackers["B"].duration - self.release_due
+        later = t + trackers["B"].duration - self.release_due
         how = "to the planned lift-off" if len(names) == 1 else "with the flight and phase A"
-        self._miss(event.t, f"phase B re-planned {how}, releasing {later:+.3f} s later")
-        self.trackers["B"], self.t_mode, self._cycle_plan = trackers["B"], event.t, replanned
+        self._miss(t, f"phase B re-planned {how}, releasing {later:+.3f} s later")
+        self.trackers["B"], self.t_mode, self._cycle_plan = trackers["B"], t, replanned
         if len(names) > 1:
             self._cycle_f, self._expected_a = trackers["F"], trackers["A"]
             self._a_plan = replanned
@@ -513,7 +626,12 @@ class GaitController:
             desired = self.rest.torque(x)
         else:
             desired = self.trackers[mode].torque(s, x)
-        return self._through_qp(t, state, desired)
+        tau = self._through_qp(t, state, desired)
+        if mode == "B" and self._record is not None:
+            self._record.stance(t, x, tau)
+            if self._stance_due and self._record.stance_time >= IDENTIFY_STANCE:
+                self._identify_stance(t, x)
+        return tau
 
     def _flight_torque(
         self,
@@ -529,6 +647,12 @@ class GaitController:
         flight = self.trackers["F"]
         if self.mode != "F":
             return flight.torque(0.0, x)
+        if self._record is not None:
+            self._record.flight(t, state[0])
+            if self._record.flight_time >= IDENTIFY_FLIGHT:
+                s_ref, rate = self._landing.progress(t - self._flight_start, *state)
+                self._identify(t, q, v, flight.torque(s_ref, x, rate))
+                flight = self.trackers["F"]
         if self._flight_checks and t >= self._flight_checks[0]:
             self._flight_checks.pop(0)
             s_ref, rate = self._landing.progress(t - self._flight_start, *state)
@@ -709,6 +833,7 @@ class GaitResult:
         ended: "cycles" (all cycles run) or the physical event that ended the run.
         plan_report: what the plan reports (:meth:`GaitPlan.report` on the model).
         plant: the simulated robot's parameters; model: the controllers' robot's.
+        identified: the robot the controllers identified and re-planned on, if they did.
     """
 
     trajectory: Trajectory
@@ -720,6 +845,7 @@ class GaitResult:
     plan_report: dict[str, Any]
     plant: AcrobotParams | None = None
     model: AcrobotParams | None = None
+    identified: AcrobotParams | None = None
 
     def sample_labels(self) -> np.ndarray:
         """For each trajectory sample its mode: "phase_b", "flight", "phase_a" or "rest"."""
@@ -745,6 +871,7 @@ class GaitResult:
             "plan": self.plan_report,
             "plant": None if self.plant is None else asdict(self.plant),
             "model": None if self.model is None else asdict(self.model),
+            "identified": None if self.identified is None else asdict(self.identified),
             "ended": {"how": self.ended, "t": self.trajectory.t_end, "last_event": last},
             "cycles": [c.to_json() for c in self.cycles],
         }
@@ -910,6 +1037,7 @@ def run_gait(
     rate: float | None = 1000.0,
     simulator: Callable[..., Trajectory] = simulate,
     cycle_pushes: Sequence[Sequence[Push]] = (),
+    identify: bool = True,
     **simulation: Any,
 ) -> GaitResult:
     """Simulate ``cycles`` hopping cycles from x_eq at rest, chained without any reset.
@@ -927,6 +1055,8 @@ def run_gait(
             (e.g. :func:`pinhop.mujoco_plant.simulate_mujoco`); default pinhop's own.
         cycle_pushes: cycle k's pushes (:class:`pinhop.push.Push`) timed from that cycle's
             start [s] (its phase B's, wherever a prolonged rest put it), k = 0, 1, ...
+        identify: let the controller identify the plant from its first phase B and flight
+            and re-plan on it (:class:`GaitController`).
         **simulation: passed to the simulator (``rtol``, ``atol``, ``pushes`` timed from
             the run's start, ...).
 
@@ -939,8 +1069,7 @@ def run_gait(
     world = World(mu=plan.command.mu) if world is None else world
     model = plant if model is None else model
     say = progress or (lambda line: None)
-    controller = GaitController(model, plan)
-    report = plan.report(model)
+    controller = GaitController(model, plan, identify=identify)
     durations = plan.durations
     theta_eq = plan.theta_eq
     q = np.array([0.0, world.ground.height(0.0), theta_eq[0], theta_eq[1]])
@@ -958,6 +1087,7 @@ def run_gait(
     options = {"world": world, "progress": say, "rate": rate, **simulation}
     for k in range(cycles):
         say(f"cycle {k + 1}/{cycles}: phase B from t = {t:.3f} s")
+        report = controller.plan.report(controller.model)  # the identified robot's once it is
         controller.start_cycle(t)
         pieces: list[Trajectory] = []
         start = t
@@ -1037,7 +1167,8 @@ def run_gait(
         list(controller.log),
         world,
         ended,
-        report,
+        plan.report(model),
         plant.params,
         model.params,
+        controller.identified,
     )

@@ -89,7 +89,8 @@ class BaseParameters:
         m1 = self.m - m2
         c1 = (self.e1 - m2 * l1) / m1 if m1 > 0 else math.nan
         i1 = self.a - i2 - m1 * c1**2 - m2 * (l1**2 + c2**2)
-        values = {"m1": m1, "m2": m2, "c1": c1, "I1": i1, "I2": i2}
+        solved = {"m1": m1, "m2": m2, "c1": c1, "I1": i1, "I2": i2}
+        values = {k: float(v) for k, v in solved.items()}
         bad = {k: v for k, v in values.items() if not (math.isfinite(v) and v > 0)}
         if bad:
             raise IdentificationError(
@@ -224,8 +225,14 @@ class MotionRecord:
         """Time covered by the flight samples [s]."""
         return self._flight[-1][0] - self._flight[0][0] if self._flight else 0.0
 
-    def base(self, l1: float, g: float) -> BaseParameters:
-        """The five base parameters fitted to the record (module docstring).
+    @property
+    def stance_time(self) -> float:
+        """Time covered by the stance samples [s]."""
+        return self._stance[-1][0] - self._stance[0][0] if self._stance else 0.0
+
+    def stance_base(self, l1: float, g: float, m: float) -> BaseParameters:
+        """The stance's four base parameters fitted to the record, with the total mass ``m``
+        [kg] (a prior: the pinned stance does not tell it).
 
         Raises:
             IdentificationError: too little or too poorly excited motion.
@@ -234,8 +241,17 @@ class MotionRecord:
             raise IdentificationError("no stance samples, expected phase B's")
         stance = np.array(self._stance)
         a, d, e1, e2 = stance_base(stance[:, 0], stance[:, 1:5], stance[:, 5], l1, g)
+        return BaseParameters(float(a), float(d), float(e1), float(e2), m)
+
+    def base(self, l1: float, g: float) -> BaseParameters:
+        """The five base parameters fitted to the record (module docstring).
+
+        Raises:
+            IdentificationError: too little or too poorly excited motion.
+        """
+        a, d, e1, e2, _ = self.stance_base(l1, g, math.nan).as_array().tolist()
         if not self._flight:
             raise IdentificationError("no flight samples, expected the flight's first ticks")
         flight = np.array(self._flight)
         m = flight_mass(flight[:, 0], flight[:, 1:], e1, e2, g)
-        return BaseParameters(float(a), float(d), float(e1), float(e2), m)
+        return BaseParameters(a, d, e1, e2, m)
