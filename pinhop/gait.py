@@ -256,6 +256,14 @@ class GaitController:
         self.touchdown_t = self.release_t = None
 
     @property
+    def identification_due(self) -> float:
+        """Just after the tick at which phase B's robot is identified [s]
+        (:data:`IDENTIFY_STANCE`; its re-plan may move the release), inf if it is not due."""
+        if self._stance_due and self.mode == "B":
+            return self.t_mode + IDENTIFY_STANCE + 1.5 * self._dt
+        return math.inf
+
+    @property
     def phase_a_end(self) -> float:
         """When the current phase A reaches x_eq [s] (after a touchdown)."""
         return self.t_mode + self.trackers["A"].duration
@@ -275,6 +283,8 @@ class GaitController:
             self.misses.append(Miss(t, self.mode, what))
 
     def on_event(self, event: Event) -> None:
+        if event.kind == "push" and self._record is not None:
+            self._record.interrupt()
         if self._off_plan(event):
             return
         if event.kind == "liftoff":
@@ -1099,7 +1109,9 @@ def run_gait(
             # to the release due, a piece ending just after each push (its re-plan may move
             # the release)
             due = controller.release_due
-            end = min([p.t + _AFTER_PUSH for p in options["pushes"] if t <= p.t < due] + [due])
+            ends = [p.t + _AFTER_PUSH for p in options["pushes"] if t <= p.t < due] + [due]
+            identified = controller.identification_due  # it may move the release
+            end = min(ends + ([identified] if t + 1e-9 < identified < due else []))
             outcome, q, v, t = _run_to(
                 simulator, plant, controller, pieces, (q, v, t), end, 0.0, options
             )

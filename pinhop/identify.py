@@ -42,6 +42,8 @@ __all__ = ["BaseParameters", "MotionRecord", "flight_mass", "stance_base"]
 
 WINDOW = 0.02
 """[s] length of the integration windows of the stance fit (each gives two equations)."""
+_GAP = 5e-3
+"""[s] a stance record with a gap longer than this is two records."""
 _CONDITION_MAX = 1e6
 """A fit whose scaled regressor is worse conditioned than this is not excited enough."""
 
@@ -121,6 +123,13 @@ def stance_base(
         IdentificationError: too few samples, or a motion that does not excite the four
             parameters.
     """
+    return _solve(*_stance_rows(t, x, tau, l1, g, window), "stance")
+
+
+def _stance_rows(
+    t: np.ndarray, x: np.ndarray, tau: np.ndarray, l1: float, g: float, window: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The stance fit's equations (rows, right-hand side) of one uninterrupted record."""
     th1, th2, w1, w2 = x.T
     cos2, sin2 = np.cos(th2), np.sin(th2)
     # the generalised momentum M_s th' and -dL/dth, each as coefficients of (a, d, e1, e2)
@@ -128,9 +137,7 @@ def stance_base(
     p1 = np.stack([w1, w2, zero, l1 * cos2 * (2 * w1 + w2)], axis=1)
     p2 = np.stack([zero, w1 + w2, zero, l1 * cos2 * w1], axis=1)
     f1 = np.stack([zero, zero, g * np.cos(th1), g * np.cos(th1 + th2)], axis=1)
-    f2 = np.stack(
-        [zero, zero, zero, l1 * sin2 * w1 * (w1 + w2) + g * np.cos(th1 + th2)], axis=1
-    )
+    f2 = np.stack([zero, zero, zero, l1 * sin2 * w1 * (w1 + w2) + g * np.cos(th1 + th2)], axis=1)
     dt = np.diff(t)
     impulse = np.concatenate([[0.0], np.cumsum(tau[:-1] * dt)])  # the held torque, exactly
 
@@ -148,7 +155,7 @@ def stance_base(
     i, j = edges[:-1], edges[1:]
     rows = np.vstack([p1[j] - p1[i] + big1[j] - big1[i], p2[j] - p2[i] + big2[j] - big2[i]])
     rhs = np.concatenate([np.zeros(len(i)), impulse[j] - impulse[i]])
-    return _solve(rows, rhs, "stance")
+    return rows, rhs
 
 
 def flight_mass(t: np.ndarray, q: np.ndarray, e1: float, e2: float, g: float) -> float:
@@ -205,16 +212,29 @@ class MotionRecord:
 
     Every tick calls :meth:`stance` or :meth:`flight` with plain floats (the 1 kHz loop);
     ticks closer than ``spacing`` to the last one are skipped (a continuous-time law is
-    called at the integrator's stages)."""
+    called at the integrator's stages). The stance record is kept in uninterrupted pieces:
+    a tick more than :data:`_GAP` after the last, or one after :meth:`interrupt` (a push),
+    starts a new one; an interrupted flight record starts afresh."""
 
     def __init__(self, spacing: float = 0.9e-3) -> None:
         self.spacing = spacing
-        self._stance: list[tuple[float, ...]] = []
+        self._pieces: list[list[tuple[float, ...]]] = []
         self._flight: list[tuple[float, ...]] = []
+        self._broken = True  # the next stance tick starts a new piece
 
     def stance(self, t: float, x: tuple[float, float, float, float], tau: float) -> None:
-        if not self._stance or t >= self._stance[-1][0] + self.spacing:
-            self._stance.append((t, *x, tau))
+        last = self._pieces[-1][-1][0] if self._pieces else -math.inf
+        if self._broken or t > last + _GAP:
+            self._pieces.append([])
+            self._broken = False
+        elif t < last + self.spacing:
+            return
+        self._pieces[-1].append((t, *x, tau))
+
+    def interrupt(self) -> None:
+        """An impulse the record does not hold (a push) acted now."""
+        self._broken = True
+        self._flight.clear()
 
     def flight(self, t: float, q: list[float]) -> None:
         if not self._flight or t >= self._flight[-1][0] + self.spacing:
@@ -228,7 +248,7 @@ class MotionRecord:
     @property
     def stance_time(self) -> float:
         """Time covered by the stance samples [s]."""
-        return self._stance[-1][0] - self._stance[0][0] if self._stance else 0.0
+        return sum(piece[-1][0] - piece[0][0] for piece in self._pieces)
 
     def stance_base(self, l1: float, g: float, m: float) -> BaseParameters:
         """The stance's four base parameters fitted to the record, with the total mass ``m``
@@ -237,11 +257,17 @@ class MotionRecord:
         Raises:
             IdentificationError: too little or too poorly excited motion.
         """
-        if not self._stance:
-            raise IdentificationError("no stance samples, expected phase B's")
-        stance = np.array(self._stance)
-        a, d, e1, e2 = stance_base(stance[:, 0], stance[:, 1:5], stance[:, 5], l1, g)
-        return BaseParameters(float(a), float(d), float(e1), float(e2), m)
+        fits = [np.array(p) for p in self._pieces if p[-1][0] - p[0][0] >= 3 * WINDOW]
+        if not fits:
+            raise IdentificationError(
+                f"stance record of {self.stance_time:.3f} s, expected {3 * WINDOW:.3f} s of "
+                "phase B without a push"
+            )
+        equations = [_stance_rows(f[:, 0], f[:, 1:5], f[:, 5], l1, g, WINDOW) for f in fits]
+        rows = np.vstack([e[0] for e in equations])
+        rhs = np.concatenate([e[1] for e in equations])
+        a, d, e1, e2 = _solve(rows, rhs, "stance").tolist()
+        return BaseParameters(a, d, e1, e2, m)
 
     def base(self, l1: float, g: float) -> BaseParameters:
         """The five base parameters fitted to the record (module docstring).
