@@ -45,6 +45,10 @@ WINDOW = 0.02
 _GAP = 5e-3
 """[s] a stance record with a gap longer than this is two records."""
 _CONDITION_MAX = 1e6
+RESIDUAL_MAX = 1e-3
+"""A fit whose residual is more than this fraction of its right-hand side's norm is rejected:
+the gait's own motion fits within 2e-5 (stance) and 2e-8 (flight), a plant whose motor
+saturates at 5 N m (the record holding the torque commanded) leaves 0.06."""
 """A fit whose scaled regressor is worse conditioned than this is not excited enough."""
 
 
@@ -187,7 +191,8 @@ def flight_mass(t: np.ndarray, q: np.ndarray, e1: float, e2: float, g: float) ->
 
 
 def _solve(rows: np.ndarray, rhs: np.ndarray, what: str) -> np.ndarray:
-    """Least squares with the columns scaled to unit norm; raises if ill-conditioned."""
+    """Least squares with the columns scaled to unit norm; raises if ill-conditioned or if
+    the model does not explain the data (:data:`RESIDUAL_MAX`)."""
     if len(rows) < 2 * rows.shape[1]:
         raise IdentificationError(
             f"{what} fit: {len(rows)} equations for {rows.shape[1]} parameters, expected at "
@@ -203,6 +208,13 @@ def _solve(rows: np.ndarray, rhs: np.ndarray, what: str) -> np.ndarray:
             "(a motion that excites every parameter)"
         )
     solution, *_ = np.linalg.lstsq(scaled, rhs, rcond=None)
+    residual = float(np.linalg.norm(scaled @ solution - rhs) / np.linalg.norm(rhs))
+    if not residual < RESIDUAL_MAX:
+        raise IdentificationError(
+            f"{what} fit: residual {residual:.2g} of the right-hand side, expected < "
+            f"{RESIDUAL_MAX:.0e} (a torque applied that is not the one recorded, e.g. a "
+            "saturated motor, or a motion the two-link model does not explain)"
+        )
     return solution / scale
 
 

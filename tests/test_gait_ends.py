@@ -28,11 +28,14 @@ def weak_run(gait_robot, gait_plan):
 def test_a_release_that_cannot_release_is_a_miss_and_the_run_goes_on(weak_run, gait_plan):
     release = gait_plan.durations["B"]
     [cycle] = weak_run.cycles
-    [miss] = cycle.misses
+    [rejected, miss] = cycle.misses
+    # the record holds the torque commanded, the plant applied 5 N m: no robot fits it
+    assert rejected["mode"] == "B"
+    assert "stance identification: stance fit: residual" in rejected["what"]
     assert miss["mode"] == "release" and miss["what"] == "the torque step did not release the foot"
     assert release + 0.02 - 1e-9 <= miss["t"] < release + 0.03  # after the 20 ms grace
     assert weak_run.trajectory.t_end > miss["t"] + 0.05  # it went on, in stance, still tracking
-    assert weak_run.summary()["cycles"][0]["misses"] == [miss]
+    assert weak_run.summary()["cycles"][0]["misses"] == [rejected, miss]
     after = weak_run.trajectory.t > miss["t"]
     assert np.all(weak_run.trajectory.phase[after] == "stance")
     assert np.abs(weak_run.trajectory.tau).max() <= WEAK_MOTOR  # the plant's motor, saturated
