@@ -18,8 +18,13 @@ flight, where the CoM follows its parabola (eq. (4)).
 
 The fits are linear least squares on integrals, not on differentiated rates (sensor noise):
 
-- stance, over windows [t0, t1]: [M_s th']_t0^t1 - int dL/dth dt = int (0, tau) dt (Lagrange's
-  equations integrated once, the torque held between ticks as the controller applied it);
+- stance: Lagrange's equations p' - dL/dth = (0, tau), p = M_s th' the generalised momentum,
+  weighted by a hat w on [t0, t0 + W] (zero at both ends, 1 in the middle) and integrated by
+  parts: -int w' p dt - int w dL/dth dt = int w (0, tau) dt, one window from every sample, the
+  torque held between ticks as the controller applied it. The rates enter only through
+  integrals over half-windows, so their noise averages out (a boxcar window's ends carry it
+  whole, and least squares with noise in the regressor shrinks the fit: under the campaign's
+  0.01 rad/s, 20 ms boxcars biased phase B's first 0.4 s by -23 to -37 %);
 - flight: foot(t) = p0 + v0 t - g t^2 / 2 z - (e1 e(th1) + e2 e(th12)) / m, linear in (p0, v0,
   1 / m).
 
@@ -40,16 +45,18 @@ from pinhop.model import AcrobotParams
 
 __all__ = ["BaseParameters", "MotionRecord", "flight_mass", "stance_base"]
 
-WINDOW = 0.02
-"""[s] length of the integration windows of the stance fit (each gives two equations)."""
+WINDOW = 0.1
+"""[s] support of the stance fit's hat windows (each gives two equations): long enough for the
+rates' noise to average over its halves, three of them in phase B's first 0.4 s
+(``tests/test_identify.py`` measures the noise)."""
 _GAP = 5e-3
 """[s] a stance record with a gap longer than this is two records."""
 _CONDITION_MAX = 1e6
+"""A fit whose scaled regressor is worse conditioned than this is not excited enough."""
 RESIDUAL_MAX = 1e-3
 """A fit whose residual is more than this fraction of its right-hand side's norm is rejected:
 the gait's own motion fits within 2e-5 (stance) and 2e-8 (flight), a plant whose motor
 saturates at 5 N m (the record holding the torque commanded) leaves 0.06."""
-"""A fit whose scaled regressor is worse conditioned than this is not excited enough."""
 
 
 @dataclass(frozen=True)
@@ -133,33 +140,65 @@ def stance_base(
 def _stance_rows(
     t: np.ndarray, x: np.ndarray, tau: np.ndarray, l1: float, g: float, window: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The stance fit's equations (rows, right-hand side) of one uninterrupted record."""
+    """The stance fit's equations (rows, right-hand side) of one uninterrupted record: the
+    hat-weighted Lagrange equations (module docstring), each integral by the trapezoid rule on
+    the samples but the torque's, exact for the held torque."""
+    span = t[-1] - t[0] if len(t) else 0.0
+    if not span >= 3 * window:
+        raise IdentificationError(
+            f"{len(t)} stance samples over {span:.3f} s, expected at least {3 * window:.3f} s "
+            "of them"
+        )
     th1, th2, w1, w2 = x.T
     cos2, sin2 = np.cos(th2), np.sin(th2)
-    # the generalised momentum M_s th' and -dL/dth, each as coefficients of (a, d, e1, e2)
+    # the generalised momentum p = M_s th' and -dL/dth, each as coefficients of (a, d, e1, e2)
     zero = np.zeros_like(th1)
-    p1 = np.stack([w1, w2, zero, l1 * cos2 * (2 * w1 + w2)], axis=1)
-    p2 = np.stack([zero, w1 + w2, zero, l1 * cos2 * w1], axis=1)
-    f1 = np.stack([zero, zero, g * np.cos(th1), g * np.cos(th1 + th2)], axis=1)
-    f2 = np.stack([zero, zero, zero, l1 * sin2 * w1 * (w1 + w2) + g * np.cos(th1 + th2)], axis=1)
+    p = np.hstack(
+        [
+            np.stack([w1, w2, zero, l1 * cos2 * (2 * w1 + w2)], axis=1),
+            np.stack([zero, w1 + w2, zero, l1 * cos2 * w1], axis=1),
+        ]
+    )
+    f = np.hstack(
+        [
+            np.stack([zero, zero, g * np.cos(th1), g * np.cos(th1 + th2)], axis=1),
+            np.stack(
+                [zero, zero, zero, l1 * sin2 * w1 * (w1 + w2) + g * np.cos(th1 + th2)], axis=1
+            ),
+        ]
+    )
     dt = np.diff(t)
-    impulse = np.concatenate([[0.0], np.cumsum(tau[:-1] * dt)])  # the held torque, exactly
 
-    def integral(f: np.ndarray) -> np.ndarray:  # trapezoid, cumulative from t[0]
-        return np.vstack([np.zeros(f.shape[1]), np.cumsum(0.5 * (f[1:] + f[:-1]) * dt[:, None], 0)])
+    def cumulative(y: np.ndarray, dy: np.ndarray) -> np.ndarray:  # from t[0], per column
+        return np.vstack([np.zeros(y.shape[1]), np.cumsum(dy, axis=0)])
 
-    big1, big2 = integral(f1), integral(f2)
-    edges = np.unique(np.searchsorted(t, np.arange(t[0], t[-1] + 1e-12, window)))
-    edges = edges[edges < len(t)]
-    if len(edges) < 3:
-        raise IdentificationError(
-            f"{len(t)} stance samples over {t[-1] - t[0]:.3f} s, expected at least "
-            f"{3 * window:.3f} s of them"
-        )
-    i, j = edges[:-1], edges[1:]
-    rows = np.vstack([p1[j] - p1[i] + big1[j] - big1[i], p2[j] - p2[i] + big2[j] - big2[i]])
-    rhs = np.concatenate([np.zeros(len(i)), impulse[j] - impulse[i]])
-    return rows, rhs
+    def trapezoid(y: np.ndarray) -> np.ndarray:
+        return cumulative(y, 0.5 * (y[1:] + y[:-1]) * dt[:, None])
+
+    held = tau[:-1, None]  # int tau dt and int t tau dt, exact for the held torque
+    torque = (
+        cumulative(held, held * dt[:, None]),
+        cumulative(held, held * 0.5 * (t[1:] ** 2 - t[:-1] ** 2)[:, None]),
+    )
+    # each sample i starts a window rising to sample k and falling to 0 at sample j
+    k = np.searchsorted(t, t + 0.5 * window * (1 - 1e-9))
+    j = np.searchsorted(t, t + window * (1 - 1e-9))
+    i = np.flatnonzero(j < len(t))
+    k, j = k[i], j[i]
+    ti, tk, tj = (t[n][:, None] for n in (i, k, j))
+    rise, fall = tk - ti, tj - tk
+
+    def weighted(moments: tuple[np.ndarray, np.ndarray]) -> np.ndarray:  # int w y dt
+        y0, y1 = moments  # int y dt and int t y dt
+        up = (y1[k] - y1[i] - ti * (y0[k] - y0[i])) / rise
+        down = (tj * (y0[j] - y0[k]) - (y1[j] - y1[k])) / fall
+        return up + down
+
+    big_p = trapezoid(p)
+    slope = (big_p[k] - big_p[i]) / rise - (big_p[j] - big_p[k]) / fall  # int w' p dt
+    rows = weighted((trapezoid(f), trapezoid(t[:, None] * f))) - slope
+    rhs = weighted(torque)[:, 0]
+    return np.vstack([rows[:, :4], rows[:, 4:]]), np.concatenate([np.zeros(len(i)), rhs])
 
 
 def flight_mass(t: np.ndarray, q: np.ndarray, e1: float, e2: float, g: float) -> float:
