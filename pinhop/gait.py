@@ -146,9 +146,11 @@ IDENTIFY_STANCE = 0.4
 MASS_PRIOR = 0.1
 """The model's total mass is believed within this fraction of the plant's: a phase B on a
 robot identified from the stance alone keeps lam_z this many times m g further above lam_min."""
-IDENTIFY_TOLERANCE = 1e-3
+IDENTIFY_TOLERANCE = 1e-2
 """An identified robot whose base parameters are all within this relative difference of the
-model's keeps the model (the fit of the model's own motion is within 1e-5)."""
+model's keeps the model: the fit of the model's own motion is within 1e-5; on MuJoCo's soft
+contact and foot sphere (a plant the pinned stance models only approximately) the model's
+robot fits 0.25 % off, and re-planning on that fit cost a phase A re-plan of 2.8 s."""
 REPLAN_THRESHOLD = (math.radians(0.1), 0.02)
 """A post-impact state within these of the nominal phase A's start (each angle [rad], each
 rate [rad/s]) keeps the nominal phase A: the nominal gait's touchdowns are within 0.04 deg and
@@ -314,6 +316,7 @@ class GaitController:
         v: np.ndarray,
         reference: np.ndarray | None,
         torque: float | None,
+        may_jump: bool = False,
     ) -> None:
         """The rest of the flight and phase A re-planned together from the state at t
         (:class:`pinhop.plan.replan.FlightReplanner`) when it is off ``reference`` (the
@@ -323,7 +326,8 @@ class GaitController:
         +0.53 rad/s in theta1dot), and its flight is not the model's. Near the reference, or
         if the re-plan fails (a miss), the tracked flight is kept; no reference: always
         re-planned. ``torque``: the torque now, after the lift-off (a re-plan in flight
-        continues it); None at the lift-off."""
+        continues it); None at the lift-off. ``may_jump``: if no re-plan continues the
+        torque, one that lets it jump now (a miss)."""
         model = self.model
         x = np.array([q[2], q[3], v[2], v[3]])
         if reference is not None and _near(x, reference):
@@ -331,16 +335,12 @@ class GaitController:
         latest = self.cycle_end - t - self._landing.remaining(q, v) - self._rest_min
         com = model.com(q) - self._foot_liftoff
         elapsed = self._landing.progress(t - self._flight_start, q, v)[0]
-        replanned = self._flight_replanner.replan(
-            x,
-            com,
-            model.com_velocity(q, v),
-            latest,
-            self._flight_plan,
-            elapsed,
-            t - self.t_mode,
-            torque,
-        )
+        args = (x, com, model.com_velocity(q, v), latest, self._flight_plan, elapsed)
+        replanned = self._flight_replanner.replan(*args, t - self.t_mode, torque)
+        if replanned is None and may_jump and torque is not None:
+            replanned = self._flight_replanner.replan(*args, t - self.t_mode, None)
+            if replanned is not None:
+                self._miss(t, f"flight re-planned with the torque jumping from {torque:.2f} N m")
         if replanned is None:
             self._miss(t, "flight re-plan failed; the tracked flight is kept")
             return
@@ -424,7 +424,8 @@ class GaitController:
             return
         self._cautious = False
         self._landing = _LandingClock(robot, self.plan, self._foot_liftoff[1])
-        self._replan_flight(t, q, v, None, torque)
+        # the identified robot's flight may need another torque now than the model's
+        self._replan_flight(t, q, v, None, torque, may_jump=True)
 
     def _tracker(self, plan: GaitPlan, name: str) -> PhaseTracker:
         """The TVLQR along phase ``name`` of ``plan`` (phase A ends in the rest's cost)."""

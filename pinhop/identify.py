@@ -53,10 +53,12 @@ _GAP = 5e-3
 """[s] a stance record with a gap longer than this is two records."""
 _CONDITION_MAX = 1e6
 """A fit whose scaled regressor is worse conditioned than this is not excited enough."""
-RESIDUAL_MAX = 1e-3
-"""A fit whose residual is more than this fraction of its right-hand side's norm is rejected:
-the gait's own motion fits within 2e-5 (stance) and 2e-8 (flight), a plant whose motor
-saturates at 5 N m (the record holding the torque commanded) leaves 0.06."""
+RESIDUAL_MAX = 5e-3
+"""A fit whose residual is more than this fraction of its right-hand side's norm is rejected.
+Measured on the gait's phase B: pinhop's plant 2e-5 (its flight 2e-8), MuJoCo's soft contact
+and 1 cm foot sphere 1.9e-3, a plant whose motor saturates at 5 N m (the record holding the
+torque commanded) 9e-3, sensor noise (0.1 deg, 1 mm, 0.01 rad/s) 0.01-0.04: a noisy record is
+rejected too (a miss; the model is kept)."""
 
 
 @dataclass(frozen=True)
