@@ -209,7 +209,14 @@ def run_hop(args: argparse.Namespace) -> dict:
     )
     world = World(mu=args.mu)
     result = run_gait(
-        plant, plan, args.cycles, world=world, model=robot, progress=print, simulator=simulator
+        plant,
+        plan,
+        args.cycles,
+        world=world,
+        model=robot,
+        progress=print,
+        simulator=simulator,
+        identify=not args.no_identify,
     )
     for path in write_gait_outputs(plant, result, args.out):
         print(f"wrote {path}")
@@ -281,6 +288,12 @@ def _parser() -> argparse.ArgumentParser:
         "planner and the controllers keep): comma-separated NAME=VALUE (SI units) or "
         "NAME*FACTOR (relative), NAME one of " + ", ".join(PLANT_KEYS) + "; e.g. "
         "m2*1.1,I1=0.1 (default: the plant is the model)",
+    )
+    hop.add_argument(
+        "--no-identify",
+        action="store_true",
+        help="the controllers keep the model (by default they identify the plant from its "
+        "first phase B and flight and re-plan the gait on it, pinhop.identify)",
     )
     hop.add_argument(
         "--simulator",
