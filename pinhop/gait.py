@@ -146,11 +146,15 @@ IDENTIFY_STANCE = 0.4
 MASS_PRIOR = 0.1
 """The model's total mass is believed within this fraction of the plant's: a phase B on a
 robot identified from the stance alone keeps lam_z this many times m g further above lam_min."""
-IDENTIFY_TOLERANCE = 1e-2
+IDENTIFY_TOLERANCE = 1e-3
 """An identified robot whose base parameters are all within this relative difference of the
-model's keeps the model: the fit of the model's own motion is within 1e-5; on MuJoCo's soft
-contact and foot sphere (a plant the pinned stance models only approximately) the model's
-robot fits 0.25 % off, and re-planning on that fit cost a phase A re-plan of 2.8 s."""
+model's keeps the model (the fit of the model's own motion is within 1e-5; plants 0.5-1 % off
+slipped in phase B on the nominal model), or within :data:`IDENTIFY_RESIDUALS` times the
+fit's relative residual, a difference the two-link model does not explain either."""
+IDENTIFY_RESIDUALS = 3.0
+"""On MuJoCo's soft contact and 1 cm foot sphere (a plant the pinned stance models only
+approximately) the model's own robot fits 0.25 % off with a residual of 0.19 %, and
+re-planning on that fit cost a phase A re-plan of 2.8 s."""
 REPLAN_THRESHOLD = (math.radians(0.1), 0.02)
 """A post-impact state within these of the nominal phase A's start (each angle [rad], each
 rate [rad/s]) keeps the nominal phase A: the nominal gait's touchdowns are within 0.04 deg and
@@ -317,7 +321,7 @@ class GaitController:
         reference: np.ndarray | None,
         torque: float | None,
         may_jump: bool = False,
-    ) -> None:
+    ) -> bool:
         """The rest of the flight and phase A re-planned together from the state at t
         (:class:`pinhop.plan.replan.FlightReplanner`) when it is off ``reference`` (the
         tracked flight's state now) by more than :data:`REPLAN_THRESHOLD`: a plant that is
@@ -327,11 +331,11 @@ class GaitController:
         if the re-plan fails (a miss), the tracked flight is kept; no reference: always
         re-planned. ``torque``: the torque now, after the lift-off (a re-plan in flight
         continues it); None at the lift-off. ``may_jump``: if no re-plan continues the
-        torque, one that lets it jump now (a miss)."""
+        torque, one that lets it jump now (a miss). True if re-planned."""
         model = self.model
         x = np.array([q[2], q[3], v[2], v[3]])
         if reference is not None and _near(x, reference):
-            return
+            return False
         latest = self.cycle_end - t - self._landing.remaining(q, v) - self._rest_min
         com = model.com(q) - self._foot_liftoff
         elapsed = self._landing.progress(t - self._flight_start, q, v)[0]
@@ -343,17 +347,18 @@ class GaitController:
                 self._miss(t, f"flight re-planned with the torque jumping from {torque:.2f} N m")
         if replanned is None:
             self._miss(t, "flight re-plan failed; the tracked flight is kept")
-            return
+            return False
         try:
             flight = self._tracker(replanned, "F")
             expected_a = self._tracker(replanned, "A")
         except PlanningError as error:
             self._miss(t, f"{error}; the tracked flight is kept")
-            return
+            return False
         self.trackers["F"], self._expected_a = flight, expected_a
         self._flight_plan, self._flight_start = replanned, t
         self._landing = _LandingClock(model, replanned, self._foot_liftoff[1])
         self._a_plan = replanned
+        return True
 
     def _identify_stance(self, t: float, x: tuple[float, float, float, float]) -> None:
         """Phase B on the robot identified from its record so far, with the model's total
@@ -371,7 +376,7 @@ class GaitController:
         mass = model.params.m1 + model.params.m2
         try:
             base = self._record.stance_base(model.params.l1, model.g, mass)
-            if base.difference(BaseParameters.of(model.params)) <= IDENTIFY_TOLERANCE:
+            if self._explained(base, self._record):
                 return
             robot = load_acrobot(params=base.params(model.params))
         except PinhopError as error:
@@ -385,6 +390,12 @@ class GaitController:
         self.release_due = self.t_mode + self.plan.durations["B"]
         self.cycle_end = self.t_mode + sum(self.plan.durations.values())
         self._replan_b(t, np.array(x), t - self.t_mode)
+
+    def _explained(self, base: BaseParameters, record: MotionRecord) -> bool:
+        """Whether the model explains the fit ``base`` of ``record`` (:data:`IDENTIFY_
+        TOLERANCE`, :data:`IDENTIFY_RESIDUALS`)."""
+        tolerance = max(IDENTIFY_TOLERANCE, IDENTIFY_RESIDUALS * record.stance_residual)
+        return base.difference(BaseParameters.of(self.model.params)) <= tolerance
 
     def _adopt(self, t: float, robot: Acrobot, settings: PlanSettings, what: str) -> bool:
         """The gait planned for ``robot`` (the plan's command, ``settings``) and every
@@ -413,19 +424,36 @@ class GaitController:
         model = self.model
         try:
             base = record.base(model.params.l1, model.g)
-            close = base.difference(BaseParameters.of(model.params)) <= IDENTIFY_TOLERANCE
-            if close and not self._cautious:
+            if self._explained(base, record) and not self._cautious:
                 return
             robot = load_acrobot(params=base.params(model.params))
         except PinhopError as error:
             self._miss(t, f"identification: {error}; the model is kept")
             return
+        launched = self._flight_plan
         if not self._adopt(t, robot, self._settings, f"{base}"):
             return
         self._cautious = False
-        self._landing = _LandingClock(robot, self.plan, self._foot_liftoff[1])
-        # the identified robot's flight may need another torque now than the model's
-        self._replan_flight(t, q, v, None, torque, may_jump=True)
+        # the rest of the flight re-planned on the identified robot, warm-started from the
+        # flight launched, else from the identified robot's own plan (each alone failed on
+        # some plants); it may need another torque now than the model's
+        for start in (launched, self.plan):
+            if self._track_flight(start) and self._replan_flight(
+                t, q, v, None, torque, may_jump=True
+            ):
+                return
+
+    def _track_flight(self, plan: GaitPlan) -> bool:
+        """Track the flight and phase A of ``plan`` on the model (False if its feedback
+        cannot follow them)."""
+        try:
+            flight, expected_a = self._tracker(plan, "F"), self._tracker(plan, "A")
+        except PlanningError:
+            return False
+        self.trackers["F"], self._expected_a = flight, expected_a
+        self._flight_plan, self._a_plan = plan, plan
+        self._landing = _LandingClock(self.model, plan, self._foot_liftoff[1])
+        return True
 
     def _tracker(self, plan: GaitPlan, name: str) -> PhaseTracker:
         """The TVLQR along phase ``name`` of ``plan`` (phase A ends in the rest's cost)."""
@@ -1098,7 +1126,6 @@ def run_gait(
     options = {"world": world, "progress": say, "rate": rate, **simulation}
     for k in range(cycles):
         say(f"cycle {k + 1}/{cycles}: phase B from t = {t:.3f} s")
-        report = controller.plan.report(controller.model)  # the identified robot's once it is
         controller.start_cycle(t)
         pieces: list[Trajectory] = []
         start = t
@@ -1118,6 +1145,8 @@ def run_gait(
             )
             if end == due == controller.release_due:
                 break  # at the release (a fixed-step plant, MuJoCo's, ends on its own grid)
+        # the plan the lift-off tracks (the identified robot's, once it is)
+        report = controller.plan.report(controller.model)
         if outcome == "ok":
             controller.release(t)
             piece = simulator(

@@ -234,6 +234,11 @@ def flight_mass(t: np.ndarray, q: np.ndarray, e1: float, e2: float, g: float) ->
 def _solve(rows: np.ndarray, rhs: np.ndarray, what: str) -> np.ndarray:
     """Least squares with the columns scaled to unit norm; raises if ill-conditioned or if
     the model does not explain the data (:data:`RESIDUAL_MAX`)."""
+    return _fit(rows, rhs, what)[0]
+
+
+def _fit(rows: np.ndarray, rhs: np.ndarray, what: str) -> tuple[np.ndarray, float]:
+    """:func:`_solve`'s solution and its residual relative to the right-hand side."""
     if len(rows) < 2 * rows.shape[1]:
         raise IdentificationError(
             f"{what} fit: {len(rows)} equations for {rows.shape[1]} parameters, expected at "
@@ -256,7 +261,7 @@ def _solve(rows: np.ndarray, rhs: np.ndarray, what: str) -> np.ndarray:
             f"{RESIDUAL_MAX:.0e} (a torque applied that is not the one recorded, e.g. a "
             "saturated motor, or a motion the two-link model does not explain)"
         )
-    return solution / scale
+    return solution / scale, residual
 
 
 class MotionRecord:
@@ -274,6 +279,7 @@ class MotionRecord:
         self._pieces: list[list[tuple[float, ...]]] = []
         self._flight: list[tuple[float, ...]] = []
         self._broken = True  # the next stance tick starts a new piece
+        self.stance_residual = math.nan  # the last stance fit's, relative to its torques
 
     def stance(self, t: float, x: tuple[float, float, float, float], tau: float) -> None:
         last = self._pieces[-1][-1][0] if self._pieces else -math.inf
@@ -319,7 +325,8 @@ class MotionRecord:
         equations = [_stance_rows(f[:, 0], f[:, 1:5], f[:, 5], l1, g, WINDOW) for f in fits]
         rows = np.vstack([e[0] for e in equations])
         rhs = np.concatenate([e[1] for e in equations])
-        a, d, e1, e2 = _solve(rows, rhs, "stance").tolist()
+        solution, self.stance_residual = _fit(rows, rhs, "stance")
+        a, d, e1, e2 = solution.tolist()
         return BaseParameters(a, d, e1, e2, m)
 
     def base(self, l1: float, g: float) -> BaseParameters:

@@ -103,9 +103,9 @@ def test_low_friction_gait(gait_robot, gait_cache):
 
 
 def test_plant_is_not_the_model(gait_robot, gait_plan):
-    """m2 + 5 % in the simulated robot; the controllers keep the nominal model. The plant
-    launches off the plan (about +2 deg, +3 % L): the flight is re-planned with phase A from
-    the lift-off and re-checked twice in flight, and the gait keeps its physical checks."""
+    """m2 + 5 % in the simulated robot; the controllers start on the nominal model, identify
+    the plant in the first phase B and flight and re-plan the gait on it (tests/
+    test_gait_identify.py); the gait keeps its physical checks, its step and its time."""
     plant = load_acrobot(params=AcrobotParams(m2=1.05))
     result = run_gait(plant, gait_plan, GAIT_CYCLES, world=World(mu=1.0), model=gait_robot)
     assert_physical(result, 1.0)
