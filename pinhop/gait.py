@@ -25,6 +25,15 @@ is not the plant's). A controller that cannot meet its purpose (an infeasible QP
 that does not release, a re-plan that fails) records a miss and does its best; only physical
 events end a run.
 
+A plant that is not the model is identified from the controller's own record of its motion
+(:mod:`pinhop.identify`: the five base parameters all the dynamics depend on) and the gait
+re-planned on it: after :data:`IDENTIFY_STANCE` of the first phase B the stance's four (the
+gait planned with the model's mass and a normal-force margin for its uncertainty,
+:data:`MASS_PRIOR`, and the rest of phase B re-planned to its release), after
+:data:`IDENTIFY_FLIGHT` of the first flight all five with the mass from the CoM's parabola (the
+gait planned with the user's settings, the rest of the flight re-planned on it); each
+re-plan is a miss, and a fit the model explains changes nothing.
+
 A push (:mod:`pinhop.push`) that releases the foot in phase B, phase A or the rest starts an
 *unplanned* flight (mode "unplanned", recorded as a miss), not the planned one: the elbow holds
 the interrupted phase's reference angle by PD (:data:`HOLD_FREQUENCY`) unless the re-touchdown
@@ -413,12 +422,12 @@ class GaitController:
 
     def _identify(self, t: float, q: np.ndarray, v: np.ndarray, torque: float) -> None:
         """The robot identified from the record of phase B and the flight so far
-        (:mod:`pinhop.identify`); if its base parameters differ from the model's by more than
-        :data:`IDENTIFY_TOLERANCE`, the gait is re-planned for it (:func:`pinhop.plan.
-        plan_gait`, the same command and settings), every controller rebuilt on it, and the
-        rest of this flight re-planned with phase A on it from the state now (a miss). A
-        record that identifies nothing, or a robot no gait is planned for, keeps the model
-        (a miss). ``torque``: the flight's torque now."""
+        (:mod:`pinhop.identify`); unless the model explains it (:meth:`_explained`; a model
+        identified from the stance alone never does), the gait is re-planned for it
+        (:func:`pinhop.plan.plan_gait`, the same command and settings), every controller
+        rebuilt on it, and the rest of this flight re-planned with phase A on it from the
+        state now (a miss). A record that identifies nothing, or a robot no gait is planned
+        for, keeps the model (a miss). ``torque``: the flight's torque now."""
         record, self._record = self._record, None
         assert record is not None  # identify is called while recording
         model = self.model
