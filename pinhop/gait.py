@@ -1104,7 +1104,8 @@ def run_gait(
         cycle_pushes: cycle k's pushes (:class:`pinhop.push.Push`) timed from that cycle's
             start [s] (its phase B's, wherever a prolonged rest put it), k = 0, 1, ...
         identify: let the controller identify the plant from its first phase B and flight
-            and re-plan on it (:class:`GaitController`).
+            and re-plan on it (:class:`GaitController`; sampled data only: with ``rate``
+            None the record would hold the integrator's stages, not a held torque).
         **simulation: passed to the simulator (``rtol``, ``atol``, ``pushes`` timed from
             the run's start, ...).
 
@@ -1117,7 +1118,8 @@ def run_gait(
     world = World(mu=plan.command.mu) if world is None else world
     model = plant if model is None else model
     say = progress or (lambda line: None)
-    controller = GaitController(model, plan, identify=identify)
+    # the record holds the torque between ticks; a continuous-time law has no ticks
+    controller = GaitController(model, plan, identify=identify and rate is not None)
     durations = plan.durations
     theta_eq = plan.theta_eq
     q = np.array([0.0, world.ground.height(0.0), theta_eq[0], theta_eq[1]])
