@@ -294,7 +294,11 @@ class GaitController:
         self._miss(t, what)
 
     def _miss(self, t: float, what: str) -> None:
-        if not self.misses or self.misses[-1].what != what or self.misses[-1].mode != self.mode:
+        """Record a miss; one repeated within a stay in a mode (a limit met at every tick) is
+        recorded once, one repeated in a later stay (the same re-plan in the next cycle) again."""
+        last = self.misses[-1] if self.misses else None
+        entered = self.log[-1][0] if self.log else -math.inf
+        if last is None or last.what != what or last.mode != self.mode or last.t < entered:
             self.misses.append(Miss(t, self.mode, what))
 
     def on_event(self, event: Event) -> None:
