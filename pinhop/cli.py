@@ -228,7 +228,7 @@ def run_hop(args: argparse.Namespace) -> dict:
 def run_plan(args: argparse.Namespace) -> dict:
     """Plan a cycle (or load a saved one), print what it reports, optionally save it."""
     from pinhop.model import load_acrobot
-    from pinhop.plan import GaitPlan, plan_gait
+    from pinhop.plan import GaitPlan, check_plan, plan_gait
 
     robot = load_acrobot()
     if args.load is not None:
@@ -237,6 +237,10 @@ def run_plan(args: argparse.Namespace) -> dict:
         cache = None if args.no_cache else args.cache
         plan = plan_gait(robot, _command(args), cache_dir=cache, progress=print)
     report = plan.report(robot)
+    # the dense margins the planner recorded; a plan saved before they were (format 2) is
+    # checked here
+    margins = plan.margins or check_plan(plan, robot)
+    report["dense_margins"] = margins.to_json()
     print(json.dumps({"command": plan.command.key(), "report": report}, indent=2, default=float))
     if args.save is not None:
         print(f"wrote {plan.save(args.save)}")

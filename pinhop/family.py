@@ -2,8 +2,10 @@
 commands cost and how close to the friction cone they run, and its figure.
 
 Every quantity is the plan's, on its interpolant (:meth:`GaitPlan.state`, :meth:`GaitPlan.torque`)
-sampled ``per_interval`` points per collocation interval, with Pinocchio's contact force and
-impact (:mod:`pinhop.contact`), not the optimiser's model.
+sampled ``per_interval`` points per collocation interval (default the planner's dense check),
+with Pinocchio's contact force and impact (:mod:`pinhop.contact`), not the optimiser's model;
+the normal-force and clearance margins are the plan's dense margins
+(:func:`pinhop.plan.check_plan`), not the knots'.
 """
 
 from __future__ import annotations
@@ -18,7 +20,8 @@ from matplotlib.figure import Figure
 from pinhop.contact import PinnedStance, touchdown_impact
 from pinhop.errors import PlanningError
 from pinhop.model import Acrobot
-from pinhop.plan import GaitPlan
+from pinhop.plan import GaitPlan, check_plan
+from pinhop.plan.dense import sample_times
 
 __all__ = ["FamilyPoint", "family_figure", "family_point"]
 
@@ -36,6 +39,9 @@ class FamilyPoint:
             / |step| [J/m] (nan in place).
         friction_margin: the smallest 1 - |lam_x| / (mu lam_z) over the stance and the
             touchdown impulse (0: on the cone; the planner keeps 1 - friction_margin).
+        normal_force_margin: the smallest lam_z - lam_min over the stance, lam_min the
+            plan's (its normal-force margin included) [N].
+        clearance_margin: the smallest height of elbow and tip above the plan's clearance [m].
     """
 
     step: float
@@ -48,19 +54,17 @@ class FamilyPoint:
     energy: float
     energy_per_metre: float
     friction_margin: float
+    normal_force_margin: float
+    clearance_margin: float
 
     def to_json(self) -> dict[str, float | None]:
         return asdict(self)
 
 
-def _samples(plan: GaitPlan, name: str, per_interval: int) -> np.ndarray:
-    edges = plan.interval_edges(name)
-    fill = np.linspace(0.0, 1.0, per_interval, endpoint=False)
-    return np.append((edges[:-1, None] + np.diff(edges)[:, None] * fill).ravel(), edges[-1])
-
-
-def family_point(robot: Acrobot, plan: GaitPlan, per_interval: int = 16) -> FamilyPoint:
-    """The family's quantities of one plan (module docstring)."""
+def family_point(robot: Acrobot, plan: GaitPlan, per_interval: int | None = None) -> FamilyPoint:
+    """The family's quantities of one plan (module docstring); ``per_interval`` samples per
+    interval, default the plan's dense check's."""
+    per_interval = plan.settings.dense_check if per_interval is None else per_interval
     if per_interval < 2:
         raise PlanningError(f"per_interval={per_interval!r}, expected an integer >= 2")
     mu = plan.command.mu
@@ -68,7 +72,7 @@ def family_point(robot: Acrobot, plan: GaitPlan, per_interval: int = 16) -> Fami
     peak_torque = peak_power = energy = 0.0
     ratio = 0.0
     for name in ("B", "F", "A"):
-        t = _samples(plan, name, per_interval)
+        t = sample_times(plan, name, per_interval)
         x = plan.state(robot, name, t)
         u = np.asarray(plan.torque(name, t), dtype=float)
         power = np.abs(u * x[:, 3])
@@ -88,6 +92,7 @@ def family_point(robot: Acrobot, plan: GaitPlan, per_interval: int = 16) -> Fami
     # the rest holds tau_hold at theta2dot = 0: no motor energy, |tau_hold| counts as a torque
     peak_torque = max(peak_torque, abs(plan.tau_hold))
     step = plan.command.step
+    dense = check_plan(plan, robot, per_interval)
     return FamilyPoint(
         step=step,
         speed=plan.command.speed,
@@ -99,6 +104,8 @@ def family_point(robot: Acrobot, plan: GaitPlan, per_interval: int = 16) -> Fami
         energy=energy,
         energy_per_metre=energy / abs(step) if step != 0 else math.nan,
         friction_margin=1.0 - ratio / mu,
+        normal_force_margin=dense.normal_force,
+        clearance_margin=dense.clearance,
     )
 
 
@@ -109,19 +116,21 @@ _PANELS = (
     ("peak_power", "peak elbow power [W]"),
     ("energy_per_metre", "motor energy per metre [J/m]"),
     ("friction_margin", "smallest friction margin 1 - |λx|/(μ λz)"),
+    ("normal_force_margin", "smallest λz - λmin (dense) [N]"),
+    ("clearance_margin", "smallest clearance margin (dense) [m]"),
 )
 
 
 def family_figure(
     points: Sequence[FamilyPoint], infeasible: Sequence[tuple[float, float | None]] = ()
 ) -> Figure:
-    """Six panels over the commanded step, one colour per commanded speed (free cycle time:
+    """Eight panels over the commanded step, one colour per commanded speed (free cycle time:
     squares); the ``infeasible`` (step, speed) commands are crosses at their commanded cycle
     time in the first panel."""
     if not points:
         raise PlanningError("points=[], expected at least one planned command")
-    figure = Figure(figsize=(13.0, 7.5), layout="constrained")
-    axes = figure.subplots(2, 3).ravel()
+    figure = Figure(figsize=(17.0, 7.5), layout="constrained")
+    axes = figure.subplots(2, 4).ravel()
     speeds = {p.speed for p in points} | {speed for _, speed in infeasible}
     order = sorted(speeds, key=lambda s: (s is None, abs(s or 0.0)))
     colours = {speed: f"C{k}" for k, speed in enumerate(order)}

@@ -12,10 +12,12 @@ import pytest
 from pinhop.contact import PinnedStance, foot_drift, foot_jacobian, touchdown_impact
 from pinhop.errors import PlanningError
 from pinhop.plan import (
+    TOLERANCES,
     GaitCommand,
     GaitPlan,
     InfeasibleCommandError,
     PlanSettings,
+    check_plan,
     plan_gait,
     solve,
 )
@@ -58,15 +60,16 @@ def test_release_and_impact_from_pinocchio(gait_robot, gait_plan):
 
 
 def test_constraints_between_knots(gait_robot, gait_plan):
-    """On the interpolant (32 points per interval, Pinocchio's lam under the interpolated
-    torque): inside the physical cone and above lam_min, elbow and tip above the ground."""
-    check = gait_plan.check(gait_robot, per_interval=32)
-    lam_min = gait_plan.lambda_min(gait_robot)
-    assert check.normal_force >= -0.05 * lam_min
-    # the planning cone is 0.8 mu; the physical one leaves 0.2 mu lam_z >= 0.2 lam_min more
-    assert check.friction >= -0.2 * lam_min
-    assert check.clearance >= -0.02 and check.foot_height >= -1e-4
-    assert check.torque >= 0.0 and check.speed >= 0.0
+    """On the interpolant at 64 points per interval (twice the planner's density; Pinocchio's
+    lam under the interpolated torque): every constraint group within its tolerance
+    (issue 25), and no lower than the margins the planner recorded at its own density by more
+    than a tenth of the tolerance."""
+    dense = check_plan(gait_plan, gait_robot, 64)
+    assert dense.violations() == [], dense
+    recorded = gait_plan.margins
+    assert recorded is not None and recorded.violations() == []
+    for group, tolerance in TOLERANCES.items():
+        assert getattr(dense, group) >= getattr(recorded, group) - 0.1 * tolerance, group
 
 
 def test_save_load_and_cache(gait_robot, gait_plan, gait_cache, tmp_path):
@@ -186,21 +189,24 @@ def test_cycle_time_outside_the_duration_bounds_fails_without_a_solve(gait_robot
 
 
 # largest_step(robot, GaitCommand(step=2.6, speed=0.5), PlanSettings()) on this planner
-# (resolution 0.01 m): 2.7875 m at 0.5 m/s on mu = 1 (the issue-10 note)
-LARGEST_STEP, LARGEST_STEP_SPEED = 2.7875, 0.5
+# (resolution 0.01 m): 2.6625 m at 0.5 m/s on mu = 1, every trial refined until it passes its
+# dense check (issue 25; 2.7875 m with the constraints at the knots only, the issue-10 note)
+LARGEST_STEP, LARGEST_STEP_SPEED = 2.6625, 0.5
 
 
 def test_largest_step_bounds_what_plans(gait_robot):
-    """0.95 x the largest step found at 0.5 m/s plans (to the command); 1.05 x fails with the
-    clear error naming what binds."""
+    """0.95 x the largest step found at 0.5 m/s plans (to the command); 1.05 x fails with a
+    short error, and 1.10 x names what binds (at 1.05 x, 2.80 m, the elastic solve does not
+    converge, as it did not on the planner before the dense check: the diagnosis' own limit)."""
     below = GaitCommand(step=0.95 * LARGEST_STEP, speed=LARGEST_STEP_SPEED)
     report = plan_gait(gait_robot, below).report(gait_robot)
     assert report["advance"] == pytest.approx(below.step, abs=1e-7)
-    above = GaitCommand(step=1.05 * LARGEST_STEP, speed=LARGEST_STEP_SPEED)
-    with pytest.raises(InfeasibleCommandError) as info:
-        plan_gait(gait_robot, above, diagnose=False)
+    for factor in (1.05, 1.10):
+        above = GaitCommand(step=factor * LARGEST_STEP, speed=LARGEST_STEP_SPEED)
+        with pytest.raises(InfeasibleCommandError) as info:
+            plan_gait(gait_robot, above, diagnose=False)
+        assert len(str(info.value).splitlines()) <= 2
     assert info.value.binding, str(info.value)
-    assert len(str(info.value).splitlines()) <= 2
 
 
 def test_infeasible_command_names_what_binds(gait_robot):

@@ -6,17 +6,22 @@ touchdown impact, phase A back to rest at x_eq one step further on.
 """
 
 from pinhop.plan.command import OBJECTIVES, GaitCommand, PlanSettings
+from pinhop.plan.dense import check_plan
 from pinhop.plan.diagnose import InfeasibleCommandError, largest_step
-from pinhop.plan.gait_plan import GaitPlan, PlanCheck
+from pinhop.plan.gait_plan import GaitPlan
+from pinhop.plan.margins import TOLERANCES, Limits, PlanCheck
 from pinhop.plan.planner import plan_gait
 
 __all__ = [
     "OBJECTIVES",
+    "TOLERANCES",
     "GaitCommand",
     "GaitPlan",
     "InfeasibleCommandError",
+    "Limits",
     "PlanCheck",
     "PlanSettings",
+    "check_plan",
     "largest_step",
     "plan_gait",
 ]

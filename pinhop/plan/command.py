@@ -118,11 +118,11 @@ class PlanSettings:
             controllers and the checks keep lam_min): where lam_z is small the cone's own
             margin, (1 - friction_margin) mu lam_z, is a fraction of a newton, less than a
             1 ms held torque or a tracking error moves lam_x.
-        dense_check: points per interval where the constraints are checked on the interpolant.
-        refinements: mesh doublings allowed when the dense check fails (default none: the
-            doubled problem costs tens of seconds to build and, on the nominal command, did
-            not converge; the planning margins cover the between-knot excursions, see
-            ``GaitPlan.check``).
+        dense_check: samples per interval where every plan's constraints are checked on its
+            interpolant (:mod:`pinhop.plan.dense`; issue 25 asks for at least 32).
+        refinements: rounds of constraint points turned on where the dense check fails,
+            each a warm-started re-solve (:func:`pinhop.plan.dense.refine`; the family's grid
+            needed at most 2).
         tolerance: IPOPT's tolerance.
         max_iterations: IPOPT's iteration cap per solve.
         stage_iterations: IPOPT's iteration cap per continuation stage (a stage from a solved
@@ -148,8 +148,8 @@ class PlanSettings:
     intervals: dict[str, int] = field(default_factory=lambda: {"B": 30, "F": 20, "A": 30})
     mesh_ramp: int = 6
     normal_force_margin: float = 1.0
-    dense_check: int = 8
-    refinements: int = 0
+    dense_check: int = 32
+    refinements: int = 4
     tolerance: float = 1e-8
     max_iterations: int = 500
     stage_iterations: int = 300

@@ -92,9 +92,15 @@ def command_parameters(robot: Acrobot, command: GaitCommand, settings: PlanSetti
 
 
 def build_cycle(
-    robot: Acrobot, functions: PhaseFunctions, settings: PlanSettings, elastic: bool = False
+    robot: Acrobot,
+    functions: PhaseFunctions,
+    settings: PlanSettings,
+    elastic: bool = False,
+    extra_points: bool = False,
 ) -> CycleProblem:
-    """Assemble the cycle problem (see the module docstring); the command is a parameter."""
+    """Assemble the cycle problem (see the module docstring); the command is a parameter;
+    ``extra_points``: every phase with the dense check's extra constraint points
+    (:func:`pinhop.plan.phases.collocate`)."""
     model = functions.model
     nlp = NLP(elastic=elastic)
     p = {
@@ -113,6 +119,7 @@ def build_cycle(
             p["torque_bound"],
             robot.velocity_limit,
             settings.torque_rate,
+            extra_points,
         )
         for name in PHASES
     }

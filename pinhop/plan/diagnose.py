@@ -16,7 +16,7 @@ from pinhop.errors import InfeasibleError
 from pinhop.model import Acrobot
 from pinhop.plan.command import GaitCommand, PlanSettings
 from pinhop.plan.gait_plan import GaitPlan
-from pinhop.plan.solve import continue_from, from_elastic
+from pinhop.plan.solve import continue_from, from_elastic, refined
 from pinhop.plan.starts import CONTINUATION_STEP, distance, seeds_and_mirrors
 
 __all__ = ["InfeasibleCommandError", "cycle_time_bounds", "duration_binding", "largest_step"]
@@ -152,8 +152,9 @@ def _planned(
     say: Callable[[str], None],
 ) -> GaitPlan | None:
     """A cycle of ``command`` from ``start`` by the planner's own rule: continuation, else
-    the elastic solve from the last cycle it reached (:func:`solve.from_elastic`)."""
+    the elastic solve from the last cycle it reached (:func:`solve.from_elastic`), then
+    refined until it passes its dense check (:func:`solve.refined`)."""
     plan, reached = continue_from(robot, start, command, settings, say)
     if plan is None:
         plan, _ = from_elastic(robot, command, settings, reached, say)
-    return plan
+    return None if plan is None else refined(robot, plan, say)[0]

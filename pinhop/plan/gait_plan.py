@@ -1,5 +1,6 @@
 """The planned cycle (:class:`GaitPlan`): its phases on the collocation interpolant, what it
-reports (the paper's purposes), a dense check of its constraints, and save/load.
+reports (the paper's purposes), the dense margins it was checked to (:mod:`pinhop.plan.dense`),
+and save/load.
 
 Times are relative to the start of each phase. The state between collocation points is the
 cubic Hermite interpolant of the knots (through the midpoints by the Hermite-Simpson defects)
@@ -24,11 +25,13 @@ from pinhop.contact import PinnedStance, touchdown_impact
 from pinhop.errors import PlanningError
 from pinhop.model import Acrobot
 from pinhop.plan.command import GaitCommand, PlanSettings
+from pinhop.plan.margins import PlanCheck
 
-__all__ = ["FORMAT", "GaitPlan", "PlanCheck"]
+__all__ = ["FORMAT", "GaitPlan"]
 
-FORMAT = 2
-"""Version of the saved plan format (part of the cache key; 2: graded meshes)."""
+FORMAT = 3
+"""Version of the saved plan format (part of the cache key; 2: graded meshes; 3: the dense
+margins, plans refined until they pass their dense check; format 2 still loads, unchecked)."""
 
 
 def _rhs(robot: Acrobot, stance: PinnedStance, name: str, x: np.ndarray, u: float) -> np.ndarray:
@@ -40,32 +43,6 @@ def _rhs(robot: Acrobot, stance: PinnedStance, name: str, x: np.ndarray, u: floa
     else:
         acc = stance.dynamics(q, v, u).a[2:]
     return np.concatenate([x[2:], acc])
-
-
-@dataclass(frozen=True)
-class PlanCheck:
-    """Worst margins of the plan's constraints on its interpolant (Pinocchio's lam).
-
-    Attributes:
-        normal_force: least lam_z - (lam_min + the settings' normal-force margin) over both
-            stance phases [N].
-        friction: least c mu lam_z - |lam_x| over both stance phases [N].
-        clearance: least height of elbow and tip above the clearance [m].
-        foot_height: least foot height inside the flight [m].
-        torque: least budget - |tau| [N m].
-        speed: least speed limit - |theta2dot| [rad/s].
-    """
-
-    normal_force: float
-    friction: float
-    clearance: float
-    foot_height: float
-    torque: float
-    speed: float
-
-    def violations(self, tolerance: float = 1e-6) -> list[str]:
-        """Names of the margins below -tolerance (in their units)."""
-        return [name for name, value in self.__dict__.items() if value < -tolerance]
 
 
 @dataclass
@@ -83,6 +60,8 @@ class GaitPlan:
         cost: the objective's value.
         solver: IPOPT's status, iterations and wall time, and how the plan was started.
         urdf_sha: hash of the URDF text the plan was made for.
+        margins: the smallest margin per constraint group on its interpolant, as the planner
+            checked it (:func:`pinhop.plan.dense.check_plan`; None: not checked).
     """
 
     command: GaitCommand
@@ -95,6 +74,7 @@ class GaitPlan:
     cost: float
     solver: dict[str, Any] = field(default_factory=dict)
     urdf_sha: str = ""
+    margins: PlanCheck | None = None
     _splines: dict[str, tuple[CubicHermiteSpline, np.ndarray]] = field(
         default_factory=dict, repr=False
     )
@@ -194,45 +174,6 @@ class GaitPlan:
         command = self.command
         return 0.05 * robot.weight if command.lambda_min is None else command.lambda_min
 
-    # ------------------------------------------------------------------ dense check
-    def check(self, robot: Acrobot, per_interval: int | None = None) -> PlanCheck:
-        """The constraints on the interpolant, ``per_interval`` points per interval, with
-        Pinocchio's contact force under the interpolated torque."""
-        count = per_interval or self.settings.dense_check
-        command, settings = self.command, self.settings
-        lam_min = self.lambda_min(robot) + settings.normal_force_margin
-        mu_c = settings.friction_margin * command.mu
-        budget = command.torque_budget * robot.torque_limit
-        stance = PinnedStance(robot)
-        worst = dict.fromkeys(PlanCheck.__dataclass_fields__, math.inf)
-        for name in ("B", "F", "A"):
-            edges = self.interval_edges(name)
-            fill = np.linspace(0.0, 1.0, count, endpoint=False)
-            t = np.append((edges[:-1, None] + np.diff(edges)[:, None] * fill).ravel(), edges[-1])
-            x = self.state(robot, name, t)
-            u = self.torque(name, t)
-            assert isinstance(u, np.ndarray), "the torque on a time grid is an array"
-            worst["torque"] = min(worst["torque"], budget - float(np.abs(u).max()))
-            worst["speed"] = min(
-                worst["speed"], robot.velocity_limit - float(np.abs(x[:, 3]).max())
-            )
-            if name == "F":
-                qs, _ = self.flight_state(robot, t)
-                points = np.array([robot.points(q)[:, 1] for q in qs])
-                worst["foot_height"] = min(worst["foot_height"], float(points[1:-1, 0].min()))
-                lowest = float(points[1:, 1:].min()) - settings.clearance
-                worst["clearance"] = min(worst["clearance"], lowest)
-                continue
-            for xk, uk in zip(x, u, strict=True):
-                q = np.array([0.0, 0.0, xk[0], xk[1]])
-                v = np.array([0.0, 0.0, xk[2], xk[3]])
-                lam = stance.dynamics(q, v, float(uk)).lam
-                worst["normal_force"] = min(worst["normal_force"], lam[1] - lam_min)
-                worst["friction"] = min(worst["friction"], mu_c * lam[1] - abs(lam[0]))
-                height = float(robot.points(q)[1:, 1].min()) - settings.clearance
-                worst["clearance"] = min(worst["clearance"], height)
-        return PlanCheck(**worst)
-
     # ------------------------------------------------------------------ save and load
     def to_json(self) -> dict[str, Any]:
         """The plan as plain data (what :meth:`save` writes)."""
@@ -248,13 +189,14 @@ class GaitPlan:
             "cost": self.cost,
             "solver": self.solver,
             "urdf_sha": self.urdf_sha,
+            "margins": None if self.margins is None else self.margins.to_json(),
         }
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> GaitPlan:
         """A plan from :meth:`to_json`'s data."""
-        if data.get("format") != FORMAT:
-            raise PlanningError(f"plan format {data.get('format')!r}, expected {FORMAT}")
+        if data.get("format") not in (2, FORMAT):
+            raise PlanningError(f"plan format {data.get('format')!r}, expected 2 or {FORMAT}")
         command = dict(data["command"])
         if command.get("theta_td") is not None:
             command["theta_td"] = tuple(command["theta_td"])
@@ -271,6 +213,7 @@ class GaitPlan:
             cost=float(data["cost"]),
             solver=dict(data.get("solver", {})),
             urdf_sha=str(data.get("urdf_sha", "")),
+            margins=None if data.get("margins") is None else PlanCheck.from_json(data["margins"]),
         )
 
     def save(self, path: str | Path) -> Path:

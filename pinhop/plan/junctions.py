@@ -24,7 +24,7 @@ import numpy as np
 
 from pinhop.plan.command import PlanSettings
 from pinhop.plan.nlp import NLP
-from pinhop.plan.phases import QUARTERS, Phase, PhaseFunctions
+from pinhop.plan.phases import QUARTERS, Phase, PhaseFunctions, hold_where_on
 from pinhop.plan.symbolic import SymbolicAcrobot
 
 __all__ = [
@@ -77,21 +77,33 @@ def flight_path_constraints(
 ) -> None:
     """The foot above the ground until the touchdown, and above the swing profile
     4 h s (1 - s) (s the fraction of the flight, h the swing height: a foot that skims the
-    ground is not a hop); elbow and tip above the clearance (at the knots, midpoints and the
-    quarters of the interpolant). ``elapsed`` [s]: flight time before this phase's start (a
-    re-plan in flight), so that s counts from the lift-off."""
+    ground is not a hop); elbow and tip above the clearance (at the knots, midpoints, the
+    quarters of the interpolant and the extra points that are on). ``elapsed`` [s]: flight
+    time before this phase's start (a re-plan in flight), so that s counts from the
+    lift-off."""
     edges = np.concatenate([[0.0], np.cumsum(flight.fractions)])
     starts, widths = edges[:-1, None], flight.fractions[:, None]
     knots = np.concatenate([(starts + widths * np.array([0.0, 0.5])).ravel(), [1.0]])[1:-1]
     quarters = (starts + widths * np.array(QUARTERS)).ravel()
     X = ca.horzcat(flight.X[:, 1:-1], flight.Xq)
     fractions = ca.DM(np.concatenate([knots, quarters])).T
-    times = flight.T * fractions
-    m = X.shape[1]
-    rows = functions.flight_path.map(m)(X, times, ca.repmat(c0, 1, m), ca.repmat(vc0, 1, m))
-    s = (elapsed + times) / (elapsed + flight.T)
-    nlp.constraint("clearance", rows[0, :] - 4 * swing_height * s * (1 - s), 0.0, np.inf)
-    nlp.constraint("clearance", rows[1:, :], clearance, np.inf)
+
+    def path(X: ca.SX, fractions: ca.SX | ca.DM) -> tuple[ca.SX, ca.SX]:
+        """(the foot's height above the swing profile, elbow and tip heights) [m]."""
+        times = flight.T * fractions
+        m = X.shape[1]
+        rows = functions.flight_path.map(m)(X, times, ca.repmat(c0, 1, m), ca.repmat(vc0, 1, m))
+        s = (elapsed + times) / (elapsed + flight.T)
+        return rows[0, :] - 4 * swing_height * s * (1 - s), rows[1:, :]
+
+    swing, height = path(X, fractions)
+    nlp.constraint("clearance", swing, 0.0, np.inf)
+    nlp.constraint("clearance", height, clearance, np.inf)
+    extra = flight.extra
+    if extra is None:
+        return
+    swing, height = path(extra.X, extra.fractions)
+    hold_where_on(nlp, "clearance", ca.vertcat(swing, height - clearance), extra.on)
 
 
 def touchdown(

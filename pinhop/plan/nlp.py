@@ -114,6 +114,7 @@ class NLP:
         self._cost: ca.SX = ca.SX(0.0)
         self._slacks: dict[str, ca.SX] = {}
         self._params: list[tuple[str, ca.SX, tuple[int, int]]] = []
+        self._defaults: dict[str, np.ndarray] = {}
         self._solver: ca.Function | None = None
         self._cap: _IterationCap | None = None
 
@@ -129,11 +130,15 @@ class NLP:
             store.append(np.broadcast_to(np.asarray(value, dtype=float), shape).ravel(order="F"))
         return sym
 
-    def parameter(self, name: str, shape: tuple[int, int] = (1, 1)) -> ca.SX:
+    def parameter(
+        self, name: str, shape: tuple[int, int] = (1, 1), default: object | None = None
+    ) -> ca.SX:
         """A parameter of the problem, given a value at each :meth:`solve` (the solver is
-        built once and reused for every value)."""
+        built once and reused for every value); one with a ``default`` may be left out."""
         sym = ca.SX.sym(name, *shape)
         self._params.append((name, sym, shape))
+        if default is not None:
+            self._defaults[name] = np.broadcast_to(np.asarray(default, dtype=float), shape)
         return sym
 
     def _slack(self, group: str) -> ca.SX:
@@ -216,6 +221,7 @@ class NLP:
         Hessian of the Lagrangian is generated) and reused with the tolerance of that first
         call; ``max_iterations`` holds per call (a capped solve reports
         ``Maximum_Iterations_Exceeded``)."""
+        parameters = {**self._defaults, **parameters}
         missing = [name for name, _, _ in self._params if name not in parameters]
         if missing:
             raise PlanningError(f"parameters {missing} not given, expected values for each")

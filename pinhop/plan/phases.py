@@ -20,6 +20,16 @@ ground before the touchdown, elbow and tip above the clearance; in both |u| <= t
 budget, |theta2dot| <= the URDF's speed limit, and the torque changes between neighbouring
 points no faster than the actuator's rate bound (which keeps the torque interpolant, and with
 it lam between the points, from swinging where the constraints are not checked).
+
+Between those points a plan can still break its constraints (issue 25: |lam_x| 0.67 N over the
+cone, a point of the robot 0.4 mm under the ground). So a phase can also be built with
+:data:`EXTRA_POINTS` constraint points in each interval, each an NLP parameter pair: its place
+r in the interval (``R_<phase>``, a fraction of the interval) and whether it holds
+(``ON_<phase>``, 1 or 0; off by default, its constraints then relaxed by :data:`OFF`). The
+dense check (:mod:`pinhop.plan.dense`) turns points on where the interpolant breaks a
+constraint, at the place it breaks it most, and the plan is re-solved warm started on that
+problem (built once per robot and settings, at the first plan that needs it: a plan that passes
+is solved on exactly the problem without them, whose solves cost half as much).
 """
 
 from __future__ import annotations
@@ -32,11 +42,42 @@ import numpy as np
 from pinhop.plan.nlp import NLP
 from pinhop.plan.symbolic import SymbolicAcrobot
 
-__all__ = ["Phase", "PhaseFunctions", "collocate", "stance_path_constraints"]
+__all__ = [
+    "EXTRA_POINTS",
+    "OFF",
+    "QUARTERS",
+    "ExtraPoints",
+    "Phase",
+    "PhaseFunctions",
+    "collocate",
+    "hold_where_on",
+    "stance_path_constraints",
+]
 
 _WORK_SMOOTHING = 0.1  # [W] eps of sqrt(p^2 + eps^2), the smoothed |tau theta2dot|
 QUARTERS = (0.25, 0.75)
 """Fractions of each interval where the path constraints also hold on the interpolant."""
+EXTRA_POINTS = 3
+"""Constraint points per interval that the dense check may turn on (module docstring): an
+interval may break its constraints at two places (lam near the release, the clearance of a
+swinging link), and a re-solve may move the worst place of one away from its point; when all
+are on, the nearest moves (:meth:`pinhop.plan.dense.Placement.place`). Each point costs every
+solve of the problem with them: 3 per interval make the nominal warm solve 0.31 -> 0.69 s."""
+OFF = 1e3
+"""By how much an off point's constraints are relaxed, in each group's units (N, m, N m,
+rad/s): far beyond any margin, so that an off point never binds."""
+
+
+def _hermite(x0: ca.SX, f0: ca.SX, x1: ca.SX, f1: ca.SX, h: ca.SX, r: float | ca.SX) -> ca.SX:
+    """The cubic Hermite interpolant through (x0, f0) and (x1, f1) at fraction r of h."""
+    h00, h10 = 2 * r**3 - 3 * r**2 + 1, r**3 - 2 * r**2 + r
+    h01, h11 = -2 * r**3 + 3 * r**2, r**3 - r**2
+    return h00 * x0 + h10 * h * f0 + h01 * x1 + h11 * h * f1
+
+
+def _quadratic(u0: ca.SX, um: ca.SX, u1: ca.SX, r: float | ca.SX) -> ca.SX:
+    """The quadratic through (u0, um, u1) at fraction r of the interval."""
+    return u0 * (1 - r) * (1 - 2 * r) + 4 * um * r * (1 - r) + u1 * r * (2 * r - 1)
 
 
 class PhaseFunctions:
@@ -46,6 +87,9 @@ class PhaseFunctions:
         defect: {"stance", "flight"} -> (x0, xm, x1, u0, um, u1, h) -> (defects (8,),
             (effort, work) quadratures of the interval, the interpolated states (4, 2) and
             torques (1, 2) at the QUARTERS of the interval).
+        interpolant: {"stance", "flight"} -> (x0, x1, u0, um, u1, h, r) -> the interpolated
+            states (4, E) and torques (1, E) at the fractions r (E,) of the interval,
+            E = :data:`EXTRA_POINTS`.
         stance_path: (x, u, mu_c) -> (lam_z, lam_x - mu_c lam_z, -lam_x - mu_c lam_z, z_elbow,
             z_tip) with the foot pinned at height 0.
         flight_path: (x, t, c0, vc0) -> (z_foot, z_elbow, z_tip) with the CoM on the parabola
@@ -60,6 +104,7 @@ class PhaseFunctions:
         points = {name: ca.SX.sym(name, 4) for name in ("x0", "xm", "x1")}
         torques = {name: ca.SX.sym(name) for name in ("u0", "um", "u1")}
         self.defect = {}
+        self.interpolant = {}
         for kind in ("stance", "flight"):
 
             def f(xk: ca.SX, uk: ca.SX, kind: str = kind) -> ca.SX:
@@ -83,14 +128,8 @@ class PhaseFunctions:
             # the interpolant at s = 1/4 and 3/4 of the interval (cubic Hermite state through
             # x0, f0, x1, f1; quadratic torque through u0, um, u1), where the path
             # constraints are enforced too
-            quarters_x, quarters_u = [], []
-            for r in QUARTERS:
-                h00, h10 = 2 * r**3 - 3 * r**2 + 1, r**3 - 2 * r**2 + r
-                h01, h11 = -2 * r**3 + 3 * r**2, r**3 - r**2
-                quarters_x.append(h00 * x0 + h10 * h * f0 + h01 * x1 + h11 * h * f1)
-                quarters_u.append(
-                    u0 * (1 - r) * (1 - 2 * r) + 4 * um * r * (1 - r) + u1 * r * (2 * r - 1)
-                )
+            quarters_x = [_hermite(x0, f0, x1, f1, h, r) for r in QUARTERS]
+            quarters_u = [_quadratic(u0, um, u1, r) for r in QUARTERS]
             self.defect[kind] = ca.Function(
                 f"defect_{kind}",
                 [x0, xm, x1, u0, um, u1, h],
@@ -99,6 +138,15 @@ class PhaseFunctions:
                     ca.vertcat(effort, energy),
                     ca.horzcat(*quarters_x),
                     ca.horzcat(*quarters_u),
+                ],
+            )
+            r = ca.SX.sym("r", EXTRA_POINTS)
+            self.interpolant[kind] = ca.Function(
+                f"interpolant_{kind}",
+                [x0, x1, u0, um, u1, h, r],
+                [
+                    ca.horzcat(*[_hermite(x0, f0, x1, f1, h, r[j]) for j in range(EXTRA_POINTS)]),
+                    ca.horzcat(*[_quadratic(u0, um, u1, r[j]) for j in range(EXTRA_POINTS)]),
                 ],
             )
         mu_c = ca.SX.sym("mu_c")
@@ -119,6 +167,24 @@ class PhaseFunctions:
 
 
 @dataclass
+class ExtraPoints:
+    """A phase's extra constraint points (module docstring), E per interval, interval by
+    interval.
+
+    Attributes:
+        X: the interpolated states there, 4 x EN.
+        U: the interpolated torques there, 1 x EN.
+        fractions: their places as fractions of the phase, 1 x EN.
+        on: 1 where a point holds, 0 where it is off (parameters), 1 x EN.
+    """
+
+    X: ca.SX
+    U: ca.SX
+    fractions: ca.SX
+    on: ca.SX
+
+
+@dataclass
 class Phase:
     """The decision variables of one phase.
 
@@ -129,6 +195,7 @@ class Phase:
         U: torques at knots and midpoints, 1 x (2N + 1).
         Xq: the interpolated states at the QUARTERS of each interval, 4 x 2N.
         Uq: the interpolated torques there, 1 x 2N.
+        extra: its extra constraint points, or None in a phase built without them.
         T: duration [s].
         intervals: N.
         fractions: the intervals' widths as fractions of T (N,).
@@ -146,6 +213,7 @@ class Phase:
     fractions: np.ndarray
     effort: ca.SX
     work: ca.SX
+    extra: ExtraPoints | None
 
 
 def collocate(
@@ -158,9 +226,12 @@ def collocate(
     torque_bound: ca.SX,
     speed_limit: float,
     torque_rate: float,
+    extra_points: bool = False,
 ) -> Phase:
     """Declare one phase's variables and its collocation defects, torque, torque-rate and
-    speed bounds; ``fractions`` are the intervals' widths as fractions of the duration."""
+    speed bounds; ``fractions`` are the intervals' widths as fractions of the duration. With
+    ``extra_points``, each interval carries :data:`EXTRA_POINTS` constraint points, the
+    parameters ``R_<name>`` and ``ON_<name>`` (E x N, module docstring), off by default."""
     intervals = len(fractions)
     n = 2 * intervals + 1
     X = nlp.variable(f"X_{name}", (4, n), -np.inf, np.inf)
@@ -181,11 +252,54 @@ def collocate(
         "torque", ca.vertcat(quarter_u - torque_bound, -quarter_u - torque_bound), -np.inf, 0.0
     )
     nlp.constraint("speed_limit", quarter_x[3, :], -speed_limit, speed_limit)
+    extra = (
+        _extra_points(nlp, functions, name, kind, fractions, X, U, step) if extra_points else None
+    )
+    if extra is not None:
+        bound, speed, u, rate = torque_bound, speed_limit, extra.U, extra.X[3, :]
+        hold_where_on(nlp, "torque", ca.vertcat(bound - u, bound + u), extra.on)
+        hold_where_on(nlp, "speed_limit", ca.vertcat(speed - rate, speed + rate), extra.on)
     halves = ca.DM(np.repeat(fractions, 2) / 2).T
     change = (U[:, 1:] - U[:, :-1]) / (T * halves)
     nlp.constraint("torque", change, -torque_rate, torque_rate)
     effort, work = ca.sum2(costs[0, :]), ca.sum2(costs[1, :])
-    return Phase(name, kind, X, U, T, quarter_x, quarter_u, intervals, fractions, effort, work)
+    return Phase(
+        name, kind, X, U, T, quarter_x, quarter_u, intervals, fractions, effort, work, extra
+    )
+
+
+def _extra_points(
+    nlp: NLP,
+    functions: PhaseFunctions,
+    name: str,
+    kind: str,
+    fractions: np.ndarray,
+    X: ca.SX,
+    U: ca.SX,
+    step: ca.SX,
+) -> ExtraPoints:
+    """The phase's extra points: the parameters ``R_<name>`` (places) and ``ON_<name>``
+    (E x N) and the interpolant there."""
+    intervals = len(fractions)
+    count = EXTRA_POINTS * intervals
+    places = nlp.parameter(f"R_{name}", (EXTRA_POINTS, intervals), 0.5)
+    on = ca.reshape(nlp.parameter(f"ON_{name}", (EXTRA_POINTS, intervals), 0.0), 1, count)
+    n = 2 * intervals + 1
+    starts, middles, ends = (list(range(k, n, 2)) for k in (0, 1, 2))
+    x, u = functions.interpolant[kind].map(intervals)(
+        X[:, starts[:-1]], X[:, ends], U[:, starts[:-1]], U[:, middles], U[:, ends], step, places
+    )
+    edges = np.concatenate([[0.0], np.cumsum(fractions)])[:-1]
+    where = ca.DM(np.repeat(edges, EXTRA_POINTS)).T + ca.DM(
+        np.repeat(fractions, EXTRA_POINTS)
+    ).T * ca.reshape(places, 1, count)
+    return ExtraPoints(x, u, where, on)
+
+
+def hold_where_on(nlp: NLP, group: str, margins: ca.SX, on: ca.SX) -> None:
+    """margins >= 0 at the extra points that are on (``on`` 1 x n, ``margins`` k x n); an off
+    point's margins are relaxed by :data:`OFF`."""
+    nlp.constraint(group, margins + OFF * (1 - ca.repmat(on, margins.shape[0], 1)), 0.0, np.inf)
 
 
 def stance_path_constraints(
@@ -197,9 +311,16 @@ def stance_path_constraints(
     clearance: float,
 ) -> None:
     """lam_z >= lam_min, the cone |lam_x| <= mu_c lam_z and the clearance at every point
-    (knots, midpoints and the quarters of the interpolant)."""
+    (knots, midpoints, the quarters of the interpolant and the extra points that are on)."""
     X, U = ca.horzcat(phase.X, phase.Xq), ca.horzcat(phase.U, phase.Uq)
     rows = functions.stance_path.map(X.shape[1])(X, U, mu_c)
     nlp.constraint("normal_force", rows[0, :] - lambda_min, 0.0, np.inf)
     nlp.constraint("friction", rows[1:3, :], -np.inf, 0.0)
     nlp.constraint("clearance", rows[3:5, :], clearance, np.inf)
+    extra = phase.extra
+    if extra is None:
+        return
+    rows = functions.stance_path.map(extra.on.shape[1])(extra.X, extra.U, mu_c)
+    hold_where_on(nlp, "normal_force", rows[0, :] - lambda_min, extra.on)
+    hold_where_on(nlp, "friction", -rows[1:3, :], extra.on)
+    hold_where_on(nlp, "clearance", rows[3:5, :] - clearance, extra.on)

@@ -1,6 +1,7 @@
 """The planner's entry point, :func:`plan_gait`: a cached plan, or the search from the
-shipped seeds (:mod:`pinhop.plan.solve`), the mesh refined where its dense check asks, and an
-infeasible command diagnosed (:mod:`pinhop.plan.diagnose`: what binds, the largest step at
+shipped seeds (:mod:`pinhop.plan.solve`), refined until it passes its dense check
+(:mod:`pinhop.plan.dense`; a plan that cannot be made to is refused), and an infeasible
+command diagnosed (:mod:`pinhop.plan.diagnose`: what binds, the largest step at
 that speed).
 """
 
@@ -51,7 +52,8 @@ def plan_gait(
         diagnose: on failure, also search the largest feasible step at the command's speed.
 
     Raises:
-        InfeasibleCommandError: no cycle meets the command (with what binds).
+        InfeasibleCommandError: no cycle meets the command (with what binds), or the one found
+            cannot be made to pass its dense check (the groups broken between the knots).
     """
     command = command or GaitCommand()
     settings = settings or PlanSettings()
@@ -71,7 +73,10 @@ def plan_gait(
         if diagnose:
             largest = largest_step(robot, command, settings, say, searched=searched)
         raise InfeasibleCommandError(command, binding, largest, searched=diagnose)
-    plan = refined(robot, found, say)
+    plan, check = refined(robot, found, say)
+    if plan is None:
+        broken = [f"{group} between the knots" for group in check.violations()]
+        raise InfeasibleCommandError(command, broken, None)
     plan.solver["wall_total"] = time.perf_counter() - start
     if path is not None:
         plan.save(path)

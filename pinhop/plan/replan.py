@@ -48,6 +48,7 @@ import numpy as np
 from pinhop.model import Acrobot
 from pinhop.plan.command import PlanSettings
 from pinhop.plan.cycle import command_parameters
+from pinhop.plan.dense import Launch, refine
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.plan.junctions import (
     flight_path_constraints,
@@ -55,6 +56,7 @@ from pinhop.plan.junctions import (
     torque_release,
     touchdown,
 )
+from pinhop.plan.margins import Limits
 from pinhop.plan.nlp import NLP, Solution
 from pinhop.plan.phases import Phase, PhaseFunctions, collocate, stance_path_constraints
 from pinhop.plan.solve import phase_functions, urdf_sha
@@ -105,10 +107,12 @@ def _stance(
     name: str,
     p: dict[str, ca.SX],
     duration: tuple[float, float],
+    extra_points: bool,
 ) -> Phase:
     """Stance phase ``name`` on the plan's mesh, lasting within ``duration`` [s], with the
     cycle's stance constraints (lam_z >= lam_min, the cone at the planning margin, clearance,
-    torque and speed bounds; ``p``'s mu_c, lambda_min and torque_bound)."""
+    torque and speed bounds; ``p``'s mu_c, lambda_min and torque_bound), and with the dense
+    check's extra points if asked."""
     settings = plan.settings
     phase = collocate(
         nlp,
@@ -120,13 +124,14 @@ def _stance(
         p["torque_bound"],
         robot.velocity_limit,
         settings.torque_rate,
+        extra_points,
     )
     stance_path_constraints(nlp, functions, phase, p["mu_c"], p["lambda_min"], settings.clearance)
     return phase
 
 
 def _phase_a(
-    nlp: NLP, robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions
+    nlp: NLP, robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions, extra_points: bool
 ) -> tuple[Phase, dict[str, ca.SX]]:
     """Phase A to rest at theta_eq under tau_hold, with the stance constraints and a duration
     of at most ``latest_end``; returns it and the parameters it declared."""
@@ -134,7 +139,7 @@ def _phase_a(
         name: nlp.parameter(name, (2, 1) if name == "theta_eq" else (1, 1))
         for name in ("theta_eq", "tau_hold", "mu_c", "lambda_min", "torque_bound", "latest_end")
     }
-    phase = _stance(nlp, robot, plan, functions, "A", p, plan.settings.durations["A"])
+    phase = _stance(nlp, robot, plan, functions, "A", p, plan.settings.durations["A"], extra_points)
     nlp.constraint("duration", phase.T - p["latest_end"], -np.inf, 0.0)
     rest = ca.vertcat(p["theta_eq"], 0.0, 0.0)
     nlp.constraint("dynamics", phase.X[:, -1] - rest, 0.0, 0.0)
@@ -142,17 +147,23 @@ def _phase_a(
     return phase, p
 
 
-def _build(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions) -> NLP:
+def _build(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions, extra_points: bool) -> NLP:
+    """Phase A from ``x_start`` to rest."""
     nlp = NLP()
     start = nlp.parameter("x_start", (4, 1))
-    phase, _ = _phase_a(nlp, robot, plan, functions)
+    phase, _ = _phase_a(nlp, robot, plan, functions, extra_points)
     nlp.constraint("dynamics", phase.X[:, 0] - start, 0.0, 0.0)
     nlp.minimize(phase.effort)
     return nlp
 
 
 def _flight(
-    nlp: NLP, robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions, p: dict[str, ca.SX]
+    nlp: NLP,
+    robot: Acrobot,
+    plan: GaitPlan,
+    functions: PhaseFunctions,
+    p: dict[str, ca.SX],
+    extra_points: bool,
 ) -> Phase:
     """The (rest of the) flight on the plan's mesh, lasting within :data:`_FLIGHT_LEFT`."""
     settings = plan.settings
@@ -166,6 +177,7 @@ def _flight(
         p["torque_bound"],
         robot.velocity_limit,
         settings.torque_rate,
+        extra_points,
     )
 
 
@@ -212,14 +224,16 @@ def _landing(
     return f.effort + a.effort - p["tau_hold"] ** 2 * (f.T + a.T) + landing
 
 
-def _build_flight(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions) -> NLP:
+def _build_flight(
+    robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions, extra_points: bool
+) -> NLP:
     """The rest of the flight from (theta, theta_dot) = ``x_start`` with the CoM at ``c0``
     moving at ``vc0`` (relative to the take-off foot), the impact, and phase A to rest."""
     nlp = NLP()
     start = nlp.parameter("x_start", (4, 1))
     c0, vc0 = nlp.parameter("c0", (2, 1)), nlp.parameter("vc0", (2, 1))
-    a, p = _phase_a(nlp, robot, plan, functions)
-    f = _flight(nlp, robot, plan, functions, p)
+    a, p = _phase_a(nlp, robot, plan, functions, extra_points)
+    f = _flight(nlp, robot, plan, functions, p, extra_points)
     nlp.constraint("dynamics", f.X[:, 0] - start, 0.0, 0.0)
     _near_landing(nlp, f)
     # in flight the torque continues (it may jump at the lift-off and the touchdown only)
@@ -231,25 +245,33 @@ def _build_flight(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions) -> 
 
 
 def _rest_of_b(
-    nlp: NLP, robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions, p: dict[str, ca.SX]
+    nlp: NLP,
+    robot: Acrobot,
+    plan: GaitPlan,
+    functions: PhaseFunctions,
+    p: dict[str, ca.SX],
+    extra_points: bool,
 ) -> Phase:
     """The rest of phase B from ``x_start``, lasting from ``shortest`` to ``longest`` [s]."""
     start = nlp.parameter("x_start", (4, 1))
     p.update({name: nlp.parameter(name) for name in ("shortest", "longest")})
-    b = _stance(nlp, robot, plan, functions, "B", p, (LEAST_LEFT, plan.settings.durations["B"][1]))
+    longest = plan.settings.durations["B"][1]
+    b = _stance(nlp, robot, plan, functions, "B", p, (LEAST_LEFT, longest), extra_points)
     nlp.constraint("duration", ca.vertcat(b.T - p["shortest"], p["longest"] - b.T), 0.0, np.inf)
     nlp.constraint("dynamics", b.X[:, 0] - start, 0.0, 0.0)
     return b
 
 
-def _build_tail(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions) -> NLP:
+def _build_tail(
+    robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions, extra_points: bool
+) -> NLP:
     """The rest of phase B from ``x_start``, the torque release (its two conditions) at a free
     lift-off state, the flight to the touchdown at the command's step near the planned
     posture, the impact, and phase A to rest: the cycle's tail from a pushed stance."""
     nlp = NLP()
-    a, p = _phase_a(nlp, robot, plan, functions)
-    b = _rest_of_b(nlp, robot, plan, functions, p)
-    f = _flight(nlp, robot, plan, functions, p)
+    a, p = _phase_a(nlp, robot, plan, functions, extra_points)
+    b = _rest_of_b(nlp, robot, plan, functions, p, extra_points)
+    f = _flight(nlp, robot, plan, functions, p, extra_points)
     x_lo = b.X[:, -1]
     torque_release(nlp, functions.model, x_lo, f.U[0, 0], plan.settings)
     nlp.constraint("dynamics", f.X[:, 0] - x_lo, 0.0, 0.0)
@@ -260,13 +282,13 @@ def _build_tail(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions) -> NL
     return nlp
 
 
-def _build_b(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions) -> NLP:
+def _build_b(robot: Acrobot, plan: GaitPlan, functions: PhaseFunctions, extra_points: bool) -> NLP:
     """The rest of phase B from ``x_start`` to the plan's release state ``x_liftoff``, lasting
     from ``shortest`` to ``longest`` [s]: the plan's torque step at its end releases as
     planned (:func:`pinhop.plan.junctions.torque_release` holds on the plan's lift-off)."""
     nlp = NLP()
     p = {name: nlp.parameter(name) for name in ("mu_c", "lambda_min", "torque_bound")}
-    b = _rest_of_b(nlp, robot, plan, functions, p)
+    b = _rest_of_b(nlp, robot, plan, functions, p, extra_points)
     nlp.constraint("dynamics", b.X[:, -1] - nlp.parameter("x_liftoff", (4, 1)), 0.0, 0.0)
     nlp.minimize(b.effort)
     return nlp
@@ -283,13 +305,13 @@ def _parameters(robot: Acrobot, plan: GaitPlan) -> dict[str, object]:
     }
 
 
-def _problem(robot: Acrobot, plan: GaitPlan, kind: str) -> NLP:
+def _problem(robot: Acrobot, plan: GaitPlan, kind: str, extra_points: bool = False) -> NLP:
     """The re-planning NLP of ``kind`` ("A", "F", "B" or "tail"), built once per robot and
-    settings."""
-    key = json.dumps([kind, urdf_sha(robot), plan.settings.key()], sort_keys=True)
+    settings (with the dense check's extra points: at the first re-plan that needs them)."""
+    key = json.dumps([kind, urdf_sha(robot), plan.settings.key(), extra_points], sort_keys=True)
     if key not in _problems:
         build = {"A": _build, "F": _build_flight, "B": _build_b, "tail": _build_tail}[kind]
-        _problems[key] = build(robot, plan, phase_functions(robot))
+        _problems[key] = build(robot, plan, phase_functions(robot), extra_points)
     return _problems[key]
 
 
@@ -325,7 +347,66 @@ def _remaining(robot: Acrobot, plan: GaitPlan, name: str, elapsed: float) -> dic
     }
 
 
-class PhaseAReplanner:
+class _Replanner:
+    """What every re-planner shares: its NLP of kind ``_KIND`` (built once per robot and
+    settings), the bounds its phases are planned within (:attr:`limits`), and a solve refined
+    until the re-planned phases ``_NAMES`` pass their dense check
+    (:func:`pinhop.plan.dense.refine`): a re-plan that cannot be made to pass is refused
+    (None), as one that does not converge.
+
+    Args:
+        robot: the controller's model robot.
+        plan: the gait plan.
+        margins: the settings whose margins the re-plan keeps (default the plan's); its
+            clearance is built into the NLP, the normal-force and friction margins are
+            parameters.
+    """
+
+    _KIND = ""
+    _NAMES: tuple[str, ...] = ()
+
+    def __init__(self, robot: Acrobot, plan: GaitPlan, margins: PlanSettings | None = None) -> None:
+        self.robot, self.plan = robot, plan
+        margins = margins or plan.settings
+        self._built = replace(plan, settings=replace(plan.settings, clearance=margins.clearance))
+        self._nlp = _problem(robot, self._built, self._KIND)
+        self._parameters = _parameters(robot, replace(plan, settings=margins))
+        self.limits = Limits.of(robot, plan.command, margins)
+        self.last: Solution | None = None
+
+    def _solve(
+        self,
+        parameters: dict[str, object],
+        guess: dict[str, np.ndarray],
+        cap: int,
+        base: GaitPlan,
+        launch: Launch | None = None,
+    ) -> GaitPlan | None:
+        """``base`` with the phases ``_NAMES`` solved from ``guess`` (at most ``cap``
+        iterations per solve) and refined, or None (:attr:`last` holds the last solve)."""
+        tolerance = self.plan.settings.tolerance
+        self.last = self._nlp.solve(parameters, guess, tolerance, cap)
+        if not self.last.success:
+            return None
+        values = self.last.values
+
+        def resolve(points: dict[str, np.ndarray]) -> GaitPlan | None:
+            nonlocal values
+            nlp = _problem(self.robot, self._built, self._KIND, extra_points=True)
+            self.last = nlp.solve({**parameters, **points}, values, tolerance, cap)
+            if not self.last.success:
+                return None
+            values = self.last.values
+            return _with_phases(base, values, self._NAMES)
+
+        plan = _with_phases(base, values, self._NAMES)
+        refined, _ = refine(
+            plan, self.robot, self.limits, resolve, lambda line: None, self._NAMES, launch
+        )
+        return refined
+
+
+class PhaseAReplanner(_Replanner):
     """Re-plans phase A of ``plan`` from a measured post-impact state.
 
     Args:
@@ -336,29 +417,22 @@ class PhaseAReplanner:
             margins are the NLP's parameters, the clearance is built into it.
     """
 
-    def __init__(self, robot: Acrobot, plan: GaitPlan, margins: PlanSettings | None = None) -> None:
-        self.robot, self.plan = robot, plan
-        margins = margins or plan.settings
-        built = replace(plan.settings, clearance=margins.clearance)
-        self._nlp = _problem(robot, replace(plan, settings=built), "A")
-        self._parameters = _parameters(robot, replace(plan, settings=margins))
+    _KIND, _NAMES = "A", ("A",)
 
     def replan(self, x_start: np.ndarray, latest_end: float) -> GaitPlan | None:
         """The plan with phase A re-solved from ``x_start`` (theta, theta_dot), lasting at most
         ``latest_end`` [s] (so that the cycle keeps its time), or None if IPOPT does not
-        converge."""
+        converge or the result cannot be made to pass its dense check."""
         parameters = {
             **self._parameters,
             "x_start": np.asarray(x_start).reshape(4, 1),
             "latest_end": latest_end,
         }
-        settings = self.plan.settings
         guess = _remaining(self.robot, self.plan, "A", 0.0)
-        solution = self._nlp.solve(parameters, guess, settings.tolerance, REPLAN_ITERATIONS)
-        return _with_phases(self.plan, solution.values, ("A",)) if solution.success else None
+        return self._solve(parameters, guess, REPLAN_ITERATIONS, self.plan)
 
 
-class FlightReplanner:
+class FlightReplanner(_Replanner):
     """Re-plans the rest of the flight and phase A of ``plan`` from a measured flight state.
 
     Args:
@@ -366,10 +440,7 @@ class FlightReplanner:
         plan: the gait plan (its flight and phase A are the warm start, its theta_eq the goal).
     """
 
-    def __init__(self, robot: Acrobot, plan: GaitPlan) -> None:
-        self.robot, self.plan = robot, plan
-        self._nlp = _problem(robot, plan, "F")
-        self._parameters = _parameters(robot, plan)
+    _KIND, _NAMES = "F", ("F", "A")
 
     def replan(
         self,
@@ -382,7 +453,8 @@ class FlightReplanner:
         since_liftoff: float = 0.0,
         torque: float | None = None,
     ) -> GaitPlan | None:
-        """The plan with the flight and phase A re-solved, or None if IPOPT does not converge.
+        """The plan with the flight and phase A re-solved, or None if IPOPT does not converge
+        or the result cannot be made to pass its dense check.
 
         Args:
             x_start: (theta, theta_dot) now (4,) [rad, rad/s].
@@ -415,12 +487,11 @@ class FlightReplanner:
             **_remaining(self.robot, current, "F", elapsed),
             "step": np.array([[self.plan.command.step]]),
         }
-        settings = self.plan.settings
-        solution = self._nlp.solve(parameters, guess, settings.tolerance, REPLAN_ITERATIONS)
-        return _with_phases(self.plan, solution.values, ("F", "A")) if solution.success else None
+        launch = Launch(np.asarray(com, dtype=float), np.asarray(com_velocity, dtype=float))
+        return self._solve(parameters, guess, REPLAN_ITERATIONS, self.plan, launch)
 
 
-class PhaseBReplanner:
+class PhaseBReplanner(_Replanner):
     """Re-plans the rest of phase B of ``plan`` from a measured stance state (after a push), to
     the plan's release state, so that the plan's torque step releases the foot as planned.
 
@@ -429,11 +500,7 @@ class PhaseBReplanner:
         plan: the gait plan (its phase B is the warm start, its release state the goal).
     """
 
-    def __init__(self, robot: Acrobot, plan: GaitPlan) -> None:
-        self.robot, self.plan = robot, plan
-        self._nlp = _problem(robot, plan, "B")
-        self._parameters = _parameters(robot, plan)
-        self.last: Solution | None = None
+    _KIND, _NAMES = "B", ("B",)
 
     def replan(
         self,
@@ -444,7 +511,8 @@ class PhaseBReplanner:
         elapsed: float = 0.0,
     ) -> GaitPlan | None:
         """``current`` with phase B re-solved from ``x_start`` to its release state, or None if
-        IPOPT does not converge within :data:`B_ITERATIONS` (:attr:`last` holds the solve).
+        IPOPT does not converge within :data:`B_ITERATIONS` or the result cannot be made to
+        pass its dense check (:attr:`last` holds the last solve).
 
         Args:
             x_start: (theta, theta_dot) now (4,) [rad, rad/s], the foot pinned.
@@ -463,12 +531,10 @@ class PhaseBReplanner:
             "longest": longest,
         }
         guess = _remaining(self.robot, current, "B", elapsed)
-        settings = self.plan.settings
-        self.last = self._nlp.solve(parameters, guess, settings.tolerance, B_ITERATIONS)
-        return _with_phases(current, self.last.values, ("B",)) if self.last.success else None
+        return self._solve(parameters, guess, B_ITERATIONS, current)
 
 
-class TailReplanner:
+class TailReplanner(_Replanner):
     """Re-plans the cycle's tail from a measured stance state in phase B: the rest of phase B,
     the torque release at a free lift-off state, the flight to the touchdown at the command's
     step near the planned posture, and phase A to rest.
@@ -478,15 +544,13 @@ class TailReplanner:
         plan: the gait plan (its phases are the warm start, its theta_eq the goal).
     """
 
+    _KIND, _NAMES = "tail", ("B", "F", "A")
+
     def __init__(self, robot: Acrobot, plan: GaitPlan) -> None:
-        self.robot, self.plan = robot, plan
-        self._nlp = _problem(robot, plan, "tail")
-        self._parameters = {
-            **_parameters(robot, plan),
-            "theta_td_near": plan.knots["F"][:2, -1:],
-            "theta_td_plan": plan.knots["F"][:2, -1:],
-        }
-        self.last: Solution | None = None
+        super().__init__(robot, plan)
+        self._parameters.update(
+            theta_td_near=plan.knots["F"][:2, -1:], theta_td_plan=plan.knots["F"][:2, -1:]
+        )
 
     def replan(
         self,
@@ -498,7 +562,8 @@ class TailReplanner:
         elapsed: float = 0.0,
     ) -> GaitPlan | None:
         """The plan with phases B, F and A re-solved from ``x_start``, or None if IPOPT does
-        not converge (:attr:`last` holds the solve).
+        not converge or the result cannot be made to pass its dense check (:attr:`last` holds
+        the last solve).
 
         Args:
             x_start: (theta, theta_dot) now (4,) [rad, rad/s], the foot pinned.
@@ -522,8 +587,4 @@ class TailReplanner:
             **_remaining(self.robot, current, "F", 0.0),
             **_remaining(self.robot, current, "B", elapsed),
         }
-        settings = self.plan.settings
-        self.last = self._nlp.solve(parameters, guess, settings.tolerance, TAIL_ITERATIONS)
-        if not self.last.success:
-            return None
-        return _with_phases(self.plan, self.last.values, ("B", "F", "A"))
+        return self._solve(parameters, guess, TAIL_ITERATIONS, self.plan)

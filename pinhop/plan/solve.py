@@ -1,5 +1,6 @@
 """IPOPT on the cycle problem: one built solver per robot and settings, a solve from a guess,
-continuation from a solved cycle, the search over the starts, and mesh refinement.
+continuation from a solved cycle, the search over the starts, and the refinement of a plan
+until it passes its dense check (:mod:`pinhop.plan.dense`).
 
 The search (:func:`search`): the nearest shipped seeds (:mod:`pinhop.plan.starts`) carried to
 the command by continuation, each stage capped at ``PlanSettings.stage_iterations`` (a stage
@@ -17,14 +18,16 @@ import hashlib
 import json
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from pinhop.model import Acrobot
 from pinhop.plan.command import GaitCommand, PlanSettings
 from pinhop.plan.cycle import PHASES, CycleProblem, build_cycle, command_parameters
+from pinhop.plan.dense import refine
 from pinhop.plan.gait_plan import GaitPlan
+from pinhop.plan.margins import Limits, PlanCheck
 from pinhop.plan.nlp import Solution
 from pinhop.plan.phases import PhaseFunctions
 from pinhop.plan.starts import generic_guess, guess_from, nearest_seeds, stages
@@ -55,12 +58,16 @@ def phase_functions(robot: Acrobot) -> PhaseFunctions:
     return _functions[key]
 
 
-def _problem(robot: Acrobot, settings: PlanSettings, elastic: bool) -> CycleProblem:
+def _problem(
+    robot: Acrobot, settings: PlanSettings, elastic: bool, extra_points: bool = False
+) -> CycleProblem:
     """The built cycle problem for this robot and settings (kept for the process: building
     the solver costs seconds, a solve from a near start a fraction of one)."""
-    key = json.dumps([urdf_sha(robot), settings.key(), elastic], sort_keys=True)
+    key = json.dumps([urdf_sha(robot), settings.key(), elastic, extra_points], sort_keys=True)
     if key not in _problems:
-        _problems[key] = build_cycle(robot, phase_functions(robot), settings, elastic=elastic)
+        _problems[key] = build_cycle(
+            robot, phase_functions(robot), settings, elastic=elastic, extra_points=extra_points
+        )
     return _problems[key]
 
 
@@ -97,12 +104,14 @@ def solve_cycle(
     guess: dict[str, np.ndarray],
     elastic: bool = False,
     max_iterations: int | None = None,
+    extra_points: dict[str, np.ndarray] | None = None,
 ) -> tuple[GaitPlan, Solution]:
     """One IPOPT solve of the cycle problem from ``guess`` (at most ``max_iterations``,
-    default ``settings.max_iterations``)."""
+    default ``settings.max_iterations``); with ``extra_points`` (the parameters of
+    :class:`pinhop.plan.dense.Placement`) on the problem that has them."""
     start = time.perf_counter()
-    problem = _problem(robot, settings, elastic)
-    parameters = command_parameters(robot, command, settings)
+    problem = _problem(robot, settings, elastic, extra_points is not None)
+    parameters = {**command_parameters(robot, command, settings), **(extra_points or {})}
     cap = settings.max_iterations if max_iterations is None else max_iterations
     solution = problem.nlp.solve(parameters, guess, settings.tolerance, cap)
     return _plan_from(command, settings, solution, robot, time.perf_counter() - start), solution
@@ -140,23 +149,19 @@ def continue_from(
     return plan, plan
 
 
-def refined(robot: Acrobot, plan: GaitPlan, say: Callable[[str], None]) -> GaitPlan:
-    """Re-solve on a doubled mesh while the dense check finds a violated constraint."""
-    for _ in range(plan.settings.refinements):
-        broken = plan.check(robot).violations()
-        if not broken:
-            return plan
-        settings = replace(
-            plan.settings, intervals={k: 2 * n for k, n in plan.settings.intervals.items()}
-        )
-        say(f"  dense check: {', '.join(broken)} broken between knots; mesh doubled")
-        candidate, solution = solve_cycle(
-            robot, plan.command, settings, guess_from(plan, robot, settings)
-        )
-        if not solution.success:
-            break
-        plan = candidate
-    return plan
+def refined(
+    robot: Acrobot, plan: GaitPlan, say: Callable[[str], None]
+) -> tuple[GaitPlan | None, PlanCheck]:
+    """The plan made to pass its dense check (:func:`pinhop.plan.dense.refine`), or None;
+    and its last dense margins."""
+    settings, guess = plan.settings, guess_from(plan, robot, plan.settings)
+
+    def resolve(points: dict[str, np.ndarray]) -> GaitPlan | None:
+        candidate, solution = solve_cycle(robot, plan.command, settings, guess, extra_points=points)
+        guess.update({k: v for k, v in solution.values.items() if k in guess})
+        return candidate if solution.success else None
+
+    return refine(plan, robot, Limits.of(robot, plan.command, settings), resolve, say)
 
 
 @dataclass
