@@ -1,6 +1,7 @@
 """The gait family (issue 10, item 6): plan a range of step and speed commands and draw what
 each cycle costs (cycle time, flight time, peak torque, peak elbow power, energy per metre)
-and its smallest friction margin.
+and its smallest margins between the knots (friction, normal force, clearance: the plan's
+dense check, not the knots').
 
 Plans each command of the sweep ``--steps`` x ``--speeds`` (plus hopping in place with
 ``--in-place``) at the planner's ``--mu``, from the plan cache where it has them; a command
