@@ -17,6 +17,8 @@ def test_ci_runs_the_readme_test_command():
     assert len(commands) == 2, commands
     ci_lines = (REPO / ".ci" / "run").read_text().strip().splitlines()
     assert ci_lines[-1] == commands[1]
+    for check in ("python3 -m ruff check .", "python3 -m ruff format --check ."):
+        assert check in commands[1], (check, commands[1])
 
 
 def test_readme_example_runs(capsys):
