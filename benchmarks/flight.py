@@ -9,14 +9,10 @@ import math
 
 from timing import median_us
 
-from pinhop.control.flight import FlightController, flight_zeroing_torque
-from pinhop.control.flight_plan import (
-    FlightPlanner,
-    ballistic_liftoff_state,
-    exact_momentum,
-    flight_rotation,
-)
 from pinhop.model import load_acrobot
+from pinhop.paper.flight.controller import FlightController, flight_zeroing_torque
+from pinhop.paper.flight.maps import flight_rotation
+from pinhop.paper.flight.planner import FlightPlanner, ballistic_liftoff_state, exact_momentum
 from pinhop.simulate import simulate
 
 

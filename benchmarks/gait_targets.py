@@ -14,10 +14,10 @@ whether the cycle closes:
   offset, the joint rates, the energy E above the top of the posture, E - m g rho(theta2_td),
   and the closed-form torque interval of the stance QP there (lam_z >= 5 % m g, |lam_x| <=
   0.9 lam_z, |tau| <= tau_max): empty means no elbow torque keeps the contact at that instant;
-- phase A's planner (:func:`pinhop.control.touchdown.plan_phase_a`): ok with theta_eq, or the
+- phase A's planner (:func:`pinhop.paper.phase_a.controller.plan_phase_a`): ok with theta_eq, or the
   bounds its candidate vaults break;
 - the arc U_dC phase B must reach: its start (theta, thetadot, tip height) and duration;
-- with ``--phase-b``, phase B's planner (:func:`pinhop.control.phase_b.plan_phase_b`, mu = 1)
+- with ``--phase-b``, phase B's planner (:func:`pinhop.paper.phase_b.plan.plan_phase_b`, mu = 1)
   aimed at U_dC: J, or the best J when it does not converge (slow: up to a minute a target);
 - with ``--elbow-rates``, the same touchdown (posture, L and CoM velocity of the hop) landed
   with other pre-impact elbow rates (the flight controller lands with theta2dot = 0): the
@@ -28,7 +28,7 @@ whether the cycle closes:
   dynamics) theta2_td + W T s^3 (s - 1), s = (t - t_f + T) / T, which leaves theta2 = theta2_td
   and theta2dot = W at t_f (theta1(t_f) barely moves: the rotation of a theta2 excursion
   depends on its end points only). A stand-in for a flight planner with an end-rate condition;
-- with ``--phase-a-sim``, phase A (:class:`pinhop.control.touchdown.PhaseAController`, mu = 1)
+- with ``--phase-a-sim``, phase A (:class:`pinhop.paper.phase_a.PhaseAController`, mu = 1)
   is simulated from the touchdown for T_a + 1 s and the issue's acceptance numbers printed.
 
 The default run prints the table quoted in the exploration report (issues 5 and 6); each
@@ -65,19 +65,20 @@ import time
 import numpy as np
 
 from pinhop.contact import touchdown_impact
-from pinhop.control.flight import FlightController
-from pinhop.control.hop import HopController
-from pinhop.control.liftoff import LiftoffController
-from pinhop.control.liftoff_plan import LiftoffPlan, default_flight_planner, plan_liftoff
-from pinhop.control.phase_b import plan_phase_b
-from pinhop.control.touchdown import (
+from pinhop.errors import PinhopError
+from pinhop.model import Acrobot, load_acrobot
+from pinhop.paper.flight.controller import FlightController
+from pinhop.paper.hop import HopController
+from pinhop.paper.liftoff.controller import LiftoffController
+from pinhop.paper.liftoff.plan import LiftoffPlan, plan_liftoff
+from pinhop.paper.liftoff.zero_dynamics import default_flight_planner
+from pinhop.paper.phase_a.controller import (
     PhaseAController,
     equilibrium_theta1,
     plan_phase_a,
     pre_impact_state,
 )
-from pinhop.errors import PinhopError
-from pinhop.model import Acrobot, load_acrobot
+from pinhop.paper.phase_b.plan import plan_phase_b
 from pinhop.qp import StanceQP, stance_affine
 from pinhop.simulate import Event, simulate
 

@@ -6,7 +6,7 @@ in [-0.6, 0.6] m at 1 cm for both momentum rules (with the physical range of d i
 stops each end), the plan on that sweep (d_C), and median times.
 The stance tick of the re-planning controller evaluates the shaped law (one pass of
 Pinocchio) and the planned output h_ref(t) (the prediction's dense output, a second pass); the
-re-plan (:func:`pinhop.control.liftoff.shape_liftoff`) runs once, at the first stance tick.
+re-plan (:func:`pinhop.paper.liftoff.shaping.shape_liftoff`) runs once, at the first stance tick.
 """
 
 from __future__ import annotations
@@ -17,17 +17,18 @@ import time
 import numpy as np
 from timing import median_us
 
-from pinhop.analysis import liftoff_outcome, perturbed_starts
-from pinhop.control.liftoff import LiftoffController, predict_liftoff
-from pinhop.control.liftoff_plan import (
+from pinhop.model import Acrobot, load_acrobot
+from pinhop.paper.analysis import liftoff_outcome, perturbed_starts
+from pinhop.paper.liftoff.controller import LiftoffController
+from pinhop.paper.liftoff.plan import (
     LiftoffPlan,
     PlanSettings,
-    default_flight_planner,
     evaluate_offset,
     physical_ranges,
     plan_liftoff,
 )
-from pinhop.model import Acrobot, load_acrobot
+from pinhop.paper.liftoff.shaping import predict_liftoff
+from pinhop.paper.liftoff.zero_dynamics import default_flight_planner
 from pinhop.simulate import simulate
 
 SWEEP = np.round(np.arange(-0.6, 0.6 + 1e-9, 0.01), 10)  # [m] the Fig. 3 d-scan

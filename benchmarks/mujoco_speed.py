@@ -22,8 +22,8 @@ import mujoco
 import numpy as np
 
 from pinhop import load_acrobot
-from pinhop.control.touchdown import BalanceController, equilibrium_theta1
 from pinhop.mujoco_plant import passive_speed, simulate_mujoco
+from pinhop.paper.phase_a.controller import BalanceController, equilibrium_theta1
 from pinhop.qp import StanceQP
 
 

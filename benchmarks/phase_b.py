@@ -14,17 +14,18 @@ import time
 
 import numpy as np
 
-from pinhop.control.liftoff_plan import ZeroDynamics, plan_liftoff
-from pinhop.control.phase_b import (
-    PAPER_REFERENCE,
-    PAPER_T_B,
-    PhaseBController,
-    TakeoffPoint,
-    paper_reference_rate,
-    plan_phase_b,
-)
 from pinhop.errors import PlanningError
 from pinhop.model import load_acrobot
+from pinhop.paper.liftoff.plan import plan_liftoff
+from pinhop.paper.liftoff.zero_dynamics import ZeroDynamics
+from pinhop.paper.phase_b.controller import PhaseBController
+from pinhop.paper.phase_b.plan import plan_phase_b
+from pinhop.paper.phase_b.shooting import (
+    PAPER_REFERENCE,
+    PAPER_T_B,
+    TakeoffPoint,
+    paper_reference_rate,
+)
 from pinhop.simulate import simulate
 
 PHI_D = math.radians(60.0)

@@ -9,7 +9,7 @@ Run: ``python benchmarks/qp.py``. Prints wall times on this machine (one core):
 - the proxsuite solve alone (``results.info.solve_time``) on those calls;
 - the phase-A controller tick (``PhaseAController.torque``, QP included) over every call the
   simulator makes in that closed loop, and the loop's real-time factor;
-- the phase-A planning time (:func:`pinhop.control.touchdown.plan_phase_a`), free and to the
+- the phase-A planning time (:func:`pinhop.paper.phase_a.controller.plan_phase_a`), free and to the
   paper's theta_eq.
 """
 
@@ -21,8 +21,8 @@ import time
 import numpy as np
 
 from pinhop.contact import touchdown_impact
-from pinhop.control.touchdown import PhaseAController, plan_phase_a, pre_impact_state
 from pinhop.model import load_acrobot
+from pinhop.paper.phase_a.controller import PhaseAController, plan_phase_a, pre_impact_state
 from pinhop.qp import StanceQP
 from pinhop.simulate import simulate
 

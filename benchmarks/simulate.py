@@ -27,7 +27,7 @@ from timing import median_us
 
 from pinhop import load_acrobot, stance_dynamics
 from pinhop.contact import PinnedStance, touchdown_impact
-from pinhop.control.touchdown import PhaseAController, pre_impact_state
+from pinhop.paper.phase_a.controller import PhaseAController, pre_impact_state
 from pinhop.simulate import _PhaseDynamics, simulate
 from pinhop.world import World
 

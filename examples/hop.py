@@ -22,11 +22,12 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from pinhop import load_acrobot
-from pinhop.control.flight import FlightController
-from pinhop.control.hop import HopController
-from pinhop.control.liftoff import LiftoffController
-from pinhop.control.liftoff_plan import default_flight_planner, plan_liftoff
 from pinhop.figures import plot_com_path, plot_frames, save_figure
+from pinhop.paper.flight.controller import FlightController
+from pinhop.paper.hop import HopController
+from pinhop.paper.liftoff.controller import LiftoffController
+from pinhop.paper.liftoff.plan import plan_liftoff
+from pinhop.paper.liftoff.zero_dynamics import default_flight_planner
 from pinhop.simulate import simulate
 from pinhop.viz import play_live, write_trajectory_html
 

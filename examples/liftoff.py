@@ -41,19 +41,19 @@ matplotlib.use("Agg")
 import numpy as np
 from matplotlib.figure import Figure
 
-from pinhop.analysis import perturbed_starts, stance_friction
-from pinhop.control.flight_plan import exact_momentum
-from pinhop.control.liftoff import LiftoffController
-from pinhop.control.liftoff_plan import (
+from pinhop.errors import PinhopError
+from pinhop.figures import plot_com_path, plot_frames, save_figure
+from pinhop.model import AcrobotParams, load_acrobot
+from pinhop.paper.analysis import perturbed_starts, stance_friction
+from pinhop.paper.flight.planner import exact_momentum
+from pinhop.paper.liftoff.controller import LiftoffController
+from pinhop.paper.liftoff.plan import (
     PlanSettings,
     SweepPoint,
     evaluate_offset,
     physical_ranges,
     plan_liftoff,
 )
-from pinhop.errors import PinhopError
-from pinhop.figures import plot_com_path, plot_frames, save_figure
-from pinhop.model import AcrobotParams, load_acrobot
 from pinhop.simulate import simulate
 from pinhop.viz import play_live
 

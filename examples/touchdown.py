@@ -3,7 +3,7 @@
 The robot lands in the paper's posture theta_td = (120, -30) deg, which is (120, +30) deg in
 pinhop's convention, with its CoM moving forward and down (``--speed`` at ``--descent`` deg
 below the horizontal) and angular momentum ``--momentum`` about the CoM. The inelastic impact
-maps the velocity; phase A (:class:`pinhop.control.touchdown.PhaseAController`) vaults the CoM
+maps the velocity; phase A (:class:`pinhop.paper.phase_a.PhaseAController`) vaults the CoM
 over the foot, letting gravity remove the momentum about the foot, into the equilibrium with
 theta2 = ``--theta2-eq`` (default 112 deg, the paper's theta_eq = (70.2, 248) deg in its
 convention; ``--free`` lets the touchdown's energy choose), and the balance controller holds it.
@@ -29,9 +29,9 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from pinhop.contact import stance_dynamics, touchdown_impact
-from pinhop.control.touchdown import PhaseAController, pre_impact_state
 from pinhop.figures import plot_frames, save_figure
 from pinhop.model import load_acrobot
+from pinhop.paper.phase_a.controller import PhaseAController, pre_impact_state
 from pinhop.simulate import simulate
 from pinhop.viz import play_live
 

@@ -13,25 +13,23 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from pinhop.control.flight import (
+from pinhop.errors import InfeasibleError, PlanningError
+from pinhop.model import AcrobotParams, load_acrobot
+from pinhop.paper.flight.controller import (
     FlightController,
     PDHoldController,
     flight_reference,
     flight_zeroing_torque,
 )
-from pinhop.control.flight_plan import (
-    FlightPlanner,
+from pinhop.paper.flight.maps import (
     NoTouchdownError,
     PlanarMaps,
     Theta2Path,
     UnreachablePostureError,
-    ballistic_liftoff_state,
-    exact_momentum,
     flight_rotation,
     landing_time,
 )
-from pinhop.errors import InfeasibleError, PlanningError
-from pinhop.model import AcrobotParams, load_acrobot
+from pinhop.paper.flight.planner import FlightPlanner, ballistic_liftoff_state, exact_momentum
 from pinhop.simulate import simulate
 
 THETA_TD = (math.radians(120.0), math.radians(30.0))  # the paper's (120, -30) deg

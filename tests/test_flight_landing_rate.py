@@ -18,20 +18,16 @@ import pytest
 from scipy.integrate import quad
 
 from pinhop.contact import stance_dynamics
-from pinhop.control.flight import FlightController, PDHoldController
-from pinhop.control.flight_plan import (
-    FlightPlanner,
-    NoTouchdownError,
-    Theta2Path,
-    exact_momentum,
-    flight_rotation,
-)
-from pinhop.control.hop import HopController
-from pinhop.control.liftoff import LiftoffController
-from pinhop.control.liftoff_plan import NOMINAL_FOLD, plan_liftoff
-from pinhop.control.touchdown import PhaseAController
 from pinhop.errors import PlanningError
 from pinhop.model import load_acrobot
+from pinhop.paper.flight.controller import FlightController, PDHoldController
+from pinhop.paper.flight.maps import NoTouchdownError, Theta2Path, flight_rotation
+from pinhop.paper.flight.planner import FlightPlanner, exact_momentum
+from pinhop.paper.hop import HopController
+from pinhop.paper.liftoff.controller import LiftoffController
+from pinhop.paper.liftoff.plan import plan_liftoff
+from pinhop.paper.liftoff.zero_dynamics import NOMINAL_FOLD
+from pinhop.paper.phase_a.controller import PhaseAController
 from pinhop.qp import stance_affine
 from pinhop.simulate import simulate
 

@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 from test_flight import perturbed_liftoffs
 
-from pinhop.control.flight import FlightController, PDHoldController
-from pinhop.control.flight_plan import FlightPlanner
-from pinhop.control.liftoff import LiftoffController
-from pinhop.control.liftoff_plan import default_flight_planner, plan_liftoff
 from pinhop.model import AcrobotParams, load_acrobot
+from pinhop.paper.flight.controller import FlightController, PDHoldController
+from pinhop.paper.flight.planner import FlightPlanner
+from pinhop.paper.liftoff.controller import LiftoffController
+from pinhop.paper.liftoff.plan import plan_liftoff
+from pinhop.paper.liftoff.zero_dynamics import default_flight_planner
 from pinhop.simulate import simulate
 
 PHI_D = math.radians(60.0)

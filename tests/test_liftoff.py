@@ -13,23 +13,22 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from pinhop.analysis import liftoff_outcome, perturbed_starts, stance_friction
 from pinhop.contact import stance_dynamics
-from pinhop.control.flight_plan import exact_momentum
-from pinhop.control.liftoff import LiftoffController, stance_terms
-from pinhop.control.liftoff_plan import (
-    ARC_STOPS,
+from pinhop.errors import InfeasibleError
+from pinhop.model import AcrobotParams, load_acrobot
+from pinhop.paper.analysis import liftoff_outcome, perturbed_starts, stance_friction
+from pinhop.paper.flight.planner import exact_momentum
+from pinhop.paper.liftoff.conditions import solve_liftoff_conditions
+from pinhop.paper.liftoff.controller import LiftoffController
+from pinhop.paper.liftoff.plan import ARC_STOPS, PlanSettings, plan_liftoff
+from pinhop.paper.liftoff.stance import stance_terms
+from pinhop.paper.liftoff.zero_dynamics import (
     LiftoffTarget,
-    PlanSettings,
     ZeroDynamics,
     check_touchdown_posture,
     default_flight_planner,
-    plan_liftoff,
-    solve_liftoff_conditions,
 )
-from pinhop.errors import InfeasibleError
-from pinhop.model import AcrobotParams, load_acrobot
-from pinhop.outputs import ComElevationOutput, lie_derivatives
+from pinhop.paper.outputs import ComElevationOutput, lie_derivatives
 from pinhop.simulate import simulate
 
 PHI_D = math.radians(60.0)

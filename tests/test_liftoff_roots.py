@@ -2,7 +2,7 @@
 
 The residual L - L_d of (13) is defined only where a lam_z = 0 state with a touchdown in
 theta_td exists, and its physical roots sit next to the edges of that domain. The root finder
-(:mod:`pinhop.roots`) is tested on a synthetic residual, then against a dense scan of the real
+(:mod:`pinhop.paper.roots`) is tested on a synthetic residual, then against a dense scan of the real
 one at offsets d over the feasible range (paper's target: phi_d = 60 deg, theta_td = (120, -30)
 deg in the paper's sign of theta2, (120, +30) deg in ours), each root checked by physics
 computed independently of the solver: Pinocchio's contact dynamics, the CoM line, and the
@@ -19,20 +19,12 @@ import pytest
 from scipy.integrate import quad, solve_ivp
 from scipy.optimize import brentq
 
-from pinhop.control.liftoff_plan import (
-    ConditionSolver,
-    LiftoffStates,
-    LiftoffTarget,
-    PlanSettings,
-    ZeroDynamics,
-    default_flight_planner,
-    evaluate_offset,
-    physical_ranges,
-    solve_liftoff_conditions,
-)
 from pinhop.errors import PlanningError
 from pinhop.model import load_acrobot
-from pinhop.roots import Condition, defined_intervals, find_roots
+from pinhop.paper.liftoff.conditions import ConditionSolver, LiftoffStates, solve_liftoff_conditions
+from pinhop.paper.liftoff.plan import PlanSettings, evaluate_offset, physical_ranges
+from pinhop.paper.liftoff.zero_dynamics import LiftoffTarget, ZeroDynamics, default_flight_planner
+from pinhop.paper.roots import Condition, defined_intervals, find_roots
 
 PHI_D = math.radians(60.0)
 THETA_TD = (math.radians(120.0), math.radians(30.0))

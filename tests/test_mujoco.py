@@ -17,7 +17,6 @@ import numpy as np
 import pytest
 
 from pinhop.contact import stance_dynamics
-from pinhop.control.touchdown import BalanceController, equilibrium_theta1
 from pinhop.errors import ModelError, SimulationError, StateError
 from pinhop.gait import run_gait
 from pinhop.mjcf import SITES, write_mjcf
@@ -29,6 +28,7 @@ from pinhop.mujoco_plant import (
     simulate_mujoco,
     stance_forces,
 )
+from pinhop.paper.phase_a.controller import BalanceController, equilibrium_theta1
 from pinhop.push import Push
 from pinhop.qp import StanceQP
 from pinhop.simulate import simulate

@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 from pinhop.contact import stance_dynamics
 from pinhop.errors import SingularityError
 from pinhop.model import load_acrobot
-from pinhop.outputs import (
+from pinhop.paper.outputs import (
     ComElevationOutput,
     JointOutput,
     LinearOutput,

@@ -16,21 +16,21 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from pinhop.contact import stance_dynamics
-from pinhop.control.phase_b import (
-    PhaseBController,
-    TakeoffPoint,
-    _ReducedStance,
-    paper_reference_rate,
-    plan_phase_b,
-    reference_coefficients,
-)
 from pinhop.errors import ControllerError, PlanningError
 from pinhop.model import load_acrobot
-from pinhop.outputs import (
+from pinhop.paper.outputs import (
     ComElevationOutput,
     LinearOutput,
     PolynomialReference,
     output_zeroing_torque,
+)
+from pinhop.paper.phase_b.controller import PhaseBController
+from pinhop.paper.phase_b.plan import plan_phase_b
+from pinhop.paper.phase_b.shooting import (
+    TakeoffPoint,
+    _ReducedStance,
+    paper_reference_rate,
+    reference_coefficients,
 )
 from pinhop.simulate import simulate
 

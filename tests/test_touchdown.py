@@ -15,9 +15,10 @@ import pytest
 
 from pinhop import load_acrobot
 from pinhop.contact import stance_dynamics, touchdown_impact
-from pinhop.control.flight import FlightController
-from pinhop.control.flight_plan import FlightPlanner, ballistic_liftoff_state
-from pinhop.control.touchdown import (
+from pinhop.errors import ControllerError, InfeasibleError, PlanningError
+from pinhop.paper.flight.controller import FlightController
+from pinhop.paper.flight.planner import FlightPlanner, ballistic_liftoff_state
+from pinhop.paper.phase_a.controller import (
     BalanceController,
     PhaseAController,
     Theta2Curve,
@@ -27,7 +28,6 @@ from pinhop.control.touchdown import (
     plan_phase_a,
     pre_impact_state,
 )
-from pinhop.errors import ControllerError, InfeasibleError, PlanningError
 from pinhop.qp import StanceQP, stance_affine
 from pinhop.simulate import simulate
 

@@ -56,43 +56,31 @@ from dataclasses import dataclass, field
 from typing import TypedDict
 
 import numpy as np
-import pinocchio as pin
 from scipy.integrate import solve_ivp
 from scipy.optimize import least_squares
 from scipy.special import comb
 
-from pinhop.control.flight_plan import (
-    FlightPlanner,
-    NoTouchdownError,
-    Theta2Path,
-    exact_momentum,
-    landing_time,
-)
-from pinhop.control.liftoff_plan import LiftoffPlan, default_flight_planner
 from pinhop.errors import ControllerError, SingularityError
 from pinhop.ivp_events import TerminalEvent
 from pinhop.model import Acrobot
-from pinhop.outputs import ComElevationOutput, JointOutput, stabilised_torque
-from pinhop.simulate import Event
+from pinhop.paper.flight.maps import NoTouchdownError
+from pinhop.paper.flight.planner import FlightPlanner, exact_momentum
+from pinhop.paper.liftoff.plan import LiftoffPlan
+from pinhop.paper.liftoff.stance import StanceTerms, stance_terms
 
 __all__ = [
-    "LiftoffController",
     "LiftoffShaping",
-    "PathHandover",
     "PredictedLiftoff",
     "PredictionOptions",
     "ShapedLiftoffLaw",
     "ShapingSettings",
-    "StanceTerms",
     "predict_liftoff",
     "shape_liftoff",
-    "stance_terms",
 ]
 
 
 _NO_LIFTOFF = 30.0  # residual of a prediction that ends without a lift-off
 _SAMPLES = 40  # torque samples of a prediction (the torque penalty)
-_ZERO4 = np.zeros(4)
 _FD_STEP = 1e-3  # relative finite-difference step of the least-squares Jacobian
 
 
@@ -102,86 +90,6 @@ class _GoalMetError(Exception):
     def __init__(self, x: np.ndarray) -> None:
         super().__init__("lift-off goal met")
         self.x = np.array(x, dtype=float)
-
-
-@dataclass(frozen=True)
-class StanceTerms:
-    """h_lo and its Lie derivatives in stance, with the contact force, at one state.
-
-    Attributes:
-        h: h_lo = phi(theta, d) - phi_d [rad].
-        h_dot: L_f h_lo [rad/s].
-        zeroing: c_lo = -L_f^2 h_lo / L_g L_f h_lo of (11) [N m].
-        decoupling: L_g L_f h_lo [rad/(s^2 N m)].
-        lam0: contact force at zero torque (lam_x, lam_z) [N].
-        lam_b: contact force per unit torque [N/(N m)].
-        a0: (theta1ddot, theta2ddot) at zero torque [rad/s^2].
-        b: (theta1ddot, theta2ddot) per unit torque [rad/(s^2 N m)].
-    """
-
-    h: float
-    h_dot: float
-    zeroing: float
-    decoupling: float
-    lam0: tuple[float, float]
-    lam_b: tuple[float, float]
-    a0: tuple[float, float]
-    b: tuple[float, float]
-
-
-def stance_terms(
-    robot: Acrobot, data: pin.Data, q: np.ndarray, v: np.ndarray, d: float, phi_d: float
-) -> StanceTerms:
-    """:class:`StanceTerms` from one pass of Pinocchio (crba, nle, CoM and its Jacobian).
-
-    With the foot pinned (its Jacobian is [I 0], zero drift) the stance dynamics (6) are the
-    fixed-base acrobot: A thetaddot = (0, tau) - h_theta with A = M[2:, 2:], and
-    lam = M[:2, 2:] thetaddot + h[:2]. The same quantities as
-    :func:`pinhop.outputs.lie_derivatives` for :class:`ComElevationOutput`, without the 6x6
-    KKT solve (this is the controller's and the predictor's hot path).
-
-    Args:
-        robot: the acrobot.
-        data: a Pinocchio Data of ``robot.model`` owned by the caller.
-        q: configuration (4,), foot on the ground.
-        v: velocity (4,), foot at rest.
-        d: ground point offset of h_lo [m].
-        phi_d: line elevation [rad].
-    """
-    model = robot.model
-    mass = pin.crba(model, data, q).tolist()
-    bias = pin.nonLinearEffects(model, data, q, v).tolist()
-    pin.centerOfMass(model, data, q, v, _ZERO4)
-    jac = pin.jacobianCenterOfMass(model, data, q, False).tolist()
-    com, vcom, acom = data.com[0].tolist(), data.vcom[0].tolist(), data.acom[0].tolist()
-    (m02, m03), (m12, m13) = mass[0][2:], mass[1][2:]
-    a11, a12, a22 = mass[2][2], mass[2][3], mass[3][3]
-    det = a11 * a22 - a12 * a12
-    h1, h2 = bias[2], bias[3]
-    a0 = ((-a22 * h1 + a12 * h2) / det, (a12 * h1 - a11 * h2) / det)
-    b = (-a12 / det, a11 / det)
-    lam0 = (m02 * a0[0] + m03 * a0[1] + bias[0], m12 * a0[0] + m13 * a0[1] + bias[1])
-    lam_b = (m02 * b[0] + m03 * b[1], m12 * b[0] + m13 * b[1])
-    rx, rz = com[0] - float(q[0]) - d, com[2] - float(q[1])
-    rho2 = rx * rx + rz * rz
-    vx, vz = vcom[0], vcom[2]
-    grad1 = (rx * jac[2][2] - rz * jac[0][2]) / rho2
-    grad2 = (rx * jac[2][3] - rz * jac[0][3]) / rho2
-    h_dot = (rx * vz - rz * vx) / rho2
-    drift = (rx * acom[2] - rz * acom[0]) / rho2 - 2.0 * h_dot * (rx * vx + rz * vz) / rho2
-    decoupling = grad1 * b[0] + grad2 * b[1]
-    free = grad1 * a0[0] + grad2 * a0[1] + drift
-    h = (math.atan2(rz, rx) - phi_d + math.pi) % (2.0 * math.pi) - math.pi
-    return StanceTerms(
-        h=h,
-        h_dot=h_dot,
-        zeroing=-free / decoupling,
-        decoupling=decoupling,
-        lam0=lam0,
-        lam_b=lam_b,
-        a0=a0,
-        b=b,
-    )
 
 
 class ShapedLiftoffLaw:
@@ -581,113 +489,3 @@ def shape_liftoff(
             pass
     law.reference = predicted.output
     return LiftoffShaping(law, predicted, direction, momentum, count[0])
-
-
-class PathHandover:
-    """Hand-over flight torque: track the flight planner's nominal theta2 path from lift-off.
-
-    The path is planned at the first flight call (the lift-off state); the torque is the
-    stabilised output zeroing of h = theta2 - theta2_path(t) in flight (eq. (18) with a
-    time-varying reference). Where the lift-off state allows no touchdown in theta_td (a
-    perturbed lift-off), it falls back to a PD-like hold of theta2_td (h_fl of (18)).
-
-    Args:
-        robot: the acrobot.
-        planner: the flight planner (its nominal path family).
-        gains: (k1, k2) of the tracking [1/s^2, 1/s].
-    """
-
-    def __init__(
-        self, robot: Acrobot, planner: FlightPlanner, gains: tuple[float, float] = (400.0, 40.0)
-    ) -> None:
-        self.robot, self.planner, self.gains = robot, planner, gains
-        self.path: Theta2Path | None = None
-        self.t_f = math.nan
-        self._output: JointOutput | None = None
-
-    def reset(self) -> None:
-        """Forget the path (a new flight will plan its own)."""
-        self.path, self._output, self.t_f = None, None, math.nan
-
-    def _plan(self, t: float, q: np.ndarray, v: np.ndarray) -> JointOutput:
-        """The path output; a hold of theta2_td where no touchdown in theta_td exists."""
-        try:
-            self.t_f = landing_time(self.robot, q, v, self.planner.theta_td, t, self.planner.maps)
-        except NoTouchdownError:
-            return JointOutput(self.planner.theta_td[1])
-        self.path = self.planner.nominal_path(t, q, v, self.t_f)
-        path = self.path
-
-        def reference(time: float) -> tuple[float, float, float]:
-            value, rate, accel = path.evaluate(time)
-            return float(value), float(rate), float(accel)
-
-        return JointOutput(reference)
-
-    def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> float:
-        """Flight torque [N m]."""
-        if self._output is None:
-            self._output = self._plan(t, q, v)
-        return stabilised_torque(self.robot, self._output, q, v, t, "flight", *self.gains)
-
-
-class LiftoffController:
-    """Stance lift-off controller (section 3.3) with the flight hand-over.
-
-    Args:
-        robot: the controller's model.
-        plan: the lift-off plan (d_C, x_lo, U_dC).
-        gains: (k1, k2) of the output stabilisation / tracking [1/s^2, 1/s].
-        replan: re-plan (d, p) from the actual start (:func:`shape_liftoff`); else the fixed-d
-            baseline, stabilised output zeroing of h_lo with d = d_C.
-        settings: shaping settings of the re-plan.
-        planner: flight planner (default: one for the plan's theta_td).
-    """
-
-    def __init__(
-        self,
-        robot: Acrobot,
-        plan: LiftoffPlan,
-        gains: tuple[float, float] = (400.0, 40.0),
-        replan: bool = True,
-        settings: ShapingSettings | None = None,
-        planner: FlightPlanner | None = None,
-    ) -> None:
-        self.robot, self.plan, self.gains = robot, plan, gains
-        self.replan = replan
-        self.settings = ShapingSettings() if settings is None else settings
-        self.planner = (
-            default_flight_planner(robot, plan.target.theta_td) if planner is None else planner
-        )
-        self.handover = PathHandover(robot, self.planner)
-        self.d = plan.d
-        self.output = ComElevationOutput(robot, plan.d, plan.target.phi_d)
-        self.shaping: LiftoffShaping | None = None
-        self.started = False
-
-    def start(self, t0: float, q: np.ndarray, v: np.ndarray) -> None:
-        """Set up the stance from the actual state: with ``replan``, shape it (d, p)."""
-        self.started = True
-        if not self.replan:
-            return
-        self.shaping = shape_liftoff(
-            self.robot, self.plan, self.planner, t0, q, v, self.settings, self.gains
-        )
-        self.d = self.shaping.law.d
-
-    def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
-        """Elbow torque [N m] in "stance" (lift-off control) or "flight" (hand-over)."""
-        if phase == "flight":
-            return self.handover.torque(t, q, v)
-        if phase != "stance":
-            raise ControllerError(f"{phase=}, expected 'stance' or 'flight'")
-        if not self.started:
-            self.start(t, q, v)
-        if self.shaping is not None:
-            return self.shaping.law.torque(t, q, v)
-        return stabilised_torque(self.robot, self.output, q, v, t, "stance", *self.gains)
-
-    def on_event(self, event: Event) -> None:
-        """Reset the flight hand-over at a touchdown."""
-        if event.kind == "touchdown":
-            self.handover.reset()

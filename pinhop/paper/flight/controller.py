@@ -6,7 +6,7 @@ with theta2 held, theta1 turns at the constant rate L / K1(theta2_td). Stabilisi
 cannot correct theta1: on h_fl = 0 the torque has no say over theta1 (the zero dynamics drift),
 and "output regulation and backstepping" towards (17) from a lift-off state that is not on it
 is the finite-time boundary-value problem this module solves instead. The
-:class:`FlightController` tracks a planned theta2 path (:mod:`pinhop.control.flight_plan`) that
+:class:`FlightController` tracks a planned theta2 path (:mod:`pinhop.paper.flight`) that
 ends on (17) at t_s < t_f and whose swing makes theta1 arrive at theta1_td at the ballistic
 landing time t_f; the tracking torque is the stabilised output-zeroing input of the time-varying
 output theta2 - r(t) (eq. (18) with a moving reference). It re-plans from the current state
@@ -24,15 +24,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pinhop.control.flight_plan import (
-    FlightPlan,
-    FlightPlanner,
-    NoTouchdownError,
-    flight_rotation,
-)
 from pinhop.errors import ControllerError, InfeasibleError
 from pinhop.model import Acrobot
-from pinhop.outputs import JointOutput, output_zeroing_torque, stabilised_torque
+from pinhop.paper.flight.maps import NoTouchdownError, flight_rotation
+from pinhop.paper.flight.planner import FlightPlan, FlightPlanner
+from pinhop.paper.outputs import JointOutput, output_zeroing_torque, stabilised_torque
 
 __all__ = [
     "STALE_AFTER",

@@ -16,10 +16,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from pinhop.contact import stance_dynamics
-from pinhop.control.flight_plan import FlightPlanner, exact_momentum
 from pinhop.errors import PinhopError
 from pinhop.hybrid import Controller
 from pinhop.model import Acrobot
+from pinhop.paper.flight.planner import FlightPlanner, exact_momentum
 from pinhop.trajectory import Trajectory
 
 __all__ = ["StanceFriction", "liftoff_outcome", "perturbed_starts", "stance_friction"]

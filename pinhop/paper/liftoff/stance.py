@@ -1,0 +1,97 @@
+"""The stance terms of the lift-off output h_lo (section 3): its value, rates and the affine maps
+of its second derivative in the torque, on the pinned stance (used by the planner's zero
+dynamics and by the controller).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from pinhop.model import Acrobot
+
+__all__ = ["StanceTerms", "stance_terms"]
+_ZERO4 = np.zeros(4)
+
+
+@dataclass(frozen=True)
+class StanceTerms:
+    """h_lo and its Lie derivatives in stance, with the contact force, at one state.
+
+    Attributes:
+        h: h_lo = phi(theta, d) - phi_d [rad].
+        h_dot: L_f h_lo [rad/s].
+        zeroing: c_lo = -L_f^2 h_lo / L_g L_f h_lo of (11) [N m].
+        decoupling: L_g L_f h_lo [rad/(s^2 N m)].
+        lam0: contact force at zero torque (lam_x, lam_z) [N].
+        lam_b: contact force per unit torque [N/(N m)].
+        a0: (theta1ddot, theta2ddot) at zero torque [rad/s^2].
+        b: (theta1ddot, theta2ddot) per unit torque [rad/(s^2 N m)].
+    """
+
+    h: float
+    h_dot: float
+    zeroing: float
+    decoupling: float
+    lam0: tuple[float, float]
+    lam_b: tuple[float, float]
+    a0: tuple[float, float]
+    b: tuple[float, float]
+
+
+def stance_terms(
+    robot: Acrobot, data: pin.Data, q: np.ndarray, v: np.ndarray, d: float, phi_d: float
+) -> StanceTerms:
+    """:class:`StanceTerms` from one pass of Pinocchio (crba, nle, CoM and its Jacobian).
+
+    With the foot pinned (its Jacobian is [I 0], zero drift) the stance dynamics (6) are the
+    fixed-base acrobot: A thetaddot = (0, tau) - h_theta with A = M[2:, 2:], and
+    lam = M[:2, 2:] thetaddot + h[:2]. The same quantities as
+    :func:`pinhop.paper.outputs.lie_derivatives` for :class:`ComElevationOutput`, without the 6x6
+    KKT solve (this is the controller's and the predictor's hot path).
+
+    Args:
+        robot: the acrobot.
+        data: a Pinocchio Data of ``robot.model`` owned by the caller.
+        q: configuration (4,), foot on the ground.
+        v: velocity (4,), foot at rest.
+        d: ground point offset of h_lo [m].
+        phi_d: line elevation [rad].
+    """
+    model = robot.model
+    mass = pin.crba(model, data, q).tolist()
+    bias = pin.nonLinearEffects(model, data, q, v).tolist()
+    pin.centerOfMass(model, data, q, v, _ZERO4)
+    jac = pin.jacobianCenterOfMass(model, data, q, False).tolist()
+    com, vcom, acom = data.com[0].tolist(), data.vcom[0].tolist(), data.acom[0].tolist()
+    (m02, m03), (m12, m13) = mass[0][2:], mass[1][2:]
+    a11, a12, a22 = mass[2][2], mass[2][3], mass[3][3]
+    det = a11 * a22 - a12 * a12
+    h1, h2 = bias[2], bias[3]
+    a0 = ((-a22 * h1 + a12 * h2) / det, (a12 * h1 - a11 * h2) / det)
+    b = (-a12 / det, a11 / det)
+    lam0 = (m02 * a0[0] + m03 * a0[1] + bias[0], m12 * a0[0] + m13 * a0[1] + bias[1])
+    lam_b = (m02 * b[0] + m03 * b[1], m12 * b[0] + m13 * b[1])
+    rx, rz = com[0] - float(q[0]) - d, com[2] - float(q[1])
+    rho2 = rx * rx + rz * rz
+    vx, vz = vcom[0], vcom[2]
+    grad1 = (rx * jac[2][2] - rz * jac[0][2]) / rho2
+    grad2 = (rx * jac[2][3] - rz * jac[0][3]) / rho2
+    h_dot = (rx * vz - rz * vx) / rho2
+    drift = (rx * acom[2] - rz * acom[0]) / rho2 - 2.0 * h_dot * (rx * vx + rz * vz) / rho2
+    decoupling = grad1 * b[0] + grad2 * b[1]
+    free = grad1 * a0[0] + grad2 * a0[1] + drift
+    h = (math.atan2(rz, rx) - phi_d + math.pi) % (2.0 * math.pi) - math.pi
+    return StanceTerms(
+        h=h,
+        h_dot=h_dot,
+        zeroing=-free / decoupling,
+        decoupling=decoupling,
+        lam0=lam0,
+        lam_b=lam_b,
+        a0=a0,
+        b=b,
+    )
