@@ -17,13 +17,8 @@ import numpy as np
 import pinocchio as pin
 
 from pinhop import load_acrobot
-from pinhop.contact import (
-    PinnedStance,
-    foot_drift,
-    foot_jacobian,
-    stance_dynamics,
-    touchdown_impact,
-)
+from pinhop.contact.laws import foot_drift, foot_jacobian, stance_dynamics, touchdown_impact
+from pinhop.contact.pinned import PinnedStance
 
 
 def median_us(fun: Callable[[], object], repeats: int) -> float:

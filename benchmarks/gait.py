@@ -4,7 +4,7 @@ MuJoCo's passive reference.
 
 Run: ``python benchmarks/gait.py [--cycles N] [--repeat N] [--no-continuous] [--no-family]``
 (on one core, e.g. ``taskset -c 1``). Prints, on this machine:
-- the simulator's step route: the compiled kernel (:mod:`pinhop.kernel`; the time to build or
+- the simulator's step route: the compiled kernel (:mod:`pinhop.compiled`; the time to build or
   load it) or Pinocchio's;
 - planning the nominal cycle cold (no plan cache; from the shipped seed, the solver built in
   this process), cached, and a family of 5 commands;
@@ -40,9 +40,9 @@ import numpy as np
 
 from pinhop import gait, load_acrobot
 from pinhop import simulate as simulate_module
+from pinhop.compiled.check import load_kernel
 from pinhop.control.tracking import PhaseTracker
 from pinhop.gait import GaitController, run_gait
-from pinhop.kernel import load_kernel
 from pinhop.plan import GaitCommand, plan_gait
 from pinhop.plan.replan import PhaseAReplanner
 

@@ -64,7 +64,7 @@ import time
 
 import numpy as np
 
-from pinhop.contact import touchdown_impact
+from pinhop.contact.laws import touchdown_impact
 from pinhop.errors import PinhopError
 from pinhop.model import Acrobot, load_acrobot
 from pinhop.paper.flight.controller import FlightController

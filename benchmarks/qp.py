@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from pinhop.contact import touchdown_impact
+from pinhop.contact.laws import touchdown_impact
 from pinhop.model import load_acrobot
 from pinhop.paper.phase_a.controller import PhaseAController, plan_phase_a, pre_impact_state
 from pinhop.qp import StanceQP

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from pinhop.contact import stance_dynamics, touchdown_impact
+from pinhop.contact.laws import stance_dynamics, touchdown_impact
 from pinhop.figures import plot_frames, save_figure
 from pinhop.model import load_acrobot
 from pinhop.paper.phase_a.controller import PhaseAController, pre_impact_state

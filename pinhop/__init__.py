@@ -4,7 +4,7 @@ The first robot is the planar two-link acrobot of "A Control of underactuated ho
 systems: Acrobot example" (shared/paper.md), with conventions fixed in shared/DESIGN.md.
 """
 
-from pinhop.contact import Impact, StanceDynamics, stance_dynamics, touchdown_impact
+from pinhop.contact.laws import Impact, StanceDynamics, stance_dynamics, touchdown_impact
 from pinhop.errors import (
     ControllerError,
     InfeasibleError,

@@ -17,7 +17,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from matplotlib.figure import Figure
 
-from pinhop.contact import PinnedStance, touchdown_impact
+from pinhop.contact.laws import touchdown_impact
+from pinhop.contact.pinned import PinnedStance
 from pinhop.errors import PlanningError
 from pinhop.model import Acrobot
 from pinhop.plan import GaitPlan, check_plan

@@ -61,7 +61,7 @@ from typing import Any
 
 import numpy as np
 
-from pinhop.contact import PinnedStance
+from pinhop.contact.pinned import PinnedStance
 from pinhop.control.retouch import RetouchChooser, RetouchPredictor
 from pinhop.control.tracking import LQRWeights, PhaseTracker, RestBalance
 from pinhop.errors import InfeasibleError, PinhopError, PlanningError, StateError

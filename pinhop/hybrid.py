@@ -15,7 +15,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from pinhop.contact import foot_drift, foot_jacobian, touchdown_impact
+from pinhop.contact.laws import foot_drift, foot_jacobian, touchdown_impact
 from pinhop.errors import ControllerError, ModelError, SimulationError, StateError
 from pinhop.model import Acrobot
 from pinhop.push import Push, push_response

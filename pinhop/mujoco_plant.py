@@ -44,7 +44,7 @@ import mujoco
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
-from pinhop.contact import stance_dynamics
+from pinhop.contact.laws import stance_dynamics
 from pinhop.errors import ModelError, SimulationError, StateError
 from pinhop.hybrid import checked_torque, world_of
 from pinhop.mjcf import DEFAULT_TIMESTEP, SITES, ContactOptions, MjcfOptions, write_mjcf

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pinhop.contact import ContactCheck, check_contact_force, foot_jacobian
+from pinhop.contact.laws import ContactCheck, check_contact_force, foot_jacobian
 from pinhop.errors import StateError
 from pinhop.model import Acrobot
 

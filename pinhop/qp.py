@@ -30,7 +30,7 @@ bound binds at the optimum, the optimum is the stationary point of the reduced q
 tau, which the second entry returns in closed form (proxsuite, warm started there, would
 return it with 0 iterations); where a bound binds, proxsuite solves the active-set problem.
 Where the robot's compiled kernel loads, that closed form (the stance terms, the interval,
-the stationary point) is one call into it (:mod:`pinhop.kernel`'s ``stance_nearest``, the
+the stationary point) is one call into it (:mod:`pinhop.compiled`'s ``stance_nearest``, the
 Python route's arithmetic in the same order: tests/test_qp.py holds the two to the bit).
 """
 
@@ -46,7 +46,8 @@ from typing import cast
 import numpy as np
 import proxsuite
 
-from pinhop.contact import PinnedStance, foot_drift, foot_jacobian, stance_kkt
+from pinhop.contact.laws import foot_drift, foot_jacobian, stance_kkt
+from pinhop.contact.pinned import PinnedStance
 from pinhop.errors import InfeasibleError, PinhopError
 from pinhop.model import NQ, Acrobot
 
@@ -216,7 +217,7 @@ class StanceQP:
         max_iter: proxsuite iteration cap.
         active_tol: an inequality with slack below this [N, N m] is reported active.
         compiled: :meth:`nearest_torque`'s closed form and the stance terms in the robot's
-            compiled kernel where it loads (:mod:`pinhop.kernel`; the same arithmetic in the
+            compiled kernel where it loads (:mod:`pinhop.compiled`; the same arithmetic in the
             same order as the Python route, which False selects).
 
     The settings are read at construction (the compiled closed form holds a copy).
@@ -279,7 +280,7 @@ class StanceQP:
         self._stance = PinnedStance(robot, compiled)
         self._kernel_nearest: Callable[[int], int] | None = None
         if self._stance.compiled and n_outputs == 1:
-            from pinhop.kernel import load_kernel  # loaded (and cached) by PinnedStance
+            from pinhop.compiled.check import load_kernel  # loaded (and cached) by PinnedStance
 
             kernel = load_kernel(robot)
             assert kernel is not None
@@ -551,7 +552,7 @@ class StanceQP:
         """Update H, g, A, b in place and hand them to proxsuite (init once, then update).
 
         Only the M block of A and the h block of b change with the state (the foot Jacobian is
-        the constant [I2 0] with zero drift, :class:`pinhop.contact.PinnedStance`); H changes
+        the constant [I2 0] with zero drift, :class:`pinhop.contact.pinned.PinnedStance`); H changes
         only with the output rows.
         """
         hessian = None
@@ -624,7 +625,7 @@ class StanceQP:
         give y, with A^T y = (M y1 + E^T y2, -y1[3], -y1[:2]) for E = [I2 0].
 
         Args:
-            affine: :meth:`pinhop.contact.PinnedStance.affine` at the state.
+            affine: :meth:`pinhop.contact.pinned.PinnedStance.affine` at the state.
             interval: the feasible torques (not empty).
             task: the output rows (row-major), drifts and desired accelerations as one list.
             mass: M(q).

@@ -5,23 +5,24 @@ t = 0), and its torque is held until the next tick (zero-order hold), across any
 ticks a fixed-step explicit Runge-Kutta method integrates the plant's dynamics in ``substeps``
 equal steps per tick, aligned with the ticks: the stance as the pinned robot (eq. (6)), the
 flight as the free robot. The method is Dormand-Prince's order-5 formula at a fixed step (no
-error estimate; :data:`pinhop.kernel.DP5_A`), chosen on measurement: at 1 kHz with one step per
+error estimate; :data:`pinhop.compiled.DP5_A`), chosen on measurement: at 1 kHz with one step per
 tick, on a stance swung by a 60 N m push-off (theta2ddot up to 230 rad/s^2), classical RK4 stays
 within 8e-9 of DOP853 at rtol 1e-13 over 40 ms and grows past 1e-8, while this method stays
 within 2e-12 (tests/test_sampled.py holds it to 1e-8 and 1e-9 s over whole
 stance-flight-stance runs).
 
 Two routes compute the steps, with the same results to rounding (tests/test_kernel.py: 1e-10
-in the state, 1e-9 s in the event times): the robot's compiled kernel (:mod:`pinhop.kernel`),
+in the state, 1e-9 s in the event times): the robot's compiled kernel (:mod:`pinhop.compiled`),
 used wherever it loads, where one C call takes the steps from a tick to the next with their
 event tests and one more sets a tick's torque; and Pinocchio's (the reference, and the route
 where no C compiler is found), the same entries in Python: the stance's inner stages by ABA on
-the fixed-base arm (:meth:`pinhop.contact.PinnedStance.accelerations`), its step end with lam by
-the crba/nle route (:meth:`pinhop.contact.PinnedStance.affine`), the flight by the free robot's
-ABA. Each step writes one row of the run's log (:data:`pinhop.kernel.COLUMNS`): the end state,
-its derivative and lam under the held torque, their affine maps of the torque, the elbow and
-the tip, the event functions; at a tick the row's start derivative, lam and torque are
-rewritten for the new torque from those maps (eq. (6) is affine in tau: no dynamics pass).
+the fixed-base arm (:meth:`pinhop.contact.pinned.PinnedStance.accelerations`), its step end
+with lam by the crba/nle route (:meth:`pinhop.contact.pinned.PinnedStance.affine`), the flight
+by the free robot's ABA. Each step writes one row of the run's log
+(:data:`pinhop.compiled.COLUMNS`): the end state, its derivative and lam under the held torque,
+their affine maps of the torque, the elbow and the tip, the event functions; at a tick the row's
+start derivative, lam and torque are rewritten for the new torque from those maps (eq. (6) is affine
+in tau: no dynamics pass).
 
 Events inside a step (touchdown, slip, fall, lift-off by lam_z reaching 0) are found by a sign
 change of their functions between the step's ends and located by Brent's method on the step
@@ -48,7 +49,10 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import brentq
 
-from pinhop.contact import PinnedStance
+from pinhop.compiled.check import load_kernel
+from pinhop.compiled.expressions import ADVANCE_ARGS, COLUMNS, DP5_A, DP5_B, WIDTH
+from pinhop.compiled.source import surface_parameters
+from pinhop.contact.pinned import PinnedStance
 from pinhop.errors import SimulationError, StateError
 from pinhop.hybrid import (
     HYSTERESIS_LAM,
@@ -59,15 +63,6 @@ from pinhop.hybrid import (
     handle_push,
     record_event,
     stance_start,
-)
-from pinhop.kernel import (
-    ADVANCE_ARGS,
-    COLUMNS,
-    DP5_A,
-    DP5_B,
-    WIDTH,
-    load_kernel,
-    surface_parameters,
 )
 from pinhop.model import Acrobot
 from pinhop.push import Push
@@ -88,14 +83,14 @@ _LAM0, _LAM1, _POINTS = COLUMNS["LAM0"], COLUMNS["LAM1"], COLUMNS["POINTS"]
 _DS, _LAMS, _TAU, _H, _T, _G = (COLUMNS[c] for c in ("DS", "LAMS", "TAU", "H", "T", "G"))
 
 Step = Callable[[int, int, float, float], object]
-"""A step entry: (start address, row address, tau [N m], h [s]) (:mod:`pinhop.kernel`)."""
+"""A step entry: (start address, row address, tau [N m], h [s]) (:mod:`pinhop.compiled`)."""
 Advance = Callable[[int, int, int, int, float, float, int], int]
 """The steps to the next tick: (flight, p, rows address, n, t, t_next, steps) -> steps taken
-(:mod:`pinhop.kernel`'s ``advance``)."""
+(:mod:`pinhop.compiled`'s ``advance``)."""
 
 
 class _Log:
-    """The run's log rows (:data:`pinhop.kernel.COLUMNS`) in one float64 array that grows by
+    """The run's log rows (:data:`pinhop.compiled.COLUMNS`) in one float64 array that grows by
     doubling; row 0 is scratch (a phase's start state), the samples are rows 1 .. n."""
 
     def __init__(self, capacity: int) -> None:
@@ -225,7 +220,7 @@ class _PinocchioRoute:
         return 0
 
     def bind_phase(self, parameters: list[float]) -> int:
-        """The phase's event functions (:func:`pinhop.kernel.surface_parameters`)."""
+        """The phase's event functions (:func:`pinhop.compiled.surface_parameters`)."""
         self.surfaces_of = _Surfaces(parameters)
         return 0
 
@@ -245,7 +240,7 @@ class _PinocchioRoute:
     def advance(
         self, flight: int, p: int, base: int, n: int, t: float, t_next: float, steps: int
     ) -> int:
-        """The kernel's ``advance`` (:mod:`pinhop.kernel`) on this route."""
+        """The kernel's ``advance`` (:mod:`pinhop.compiled`) on this route."""
         assert self.log is not None
         step, rows = self.flight_step if flight else self.stance_step, self.log.rows
         for j in range(steps):
@@ -345,7 +340,7 @@ class _Route:
 
 def _packed(entry: Callable[[int], int]) -> Advance:
     """The kernel's ``advance`` called on one record of its arguments
-    (:data:`pinhop.kernel.ADVANCE_ARGS`, written in place at each call)."""
+    (:data:`pinhop.compiled.ADVANCE_ARGS`, written in place at each call)."""
     record = (ctypes.c_double * (ADVANCE_ARGS.size // 8))()
     address, pack = ctypes.addressof(record), ADVANCE_ARGS.pack_into
 
@@ -358,7 +353,7 @@ def _packed(entry: Callable[[int], int]) -> Advance:
 
 class _Surfaces:
     """A phase's event functions on a log row (each crosses from >= 0 to < 0 at its event),
-    from :func:`pinhop.kernel.surface_parameters`: the elbow's and the tip's height above the
+    from :func:`pinhop.compiled.surface_parameters`: the elbow's and the tip's height above the
     ground under each, then in flight the foot's, in stance lam_z and, with a finite mu, the
     cone's two sides; the hysteresis shift of a phase that starts on its own surface; lam is
     the row's ``LAMS`` (under the torque acting after the row). The kernel's ``surfaces``
@@ -392,7 +387,7 @@ class _Surfaces:
 
 def _kinds(phase: str, world: World, on_surface: bool) -> tuple[list[str], list[float]]:
     """The events of a phase's surfaces, in the order of their functions, and the functions'
-    parameters (:func:`pinhop.kernel.surface_parameters`)."""
+    parameters (:func:`pinhop.compiled.surface_parameters`)."""
     if phase == "flight":
         shift = HYSTERESIS_Z if on_surface else 0.0
         kinds, code = ["fall:elbow", "fall:tip", "touchdown"], 2

@@ -4,9 +4,9 @@ The simulator integrates the true Pinocchio dynamics, never a controller's own m
 world the caller sets up (:class:`pinhop.world.World`: the ground's height profile and one
 friction coefficient mu, 1 by default, for every stance instant and every impact):
 
-- stance: the foot pinned, eq. (6), through :class:`pinhop.contact.PinnedStance` (the fixed-base
-  acrobot from Pinocchio's crba and nle; equal to :func:`pinhop.contact.stance_dynamics`, the
-  general KKT route, to rounding);
+- stance: the foot pinned, eq. (6), through :class:`pinhop.contact.pinned.PinnedStance` (the
+  fixed-base acrobot from Pinocchio's crba and nle; equal to :func:`pinhop.contact.stance_dynamics`,
+  the general KKT route, to rounding);
 - flight: the free robot, eq. (4), through Pinocchio's ABA.
 
 Events, each located by root finding on the integrated motion (:mod:`pinhop.hybrid` says what
@@ -55,7 +55,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.integrate import solve_ivp
 
-from pinhop.contact import PinnedStance
+from pinhop.contact.pinned import PinnedStance
 from pinhop.errors import SimulationError, StateError
 from pinhop.hybrid import (
     HYSTERESIS_LAM,

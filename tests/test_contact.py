@@ -25,14 +25,14 @@ from two_link_reference import (
 )
 
 from pinhop import load_acrobot
-from pinhop.contact import (
-    PinnedStance,
+from pinhop.contact.laws import (
     check_contact_force,
     foot_drift,
     foot_jacobian,
     stance_dynamics,
     touchdown_impact,
 )
+from pinhop.contact.pinned import PinnedStance
 from pinhop.errors import StateError
 
 GRAVITY = np.array([0.0, -G])

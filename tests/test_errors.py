@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from pinhop import AcrobotParams, ModelError, PinhopError, StateError, load_acrobot
-from pinhop.contact import stance_dynamics, touchdown_impact
+from pinhop.contact.laws import stance_dynamics, touchdown_impact
 from pinhop.model import DEFAULT_URDF_PATH
 
 URDF = DEFAULT_URDF_PATH.read_text()

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pinhop.contact import touchdown_impact
+from pinhop.contact.laws import touchdown_impact
 from pinhop.errors import PlanningError
 from pinhop.family import family_figure, family_point
 from pinhop.figures import save_figure

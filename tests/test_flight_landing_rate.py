@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from pinhop.contact import stance_dynamics
+from pinhop.contact.laws import stance_dynamics
 from pinhop.errors import PlanningError
 from pinhop.model import load_acrobot
 from pinhop.paper.flight.controller import FlightController, PDHoldController

@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from pinhop.contact import touchdown_impact
+from pinhop.contact.laws import touchdown_impact
 from pinhop.plan.replan import FlightReplanner
 
 

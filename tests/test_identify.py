@@ -21,7 +21,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from pinhop import identify, load_acrobot
-from pinhop.contact import PinnedStance, touchdown_impact
+from pinhop.contact.laws import touchdown_impact
+from pinhop.contact.pinned import PinnedStance
 from pinhop.errors import IdentificationError
 from pinhop.gait import IDENTIFY_FLIGHT, IDENTIFY_STANCE, GaitController
 from pinhop.identify import BaseParameters, MotionRecord, flight_mass, stance_base

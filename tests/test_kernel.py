@@ -1,4 +1,4 @@
-"""The compiled step kernel (pinhop.kernel) against the Pinocchio route it replaces.
+"""The compiled step kernel (pinhop.compiled) against the Pinocchio route it replaces.
 
 The sampled simulator's two routes on the same held torques (each a function of time alone):
 every state within 1e-10, every event time within 1e-9 s; single steps column by column; the
@@ -10,14 +10,17 @@ from __future__ import annotations
 
 import ctypes
 import math
+import tempfile
 
 import numpy as np
 import pytest
 
-from pinhop import kernel, load_acrobot
-from pinhop.contact import PinnedStance
+from pinhop import load_acrobot
+from pinhop.compiled import CompiledFunction, check, compile_function
+from pinhop.compiled.check import load_kernel
+from pinhop.compiled.expressions import COLUMNS, WIDTH
+from pinhop.contact.pinned import PinnedStance
 from pinhop.errors import ModelError, SimulationError, StateError
-from pinhop.kernel import COLUMNS, WIDTH, load_kernel
 from pinhop.model import Acrobot, AcrobotParams
 from pinhop.sampled import simulate_sampled
 from pinhop.world import Ground, World
@@ -148,7 +151,7 @@ def test_compiled_pinned_stance_matches_the_crba_route(robot, compiled):
 
 
 def test_no_compiler_falls_back_to_pinocchio(robot, monkeypatch, tmp_path):
-    monkeypatch.setattr(kernel, "_KERNELS", {})
+    monkeypatch.setattr(check, "_KERNELS", {})
     monkeypatch.setenv("CC", "no-such-compiler-here")
     monkeypatch.setenv("PINHOP_KERNEL_DIR", str(tmp_path))
     assert load_kernel(robot) is None
@@ -160,21 +163,21 @@ def test_no_compiler_falls_back_to_pinocchio(robot, monkeypatch, tmp_path):
 
 
 def test_failing_compiler_falls_back(robot, monkeypatch, tmp_path):
-    monkeypatch.setattr(kernel, "_KERNELS", {})
+    monkeypatch.setattr(check, "_KERNELS", {})
     monkeypatch.setenv("CC", "false")  # exits 1, writes nothing
     monkeypatch.setenv("PINHOP_KERNEL_DIR", str(tmp_path / "kernels"))
-    monkeypatch.setattr(kernel.tempfile, "gettempdir", lambda: str(tmp_path / "tmp"))
+    monkeypatch.setattr(tempfile, "gettempdir", lambda: str(tmp_path / "tmp"))
     assert load_kernel(robot) is None
     assert not list((tmp_path / "kernels").glob("*.so"))
 
 
 def test_built_once_per_cache_folder(robot, monkeypatch, tmp_path):
-    monkeypatch.setattr(kernel, "_KERNELS", {})
+    monkeypatch.setattr(check, "_KERNELS", {})
     monkeypatch.setenv("PINHOP_KERNEL_DIR", str(tmp_path))
     first = load_kernel(robot)
     assert first is not None and first.path.parent == tmp_path
     stamp = first.path.stat().st_mtime_ns
-    monkeypatch.setattr(kernel, "_KERNELS", {})
+    monkeypatch.setattr(check, "_KERNELS", {})
     again = load_kernel(robot)
     assert again is not None and again.path == first.path
     assert again.path.stat().st_mtime_ns == stamp  # loaded, not rebuilt
@@ -208,8 +211,8 @@ def test_compiled_function_matches_casadi(monkeypatch, tmp_path):
         "step", [x, c], [x + c[2] * ca.vertcat(ca.sin(x[1]), -c[0] * x[0]), c[1] * x]
     )
     scan = step.mapaccum(50)
-    fast = kernel.compile_function(scan)
-    assert isinstance(fast, kernel.CompiledFunction)
+    fast = compile_function(scan)
+    assert isinstance(fast, CompiledFunction)
     start = np.array([[0.3], [-1.2]])
     columns = np.random.default_rng(1).normal(size=(3, 50))
     for got, value in zip(fast(start, columns), scan(start, columns), strict=True):
@@ -219,7 +222,7 @@ def test_compiled_function_matches_casadi(monkeypatch, tmp_path):
     with pytest.raises(ModelError, match="expected"):
         fast(np.zeros(3), columns)
     monkeypatch.setenv("CC", "no-such-compiler-here")
-    assert kernel.compile_function(scan) is scan
+    assert compile_function(scan) is scan
 
 
 def test_solve_many_is_solve_at_each_state(robot, compiled):

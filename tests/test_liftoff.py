@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from pinhop.contact import stance_dynamics
+from pinhop.contact.laws import stance_dynamics
 from pinhop.errors import InfeasibleError
 from pinhop.model import AcrobotParams, load_acrobot
 from pinhop.paper.analysis import liftoff_outcome, perturbed_starts, stance_friction

@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from pinhop.contact import stance_dynamics
+from pinhop.contact.laws import stance_dynamics
 from pinhop.errors import ModelError, SimulationError, StateError
 from pinhop.gait import run_gait
 from pinhop.mjcf import SITES, write_mjcf

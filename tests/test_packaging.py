@@ -45,7 +45,7 @@ def test_wheel_contains_urdf_and_py_typed(wheel):
         names = set(archive.namelist())
         assert "pinhop/urdf/acrobot.urdf" in names
         assert "pinhop/py.typed" in names
-        assert {"pinhop/__init__.py", "pinhop/model.py", "pinhop/contact.py"} <= names
+        assert {"pinhop/__init__.py", "pinhop/model.py", "pinhop/contact/laws.py"} <= names
         packaged = archive.read("pinhop/urdf/acrobot.urdf").decode()
     assert packaged == SHIPPED_URDF.read_text()
 

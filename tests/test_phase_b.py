@@ -15,7 +15,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from pinhop.contact import stance_dynamics
+from pinhop.contact.laws import stance_dynamics
 from pinhop.errors import ControllerError, PlanningError
 from pinhop.model import load_acrobot
 from pinhop.paper.outputs import (

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from pinhop.contact import stance_dynamics, touchdown_impact
+from pinhop.contact.laws import stance_dynamics, touchdown_impact
 from pinhop.gait import _PUSHED_B_SHIFT, run_gait
 from pinhop.plan.replan import LEAST_LEFT, PhaseBReplanner, TailReplanner
 from pinhop.push import Push, push_response

@@ -9,7 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from pinhop.contact import PinnedStance, foot_drift, foot_jacobian, touchdown_impact
+from pinhop.contact.laws import foot_drift, foot_jacobian, touchdown_impact
+from pinhop.contact.pinned import PinnedStance
 from pinhop.errors import PlanningError
 from pinhop.plan import (
     TOLERANCES,

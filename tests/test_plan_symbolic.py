@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pinhop import AcrobotParams, load_acrobot
-from pinhop.contact import stance_dynamics, touchdown_impact
+from pinhop.contact.laws import stance_dynamics, touchdown_impact
 from pinhop.plan.symbolic import SymbolicAcrobot
 
 TOL = 1e-10

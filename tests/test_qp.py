@@ -9,9 +9,9 @@ import proxsuite
 import pytest
 
 from pinhop import load_acrobot
-from pinhop.contact import stance_dynamics
+from pinhop.compiled.check import load_kernel
+from pinhop.contact.laws import stance_dynamics
 from pinhop.errors import InfeasibleError, PinhopError, StateError
-from pinhop.kernel import load_kernel
 from pinhop.qp import BOUND_NAMES, StanceQP
 
 THETA2_ROW = np.array([0.0, 0.0, 0.0, 1.0])

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from pinhop import load_acrobot
-from pinhop.contact import stance_dynamics
+from pinhop.contact.laws import stance_dynamics
 from pinhop.errors import ControllerError, ModelError, SimulationError, StateError
 from pinhop.simulate import Trajectory, simulate
 from pinhop.world import World

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from pinhop import load_acrobot
-from pinhop.contact import stance_dynamics, touchdown_impact
+from pinhop.contact.laws import stance_dynamics, touchdown_impact
 from pinhop.errors import ControllerError, InfeasibleError, PlanningError
 from pinhop.paper.flight.controller import FlightController
 from pinhop.paper.flight.planner import FlightPlanner, ballistic_liftoff_state

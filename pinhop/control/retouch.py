@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pinhop.contact import touchdown_impact
+from pinhop.contact.laws import touchdown_impact
 from pinhop.errors import StateError
 from pinhop.model import Acrobot
 

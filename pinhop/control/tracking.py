@@ -28,8 +28,8 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
+from pinhop.compiled.binding import CompiledFunction, compile_function
 from pinhop.errors import PlanningError
-from pinhop.kernel import CompiledFunction, compile_function
 from pinhop.model import Acrobot
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.plan.symbolic import SymbolicAcrobot
@@ -93,7 +93,7 @@ def _scan_functions(model: SymbolicAcrobot, kind: str) -> tuple[Scan, Scan]:
     """The closed-loop step and the Riccati step of a phase's dynamics, each scanned over
     ``_BLOCK`` grid steps (``mapaccum``), built once per robot (its parameters and g: every
     controller builds its own :class:`SymbolicAcrobot`) and kind, compiled to C
-    (:func:`pinhop.kernel.compile_function`; CasADi's VM where no compiler is found: a
+    (:func:`pinhop.compiled.compile_function`; CasADi's VM where no compiler is found: a
     controller's tables then take about twice as long to build).
 
     Closed loop: (x, columns (x_plan, u_plan, K, dt)) -> (x after each step, u of each step):

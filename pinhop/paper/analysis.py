@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pinhop.contact import stance_dynamics
+from pinhop.contact.laws import stance_dynamics
 from pinhop.errors import PinhopError
 from pinhop.hybrid import Controller
 from pinhop.model import Acrobot

@@ -27,7 +27,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from pinhop.contact import foot_drift, foot_jacobian, stance_kkt
+from pinhop.contact.laws import foot_drift, foot_jacobian, stance_kkt
 from pinhop.errors import PinhopError, SingularityError
 from pinhop.model import NQ, Acrobot
 

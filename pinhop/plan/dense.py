@@ -30,7 +30,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from pinhop.contact import PinnedStance
+from pinhop.contact.pinned import PinnedStance
 from pinhop.model import Acrobot
 from pinhop.plan.cycle import PHASES
 from pinhop.plan.gait_plan import GaitPlan

@@ -21,7 +21,8 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
-from pinhop.contact import PinnedStance, touchdown_impact
+from pinhop.contact.laws import touchdown_impact
+from pinhop.contact.pinned import PinnedStance
 from pinhop.errors import PlanningError
 from pinhop.model import Acrobot
 from pinhop.plan.command import GaitCommand, PlanSettings

@@ -9,7 +9,7 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from pinhop.contact import stance_dynamics
+from pinhop.contact.laws import stance_dynamics
 from pinhop.errors import ControllerError, InfeasibleError
 from pinhop.hybrid import Controller
 from pinhop.model import Acrobot

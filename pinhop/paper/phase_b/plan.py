@@ -58,7 +58,7 @@ import pinocchio as pin
 from scipy.integrate import solve_ivp
 from scipy.optimize import least_squares
 
-from pinhop.contact import stance_dynamics
+from pinhop.contact.laws import stance_dynamics
 from pinhop.errors import PlanningError, SingularityError
 from pinhop.model import Acrobot
 from pinhop.paper.outputs import (
