@@ -1,8 +1,8 @@
 """What the contact law alone decides of the campaign's pushes in stance (issue 11, category b).
 
 Run: ``python benchmarks/push_bound.py [N]``. Draws N pushes per stance phase as the campaign
-does (:mod:`pinhop.disturbances`: size uniform in [0, PUSH_MAX] N s, direction uniform in the
-plane, time uniform in the phase), applies each to the nominal plan's state at that time with
+does (:mod:`pinhop.campaign.disturbances`: size uniform in [0, PUSH_MAX] N s, direction uniform in
+the plane, time uniform in the phase), applies each to the nominal plan's state at that time with
 the impact law of :func:`pinhop.push.push_response` on the plan's mu, and prints the fractions
 that slip at the push itself (the contact impulse outside the cone: no controller acts before
 it), that release the foot (an unplanned flight follows) and that the foot holds, and the
@@ -17,9 +17,8 @@ import sys
 
 import numpy as np
 
-from pinhop import load_acrobot
-from pinhop.cli import default_cache_dir
-from pinhop.disturbances import PUSH_MAX, PUSH_PHASES
+from pinhop import default_cache_dir, load_acrobot
+from pinhop.campaign.disturbances import PUSH_MAX, PUSH_PHASES
 from pinhop.plan import GaitCommand, plan_gait
 from pinhop.push import push_response
 

@@ -14,10 +14,9 @@ import statistics
 import sys
 import time
 
-from pinhop import load_acrobot
-from pinhop.cli import default_cache_dir
+from pinhop import default_cache_dir, load_acrobot
+from pinhop.campaign.disturbances import category_seeds, sample_trial
 from pinhop.control.retouch import RetouchChooser
-from pinhop.disturbances import category_seeds, sample_trial
 from pinhop.gait import run_gait
 from pinhop.plan import GaitCommand, plan_gait
 from pinhop.push import Push

@@ -17,8 +17,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from pinhop import load_acrobot
-from pinhop.cli import default_cache_dir
+from pinhop import default_cache_dir, load_acrobot
 from pinhop.gait import run_gait
 from pinhop.plan import GaitCommand, plan_gait
 from pinhop.report import write_gait_outputs

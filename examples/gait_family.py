@@ -19,8 +19,7 @@ import argparse
 import json
 from pathlib import Path
 
-from pinhop import load_acrobot
-from pinhop.cli import default_cache_dir
+from pinhop import default_cache_dir, load_acrobot
 from pinhop.family import family_figure, family_point
 from pinhop.figures import save_figure
 from pinhop.plan import GaitCommand, InfeasibleCommandError, plan_gait

@@ -4,6 +4,9 @@ The first robot is the planar two-link acrobot of "A Control of underactuated ho
 systems: Acrobot example" (shared/paper.md), with conventions fixed in shared/DESIGN.md.
 """
 
+import os
+from pathlib import Path
+
 from pinhop.contact.laws import Impact, StanceDynamics, stance_dynamics, touchdown_impact
 from pinhop.errors import (
     ControllerError,
@@ -21,6 +24,15 @@ from pinhop.world import Ground, World
 
 __version__ = "0.1.0"
 
+
+def default_cache_dir() -> Path:
+    """Where plans are cached: ``$XDG_CACHE_HOME/pinhop`` or ``~/.cache/pinhop`` (here, light to
+    import, for the command lines; the compiled kernels have their own,
+    :func:`pinhop.compiled.kernel_dir`)."""
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "pinhop"
+
+
 __all__ = [
     "Acrobot",
     "AcrobotParams",
@@ -37,6 +49,7 @@ __all__ = [
     "StanceDynamics",
     "StateError",
     "World",
+    "default_cache_dir",
     "load_acrobot",
     "stance_dynamics",
     "touchdown_impact",

@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import re
 import sys
 import time
@@ -37,6 +36,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from pinhop import default_cache_dir
 from pinhop.errors import ModelError, PinhopError
 from pinhop.model import AcrobotParams
 
@@ -46,7 +46,6 @@ if TYPE_CHECKING:
 
 __all__ = [
     "PLANT_KEYS",
-    "default_cache_dir",
     "main",
     "plant_params",
     "run_demo",
@@ -64,12 +63,6 @@ class _Passive:
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
         return 0.0
-
-
-def default_cache_dir() -> Path:
-    """Where plans are cached: ``$XDG_CACHE_HOME/pinhop`` or ``~/.cache/pinhop``."""
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "pinhop"
 
 
 def run_demo(out: Path) -> Path:

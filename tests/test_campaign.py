@@ -11,7 +11,7 @@ import math
 
 import pytest
 
-import pinhop.campaign
+import pinhop.campaign.trials
 from pinhop import load_acrobot
 from pinhop.campaign import (
     COLUMNS,
@@ -23,7 +23,7 @@ from pinhop.campaign import (
     run_trial,
     write_outputs,
 )
-from pinhop.disturbances import (
+from pinhop.campaign.disturbances import (
     CATEGORIES,
     MODEL_BOUNDS,
     MU_LOW,
@@ -185,7 +185,7 @@ class _FailingSimulator:
 def _failing_gait(monkeypatch, error: Exception, after: float) -> None:
     simulator = _FailingSimulator(error, after)
     monkeypatch.setattr(
-        pinhop.campaign, "run_gait", lambda *a, **k: run_gait(*a, simulator=simulator, **k)
+        pinhop.campaign.trials, "run_gait", lambda *a, **k: run_gait(*a, simulator=simulator, **k)
     )
 
 

@@ -18,8 +18,8 @@ import re
 import numpy as np
 import pytest
 
-from pinhop.campaign import _trial_run
-from pinhop.disturbances import TrialSpec
+from pinhop.campaign.disturbances import TrialSpec
+from pinhop.campaign.trials import _trial_run
 from pinhop.errors import StateError
 from pinhop.gait import _PUSHED_B_SHIFT, SETTLED, GaitResult, run_gait
 from pinhop.push import Push, push_response

@@ -13,8 +13,8 @@ import math
 import numpy as np
 import pytest
 
+from pinhop.campaign.disturbances import sample_trial
 from pinhop.control.retouch import ElbowLaw, RetouchChooser, RetouchPredictor, cone_margin
-from pinhop.disturbances import sample_trial
 from pinhop.errors import StateError
 from pinhop.gait import GaitResult, run_gait
 from pinhop.push import Push
