@@ -9,10 +9,10 @@ import math
 
 from timing import median_us
 
-from pinhop.model import load_acrobot
 from pinhop.paper.flight.controller import FlightController, flight_zeroing_torque
 from pinhop.paper.flight.maps import flight_rotation
 from pinhop.paper.flight.planner import FlightPlanner, ballistic_liftoff_state, exact_momentum
+from pinhop.robot.model import load_acrobot
 from pinhop.simulate import simulate
 
 

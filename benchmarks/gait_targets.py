@@ -66,7 +66,6 @@ import numpy as np
 
 from pinhop.contact.laws import touchdown_impact
 from pinhop.errors import PinhopError
-from pinhop.model import Acrobot, load_acrobot
 from pinhop.paper.flight.controller import FlightController
 from pinhop.paper.hop import HopController
 from pinhop.paper.liftoff.controller import LiftoffController
@@ -80,6 +79,7 @@ from pinhop.paper.phase_a.controller import (
 )
 from pinhop.paper.phase_b.plan import plan_phase_b
 from pinhop.qp import StanceQP, stance_affine
+from pinhop.robot.model import Acrobot, load_acrobot
 from pinhop.simulate import Event, simulate
 
 DEFAULT_TARGETS = ("60,120,30", "50,110,0", "55,105,-10", "60,110,0", "80,120,0")

@@ -17,7 +17,6 @@ import time
 import numpy as np
 from timing import median_us
 
-from pinhop.model import Acrobot, load_acrobot
 from pinhop.paper.analysis import liftoff_outcome, perturbed_starts
 from pinhop.paper.liftoff.controller import LiftoffController
 from pinhop.paper.liftoff.plan import (
@@ -29,6 +28,7 @@ from pinhop.paper.liftoff.plan import (
 )
 from pinhop.paper.liftoff.shaping import predict_liftoff
 from pinhop.paper.liftoff.zero_dynamics import default_flight_planner
+from pinhop.robot.model import Acrobot, load_acrobot
 from pinhop.simulate import simulate
 
 SWEEP = np.round(np.arange(-0.6, 0.6 + 1e-9, 0.01), 10)  # [m] the Fig. 3 d-scan

@@ -15,7 +15,6 @@ import time
 import numpy as np
 
 from pinhop.errors import PlanningError
-from pinhop.model import load_acrobot
 from pinhop.paper.liftoff.plan import plan_liftoff
 from pinhop.paper.liftoff.zero_dynamics import ZeroDynamics
 from pinhop.paper.phase_b.controller import PhaseBController
@@ -26,6 +25,7 @@ from pinhop.paper.phase_b.shooting import (
     TakeoffPoint,
     paper_reference_rate,
 )
+from pinhop.robot.model import load_acrobot
 from pinhop.simulate import simulate
 
 PHI_D = math.radians(60.0)

@@ -21,9 +21,9 @@ import time
 import numpy as np
 
 from pinhop.contact.laws import touchdown_impact
-from pinhop.model import load_acrobot
 from pinhop.paper.phase_a.controller import PhaseAController, plan_phase_a, pre_impact_state
 from pinhop.qp import StanceQP
+from pinhop.robot.model import load_acrobot
 from pinhop.simulate import simulate
 
 THETA_TD = (math.radians(120.0), math.radians(30.0))

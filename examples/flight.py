@@ -26,9 +26,9 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from pinhop.figures import plot_frames, save_figure
-from pinhop.model import load_acrobot
 from pinhop.paper.flight.controller import FlightController, PDHoldController, flight_reference
 from pinhop.paper.flight.planner import FlightPlanner, ballistic_liftoff_state
+from pinhop.robot.model import load_acrobot
 from pinhop.simulate import simulate
 from pinhop.viz import play_live
 

@@ -43,7 +43,6 @@ from matplotlib.figure import Figure
 
 from pinhop.errors import PinhopError
 from pinhop.figures import plot_com_path, plot_frames, save_figure
-from pinhop.model import AcrobotParams, load_acrobot
 from pinhop.paper.analysis import perturbed_starts, stance_friction
 from pinhop.paper.flight.planner import exact_momentum
 from pinhop.paper.liftoff.controller import LiftoffController
@@ -54,6 +53,7 @@ from pinhop.paper.liftoff.plan import (
     physical_ranges,
     plan_liftoff,
 )
+from pinhop.robot.model import AcrobotParams, load_acrobot
 from pinhop.simulate import simulate
 from pinhop.viz import play_live
 

@@ -30,8 +30,8 @@ from matplotlib.figure import Figure
 
 from pinhop.contact.laws import stance_dynamics, touchdown_impact
 from pinhop.figures import plot_frames, save_figure
-from pinhop.model import load_acrobot
 from pinhop.paper.phase_a.controller import PhaseAController, pre_impact_state
+from pinhop.robot.model import load_acrobot
 from pinhop.simulate import simulate
 from pinhop.viz import play_live
 

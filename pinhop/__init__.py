@@ -18,8 +18,8 @@ from pinhop.errors import (
     SingularityError,
     StateError,
 )
-from pinhop.model import Acrobot, AcrobotParams, load_acrobot
 from pinhop.push import Push
+from pinhop.robot.model import Acrobot, AcrobotParams, load_acrobot
 from pinhop.world import Ground, World
 
 __version__ = "0.1.0"

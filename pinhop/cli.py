@@ -38,7 +38,7 @@ import numpy as np
 
 from pinhop import default_cache_dir
 from pinhop.errors import ModelError, PinhopError
-from pinhop.model import AcrobotParams
+from pinhop.robot.model import AcrobotParams
 
 if TYPE_CHECKING:
     from pinhop.plan import GaitCommand
@@ -54,7 +54,7 @@ __all__ = [
 ]
 
 PLANT_KEYS = tuple(f.name for f in fields(AcrobotParams))
-"""The parameters ``--plant`` may change (:class:`pinhop.model.AcrobotParams`)."""
+"""The parameters ``--plant`` may change (:class:`pinhop.robot.model.AcrobotParams`)."""
 _PLANT_ITEM = re.compile(r"^\s*(\w+)\s*([=*])\s*(.*?)\s*$")
 
 
@@ -70,7 +70,7 @@ def run_demo(out: Path) -> Path:
     from matplotlib.figure import Figure
 
     from pinhop.figures import plot_com_path, plot_frames, save_figure
-    from pinhop.model import load_acrobot
+    from pinhop.robot.model import load_acrobot
     from pinhop.simulate import simulate
     from pinhop.viz import write_trajectory_html
 
@@ -170,9 +170,9 @@ def run_hop(args: argparse.Namespace) -> dict:
     """Plan (or load from the cache) and simulate the gait, write its outputs; returns the
     summary."""
     from pinhop.gait import run_gait
-    from pinhop.model import load_acrobot
     from pinhop.plan import plan_gait
     from pinhop.report import write_gait_outputs
+    from pinhop.robot.model import load_acrobot
     from pinhop.simulate import simulate
     from pinhop.viz import play_live
     from pinhop.world import World
@@ -220,8 +220,8 @@ def run_hop(args: argparse.Namespace) -> dict:
 
 def run_plan(args: argparse.Namespace) -> dict:
     """Plan a cycle (or load a saved one), print what it reports, optionally save it."""
-    from pinhop.model import load_acrobot
     from pinhop.plan import GaitPlan, check_plan, plan_gait
+    from pinhop.robot.model import load_acrobot
 
     robot = load_acrobot()
     if args.load is not None:
@@ -290,7 +290,7 @@ def _parser() -> argparse.ArgumentParser:
         "--no-identify",
         action="store_true",
         help="the controllers keep the model (by default they identify the plant from its "
-        "first phase B and flight and re-plan the gait on it, pinhop.identify)",
+        "first phase B and flight and re-plan the gait on it, pinhop.robot.identify)",
     )
     hop.add_argument(
         "--simulator",

@@ -21,7 +21,7 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from pinhop.errors import PinhopError
-from pinhop.model import NQ, Acrobot
+from pinhop.robot.model import NQ, Acrobot
 from pinhop.trajectory import Trajectory
 
 __all__ = [

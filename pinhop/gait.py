@@ -26,7 +26,7 @@ that does not release, a re-plan that fails) records a miss and does its best; o
 events end a run.
 
 A plant that is not the model is identified from the controller's own record of its motion
-(:mod:`pinhop.identify`: the five base parameters all the dynamics depend on) and the gait
+(:mod:`pinhop.robot.identify`: the five base parameters all the dynamics depend on) and the gait
 re-planned on it: after :data:`IDENTIFY_STANCE` of the first phase B the stance's four (the
 gait planned with the model's mass and a normal-force margin for its uncertainty,
 :data:`MASS_PRIOR`, and the rest of phase B re-planned to its release), after
@@ -65,8 +65,6 @@ from pinhop.contact.pinned import PinnedStance
 from pinhop.control.retouch import RetouchChooser, RetouchPredictor
 from pinhop.control.tracking import LQRWeights, PhaseTracker, RestBalance
 from pinhop.errors import InfeasibleError, PinhopError, PlanningError, StateError
-from pinhop.identify import BaseParameters, MotionRecord
-from pinhop.model import Acrobot, AcrobotParams, load_acrobot
 from pinhop.plan.command import PlanSettings
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.plan.planner import plan_gait
@@ -80,6 +78,8 @@ from pinhop.plan.replan import (
 from pinhop.plan.symbolic import SymbolicAcrobot
 from pinhop.push import Push
 from pinhop.qp import SolverError, StanceQP, stance_affine
+from pinhop.robot.identify import BaseParameters, MotionRecord
+from pinhop.robot.model import Acrobot, AcrobotParams, load_acrobot
 from pinhop.simulate import Event, Trajectory, simulate
 from pinhop.world import World
 
@@ -148,7 +148,7 @@ among 40 seeded in phase B and 40 in phase A, 33 re-touch inside the cone (25 wi
 alone); the two that do not come back within 0.3 ms, before the first tick."""
 IDENTIFY_FLIGHT = 0.08
 """[s] of the first flight recorded before the robot is identified (with phase B's record):
-the CoM's parabola gives the total mass (:func:`pinhop.identify.flight_mass`)."""
+the CoM's parabola gives the total mass (:func:`pinhop.robot.identify.flight_mass`)."""
 IDENTIFY_STANCE = 0.4
 """[s] of the first phase B recorded before the stance QP's robot is identified
 (:meth:`GaitController._identify_stance`)."""
@@ -375,7 +375,7 @@ class GaitController:
 
     def _identify_stance(self, t: float, x: tuple[float, float, float, float]) -> None:
         """Phase B on the robot identified from its record so far, with the model's total
-        mass (the pinned stance does not tell it; :mod:`pinhop.identify`): the gait planned
+        mass (the pinned stance does not tell it; :mod:`pinhop.robot.identify`): the gait planned
         for it with lam_z :data:`MASS_PRIOR` m g further above lam_min (lam_z - m g is the
         stance's four base parameters'), every controller rebuilt on it, and the rest of phase
         B re-planned from x at t [s] to its release state (:meth:`_replan_b`). The nominal
@@ -426,7 +426,7 @@ class GaitController:
 
     def _identify(self, t: float, q: np.ndarray, v: np.ndarray, torque: float) -> None:
         """The robot identified from the record of phase B and the flight so far
-        (:mod:`pinhop.identify`); unless the model explains it (:meth:`_explained`; a model
+        (:mod:`pinhop.robot.identify`); unless the model explains it (:meth:`_explained`; a model
         identified from the stance alone never does), the gait is re-planned for it
         (:func:`pinhop.plan.plan_gait`, the same command and settings), every controller
         rebuilt on it, and the rest of this flight re-planned with phase A on it from the

@@ -17,8 +17,8 @@ import numpy as np
 
 from pinhop.contact.laws import foot_drift, foot_jacobian, touchdown_impact
 from pinhop.errors import ControllerError, ModelError, SimulationError, StateError
-from pinhop.model import Acrobot
 from pinhop.push import Push, push_response
+from pinhop.robot.model import Acrobot
 from pinhop.trajectory import Event
 from pinhop.world import Ground, World
 

@@ -1,7 +1,7 @@
 """The one MJCF writer: the acrobot of the URDF's parameters as a MuJoCo model.
 
 Every MuJoCo use in pinhop (the plant of :mod:`pinhop.mujoco_plant`, the tests, the speed
-benchmark) builds its model here, from the parameters that :class:`pinhop.model.Acrobot` read
+benchmark) builds its model here, from the parameters that :class:`pinhop.robot.model.Acrobot` read
 back from the URDF (``robot.params``), so the two simulators run the same robot.
 
 Structure and coordinates. MuJoCo's ``qpos`` is pinhop's q = (x, z, theta1, theta2) exactly and
@@ -62,7 +62,7 @@ from collections.abc import Sequence
 from typing import TypedDict
 
 from pinhop.errors import ModelError
-from pinhop.model import Acrobot, AcrobotParams
+from pinhop.robot.model import Acrobot, AcrobotParams
 from pinhop.world import Ground, World
 
 __all__ = [

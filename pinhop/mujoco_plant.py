@@ -48,7 +48,7 @@ from pinhop.contact.laws import stance_dynamics
 from pinhop.errors import ModelError, SimulationError, StateError
 from pinhop.hybrid import checked_torque, world_of
 from pinhop.mjcf import DEFAULT_TIMESTEP, SITES, ContactOptions, MjcfOptions, write_mjcf
-from pinhop.model import Acrobot
+from pinhop.robot.model import Acrobot
 from pinhop.simulate import PHASES, Controller, Event, Trajectory
 from pinhop.trajectory import Segment
 from pinhop.world import World

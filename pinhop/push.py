@@ -26,7 +26,7 @@ import numpy as np
 
 from pinhop.contact.laws import ContactCheck, check_contact_force, foot_jacobian
 from pinhop.errors import StateError
-from pinhop.model import Acrobot
+from pinhop.robot.model import Acrobot
 
 __all__ = ["Push", "PushResponse", "push_response"]
 

@@ -49,7 +49,7 @@ import proxsuite
 from pinhop.contact.laws import foot_drift, foot_jacobian, stance_kkt
 from pinhop.contact.pinned import PinnedStance
 from pinhop.errors import InfeasibleError, PinhopError
-from pinhop.model import NQ, Acrobot
+from pinhop.robot.model import NQ, Acrobot
 
 __all__ = [
     "BOUND_NAMES",

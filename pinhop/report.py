@@ -19,7 +19,7 @@ from matplotlib.figure import Figure
 
 from pinhop.figures import plot_com_path, plot_frames, save_figure
 from pinhop.gait import GaitResult
-from pinhop.model import Acrobot
+from pinhop.robot.model import Acrobot
 
 __all__ = ["write_gait_figures", "write_gait_outputs"]
 

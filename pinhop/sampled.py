@@ -64,8 +64,8 @@ from pinhop.hybrid import (
     record_event,
     stance_start,
 )
-from pinhop.model import Acrobot
 from pinhop.push import Push
+from pinhop.robot.model import Acrobot
 from pinhop.trajectory import Event, Segment, Trajectory, constant_dense, hermite_dense
 from pinhop.world import World
 

@@ -72,8 +72,8 @@ from pinhop.hybrid import (
     world_of,
 )
 from pinhop.ivp_events import EventFunction, TerminalEvent
-from pinhop.model import Acrobot
 from pinhop.push import Push
+from pinhop.robot.model import Acrobot
 from pinhop.sampled import simulate_sampled
 from pinhop.trajectory import Event, Segment, Trajectory, constant_dense
 from pinhop.world import World

@@ -37,7 +37,7 @@ import numpy as np
 import pinocchio as pin
 
 from pinhop.errors import PinhopError
-from pinhop.model import NQ, Acrobot
+from pinhop.robot.model import NQ, Acrobot
 
 __all__ = ["LiveViewer", "ViewerError", "play_live", "write_html", "write_trajectory_html"]
 

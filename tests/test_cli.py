@@ -12,7 +12,7 @@ import pytest
 from pinhop import load_acrobot
 from pinhop.cli import PLANT_KEYS, main, plant_params
 from pinhop.errors import ModelError
-from pinhop.model import AcrobotParams
+from pinhop.robot.model import AcrobotParams
 from pinhop.trajectory import Trajectory
 
 

@@ -14,7 +14,7 @@ import pytest
 
 from pinhop import AcrobotParams, ModelError, PinhopError, StateError, load_acrobot
 from pinhop.contact.laws import stance_dynamics, touchdown_impact
-from pinhop.model import DEFAULT_URDF_PATH
+from pinhop.robot.model import DEFAULT_URDF_PATH
 
 URDF = DEFAULT_URDF_PATH.read_text()
 

@@ -14,7 +14,6 @@ import pytest
 from scipy.integrate import quad
 
 from pinhop.errors import InfeasibleError, PlanningError
-from pinhop.model import AcrobotParams, load_acrobot
 from pinhop.paper.flight.controller import (
     FlightController,
     PDHoldController,
@@ -30,6 +29,7 @@ from pinhop.paper.flight.maps import (
     landing_time,
 )
 from pinhop.paper.flight.planner import FlightPlanner, ballistic_liftoff_state, exact_momentum
+from pinhop.robot.model import AcrobotParams, load_acrobot
 from pinhop.simulate import simulate
 
 THETA_TD = (math.radians(120.0), math.radians(30.0))  # the paper's (120, -30) deg

@@ -19,7 +19,6 @@ from scipy.integrate import quad
 
 from pinhop.contact.laws import stance_dynamics
 from pinhop.errors import PlanningError
-from pinhop.model import load_acrobot
 from pinhop.paper.flight.controller import FlightController, PDHoldController
 from pinhop.paper.flight.maps import NoTouchdownError, Theta2Path, flight_rotation
 from pinhop.paper.flight.planner import FlightPlanner, exact_momentum
@@ -29,6 +28,7 @@ from pinhop.paper.liftoff.plan import plan_liftoff
 from pinhop.paper.liftoff.zero_dynamics import NOMINAL_FOLD
 from pinhop.paper.phase_a.controller import PhaseAController
 from pinhop.qp import stance_affine
+from pinhop.robot.model import load_acrobot
 from pinhop.simulate import simulate
 
 PHI_D = math.radians(55.0)

@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 from test_flight import perturbed_liftoffs
 
-from pinhop.model import AcrobotParams, load_acrobot
 from pinhop.paper.flight.controller import FlightController, PDHoldController
 from pinhop.paper.flight.planner import FlightPlanner
 from pinhop.paper.liftoff.controller import LiftoffController
 from pinhop.paper.liftoff.plan import plan_liftoff
 from pinhop.paper.liftoff.zero_dynamics import default_flight_planner
+from pinhop.robot.model import AcrobotParams, load_acrobot
 from pinhop.simulate import simulate
 
 PHI_D = math.radians(60.0)

@@ -7,8 +7,8 @@ import pytest
 
 from pinhop.campaign import survival
 from pinhop.gait import IDENTIFY_FLIGHT, IDENTIFY_STANCE, run_gait
-from pinhop.identify import BaseParameters
-from pinhop.model import AcrobotParams, load_acrobot
+from pinhop.robot.identify import BaseParameters
+from pinhop.robot.model import AcrobotParams, load_acrobot
 from pinhop.world import World
 
 CYCLES = 3

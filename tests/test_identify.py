@@ -1,4 +1,4 @@
-"""Identification of the base parameters (pinhop.identify) against physics.
+"""Identification of the base parameters (pinhop.robot.identify) against physics.
 
 - Equivalence: a robot with other masses, CoM offsets and inertias but the same five base
   parameters has Pinocchio's same floating-base M and h, flight accelerations, pinned-stance
@@ -20,13 +20,14 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from pinhop import identify, load_acrobot
+from pinhop import load_acrobot
 from pinhop.contact.laws import touchdown_impact
 from pinhop.contact.pinned import PinnedStance
 from pinhop.errors import IdentificationError
 from pinhop.gait import IDENTIFY_FLIGHT, IDENTIFY_STANCE, GaitController
-from pinhop.identify import BaseParameters, MotionRecord, flight_mass, stance_base
-from pinhop.model import Acrobot, AcrobotParams
+from pinhop.robot import identify
+from pinhop.robot.identify import BaseParameters, MotionRecord, flight_mass, stance_base
+from pinhop.robot.model import Acrobot, AcrobotParams
 from pinhop.simulate import simulate
 
 RATE = 1000.0  # [Hz] the control rate: one sample per tick

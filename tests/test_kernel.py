@@ -21,7 +21,7 @@ from pinhop.compiled.check import load_kernel
 from pinhop.compiled.expressions import COLUMNS, WIDTH
 from pinhop.contact.pinned import PinnedStance
 from pinhop.errors import ModelError, SimulationError, StateError
-from pinhop.model import Acrobot, AcrobotParams
+from pinhop.robot.model import Acrobot, AcrobotParams
 from pinhop.sampled import simulate_sampled
 from pinhop.world import Ground, World
 

@@ -15,7 +15,6 @@ from scipy.integrate import solve_ivp
 
 from pinhop.contact.laws import stance_dynamics
 from pinhop.errors import InfeasibleError
-from pinhop.model import AcrobotParams, load_acrobot
 from pinhop.paper.analysis import liftoff_outcome, perturbed_starts, stance_friction
 from pinhop.paper.flight.planner import exact_momentum
 from pinhop.paper.liftoff.conditions import solve_liftoff_conditions
@@ -29,6 +28,7 @@ from pinhop.paper.liftoff.zero_dynamics import (
     default_flight_planner,
 )
 from pinhop.paper.outputs import ComElevationOutput, lie_derivatives
+from pinhop.robot.model import AcrobotParams, load_acrobot
 from pinhop.simulate import simulate
 
 PHI_D = math.radians(60.0)

@@ -20,11 +20,11 @@ from scipy.integrate import quad, solve_ivp
 from scipy.optimize import brentq
 
 from pinhop.errors import PlanningError
-from pinhop.model import load_acrobot
 from pinhop.paper.liftoff.conditions import ConditionSolver, LiftoffStates, solve_liftoff_conditions
 from pinhop.paper.liftoff.plan import PlanSettings, evaluate_offset, physical_ranges
 from pinhop.paper.liftoff.zero_dynamics import LiftoffTarget, ZeroDynamics, default_flight_planner
 from pinhop.paper.roots import Condition, defined_intervals, find_roots
+from pinhop.robot.model import load_acrobot
 
 PHI_D = math.radians(60.0)
 THETA_TD = (math.radians(120.0), math.radians(30.0))

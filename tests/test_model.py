@@ -33,7 +33,7 @@ from two_link_reference import (
 )
 
 from pinhop import AcrobotParams, load_acrobot
-from pinhop.model import DEFAULT_URDF_PATH
+from pinhop.robot.model import DEFAULT_URDF_PATH
 
 N_STATES = 25
 REPO = Path(__file__).resolve().parents[1]

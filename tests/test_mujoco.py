@@ -20,7 +20,6 @@ from pinhop.contact.laws import stance_dynamics
 from pinhop.errors import ModelError, SimulationError, StateError
 from pinhop.gait import run_gait
 from pinhop.mjcf import SITES, write_mjcf
-from pinhop.model import AcrobotParams, load_acrobot
 from pinhop.mujoco_plant import (
     MujocoPlant,
     foot_creep,
@@ -31,6 +30,7 @@ from pinhop.mujoco_plant import (
 from pinhop.paper.phase_a.controller import BalanceController, equilibrium_theta1
 from pinhop.push import Push
 from pinhop.qp import StanceQP
+from pinhop.robot.model import AcrobotParams, load_acrobot
 from pinhop.simulate import simulate
 from pinhop.world import Ground, World
 

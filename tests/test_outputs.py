@@ -10,7 +10,6 @@ from scipy.integrate import solve_ivp
 
 from pinhop.contact.laws import stance_dynamics
 from pinhop.errors import SingularityError
-from pinhop.model import load_acrobot
 from pinhop.paper.outputs import (
     ComElevationOutput,
     JointOutput,
@@ -23,6 +22,7 @@ from pinhop.paper.outputs import (
     output_zeroing_torque,
     stabilised_torque,
 )
+from pinhop.robot.model import load_acrobot
 
 RTOL = 1e-6
 STEP = 1e-3  # finite-difference step in time [s]

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from pinhop import load_acrobot
-from pinhop.model import DEFAULT_URDF_PATH
+from pinhop.robot.model import DEFAULT_URDF_PATH
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED_URDF = REPO / "urdf" / "acrobot.urdf"
@@ -45,7 +45,7 @@ def test_wheel_contains_urdf_and_py_typed(wheel):
         names = set(archive.namelist())
         assert "pinhop/urdf/acrobot.urdf" in names
         assert "pinhop/py.typed" in names
-        assert {"pinhop/__init__.py", "pinhop/model.py", "pinhop/contact/laws.py"} <= names
+        assert {"pinhop/__init__.py", "pinhop/robot/model.py", "pinhop/contact/laws.py"} <= names
         packaged = archive.read("pinhop/urdf/acrobot.urdf").decode()
     assert packaged == SHIPPED_URDF.read_text()
 
@@ -70,7 +70,7 @@ def test_installed_wheel_finds_its_urdf(wheel, tmp_path):
     )
     script = (
         "import json, pinhop\n"
-        "from pinhop.model import DEFAULT_URDF_PATH\n"
+        "from pinhop.robot.model import DEFAULT_URDF_PATH\n"
         "robot = pinhop.load_acrobot()\n"
         "print(json.dumps({'module': pinhop.__file__, 'urdf': str(DEFAULT_URDF_PATH),\n"
         f"    'mass_matrix': robot.mass_matrix({Q}).tolist()}}))\n"

@@ -17,7 +17,6 @@ from scipy.optimize import brentq
 
 from pinhop.contact.laws import stance_dynamics
 from pinhop.errors import ControllerError, PlanningError
-from pinhop.model import load_acrobot
 from pinhop.paper.outputs import (
     ComElevationOutput,
     LinearOutput,
@@ -32,6 +31,7 @@ from pinhop.paper.phase_b.shooting import (
     paper_reference_rate,
     reference_coefficients,
 )
+from pinhop.robot.model import load_acrobot
 from pinhop.simulate import simulate
 
 PHI_D = math.radians(60.0)

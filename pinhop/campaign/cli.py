@@ -12,8 +12,8 @@ from pinhop.campaign.disturbances import (
 )
 from pinhop.campaign.files import format_table, write_outputs
 from pinhop.campaign.runner import campaign_specs, dask_client, run_campaign
-from pinhop.model import load_acrobot
 from pinhop.plan import GaitCommand, plan_gait
+from pinhop.robot.model import load_acrobot
 
 __all__ = ["campaign_main"]
 

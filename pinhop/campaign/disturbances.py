@@ -28,9 +28,9 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from pinhop.errors import PlanningError
-from pinhop.model import AcrobotParams
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.push import Push
+from pinhop.robot.model import AcrobotParams
 from pinhop.world import Ground, World
 
 __all__ = [

@@ -23,8 +23,8 @@ from pinhop.campaign.disturbances import (
 )
 from pinhop.campaign.trials import TrialResult, _finite, _worst, run_trial
 from pinhop.errors import PlanningError
-from pinhop.model import load_acrobot
 from pinhop.plan import GaitPlan
+from pinhop.robot.model import load_acrobot
 
 __all__ = ["COLUMNS", "Campaign", "campaign_specs", "dask_client", "run_campaign"]
 

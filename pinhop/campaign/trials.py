@@ -22,9 +22,9 @@ from pinhop.campaign.disturbances import (
 )
 from pinhop.errors import PinhopError
 from pinhop.gait import GaitResult, run_gait
-from pinhop.model import Acrobot, load_acrobot
 from pinhop.plan import GaitCommand, GaitPlan, plan_gait
 from pinhop.push import Push
+from pinhop.robot.model import Acrobot, load_acrobot
 
 __all__ = ["TrialResult", "replay", "run_trial", "survival"]
 

@@ -19,7 +19,7 @@ from pinhop.compiled.build import _compile, _compiler, kernel_dir
 from pinhop.compiled.expressions import _C
 from pinhop.compiled.source import _source
 from pinhop.contact.laws import stance_dynamics
-from pinhop.model import Acrobot
+from pinhop.robot.model import Acrobot
 
 __all__ = ["load_kernel"]
 _CHECK_TOL = 1e-9  # relative agreement with Pinocchio asked of the compiled functions

@@ -7,7 +7,7 @@ from __future__ import annotations
 import casadi as ca
 
 from pinhop.compiled.expressions import _C, WIDTH, _functions
-from pinhop.model import Acrobot
+from pinhop.robot.model import Acrobot
 from pinhop.world import Ground
 
 __all__ = ["surface_parameters"]

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from pinhop.model import Acrobot
+from pinhop.robot.model import Acrobot
 
 __all__ = [
     "ContactCheck",

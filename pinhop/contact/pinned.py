@@ -14,7 +14,7 @@ import pinocchio as pin
 
 from pinhop.contact.laws import _IN, _OUT, StanceDynamics, foot_drift, foot_jacobian
 from pinhop.errors import ModelError, StateError
-from pinhop.model import Acrobot
+from pinhop.robot.model import Acrobot
 
 __all__ = ["PinnedStance"]
 

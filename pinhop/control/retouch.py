@@ -31,7 +31,7 @@ import numpy as np
 
 from pinhop.contact.laws import touchdown_impact
 from pinhop.errors import StateError
-from pinhop.model import Acrobot
+from pinhop.robot.model import Acrobot
 
 __all__ = [
     "SAFE_MARGIN",

@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike
 
 from pinhop.contact.laws import foot_drift, foot_jacobian, stance_kkt
 from pinhop.errors import PinhopError, SingularityError
-from pinhop.model import NQ, Acrobot
+from pinhop.robot.model import NQ, Acrobot
 
 __all__ = [
     "MODES",

@@ -25,10 +25,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from pinhop.errors import ControllerError, InfeasibleError
-from pinhop.model import Acrobot
 from pinhop.paper.flight.maps import NoTouchdownError, flight_rotation
 from pinhop.paper.flight.planner import FlightPlan, FlightPlanner
 from pinhop.paper.outputs import JointOutput, output_zeroing_torque, stabilised_torque
+from pinhop.robot.model import Acrobot
 
 __all__ = [
     "STALE_AFTER",

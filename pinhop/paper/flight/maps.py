@@ -68,7 +68,7 @@ from numpy.polynomial import polynomial as npoly
 from numpy.typing import NDArray
 
 from pinhop.errors import InfeasibleError, ModelError, PlanningError
-from pinhop.model import Acrobot
+from pinhop.robot.model import Acrobot
 
 __all__ = [
     "NoTouchdownError",

@@ -14,7 +14,6 @@ from numpy.polynomial import polynomial as npoly
 from scipy.optimize import brentq
 
 from pinhop.errors import InfeasibleError, PlanningError
-from pinhop.model import Acrobot
 from pinhop.paper.flight.maps import (
     _BUMP,
     _GAUSS_NODES,
@@ -25,6 +24,7 @@ from pinhop.paper.flight.maps import (
     flight_rotation,
     landing_time,
 )
+from pinhop.robot.model import Acrobot
 
 __all__ = ["FlightPlan", "FlightPlanner", "ballistic_liftoff_state", "exact_momentum"]
 

@@ -12,7 +12,6 @@ from typing import NamedTuple
 import numpy as np
 
 from pinhop.errors import PlanningError
-from pinhop.model import Acrobot
 from pinhop.paper.flight.maps import NoTouchdownError, landing_time
 from pinhop.paper.flight.planner import FlightPlanner, exact_momentum
 from pinhop.paper.liftoff.zero_dynamics import (
@@ -23,6 +22,7 @@ from pinhop.paper.liftoff.zero_dynamics import (
     momentum_eq16,
 )
 from pinhop.paper.roots import Condition, RootSearch, find_roots
+from pinhop.robot.model import Acrobot
 
 __all__ = [
     "CONDITION_EDGES",

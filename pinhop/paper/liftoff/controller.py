@@ -9,13 +9,13 @@ import math
 import numpy as np
 
 from pinhop.errors import ControllerError
-from pinhop.model import Acrobot
 from pinhop.paper.flight.maps import NoTouchdownError, Theta2Path, landing_time
 from pinhop.paper.flight.planner import FlightPlanner
 from pinhop.paper.liftoff.plan import LiftoffPlan
 from pinhop.paper.liftoff.shaping import LiftoffShaping, ShapingSettings, shape_liftoff
 from pinhop.paper.liftoff.zero_dynamics import default_flight_planner
 from pinhop.paper.outputs import ComElevationOutput, JointOutput, stabilised_torque
+from pinhop.robot.model import Acrobot
 from pinhop.simulate import Event
 
 __all__ = ["LiftoffController", "PathHandover"]

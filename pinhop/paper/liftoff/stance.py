@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from pinhop.model import Acrobot
+from pinhop.robot.model import Acrobot
 
 __all__ = ["StanceTerms", "stance_terms"]
 _ZERO4 = np.zeros(4)

@@ -14,10 +14,10 @@ from scipy.integrate import quad
 from scipy.optimize import brentq
 
 from pinhop.errors import InfeasibleError, PlanningError
-from pinhop.model import Acrobot
 from pinhop.paper.flight.maps import PlanarMaps
 from pinhop.paper.flight.planner import FlightPlanner
 from pinhop.paper.outputs import ComElevationOutput, affine_dynamics_full
+from pinhop.robot.model import Acrobot
 
 __all__ = [
     "Equilibrium",

@@ -76,8 +76,8 @@ from scipy.linalg import solve_continuous_are
 from scipy.optimize import brentq
 
 from pinhop.errors import ControllerError, InfeasibleError, PlanningError
-from pinhop.model import Acrobot
 from pinhop.qp import DEFAULT_LAMBDA_MIN_FRACTION, QPSolution, StanceQP
+from pinhop.robot.model import Acrobot
 
 __all__ = [
     "DEFAULT_TRANSITION_TIMES",

@@ -12,7 +12,6 @@ from scipy.integrate import solve_ivp
 from pinhop.contact.laws import stance_dynamics
 from pinhop.errors import ControllerError, InfeasibleError
 from pinhop.hybrid import Controller
-from pinhop.model import Acrobot
 from pinhop.paper.outputs import (
     affine_dynamics,
     lie_derivatives,
@@ -20,6 +19,7 @@ from pinhop.paper.outputs import (
 )
 from pinhop.paper.phase_b.plan import PhaseBPlan
 from pinhop.qp import SolverError, StanceQP, stance_affine
+from pinhop.robot.model import Acrobot
 from pinhop.trajectory import Event
 
 __all__ = ["PhaseBController"]

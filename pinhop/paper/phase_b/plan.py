@@ -60,7 +60,6 @@ from scipy.optimize import least_squares
 
 from pinhop.contact.laws import stance_dynamics
 from pinhop.errors import PlanningError, SingularityError
-from pinhop.model import Acrobot
 from pinhop.paper.outputs import (
     LinearOutput,
     PolynomialReference,
@@ -76,6 +75,7 @@ from pinhop.paper.phase_b.shooting import (
     _Limits,
     _Shooting,
 )
+from pinhop.robot.model import Acrobot
 
 __all__ = ["PhaseBPlan", "plan_phase_b"]
 

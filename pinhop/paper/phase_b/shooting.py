@@ -15,7 +15,7 @@ from scipy.interpolate import CubicHermiteSpline
 from scipy.optimize import brentq
 
 from pinhop.errors import SingularityError
-from pinhop.model import Acrobot
+from pinhop.robot.model import Acrobot
 
 __all__ = [
     "DEFAULT_LAMBDA_MIN_FRACTION",

@@ -41,7 +41,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pinhop.errors import IdentificationError
-from pinhop.model import AcrobotParams
+from pinhop.robot.model import AcrobotParams
 
 __all__ = ["BaseParameters", "MotionRecord", "flight_mass", "stance_base"]
 
