@@ -13,7 +13,7 @@ from pinhop.paper.flight.controller import FlightController, flight_zeroing_torq
 from pinhop.paper.flight.maps import flight_rotation
 from pinhop.paper.flight.planner import FlightPlanner, ballistic_liftoff_state, exact_momentum
 from pinhop.robot.model import load_acrobot
-from pinhop.simulate import simulate
+from pinhop.sim.simulate import simulate
 
 
 def main() -> None:

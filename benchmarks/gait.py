@@ -21,9 +21,9 @@ Run: ``python benchmarks/gait.py [--cycles N] [--repeat N] [--no-continuous] [--
   the phase-A re-plans (IPOPT), the tracking tables (the controller's setup and a re-planned
   phase A), the cycle metrics, the rest; the simulator per tick; and the real-time factor of
   the simulator and the ticks alone;
-- MuJoCo's passive RK4 at 1 ms on the same robot (pinhop.mujoco_plant.passive_speed), measured
-  right before and right after the 1 kHz runs (a shared core's speed drifts), and the ratio of
-  the 1 kHz closed loop to it (line ``ratio to MuJoCo passive RK4:``).
+- MuJoCo's passive RK4 at 1 ms on the same robot (pinhop.sim.mujoco.diagnostics.passive_speed),
+  measured right before and right after the 1 kHz runs (a shared core's speed drifts), and the ratio
+  of the 1 kHz closed loop to it (line ``ratio to MuJoCo passive RK4:``).
 """
 
 from __future__ import annotations
@@ -39,12 +39,12 @@ from typing import Any
 import numpy as np
 
 from pinhop import gait, load_acrobot
-from pinhop import simulate as simulate_module
 from pinhop.compiled.check import load_kernel
 from pinhop.control.tracking import PhaseTracker
 from pinhop.gait import GaitController, run_gait
 from pinhop.plan import GaitCommand, plan_gait
 from pinhop.plan.replan import PhaseAReplanner
+from pinhop.sim import simulate as simulate_module
 
 FAMILY = (
     GaitCommand(step=0.5, speed=0.2),
@@ -146,7 +146,7 @@ def main() -> None:
     print(f"first 1 kHz run in the process (builds the re-planner's NLP), one cycle: "
           f"{time.perf_counter() - start:.2f} s")  # fmt: skip
     try:
-        from pinhop.mujoco_plant import passive_speed
+        from pinhop.sim.mujoco.diagnostics import passive_speed
     except ImportError:
         passive_speed = None
     mujoco = [passive_speed(robot, 2.0)] if passive_speed else []

@@ -80,7 +80,8 @@ from pinhop.paper.phase_a.controller import (
 from pinhop.paper.phase_b.plan import plan_phase_b
 from pinhop.qp import StanceQP, stance_affine
 from pinhop.robot.model import Acrobot, load_acrobot
-from pinhop.simulate import Event, simulate
+from pinhop.sim.simulate import simulate
+from pinhop.sim.trajectory import Event
 
 DEFAULT_TARGETS = ("60,120,30", "50,110,0", "55,105,-10", "60,110,0", "80,120,0")
 """(phi_d, theta1_td, theta2_td) [deg], our convention; the first is the paper's."""

@@ -29,7 +29,7 @@ from pinhop.paper.liftoff.plan import (
 from pinhop.paper.liftoff.shaping import predict_liftoff
 from pinhop.paper.liftoff.zero_dynamics import default_flight_planner
 from pinhop.robot.model import Acrobot, load_acrobot
-from pinhop.simulate import simulate
+from pinhop.sim.simulate import simulate
 
 SWEEP = np.round(np.arange(-0.6, 0.6 + 1e-9, 0.01), 10)  # [m] the Fig. 3 d-scan
 

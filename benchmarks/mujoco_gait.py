@@ -3,12 +3,12 @@ beside Pinocchio's lambda at the same states.
 
 Run: ``python benchmarks/mujoco_gait.py [--cycles N] [--compare]``. The controllers and the plan
 are pinhop's on the default robot (the model); the plant is MuJoCo's model of the same robot
-(:mod:`pinhop.mjcf`: soft contact, elliptic cone at mu = 1, 0.5 ms implicitfast steps), the
-controller ticked at 1 kHz (:func:`pinhop.mujoco_plant.simulate_mujoco`). Prints, per cycle,
+(:mod:`pinhop.sim.mujoco.mjcf`: soft contact, elliptic cone at mu = 1, 0.5 ms implicitfast steps),
+the controller ticked at 1 kHz (:func:`pinhop.sim.mujoco.plant.simulate_mujoco`). Prints, per cycle,
 how it ended, the advance, the flight time, the lift-off direction and momentum errors and the
 touchdown posture error against the plan; the foot's creep in each stance; the gap between
 MuJoCo's contact force and Pinocchio's pinned lambda (eq. (6)) at the same (q, v, tau) in stance
-(:func:`pinhop.mujoco_plant.stance_forces`: from 25 ms and from 100 ms after each stance's
+(:func:`pinhop.sim.mujoco.diagnostics.stance_forces`: from 25 ms and from 100 ms after each stance's
 start, the release steps left out), and the wall time. ``--compare`` runs pinhop's own plant
 too (the same table).
 """
@@ -22,9 +22,10 @@ import numpy as np
 
 from pinhop import load_acrobot
 from pinhop.gait import GaitResult, run_gait
-from pinhop.mujoco_plant import foot_creep, simulate_mujoco, stance_forces
 from pinhop.plan import GaitCommand, plan_gait
-from pinhop.simulate import simulate
+from pinhop.sim.mujoco.diagnostics import foot_creep, stance_forces
+from pinhop.sim.mujoco.plant import simulate_mujoco
+from pinhop.sim.simulate import simulate
 from pinhop.world import World
 
 

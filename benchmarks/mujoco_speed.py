@@ -5,7 +5,7 @@ Run: ``python benchmarks/mujoco_speed.py [--seconds S]``. Prints, on this machin
   a Python loop, no controller, started high enough above the ground that no contact acts) as a
   real-time factor and microseconds per step: the reference the speed issue compares the
   closed loop with;
-- the closed loop on MuJoCo's plant (:func:`pinhop.mujoco_plant.simulate_mujoco`: the plant's
+- the closed loop on MuJoCo's plant (:func:`pinhop.sim.mujoco.plant.simulate_mujoco`: the plant's
   implicitfast at 0.5 ms, the balance controller at 1 kHz through the stance QP, the log).
 
 (Not named ``mujoco.py``: a script's folder comes first on ``sys.path``, so that name would
@@ -22,9 +22,10 @@ import mujoco
 import numpy as np
 
 from pinhop import load_acrobot
-from pinhop.mujoco_plant import passive_speed, simulate_mujoco
 from pinhop.paper.phase_a.controller import BalanceController, equilibrium_theta1
 from pinhop.qp import StanceQP
+from pinhop.sim.mujoco.diagnostics import passive_speed
+from pinhop.sim.mujoco.plant import simulate_mujoco
 
 
 def main() -> None:

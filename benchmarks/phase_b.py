@@ -26,7 +26,7 @@ from pinhop.paper.phase_b.shooting import (
     paper_reference_rate,
 )
 from pinhop.robot.model import load_acrobot
-from pinhop.simulate import simulate
+from pinhop.sim.simulate import simulate
 
 PHI_D = math.radians(60.0)
 

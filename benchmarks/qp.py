@@ -24,7 +24,7 @@ from pinhop.contact.laws import touchdown_impact
 from pinhop.paper.phase_a.controller import PhaseAController, plan_phase_a, pre_impact_state
 from pinhop.qp import StanceQP
 from pinhop.robot.model import load_acrobot
-from pinhop.simulate import simulate
+from pinhop.sim.simulate import simulate
 
 THETA_TD = (math.radians(120.0), math.radians(30.0))
 DESCENT = math.radians(-40.0)

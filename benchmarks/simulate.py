@@ -29,7 +29,7 @@ from pinhop import load_acrobot, stance_dynamics
 from pinhop.contact.laws import touchdown_impact
 from pinhop.contact.pinned import PinnedStance
 from pinhop.paper.phase_a.controller import PhaseAController, pre_impact_state
-from pinhop.simulate import _PhaseDynamics, simulate
+from pinhop.sim.simulate import _PhaseDynamics, simulate
 from pinhop.world import World
 
 

@@ -29,7 +29,7 @@ from pinhop.figures import plot_frames, save_figure
 from pinhop.paper.flight.controller import FlightController, PDHoldController, flight_reference
 from pinhop.paper.flight.planner import FlightPlanner, ballistic_liftoff_state
 from pinhop.robot.model import load_acrobot
-from pinhop.simulate import simulate
+from pinhop.sim.simulate import simulate
 from pinhop.viz import play_live
 
 THETA_TD_DEG = (120.0, 30.0)  # ours; the paper's (120, -30) deg

@@ -28,7 +28,7 @@ from pinhop.paper.hop import HopController
 from pinhop.paper.liftoff.controller import LiftoffController
 from pinhop.paper.liftoff.plan import plan_liftoff
 from pinhop.paper.liftoff.zero_dynamics import default_flight_planner
-from pinhop.simulate import simulate
+from pinhop.sim.simulate import simulate
 from pinhop.viz import play_live, write_trajectory_html
 
 

@@ -54,7 +54,7 @@ from pinhop.paper.liftoff.plan import (
     plan_liftoff,
 )
 from pinhop.robot.model import AcrobotParams, load_acrobot
-from pinhop.simulate import simulate
+from pinhop.sim.simulate import simulate
 from pinhop.viz import play_live
 
 PHI_D_DEG = 60.0

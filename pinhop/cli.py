@@ -42,7 +42,7 @@ from pinhop.robot.model import AcrobotParams
 
 if TYPE_CHECKING:
     from pinhop.plan import GaitCommand
-    from pinhop.trajectory import Trajectory
+    from pinhop.sim.trajectory import Trajectory
 
 __all__ = [
     "PLANT_KEYS",
@@ -71,7 +71,7 @@ def run_demo(out: Path) -> Path:
 
     from pinhop.figures import plot_com_path, plot_frames, save_figure
     from pinhop.robot.model import load_acrobot
-    from pinhop.simulate import simulate
+    from pinhop.sim.simulate import simulate
     from pinhop.viz import write_trajectory_html
 
     robot = load_acrobot()
@@ -173,7 +173,7 @@ def run_hop(args: argparse.Namespace) -> dict:
     from pinhop.plan import plan_gait
     from pinhop.report import write_gait_outputs
     from pinhop.robot.model import load_acrobot
-    from pinhop.simulate import simulate
+    from pinhop.sim.simulate import simulate
     from pinhop.viz import play_live
     from pinhop.world import World
 
@@ -184,7 +184,7 @@ def run_hop(args: argparse.Namespace) -> dict:
         print(f"plant: {args.plant} (the model is the nominal robot)")
     simulator: Callable[..., Trajectory]
     if args.simulator == "mujoco":
-        from pinhop.mujoco_plant import simulate_mujoco as simulator
+        from pinhop.sim.mujoco.plant import simulate_mujoco as simulator
     else:
         simulator = simulate
     command = _command(args)
@@ -297,7 +297,7 @@ def _parser() -> argparse.ArgumentParser:
         choices=("pinhop", "mujoco"),
         default="pinhop",
         help="the plant's simulator: pinhop's rigid contact (default) or MuJoCo's soft one "
-        "(pinhop.mujoco_plant)",
+        "(pinhop.sim.mujoco)",
     )
     plan.add_argument("--save", type=Path, default=None, help="write the plan to this JSON file")
     plan.add_argument("--load", type=Path, default=None, help="inspect a saved plan instead")

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from pinhop.errors import PinhopError
 from pinhop.robot.model import NQ, Acrobot
-from pinhop.trajectory import Trajectory
+from pinhop.sim.trajectory import Trajectory
 
 __all__ = [
     "FigureError",

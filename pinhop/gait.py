@@ -80,7 +80,8 @@ from pinhop.push import Push
 from pinhop.qp import SolverError, StanceQP, stance_affine
 from pinhop.robot.identify import BaseParameters, MotionRecord
 from pinhop.robot.model import Acrobot, AcrobotParams, load_acrobot
-from pinhop.simulate import Event, Trajectory, simulate
+from pinhop.sim.simulate import simulate
+from pinhop.sim.trajectory import Event, Trajectory
 from pinhop.world import World
 
 __all__ = ["FAILURES", "CycleMetrics", "GaitController", "GaitResult", "run_gait"]
@@ -1103,8 +1104,8 @@ def run_gait(
         progress: called with one line per phase and per cycle, e.g. ``print``.
         rate: control rate [Hz] (sampled data, zero-order hold; default 1 kHz); None runs
             the continuous-time law (the accuracy reference, far slower).
-        simulator: the plant's simulator, with the arguments of :func:`pinhop.simulate.simulate`
-            (e.g. :func:`pinhop.mujoco_plant.simulate_mujoco`); default pinhop's own.
+        simulator: the plant's simulator, with the arguments of :func:`pinhop.sim.simulate.simulate`
+            (e.g. :func:`pinhop.sim.mujoco.plant.simulate_mujoco`); default pinhop's own.
         cycle_pushes: cycle k's pushes (:class:`pinhop.push.Push`) timed from that cycle's
             start [s] (its phase B's, wherever a prolonged rest put it), k = 0, 1, ...
         identify: let the controller identify the plant from its first phase B and flight

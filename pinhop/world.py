@@ -2,7 +2,7 @@
 
 The world belongs to the user who sets up a simulation, never to a controller: one ground and
 one mu hold in every stance instant and at every impact (DESIGN.md, Physics rules). The contact
-and impact laws that use them are the simulator's (:mod:`pinhop.simulate`): stance with the foot
+and impact laws that use them are the simulator's (:mod:`pinhop.sim.simulate`): stance with the foot
 pinned while ``lam_z >= 0`` and ``|lam_x| <= mu lam_z`` (eq. (6)), and the inelastic no-slip
 touchdown impulse, physical only inside the same cone.
 

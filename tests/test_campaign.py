@@ -175,7 +175,7 @@ class _FailingSimulator:
         self.error, self.after = error, after
 
     def __call__(self, *args, **kwargs):
-        from pinhop.simulate import simulate
+        from pinhop.sim.simulate import simulate
 
         if kwargs["t0"] > self.after:
             raise self.error

@@ -13,7 +13,7 @@ from pinhop import load_acrobot
 from pinhop.cli import PLANT_KEYS, main, plant_params
 from pinhop.errors import ModelError
 from pinhop.robot.model import AcrobotParams
-from pinhop.trajectory import Trajectory
+from pinhop.sim.trajectory import Trajectory
 
 
 def test_demo_writes_plot_and_prints_events(tmp_path, capsys):

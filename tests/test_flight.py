@@ -1,6 +1,6 @@
 """Flight phase (paper section 4): reference (17), output (18), planning and the closed loop.
 
-All closed-loop checks run in the real Pinocchio simulation (:func:`pinhop.simulate.simulate`)
+All closed-loop checks run in the real Pinocchio simulation (:func:`pinhop.sim.simulate.simulate`)
 started in flight at a lift-off state. The nominal lift-off state is built by
 :func:`ballistic_liftoff_state` (CoM at 2.5 m/s along phi_d = 60 deg, L = exact L_d).
 """
@@ -30,7 +30,7 @@ from pinhop.paper.flight.maps import (
 )
 from pinhop.paper.flight.planner import FlightPlanner, ballistic_liftoff_state, exact_momentum
 from pinhop.robot.model import AcrobotParams, load_acrobot
-from pinhop.simulate import simulate
+from pinhop.sim.simulate import simulate
 
 THETA_TD = (math.radians(120.0), math.radians(30.0))  # the paper's (120, -30) deg
 PHI_D = math.radians(60.0)

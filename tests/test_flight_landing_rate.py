@@ -29,7 +29,7 @@ from pinhop.paper.liftoff.zero_dynamics import NOMINAL_FOLD
 from pinhop.paper.phase_a.controller import PhaseAController
 from pinhop.qp import stance_affine
 from pinhop.robot.model import load_acrobot
-from pinhop.simulate import simulate
+from pinhop.sim.simulate import simulate
 
 PHI_D = math.radians(55.0)
 THETA_TD = (math.radians(105.0), math.radians(-10.0))

@@ -19,7 +19,7 @@ from pinhop.paper.liftoff.controller import LiftoffController
 from pinhop.paper.liftoff.plan import plan_liftoff
 from pinhop.paper.liftoff.zero_dynamics import default_flight_planner
 from pinhop.robot.model import AcrobotParams, load_acrobot
-from pinhop.simulate import simulate
+from pinhop.sim.simulate import simulate
 
 PHI_D = math.radians(60.0)
 THETA_TD = (math.radians(120.0), math.radians(30.0))  # the paper's (120, -30) deg

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from pinhop.gait import GaitController, _LandingClock
-from pinhop.simulate import Event, simulate
+from pinhop.sim.simulate import simulate
+from pinhop.sim.trajectory import Event
 from pinhop.world import World
 
 

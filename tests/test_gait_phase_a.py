@@ -16,7 +16,7 @@ from pinhop.gait import (
     GaitController,
     run_gait,
 )
-from pinhop.simulate import Event
+from pinhop.sim.trajectory import Event
 from pinhop.world import Ground, World
 
 

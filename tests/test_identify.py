@@ -28,7 +28,7 @@ from pinhop.gait import IDENTIFY_FLIGHT, IDENTIFY_STANCE, GaitController
 from pinhop.robot import identify
 from pinhop.robot.identify import BaseParameters, MotionRecord, flight_mass, stance_base
 from pinhop.robot.model import Acrobot, AcrobotParams
-from pinhop.simulate import simulate
+from pinhop.sim.simulate import simulate
 
 RATE = 1000.0  # [Hz] the control rate: one sample per tick
 NOISE = (math.radians(0.1), 1e-3, 0.01)

@@ -22,7 +22,7 @@ from pinhop.compiled.expressions import COLUMNS, WIDTH
 from pinhop.contact.pinned import PinnedStance
 from pinhop.errors import ModelError, SimulationError, StateError
 from pinhop.robot.model import Acrobot, AcrobotParams
-from pinhop.sampled import simulate_sampled
+from pinhop.sim.sampled import simulate_sampled
 from pinhop.world import Ground, World
 
 
@@ -99,7 +99,8 @@ def test_one_step_row_matches_the_pinocchio_route_column_by_column(robot, compil
     derivative, lam, their affine maps, the elbow and the tip, then the row at a tick (a new
     torque, the event functions), within 1e-11 of each column group's size (the end state
     within 1e-13)."""
-    from pinhop.sampled import _kinds, _Log, _PinocchioRoute
+    from pinhop.sim.routes import _Log, _PinocchioRoute
+    from pinhop.sim.sampled import _kinds
 
     log = _Log(4)
     route = _PinocchioRoute(robot)

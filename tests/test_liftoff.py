@@ -29,7 +29,7 @@ from pinhop.paper.liftoff.zero_dynamics import (
 )
 from pinhop.paper.outputs import ComElevationOutput, lie_derivatives
 from pinhop.robot.model import AcrobotParams, load_acrobot
-from pinhop.simulate import simulate
+from pinhop.sim.simulate import simulate
 
 PHI_D = math.radians(60.0)
 THETA_TD = (math.radians(120.0), math.radians(30.0))

@@ -19,19 +19,14 @@ import pytest
 from pinhop.contact.laws import stance_dynamics
 from pinhop.errors import ModelError, SimulationError, StateError
 from pinhop.gait import run_gait
-from pinhop.mjcf import SITES, write_mjcf
-from pinhop.mujoco_plant import (
-    MujocoPlant,
-    foot_creep,
-    passive_speed,
-    simulate_mujoco,
-    stance_forces,
-)
 from pinhop.paper.phase_a.controller import BalanceController, equilibrium_theta1
 from pinhop.push import Push
 from pinhop.qp import StanceQP
 from pinhop.robot.model import AcrobotParams, load_acrobot
-from pinhop.simulate import simulate
+from pinhop.sim.mujoco.diagnostics import foot_creep, passive_speed, stance_forces
+from pinhop.sim.mujoco.mjcf import SITES, write_mjcf
+from pinhop.sim.mujoco.plant import MujocoPlant, simulate_mujoco
+from pinhop.sim.simulate import simulate
 from pinhop.world import Ground, World
 
 THETA2_EQ = math.radians(-67.8)  # the gait's balanced posture (phase B starts there)

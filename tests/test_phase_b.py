@@ -32,7 +32,7 @@ from pinhop.paper.phase_b.shooting import (
     reference_coefficients,
 )
 from pinhop.robot.model import load_acrobot
-from pinhop.simulate import simulate
+from pinhop.sim.simulate import simulate
 
 PHI_D = math.radians(60.0)
 D_STANDIN = -0.376  # [m] ground point of the stand-in lift-off line

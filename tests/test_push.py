@@ -14,7 +14,7 @@ import pytest
 
 from pinhop import Push, World, load_acrobot
 from pinhop.errors import StateError
-from pinhop.simulate import simulate
+from pinhop.sim.simulate import simulate
 
 MODES = {"continuous": {}, "sampled": {"rate": 1000.0}}
 

@@ -18,7 +18,7 @@ from pinhop.control.retouch import ElbowLaw, RetouchChooser, RetouchPredictor, c
 from pinhop.errors import StateError
 from pinhop.gait import GaitResult, run_gait
 from pinhop.push import Push
-from pinhop.simulate import simulate
+from pinhop.sim.simulate import simulate
 
 SEED = 15123668868933100198  # category_seeds(0, 40)["push"][17]
 

@@ -15,7 +15,8 @@ import pytest
 
 from pinhop import World, load_acrobot
 from pinhop.errors import SimulationError, StateError
-from pinhop.simulate import Trajectory, simulate
+from pinhop.sim.simulate import simulate
+from pinhop.sim.trajectory import Trajectory
 
 RATE = 1000.0
 

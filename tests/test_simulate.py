@@ -13,7 +13,8 @@ import pytest
 from pinhop import load_acrobot
 from pinhop.contact.laws import stance_dynamics
 from pinhop.errors import ControllerError, ModelError, SimulationError, StateError
-from pinhop.simulate import Trajectory, simulate
+from pinhop.sim.simulate import simulate
+from pinhop.sim.trajectory import Trajectory
 from pinhop.world import World
 
 G = 9.81

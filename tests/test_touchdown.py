@@ -29,7 +29,7 @@ from pinhop.paper.phase_a.controller import (
     pre_impact_state,
 )
 from pinhop.qp import StanceQP, stance_affine
-from pinhop.simulate import simulate
+from pinhop.sim.simulate import simulate
 
 MU = 1.0
 T_A = 4.0

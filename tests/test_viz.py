@@ -304,7 +304,7 @@ def test_figure_bad_input_names_the_value(robot):
 @pytest.fixture(scope="module")
 def simulated(robot):
     """A real hybrid run: thrown into flight, touchdown, stance until link 2 hits the ground."""
-    from pinhop.simulate import simulate
+    from pinhop.sim.simulate import simulate
 
     class ElbowPD:
         def torque(self, t, q, v, phase):
@@ -340,7 +340,7 @@ def test_play_live_a_simulated_trajectory(robot, simulated, capsys):
 _LIVE_SCRIPT = """
 import numpy as np
 from pinhop import load_acrobot
-from pinhop.simulate import simulate
+from pinhop.sim.simulate import simulate
 from pinhop.viz import play_live
 
 class Passive:

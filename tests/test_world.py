@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from pinhop import Ground, ModelError, World, load_acrobot
-from pinhop.simulate import simulate
+from pinhop.sim.simulate import simulate
 
 G = 9.81
 

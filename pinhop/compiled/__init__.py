@@ -1,7 +1,7 @@
 """Compiled step kernels of the sampled simulator: the steps from a tick to the next in one C
 call (and :func:`compile_function`, any dense CasADi function as C).
 
-The sampled simulator (:mod:`pinhop.sampled`) integrates between ticks with the fixed-step
+The sampled simulator (:mod:`pinhop.sim.sampled`) integrates between ticks with the fixed-step
 Dormand-Prince order-5 formula (:data:`DP5_A`, :data:`DP5_B`). On Pinocchio's Python bindings a
 step costs six dynamics evaluations, each a binding call plus list arithmetic; this module
 writes the whole step, and what the simulator needs at its end, as one CasADi expression of the

@@ -33,7 +33,7 @@ CASADI_SYMBOL_EXPORT int {name}({params}) {{
 _LOOP = """
 #include <stdint.h>
 
-/* the phase's event functions of a row, into its G columns (pinhop.sampled's _Surfaces):
+/* the phase's event functions of a row, into its G columns (pinhop.sim.sampled's _Surfaces):
    p = (kind: 0 stance, 1 stance with the cone, 2 flight; mu; shift; n edges; the edges;
    the n + 1 heights); returns how many */
 static double pinhop_height(const double *p, double x) {
@@ -126,7 +126,7 @@ CASADI_SYMBOL_EXPORT int pinhop_tick(const double *p, double *row, double tau) {
 }
 
 /* the steps from row n to the tick time t_next under the held torque of row n (its TAU), the
-   grid of pinhop.sampled: step j ends at t + (t_next - t) / (steps - j), the last at t_next.
+   grid of pinhop.sim.sampled: step j ends at t + (t_next - t) / (steps - j), the last at t_next.
    Returns steps (all taken), j < steps (step j's row, n + j + 1, crossed an event surface:
    some G went from >= 0 to < 0) or -(j + 1) (step j's state is not finite) */
 CASADI_SYMBOL_EXPORT long pinhop_advance(int flight, const double *p, double *rows, long n,

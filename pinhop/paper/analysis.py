@@ -17,10 +17,10 @@ import numpy as np
 
 from pinhop.contact.laws import stance_dynamics
 from pinhop.errors import PinhopError
-from pinhop.hybrid import Controller
 from pinhop.paper.flight.planner import FlightPlanner, exact_momentum
 from pinhop.robot.model import Acrobot
-from pinhop.trajectory import Trajectory
+from pinhop.sim.hybrid import Controller
+from pinhop.sim.trajectory import Trajectory
 
 __all__ = ["StanceFriction", "liftoff_outcome", "perturbed_starts", "stance_friction"]
 

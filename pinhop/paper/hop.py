@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 
 from pinhop.errors import ControllerError
-from pinhop.hybrid import Controller
-from pinhop.simulate import Event
+from pinhop.sim.hybrid import Controller
+from pinhop.sim.trajectory import Event
 
 __all__ = ["HopController"]
 

@@ -16,7 +16,7 @@ from pinhop.paper.liftoff.shaping import LiftoffShaping, ShapingSettings, shape_
 from pinhop.paper.liftoff.zero_dynamics import default_flight_planner
 from pinhop.paper.outputs import ComElevationOutput, JointOutput, stabilised_torque
 from pinhop.robot.model import Acrobot
-from pinhop.simulate import Event
+from pinhop.sim.trajectory import Event
 
 __all__ = ["LiftoffController", "PathHandover"]
 

@@ -70,7 +70,6 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import minimize_scalar
 
 from pinhop.errors import InfeasibleError, PlanningError
-from pinhop.ivp_events import TerminalEvent
 from pinhop.paper.flight.planner import FlightPlanner
 from pinhop.paper.liftoff.conditions import LiftoffState, condition_roots
 from pinhop.paper.liftoff.zero_dynamics import (
@@ -80,6 +79,7 @@ from pinhop.paper.liftoff.zero_dynamics import (
     default_flight_planner,
 )
 from pinhop.robot.model import Acrobot
+from pinhop.sim.events import TerminalEvent
 
 __all__ = [
     "ARC_STOPS",

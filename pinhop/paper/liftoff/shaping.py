@@ -61,12 +61,12 @@ from scipy.optimize import least_squares
 from scipy.special import comb
 
 from pinhop.errors import ControllerError, SingularityError
-from pinhop.ivp_events import TerminalEvent
 from pinhop.paper.flight.maps import NoTouchdownError
 from pinhop.paper.flight.planner import FlightPlanner, exact_momentum
 from pinhop.paper.liftoff.plan import LiftoffPlan
 from pinhop.paper.liftoff.stance import StanceTerms, stance_terms
 from pinhop.robot.model import Acrobot
+from pinhop.sim.events import TerminalEvent
 
 __all__ = [
     "LiftoffShaping",

@@ -11,7 +11,6 @@ from scipy.integrate import solve_ivp
 
 from pinhop.contact.laws import stance_dynamics
 from pinhop.errors import ControllerError, InfeasibleError
-from pinhop.hybrid import Controller
 from pinhop.paper.outputs import (
     affine_dynamics,
     lie_derivatives,
@@ -20,7 +19,8 @@ from pinhop.paper.outputs import (
 from pinhop.paper.phase_b.plan import PhaseBPlan
 from pinhop.qp import SolverError, StanceQP, stance_affine
 from pinhop.robot.model import Acrobot
-from pinhop.trajectory import Event
+from pinhop.sim.hybrid import Controller
+from pinhop.sim.trajectory import Event
 
 __all__ = ["PhaseBController"]
 

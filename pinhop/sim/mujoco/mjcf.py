@@ -1,6 +1,6 @@
 """The one MJCF writer: the acrobot of the URDF's parameters as a MuJoCo model.
 
-Every MuJoCo use in pinhop (the plant of :mod:`pinhop.mujoco_plant`, the tests, the speed
+Every MuJoCo use in pinhop (the plant of :mod:`pinhop.sim.mujoco`, the tests, the speed
 benchmark) builds its model here, from the parameters that :class:`pinhop.robot.model.Acrobot` read
 back from the URDF (``robot.params``), so the two simulators run the same robot.
 

@@ -9,7 +9,7 @@ friction coefficient mu, 1 by default, for every stance instant and every impact
   the general KKT route, to rounding);
 - flight: the free robot, eq. (4), through Pinocchio's ABA.
 
-Events, each located by root finding on the integrated motion (:mod:`pinhop.hybrid` says what
+Events, each located by root finding on the integrated motion (:mod:`pinhop.sim.hybrid` says what
 each one does):
 
 - ``liftoff``: lam_z reaches 0 from above, or a stance would need lam_z < 0 from its start
@@ -42,7 +42,7 @@ Two modes:
   ``max_step`` (scipy can miss a sign change of an event function between two long steps,
   scipy#9228); events are root-found on the dense output;
 - sampled data (``rate`` in Hz): the controller once per tick, its torque held in between,
-  a tick-aligned fixed-step Dormand-Prince order-5 integrator (:mod:`pinhop.sampled`).
+  a tick-aligned fixed-step Dormand-Prince order-5 integrator (:mod:`pinhop.sim.sampled`).
 """
 
 from __future__ import annotations
@@ -57,10 +57,12 @@ from scipy.integrate import solve_ivp
 
 from pinhop.contact.pinned import PinnedStance
 from pinhop.errors import SimulationError, StateError
-from pinhop.hybrid import (
+from pinhop.push import Push
+from pinhop.robot.model import Acrobot
+from pinhop.sim.events import EventFunction, TerminalEvent
+from pinhop.sim.hybrid import (
     HYSTERESIS_LAM,
     HYSTERESIS_Z,
-    PHASES,
     Controller,
     check_pushes,
     check_start,
@@ -71,14 +73,11 @@ from pinhop.hybrid import (
     stance_start,
     world_of,
 )
-from pinhop.ivp_events import EventFunction, TerminalEvent
-from pinhop.push import Push
-from pinhop.robot.model import Acrobot
-from pinhop.sampled import simulate_sampled
-from pinhop.trajectory import Event, Segment, Trajectory, constant_dense
+from pinhop.sim.sampled import simulate_sampled
+from pinhop.sim.trajectory import Event, Segment, Trajectory, constant_dense
 from pinhop.world import World
 
-__all__ = ["PHASES", "Controller", "Event", "Trajectory", "simulate"]
+__all__ = ["simulate"]
 
 
 class _PhaseDynamics:
@@ -277,7 +276,7 @@ def simulate(
             paper's ideal no-slip contact. Give world or mu, not both.
         rate: control rate [Hz]: the controller is called at the ticks k / rate (k integer)
             and its torque held in between (zero-order hold), integrated by a tick-aligned
-            fixed-step Dormand-Prince 5 (:mod:`pinhop.sampled`); None: continuous-time
+            fixed-step Dormand-Prince 5 (:mod:`pinhop.sim.sampled`); None: continuous-time
             control integrated by DOP853.
         substeps: integrator steps per tick (sampled mode).
         hold: sampled mode, a start between two ticks: the torque [N m] held since the last

@@ -1,4 +1,4 @@
-"""The hybrid system's laws, shared by both integrators of :func:`pinhop.simulate.simulate`.
+"""The hybrid system's laws, shared by both integrators of :func:`pinhop.sim.simulate.simulate`.
 
 What a run may start from, what the controller must return, when a stance cannot go on at
 once, and what each event means (the next phase, or the end of the run): a lift-off is taken
@@ -19,7 +19,7 @@ from pinhop.contact.laws import foot_drift, foot_jacobian, touchdown_impact
 from pinhop.errors import ControllerError, ModelError, SimulationError, StateError
 from pinhop.push import Push, push_response
 from pinhop.robot.model import Acrobot
-from pinhop.trajectory import Event
+from pinhop.sim.trajectory import Event
 from pinhop.world import Ground, World
 
 __all__ = ["PHASES", "Controller"]
