@@ -25,12 +25,12 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from pinhop.figures import plot_frames, save_figure
 from pinhop.paper.flight.controller import FlightController, PDHoldController, flight_reference
 from pinhop.paper.flight.planner import FlightPlanner, ballistic_liftoff_state
 from pinhop.robot.model import load_acrobot
 from pinhop.sim.simulate import simulate
 from pinhop.viz import play_live
+from pinhop.viz.figures import plot_frames, save_figure
 
 THETA_TD_DEG = (120.0, 30.0)  # ours; the paper's (120, -30) deg
 PHI_D_DEG = 60.0

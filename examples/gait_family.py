@@ -21,8 +21,8 @@ from pathlib import Path
 
 from pinhop import default_cache_dir, load_acrobot
 from pinhop.family import family_figure, family_point
-from pinhop.figures import save_figure
 from pinhop.plan import GaitCommand, InfeasibleCommandError, plan_gait
+from pinhop.viz.figures import save_figure
 
 
 def _floats(text: str) -> list[float]:

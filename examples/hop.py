@@ -22,7 +22,6 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from pinhop import load_acrobot
-from pinhop.figures import plot_com_path, plot_frames, save_figure
 from pinhop.paper.flight.controller import FlightController
 from pinhop.paper.hop import HopController
 from pinhop.paper.liftoff.controller import LiftoffController
@@ -30,6 +29,7 @@ from pinhop.paper.liftoff.plan import plan_liftoff
 from pinhop.paper.liftoff.zero_dynamics import default_flight_planner
 from pinhop.sim.simulate import simulate
 from pinhop.viz import play_live, write_trajectory_html
+from pinhop.viz.figures import plot_com_path, plot_frames, save_figure
 
 
 def main(argv: list[str] | None = None) -> dict:

@@ -42,7 +42,6 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from pinhop.errors import PinhopError
-from pinhop.figures import plot_com_path, plot_frames, save_figure
 from pinhop.paper.analysis import perturbed_starts, stance_friction
 from pinhop.paper.flight.planner import exact_momentum
 from pinhop.paper.liftoff.controller import LiftoffController
@@ -56,6 +55,7 @@ from pinhop.paper.liftoff.plan import (
 from pinhop.robot.model import AcrobotParams, load_acrobot
 from pinhop.sim.simulate import simulate
 from pinhop.viz import play_live
+from pinhop.viz.figures import plot_com_path, plot_frames, save_figure
 
 PHI_D_DEG = 60.0
 THETA_TD_DEG = (120.0, 30.0)  # ours; the paper's (120, -30) deg

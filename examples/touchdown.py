@@ -29,11 +29,11 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from pinhop.contact.laws import stance_dynamics, touchdown_impact
-from pinhop.figures import plot_frames, save_figure
 from pinhop.paper.phase_a.controller import PhaseAController, pre_impact_state
 from pinhop.robot.model import load_acrobot
 from pinhop.sim.simulate import simulate
 from pinhop.viz import play_live
+from pinhop.viz.figures import plot_frames, save_figure
 
 THETA_TD_DEG = (120.0, 30.0)  # ours; the paper's (120, -30) deg
 SAMPLE = 1e-3  # [s]

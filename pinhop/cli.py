@@ -69,10 +69,10 @@ def run_demo(out: Path) -> Path:
     """Passive drop-and-fall: simulate, print the events, plot the CoM. Returns the PNG path."""
     from matplotlib.figure import Figure
 
-    from pinhop.figures import plot_com_path, plot_frames, save_figure
     from pinhop.robot.model import load_acrobot
     from pinhop.sim.simulate import simulate
     from pinhop.viz import write_trajectory_html
+    from pinhop.viz.figures import plot_com_path, plot_frames, save_figure
 
     robot = load_acrobot()
     q0 = np.array([0.0, 0.3, 1.3, 1.0])

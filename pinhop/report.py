@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from pinhop.figures import plot_com_path, plot_frames, save_figure
 from pinhop.gait import GaitResult
 from pinhop.robot.model import Acrobot
+from pinhop.viz.figures import plot_com_path, plot_frames, save_figure
 
 __all__ = ["write_gait_figures", "write_gait_outputs"]
 

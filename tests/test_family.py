@@ -13,9 +13,9 @@ import pytest
 from pinhop.contact.laws import touchdown_impact
 from pinhop.errors import PlanningError
 from pinhop.family import family_figure, family_point
-from pinhop.figures import save_figure
 from pinhop.plan import GaitCommand
 from pinhop.plan.starts import shipped_seeds
+from pinhop.viz.figures import save_figure
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "gait_family.py"
 

@@ -248,7 +248,7 @@ def test_live_play_ends_on_the_last_frame(robot):
 
 
 def test_frames_drawing_is_the_kinematics(robot, trajectory):
-    from pinhop.figures import frame_indices, plot_frames
+    from pinhop.viz.figures import frame_indices, plot_frames
 
     ax = plot_frames(robot, trajectory.q, t=trajectory.t, count=6)
     indices = frame_indices(len(trajectory.t), 6, trajectory.t)
@@ -271,7 +271,7 @@ def test_frames_drawing_is_the_kinematics(robot, trajectory):
 
 
 def test_com_path_and_angles_figures(robot, trajectory, tmp_path):
-    from pinhop.figures import plot_angles, plot_com_path, save_figure, trajectory_figure
+    from pinhop.viz.figures import plot_angles, plot_com_path, save_figure, trajectory_figure
 
     ax = plot_com_path(robot, trajectory.q, phase=trajectory.phase)
     drawn = np.vstack([line.get_xydata() for line in ax.get_lines()[:-1]])  # minus the ground
@@ -289,7 +289,7 @@ def test_com_path_and_angles_figures(robot, trajectory, tmp_path):
 
 
 def test_figure_bad_input_names_the_value(robot):
-    from pinhop.figures import FigureError, plot_angles, plot_frames
+    from pinhop.viz.figures import FigureError, plot_angles, plot_frames
 
     with pytest.raises(FigureError, match=re.escape("q.shape=(3, 2)")):
         plot_frames(robot, np.zeros((3, 2)))
