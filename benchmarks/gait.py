@@ -38,10 +38,11 @@ from typing import Any
 
 import numpy as np
 
-from pinhop import gait, load_acrobot
+from pinhop import load_acrobot
 from pinhop.compiled.check import load_kernel
 from pinhop.control.tracking import PhaseTracker
 from pinhop.gait import GaitController, run_gait
+from pinhop.gait import runner as gait_runner
 from pinhop.plan import GaitCommand, plan_gait
 from pinhop.plan.replan import PhaseAReplanner
 from pinhop.sim import simulate as simulate_module
@@ -56,7 +57,7 @@ FAMILY = (
 PARTS = {  # what the 1 kHz run's wall time is split into: (owner, attribute)
     "re-plans of phase A (IPOPT)": (PhaseAReplanner, "replan"),
     "tracking tables (controller setup, re-plans)": (PhaseTracker, "__init__"),
-    "cycle metrics": (gait, "_cycle_metrics"),
+    "cycle metrics": (gait_runner, "_cycle_metrics"),
 }
 _SAMPLED = "sampled-data runs (simulator, ticks, events)"  # split below
 

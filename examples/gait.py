@@ -19,8 +19,8 @@ from pathlib import Path
 
 from pinhop import default_cache_dir, load_acrobot
 from pinhop.gait import run_gait
+from pinhop.gait.report import write_gait_outputs
 from pinhop.plan import GaitCommand, plan_gait
-from pinhop.report import write_gait_outputs
 from pinhop.viz import play_live
 from pinhop.world import World
 

@@ -170,8 +170,8 @@ def run_hop(args: argparse.Namespace) -> dict:
     """Plan (or load from the cache) and simulate the gait, write its outputs; returns the
     summary."""
     from pinhop.gait import run_gait
+    from pinhop.gait.report import write_gait_outputs
     from pinhop.plan import plan_gait
-    from pinhop.report import write_gait_outputs
     from pinhop.robot.model import load_acrobot
     from pinhop.sim.simulate import simulate
     from pinhop.viz import play_live

@@ -7,7 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pinhop.gait import GaitController, _LandingClock
+from pinhop.control.landing import LandingClock
+from pinhop.gait import GaitController
 from pinhop.sim.simulate import simulate
 from pinhop.sim.trajectory import Event
 from pinhop.world import World
@@ -17,7 +18,7 @@ def test_landing_clock_predicts_the_planned_flight(gait_robot, gait_plan):
     """From the plan's lift-off state the predicted flight is the plan's (the same parabola
     and touchdown posture, computed independently by Pinocchio)."""
     q, v = gait_plan.liftoff_state()
-    clock = _LandingClock(gait_robot, gait_plan, q[1])
+    clock = LandingClock(gait_robot, gait_plan, q[1])
     assert clock.remaining(q, v) == pytest.approx(gait_plan.durations["F"], abs=1e-9)
     q_td, v_td = gait_plan.touchdown_state(gait_robot)
     assert clock.remaining(q_td, v_td) == pytest.approx(0.0, abs=1e-9)

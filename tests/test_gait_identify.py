@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from pinhop.campaign import survival
-from pinhop.gait import IDENTIFY_FLIGHT, IDENTIFY_STANCE, run_gait
+from pinhop.gait import run_gait
+from pinhop.gait.tuning import IDENTIFY_FLIGHT, IDENTIFY_STANCE
 from pinhop.robot.identify import BaseParameters
 from pinhop.robot.model import AcrobotParams, load_acrobot
 from pinhop.world import World

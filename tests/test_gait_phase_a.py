@@ -7,15 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pinhop import gait
-from pinhop.gait import (
-    PHASE_A_MARGINS,
-    QP_FRICTION,
-    REPLAN_THRESHOLD,
-    SETTLED,
-    GaitController,
-    run_gait,
-)
+from pinhop.gait import GaitController, replanning, run_gait
+from pinhop.gait.tuning import PHASE_A_MARGINS, QP_FRICTION, REPLAN_THRESHOLD, SETTLED
 from pinhop.sim.trajectory import Event
 from pinhop.world import Ground, World
 
@@ -78,7 +71,7 @@ def test_step_down_without_the_relaxation_fails(gait_robot, gait_plan, monkeypat
     """The control of the test above: with the plan's clearance only, the same touchdown
     ends the run in a physical failure within 0.2 s of the touchdown."""
     kept = tuple(m for m in PHASE_A_MARGINS if m[1] is None)
-    monkeypatch.setattr(gait, "PHASE_A_MARGINS", kept)
+    monkeypatch.setattr(replanning, "PHASE_A_MARGINS", kept)
     result = _step_down_run(gait_robot, gait_plan)
     assert result.ended in ("slip", "fall")
     [cycle] = result.cycles

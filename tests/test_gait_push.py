@@ -21,7 +21,8 @@ import pytest
 from pinhop.campaign.disturbances import TrialSpec
 from pinhop.campaign.trials import _trial_run
 from pinhop.errors import StateError
-from pinhop.gait import _PUSHED_B_SHIFT, SETTLED, GaitResult, run_gait
+from pinhop.gait import GaitResult, run_gait
+from pinhop.gait.tuning import _PUSHED_B_SHIFT, SETTLED
 from pinhop.push import Push, push_response
 
 

@@ -24,7 +24,8 @@ from pinhop import load_acrobot
 from pinhop.contact.laws import touchdown_impact
 from pinhop.contact.pinned import PinnedStance
 from pinhop.errors import IdentificationError
-from pinhop.gait import IDENTIFY_FLIGHT, IDENTIFY_STANCE, GaitController
+from pinhop.gait import GaitController
+from pinhop.gait.tuning import IDENTIFY_FLIGHT, IDENTIFY_STANCE
 from pinhop.robot import identify
 from pinhop.robot.identify import BaseParameters, MotionRecord, flight_mass, stance_base
 from pinhop.robot.model import Acrobot, AcrobotParams

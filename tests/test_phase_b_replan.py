@@ -16,7 +16,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from pinhop.contact.laws import stance_dynamics, touchdown_impact
-from pinhop.gait import _PUSHED_B_SHIFT, run_gait
+from pinhop.gait import run_gait
+from pinhop.gait.tuning import _PUSHED_B_SHIFT
 from pinhop.plan.replan import LEAST_LEFT, PhaseBReplanner, TailReplanner
 from pinhop.push import Push, push_response
 from pinhop.world import World
