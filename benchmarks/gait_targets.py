@@ -65,6 +65,8 @@ import time
 import numpy as np
 
 from pinhop.contact.laws import touchdown_impact
+from pinhop.control.qp.solver import StanceQP
+from pinhop.control.qp.terms import stance_affine
 from pinhop.errors import PinhopError
 from pinhop.paper.flight.controller import FlightController
 from pinhop.paper.hop import HopController
@@ -78,7 +80,6 @@ from pinhop.paper.phase_a.controller import (
     pre_impact_state,
 )
 from pinhop.paper.phase_b.plan import plan_phase_b
-from pinhop.qp import StanceQP, stance_affine
 from pinhop.robot.model import Acrobot, load_acrobot
 from pinhop.sim.simulate import simulate
 from pinhop.sim.trajectory import Event

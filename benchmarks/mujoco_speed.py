@@ -22,8 +22,8 @@ import mujoco
 import numpy as np
 
 from pinhop import load_acrobot
+from pinhop.control.qp.solver import StanceQP
 from pinhop.paper.phase_a.controller import BalanceController, equilibrium_theta1
-from pinhop.qp import StanceQP
 from pinhop.sim.mujoco.diagnostics import passive_speed
 from pinhop.sim.mujoco.plant import simulate_mujoco
 

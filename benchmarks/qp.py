@@ -1,4 +1,5 @@
-"""The stance QP (pinhop.qp): warm-started solve time and iterations, and phase A's planning.
+"""The stance QP (pinhop.control.qp): warm-started solve time and iterations, and phase A's
+planning.
 
 Run: ``python benchmarks/qp.py``. Prints wall times on this machine (one core):
 
@@ -21,8 +22,8 @@ import time
 import numpy as np
 
 from pinhop.contact.laws import touchdown_impact
+from pinhop.control.qp.solver import StanceQP
 from pinhop.paper.phase_a.controller import PhaseAController, plan_phase_a, pre_impact_state
-from pinhop.qp import StanceQP
 from pinhop.robot.model import load_acrobot
 from pinhop.sim.simulate import simulate
 

@@ -18,6 +18,7 @@ import pytest
 from scipy.integrate import quad
 
 from pinhop.contact.laws import stance_dynamics
+from pinhop.control.qp.terms import stance_affine
 from pinhop.errors import PlanningError
 from pinhop.paper.flight.controller import FlightController, PDHoldController
 from pinhop.paper.flight.maps import NoTouchdownError, Theta2Path, flight_rotation
@@ -27,7 +28,6 @@ from pinhop.paper.liftoff.controller import LiftoffController
 from pinhop.paper.liftoff.plan import plan_liftoff
 from pinhop.paper.liftoff.zero_dynamics import NOMINAL_FOLD
 from pinhop.paper.phase_a.controller import PhaseAController
-from pinhop.qp import stance_affine
 from pinhop.robot.model import load_acrobot
 from pinhop.sim.simulate import simulate
 

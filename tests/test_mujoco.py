@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 
 from pinhop.contact.laws import stance_dynamics
+from pinhop.control.qp.solver import StanceQP
 from pinhop.errors import ModelError, SimulationError, StateError
 from pinhop.gait import run_gait
 from pinhop.paper.phase_a.controller import BalanceController, equilibrium_theta1
 from pinhop.push import Push
-from pinhop.qp import StanceQP
 from pinhop.robot.model import AcrobotParams, load_acrobot
 from pinhop.sim.mujoco.diagnostics import foot_creep, passive_speed, stance_forces
 from pinhop.sim.mujoco.mjcf import SITES, write_mjcf

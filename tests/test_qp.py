@@ -11,8 +11,8 @@ import pytest
 from pinhop import load_acrobot
 from pinhop.compiled.check import load_kernel
 from pinhop.contact.laws import stance_dynamics
+from pinhop.control.qp.solver import BOUND_NAMES, StanceQP
 from pinhop.errors import InfeasibleError, PinhopError, StateError
-from pinhop.qp import BOUND_NAMES, StanceQP
 
 THETA2_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 # (lambda_min [N], mu, torque_limit [N m]) of the workspaces the random states cycle through

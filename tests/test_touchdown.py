@@ -15,6 +15,8 @@ import pytest
 
 from pinhop import load_acrobot
 from pinhop.contact.laws import stance_dynamics, touchdown_impact
+from pinhop.control.qp.solver import StanceQP
+from pinhop.control.qp.terms import stance_affine
 from pinhop.errors import ControllerError, InfeasibleError, PlanningError
 from pinhop.paper.flight.controller import FlightController
 from pinhop.paper.flight.planner import FlightPlanner, ballistic_liftoff_state
@@ -28,7 +30,6 @@ from pinhop.paper.phase_a.controller import (
     plan_phase_a,
     pre_impact_state,
 )
-from pinhop.qp import StanceQP, stance_affine
 from pinhop.sim.simulate import simulate
 
 MU = 1.0

@@ -30,7 +30,7 @@ Entries (all on float64 memory, addresses as ints):
   io[:4] = (theta1, theta2, theta1dot, theta2dot); ``stance_affine_many(states, out, n)`` the
   same at n states (n x 4 in, n x 8 out); ``stance_nearest(io)`` that map with the stance
   QP's feasible torques and its reduced problem's stationary point (the controllers' tick,
-  :meth:`pinhop.qp.StanceQP.nearest_torque`);
+  :meth:`pinhop.control.qp.StanceQP.nearest_torque`);
 - the simulator's inner loop, hand-written around those: ``surfaces(p, row)`` the phase's event
   functions (:func:`surface_parameters`), ``tick(p, row, tau)`` retorque and surfaces, and
   ``advance(flight, p, rows, n, t, t_next, steps)`` the steps from row n to the next tick,

@@ -29,7 +29,7 @@ class StepKernel:
         stance_step, flight_step: ``(start, row, tau, h) -> int`` (0 on success).
         retorque: ``(row, tau) -> int``.
         stance_affine: ``(io) -> int``; stance_affine_many: ``(states, out, n) -> int``;
-        stance_nearest: ``(io) -> int`` (:meth:`pinhop.qp.StanceQP.nearest_torque`'s
+        stance_nearest: ``(io) -> int`` (:meth:`pinhop.control.qp.StanceQP.nearest_torque`'s
         closed form).
         surfaces: ``(p, row) -> int``; tick: ``(p, row, tau) -> int``;
         advance: ``(flight, p, rows, n, t, t_next, steps) -> int`` (module docstring);

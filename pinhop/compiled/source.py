@@ -72,7 +72,7 @@ CASADI_SYMBOL_EXPORT int pinhop_stance_affine_many(const double *states, double 
   return 0;
 }
 
-/* c0 + c1 tau >= 0 intersected into [*low, *high] (pinhop.qp's _intersect, the same
+/* c0 + c1 tau >= 0 intersected into [*low, *high] (pinhop.control.qp's _intersect, the same
    comparisons); returns 1 where the line holds nowhere */
 static int pinhop_line(double c0, double c1, double scale, double *low, double *high) {
   double tiny = 1e-14 * scale, root;
@@ -88,7 +88,7 @@ static int pinhop_line(double c0, double c1, double scale, double *low, double *
   return 0;
 }
 
-/* the stance QP's tick in closed form (pinhop.qp.StanceQP.nearest_torque's fast path, in
+/* the stance QP's tick in closed form (pinhop.control.qp.StanceQP.nearest_torque's fast path, in
    its operation order): io = (lambda_min, mu (inf: no cone), torque_limit, the tolerances'
    least scale, eps, w; theta1, theta2, theta1dot, theta2dot, the desired torque), then
    written: the affine map (8), low, high, the reduced problem's stationary torque. Returns

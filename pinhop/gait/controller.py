@@ -12,6 +12,8 @@ import numpy as np
 
 from pinhop.contact.pinned import PinnedStance
 from pinhop.control.landing import LandingClock
+from pinhop.control.qp.solver import StanceQP
+from pinhop.control.qp.terms import SolverError, stance_affine
 from pinhop.control.retouch import RetouchChooser, RetouchPredictor
 from pinhop.control.tracking import LQRWeights, PhaseTracker, RestBalance
 from pinhop.errors import InfeasibleError, PlanningError
@@ -45,7 +47,6 @@ from pinhop.plan.replan import (
     TailReplanner,
 )
 from pinhop.plan.symbolic import SymbolicAcrobot
-from pinhop.qp import SolverError, StanceQP, stance_affine
 from pinhop.robot.identify import BaseParameters, MotionRecord
 from pinhop.robot.model import Acrobot, AcrobotParams
 from pinhop.sim.trajectory import Event

@@ -35,8 +35,8 @@ friction cone throughout, through the QP) and let gravity remove L_O on purpose:
    robot at x_eq until phase B starts.
 
 Both stages compute a desired elbow acceleration and pass it to the stance QP
-(:class:`pinhop.qp.StanceQP`, output theta2) with a friction cone tighter than the physical one
-(``friction_margin``) and lam_z >= lam_min, so the simulated contact keeps a margin; where a
+(:class:`pinhop.control.qp.StanceQP`, output theta2) with a friction cone tighter than the physical
+one (``friction_margin``) and lam_z >= lam_min, so the simulated contact keeps a margin; where a
 bound of the QP was active is logged (``active_log``).
 
 theta_eq is free by default: the touchdown's energy selects theta2*. To end in an equilibrium
@@ -75,8 +75,9 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import solve_continuous_are
 from scipy.optimize import brentq
 
+from pinhop.control.qp.solver import DEFAULT_LAMBDA_MIN_FRACTION, StanceQP
+from pinhop.control.qp.terms import QPSolution
 from pinhop.errors import ControllerError, InfeasibleError, PlanningError
-from pinhop.qp import DEFAULT_LAMBDA_MIN_FRACTION, QPSolution, StanceQP
 from pinhop.robot.model import Acrobot
 
 __all__ = [

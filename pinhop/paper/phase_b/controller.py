@@ -10,6 +10,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from pinhop.contact.laws import stance_dynamics
+from pinhop.control.qp.solver import StanceQP
+from pinhop.control.qp.terms import SolverError, stance_affine
 from pinhop.errors import ControllerError, InfeasibleError
 from pinhop.paper.outputs import (
     affine_dynamics,
@@ -17,7 +19,6 @@ from pinhop.paper.outputs import (
     stabilised_torque,
 )
 from pinhop.paper.phase_b.plan import PhaseBPlan
-from pinhop.qp import SolverError, StanceQP, stance_affine
 from pinhop.robot.model import Acrobot
 from pinhop.sim.hybrid import Controller
 from pinhop.sim.trajectory import Event
@@ -33,7 +34,7 @@ class PhaseBController:
     x = (theta1, theta2, theta1dot, theta2dot): K is the finite-horizon LQR gain of the
     linearisation of that closed loop along the plan (Riccati equation integrated backward from
     K(0) with weight ``final_weights``). With ``use_qp`` the torque comes from
-    :class:`pinhop.qp.StanceQP` with this desired output acceleration, which keeps lam_z >=
+    :class:`pinhop.control.qp.StanceQP` with this desired output acceleration, which keeps lam_z >=
     lam_min, the friction cone and the torque limit; without it, from
     :func:`pinhop.paper.outputs.stabilised_torque` plus u.
 
@@ -193,7 +194,7 @@ class PhaseBController:
         except SolverError:
             # proxsuite stalls on extreme requests (|desired| ~ 1e4, e.g. the integrator's
             # first trial step); the QP's optimum is then the clip of the unconstrained torque
-            # to the closed-form feasible interval (pinhop.qp's own oracle).
+            # to the closed-form feasible interval (pinhop.control.qp's own oracle).
             self.solver_fallbacks += 1
             interval = self.qp.torque_interval(stance_affine(self.robot, q, v))
             return float(np.clip((desired - lie.Lf2_h) / lie.LgLf_h, interval.low, interval.high))

@@ -42,8 +42,9 @@ The closed loop (:class:`PhaseBController`) tracks the plan forward from x_eq: t
 output-zeroing torque of the same time-varying output (hddot = -k1 h - k2 hdot), plus a
 transversal correction -K(t) (x - x*(t)) from a finite-horizon time-varying LQR on the
 linearisation of that closed loop along the plan (the zero dynamics are unstable and the torque
-does not reach them through h alone), passed through the stance QP (:class:`pinhop.qp.StanceQP`)
-as a filter for lam_z >= lam_min, the friction cone and the torque limit.
+does not reach them through h alone), passed through the stance QP
+(:class:`pinhop.control.qp.StanceQP`) as a filter for lam_z >= lam_min, the friction cone and the
+torque limit.
 """
 
 from __future__ import annotations

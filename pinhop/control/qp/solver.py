@@ -39,28 +39,34 @@ from __future__ import annotations
 import ctypes
 import math
 import struct
-from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
-from typing import cast
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import proxsuite
 
-from pinhop.contact.laws import foot_drift, foot_jacobian, stance_kkt
 from pinhop.contact.pinned import PinnedStance
+from pinhop.control.qp.proxqp import (
+    kkt_guess,
+    reduced,
+    regularization,
+    set_problem,
+    solve_proxsuite,
+)
+from pinhop.control.qp.terms import (
+    _LAM_X,
+    _LAM_Z,
+    _NZ,
+    _TAU,
+    QPSolution,
+    StanceAffine,
+    TorqueInterval,
+    _intersect,
+    _state,
+)
 from pinhop.errors import InfeasibleError, PinhopError
 from pinhop.robot.model import NQ, Acrobot
 
-__all__ = [
-    "BOUND_NAMES",
-    "DEFAULT_LAMBDA_MIN_FRACTION",
-    "QPSolution",
-    "SolverError",
-    "StanceAffine",
-    "StanceQP",
-    "TorqueInterval",
-    "stance_affine",
-]
+__all__ = ["BOUND_NAMES", "DEFAULT_LAMBDA_MIN_FRACTION", "StanceQP"]
 
 DEFAULT_LAMBDA_MIN_FRACTION = 0.02
 """Default lam_min as a fraction of the robot's weight m g."""
@@ -69,128 +75,10 @@ BOUND_NAMES = ("lambda_min", "friction_forward", "friction_backward", "torque_li
 """Names of the inequality rows: lam_z >= lam_min, lam_x <= mu lam_z, -lam_x <= mu lam_z and
 |tau| <= tau_max (the torque row is active at either end)."""
 
-_NZ = NQ + 3
-_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
-_TAU = NQ
-_LAM_X = NQ + 1
-_LAM_Z = NQ + 2
 _THETA2_ROWS = np.array([[0.0, 0.0, 0.0, 1.0]])  # the elbow's acceleration as the output
-_FLOAT64 = np.dtype(np.float64)
 # the kernel's stance_nearest io: 6 settings, the state and the desired torque (5, packed at
 # byte _NEAREST_AT), the affine map (8), low, high and the stationary torque (_NEAREST_FREE)
 _NEAREST_IN, _NEAREST_AT, _NEAREST_FREE = struct.Struct("5d"), 6 * 8, 21
-
-
-class SolverError(PinhopError):
-    """proxsuite did not return a solved status on a problem known to be feasible."""
-
-
-@dataclass(frozen=True)
-class StanceAffine:
-    """The stance dynamics as an affine map of the torque: vdot = a0 + a1 tau, lam = l0 + l1 tau.
-
-    Attributes:
-        a0: acceleration at zero torque (4,) [m/s^2, rad/s^2].
-        a1: acceleration per unit torque (4,) [1/(kg m^2)].
-        l0: contact force at zero torque (2,) [N].
-        l1: contact force per unit torque (2,) [N/(N m)].
-    """
-
-    a0: np.ndarray
-    a1: np.ndarray
-    l0: np.ndarray
-    l1: np.ndarray
-
-
-def _stance_terms(
-    robot: Acrobot, q: np.ndarray, v: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """M(q), h(q, v), the foot Jacobian J(q) and its drift Jdot v, from Pinocchio."""
-    return robot.mass_matrix(q), robot.bias(q, v), foot_jacobian(robot, q), foot_drift(robot, q, v)
-
-
-def _affine_from_terms(
-    robot: Acrobot, mass: np.ndarray, bias: np.ndarray, jac: np.ndarray, drift: np.ndarray
-) -> StanceAffine:
-    a0, a1, l0, l1 = stance_kkt(mass, bias, jac, drift, robot.actuation())
-    return StanceAffine(a0=a0, a1=a1, l0=l0, l1=l1)
-
-
-def stance_affine(robot: Acrobot, q: np.ndarray, v: np.ndarray) -> StanceAffine:
-    """Solve eq. (6) for vdot and lam as affine functions of the elbow torque.
-
-    Args:
-        robot: the acrobot.
-        q: configuration (4,), foot on the ground.
-        v: velocity (4,), foot at rest.
-    """
-    q = robot.check_q(q)
-    v = robot.check_v(v)
-    return _affine_from_terms(robot, *_stance_terms(robot, q, v))
-
-
-@dataclass(frozen=True)
-class TorqueInterval:
-    """The torques for which every inequality of the QP holds, [low, high] [N m].
-
-    Attributes:
-        low: smallest feasible torque [N m].
-        high: largest feasible torque [N m].
-        per_bound: the interval each bound alone allows, keyed by :data:`BOUND_NAMES`.
-    """
-
-    low: float
-    high: float
-    per_bound: dict[str, tuple[float, float]]
-
-    @property
-    def empty(self) -> bool:
-        return self.low > self.high
-
-
-def _intersect(
-    lines: Iterable[tuple[float, float]], low: float, high: float, scale: float
-) -> tuple[float, float]:
-    """The torques in [low, high] with c0 + c1 tau >= 0 for every (c0, c1) of ``lines``, as
-    (low, high) (empty: low > high); a line with |c1| <= 1e-14 scale holds everywhere if
-    c0 >= -1e-12 scale, else nowhere. Plain float comparisons (no ``min``/``max`` calls):
-    this runs at every stance tick."""
-    tiny = 1e-14 * scale
-    for c0, c1 in lines:
-        if c1 > tiny:
-            root = -c0 / c1
-            if root > low:
-                low = root
-        elif c1 < -tiny:
-            root = -c0 / c1
-            if root < high:
-                high = root
-        elif c0 < -1e-12 * scale:
-            return math.inf, -math.inf
-    return low, high
-
-
-@dataclass(frozen=True)
-class QPSolution:
-    """Result of one :meth:`StanceQP.solve`.
-
-    Attributes:
-        vdot: generalized acceleration (4,) [m/s^2, rad/s^2].
-        tau: elbow torque [N m].
-        lam: contact force of the ground on the robot (lam_x, lam_z) [N].
-        output_acceleration: achieved j_k vdot + jdot_k v for each output row.
-        active: names (from :data:`BOUND_NAMES`) of the inequalities at their bound.
-        interval: the closed-form feasible torque interval at this state.
-        iterations: proxsuite iterations of this (warm-started) solve.
-    """
-
-    vdot: np.ndarray
-    tau: float
-    lam: np.ndarray
-    output_acceleration: np.ndarray
-    active: tuple[str, ...]
-    interval: TorqueInterval
-    iterations: int
 
 
 class StanceQP:
@@ -529,18 +417,7 @@ class StanceQP:
         affine: tuple[float, ...],
         interval: TorqueInterval,
     ) -> proxsuite.proxqp.dense.Results:
-        """proxsuite's solve, warm started from the closed form; its results if solved."""
-        stance = self._stance
-        self._set_problem(stance.mass, stance.bias, rows, task)
-        self._qp.solve(*self._kkt_guess(affine, interval, task, stance.mass))
-        res = self._qp.results
-        info = res.info
-        if info.status != _SOLVED:
-            raise SolverError(
-                f"proxsuite status {info.status} after {info.iter} iterations at q={q}, v={v} "
-                f"(feasible torques [{interval.low}, {interval.high}] N m), expected PROXQP_SOLVED"
-            )
-        return res
+        return solve_proxsuite(self, q, v, rows, task, affine, interval)
 
     def _set_problem(
         self,
@@ -549,64 +426,15 @@ class StanceQP:
         rows: np.ndarray,
         task: list[float],
     ) -> None:
-        """Update H, g, A, b in place and hand them to proxsuite (init once, then update).
-
-        Only the M block of A and the h block of b change with the state (the foot Jacobian is
-        the constant [I2 0] with zero drift, :class:`pinhop.contact.pinned.PinnedStance`); H changes
-        only with the output rows.
-        """
-        hessian = None
-        key = rows.tobytes()
-        if key != self._rows_key:
-            self._rows_key = key
-            hessian = self._hessian
-            hessian[:NQ, :NQ] = (rows.T * self.weights) @ rows
-            hessian[:NQ, :NQ] += self.regularization * np.eye(NQ)
-        # g[:4] = sum_k w_k (jdot_k v - xi_ddot_d,k) j_k
-        k = self.n_outputs
-        gradient = [0.0] * NQ
-        for i, w in enumerate(self._weight_list):
-            c = w * (task[4 * k + i] - task[5 * k + i])
-            for j in range(NQ):
-                gradient[j] += c * task[4 * i + j]
-        self._gradient[:NQ] = gradient
-        self._eq[:NQ, :NQ] = mass
-        np.negative(bias, out=self._rhs[:NQ])
-        if self._initialised:
-            self._qp.update(H=hessian, g=self._gradient, A=self._eq, b=self._rhs)
-        else:
-            self._qp.init(
-                self._hessian, self._gradient, self._eq, self._rhs, self._c, self._l, self._u
-            )
-            self._initialised = True
+        set_problem(self, mass, bias, rows, task)
 
     def _reduced(
         self, affine: tuple[float, ...], task: list[float]
     ) -> tuple[float, float, list[tuple[float, list[float], float, float]]]:
-        """The objective on the line the equalities leave: f'(tau) = den tau + num, and each
-        output's (w_k, j_k, e0_k, e1_k) with the output error e_k = e0_k + e1_k tau
-        (:meth:`_kkt_guess`)."""
-        a0_1, a0_2, b_1, b_2 = affine[:4]
-        k = self.n_outputs
-        errors = []
-        for i, w in enumerate(self._weight_list):
-            row = task[4 * i : 4 * i + 4]
-            c = task[4 * k + i] - task[5 * k + i]
-            errors.append((w, row, row[2] * a0_1 + row[3] * a0_2 + c, row[2] * b_1 + row[3] * b_2))
-        num, den = self._regularization(affine)
-        for w, _, e0, e1 in errors:
-            num += w * e1 * e0
-            den += w * e1 * e1
-        return num, den, errors
+        return reduced(self, affine, task)
 
     def _regularization(self, affine: tuple[float, ...]) -> tuple[float, float]:
-        """eps/2 |z(tau)|^2's part of f'(tau) = den tau + num: (num, den)."""
-        a0_1, a0_2, b_1, b_2, l0_x, l0_z, l1_x, l1_z = affine
-        eps = self.regularization
-        return (
-            eps * (b_1 * a0_1 + b_2 * a0_2 + l1_x * l0_x + l1_z * l0_z),
-            eps * (b_1 * b_1 + b_2 * b_2 + 1.0 + l1_x * l1_x + l1_z * l1_z),
-        )
+        return regularization(self, affine)
 
     def _kkt_guess(
         self,
@@ -615,95 +443,4 @@ class StanceQP:
         task: list[float],
         mass: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The optimum (x, y, z) in closed form, in proxsuite's convention
-        H x + g + A^T y + C^T z = 0 (z > 0 at an upper bound, < 0 at a lower one).
-
-        On the line z(tau) = z0 + z1 tau that the equalities leave, the objective is
-        f(tau) = 1/2 sum_k w_k (e0_k + e1_k tau)^2 + eps/2 |z0 + z1 tau|^2 with e_k the output
-        error; its minimiser clipped to the interval is the optimum. Along z1 (A z1 = 0)
-        stationarity reads f'(tau) + (C z1)_i z_i = 0 for the binding row i; the other rows
-        give y, with A^T y = (M y1 + E^T y2, -y1[3], -y1[:2]) for E = [I2 0].
-
-        Args:
-            affine: :meth:`pinhop.contact.pinned.PinnedStance.affine` at the state.
-            interval: the feasible torques (not empty).
-            task: the output rows (row-major), drifts and desired accelerations as one list.
-            mass: M(q).
-        """
-        a0_1, a0_2, b_1, b_2, l0_x, l0_z, l1_x, l1_z = affine
-        eps, mu = self.regularization, self.mu
-        num, den, errors = self._reduced(affine, task)
-        free = -num / den
-        low, high = interval.low, interval.high
-        tau = low if free < low else high if free > high else free
-        dd1, dd2 = a0_1 + b_1 * tau, a0_2 + b_2 * tau
-        lam_x, lam_z = l0_x + l1_x * tau, l0_z + l1_z * tau
-        # H x + g
-        r = [0.0, 0.0, eps * dd1, eps * dd2, eps * tau, eps * lam_x, eps * lam_z]
-        for w, row, e0, e1 in errors:
-            we = w * (e0 + e1 * tau)
-            for j in range(NQ):
-                r[j] += we * row[j]
-        z = [0.0] * self._c.shape[0]
-        if tau != free:
-            side = 0 if tau == low else 1
-            name = next(n for n, b in interval.per_bound.items() if b[side] == tau)
-            bound = self._bound_names.index(name)
-            # (C z1)_i and C_i^T for the rows of BOUND_NAMES: lam_z; lam_x - mu lam_z;
-            # -lam_x - mu lam_z; tau
-            if name == "lambda_min":
-                z[bound] = -(den * tau + num) / l1_z
-                r[_LAM_Z] += z[bound]
-            elif name == "friction_forward":
-                z[bound] = -(den * tau + num) / (l1_x - mu * l1_z)
-                r[_LAM_X] += z[bound]
-                r[_LAM_Z] -= mu * z[bound]
-            elif name == "friction_backward":
-                z[bound] = -(den * tau + num) / (-l1_x - mu * l1_z)
-                r[_LAM_X] -= z[bound]
-                r[_LAM_Z] -= mu * z[bound]
-            else:
-                z[bound] = -(den * tau + num)
-                r[_TAU] += z[bound]
-        # A^T y = -r
-        m = mass.tolist()
-        y3 = r[_TAU]
-        y0, y1 = r[_LAM_X], r[_LAM_Z]
-        y2 = (-r[2] - m[2][0] * y0 - m[2][1] * y1 - m[2][3] * y3) / m[2][2]
-        y = [
-            y0,
-            y1,
-            y2,
-            y3,
-            -r[0] - (m[0][0] * y0 + m[0][1] * y1 + m[0][2] * y2 + m[0][3] * y3),
-            -r[1] - (m[1][0] * y0 + m[1][1] * y1 + m[1][2] * y2 + m[1][3] * y3),
-        ]
-        x = [0.0, 0.0, dd1, dd2, tau, lam_x, lam_z]
-        return np.array(x), np.array(y), np.array(z)
-
-
-def _state(
-    robot: Acrobot, q: np.ndarray | list[float], v: np.ndarray | list[float]
-) -> tuple[list[float], list[float]]:
-    """(q, v) as two lists of 4 floats: two lists of 4 finite floats as they are, two finite
-    float arrays of shape (4,) by one ``tolist`` each, anything else through
-    ``robot.check_q`` and ``robot.check_v`` (which raise on bad input)."""
-    if type(q) is list and type(v) is list:
-        if len(q) == len(v) == NQ:
-            try:
-                if math.isfinite(sum(q) + sum(v)):
-                    return q, v
-            except TypeError:
-                pass
-    elif (
-        type(q) is np.ndarray
-        and type(v) is np.ndarray
-        and q.dtype is _FLOAT64
-        and v.dtype is _FLOAT64
-        and q.shape == v.shape == (NQ,)
-    ):
-        values: tuple[list[float], list[float]] = (q.tolist(), v.tolist())
-        if math.isfinite(sum(values[0]) + sum(values[1])):
-            return values
-    # the checks take any array-like (np.asarray inside)
-    return robot.check_q(cast(np.ndarray, q)).tolist(), robot.check_v(cast(np.ndarray, v)).tolist()
+        return kkt_guess(self, affine, interval, task, mass)
