@@ -1,6 +1,6 @@
-"""The stance terms of the lift-off output h_lo (section 3): its value, rates and the affine maps
-of its second derivative in the torque, on the pinned stance (used by the planner's zero
-dynamics and by the controller).
+"""The stance terms of the lift-off output h_lo (section 3): h_lo, its Lie derivatives, the
+output-zeroing torque (11) and the contact force and accelerations affine in the torque, at one
+stance state (used by the planner's zero dynamics and by the controller's shaping).
 """
 
 from __future__ import annotations
