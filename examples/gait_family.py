@@ -20,8 +20,8 @@ import json
 from pathlib import Path
 
 from pinhop import default_cache_dir, load_acrobot
-from pinhop.family import family_figure, family_point
 from pinhop.plan import GaitCommand, InfeasibleCommandError, plan_gait
+from pinhop.plan.family import family_figure, family_point
 from pinhop.viz.figures import save_figure
 
 

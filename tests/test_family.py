@@ -1,4 +1,4 @@
-"""The gait family's quantities (pinhop.family) on two planned cycles, held to physics, and
+"""The gait family's quantities (pinhop.plan.family) on two planned cycles, held to physics, and
 its figure and example script (the sweep itself is not run here)."""
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ import pytest
 
 from pinhop.contact.laws import touchdown_impact
 from pinhop.errors import PlanningError
-from pinhop.family import family_figure, family_point
 from pinhop.plan import GaitCommand
+from pinhop.plan.family import family_figure, family_point
 from pinhop.plan.starts import shipped_seeds
 from pinhop.viz.figures import save_figure
 

@@ -42,7 +42,6 @@ ROOMS = {  # module or package (prefix) -> room; the longest prefix wins
     "pinhop.errors": "errors",
     "pinhop.world": "world",
     "pinhop.robot": "robot",
-    "pinhop.model": "robot",  # re-exports pinhop.robot.model for plan/ and family.py
     "pinhop.contact": "contact/laws",
     "pinhop.contact.laws": "contact/laws",
     "pinhop.contact.pinned": "contact/pinned",
@@ -52,7 +51,6 @@ ROOMS = {  # module or package (prefix) -> room; the longest prefix wins
     "pinhop.mujoco_plant": "sim",  # re-exports pinhop.sim.mujoco (the README documents it)
     "pinhop.viz": "viz",
     "pinhop.plan": "plan",
-    "pinhop.family": "plan",
     "pinhop.control": "control",
     "pinhop.control.qp": "control",  # the stance QP, not yet in control/
     "pinhop.gait": "gait",
@@ -71,18 +69,6 @@ TYPE_CHECKING_IMPORTS = {
     ("pinhop.gait.replanning", "pinhop.gait.controller"),
 }
 """(module, imported module) of the imports under ``if TYPE_CHECKING:`` (no edges)."""
-
-_SYMBOLIC = (
-    "pinhop/plan/symbolic.py (the closed form held to Pinocchio) belongs in robot/ (the issue's "
-    "robot/symbolic); importing it runs pinhop/plan/__init__, which imports plan.gait_plan -> "
-    "contact.pinned -> compiled: a circle (contact.pinned imports the kernel lazily)"
-)
-LEAD_PENDING = {
-    ("pinhop.compiled.expressions", "pinhop.plan"): _SYMBOLIC,
-    ("pinhop.compiled.expressions", "pinhop.plan.symbolic"): _SYMBOLIC,
-}
-"""Edges against the order that only a move inside ``pinhop/plan/`` can mend (issue 25 is
-changing plan/ now): (module, imported module) -> what the move is."""
 
 
 def _module_name(path: Path) -> str:
@@ -237,37 +223,14 @@ def test_every_module_has_a_room():
 
 
 def test_no_import_circles():
-    """No circle but those through the edges left to plan/ (:data:`LEAD_PENDING`)."""
     graph, _ = _graph()
-    for source, target in LEAD_PENDING:
-        graph[source].discard(target)
     cycles = _cycles(graph)
     assert not cycles, "import circles: " + "; ".join(" <-> ".join(c) for c in cycles)
 
 
 def test_imports_follow_the_room_order():
     found = _violations()
-    new = {edge: why for edge, why in found.items() if edge not in LEAD_PENDING}
-    assert not new, "imports against the room order:\n" + "\n".join(sorted(new.values()))
-    stale = set(LEAD_PENDING) - set(found)
-    assert not stale, f"LEAD_PENDING lists edges that are gone: {sorted(stale)}"
-
-
-def test_no_pending_edges_left():
-    """The edges only a move in plan/ can mend (:data:`LEAD_PENDING`), named until they go."""
-    found = _violations()
-    pending = {edge: found[edge] for edge in LEAD_PENDING if edge in found}
-    graph, _ = _graph()
-    cycles = _cycles(graph)
-    if pending or cycles:
-        import pytest
-
-        pytest.xfail(
-            "imports against the room order left to plan/ (issue 25):\n"
-            + "\n".join(f"{why} -- {LEAD_PENDING[edge]}" for edge, why in sorted(pending.items()))
-            + "\nand the circles through them: "
-            + "; ".join(" <-> ".join(c) for c in cycles)
-        )
+    assert not found, "imports against the room order:\n" + "\n".join(sorted(found.values()))
 
 
 def test_type_checking_imports_are_listed():

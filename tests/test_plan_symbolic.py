@@ -1,4 +1,4 @@
-"""The optimiser's closed-form model (pinhop.plan.symbolic) against Pinocchio's: mass
+"""The optimiser's closed-form model (pinhop.robot.symbolic) against Pinocchio's: mass
 matrices, stance accelerations and lam, flight accelerations, K1/K2, the CoM offset and its
 rate, and the impact map, within 1e-10 on seeded random states and two parameter sets."""
 
@@ -9,7 +9,7 @@ import pytest
 
 from pinhop import AcrobotParams, load_acrobot
 from pinhop.contact.laws import stance_dynamics, touchdown_impact
-from pinhop.plan.symbolic import SymbolicAcrobot
+from pinhop.robot.symbolic import SymbolicAcrobot
 
 TOL = 1e-10
 ROBOTS = {

@@ -5,7 +5,7 @@ The sampled simulator (:mod:`pinhop.sim.sampled`) integrates between ticks with 
 Dormand-Prince order-5 formula (:data:`DP5_A`, :data:`DP5_B`). On Pinocchio's Python bindings a
 step costs six dynamics evaluations, each a binding call plus list arithmetic; this module
 writes the whole step, and what the simulator needs at its end, as one CasADi expression of the
-closed-form model of :class:`pinhop.plan.symbolic.SymbolicAcrobot` (eq. (6) with the foot
+closed-form model of :class:`pinhop.robot.symbolic.SymbolicAcrobot` (eq. (6) with the foot
 pinned; eqs. (4) and (7) in flight, the foot following the CoM's parabola), generates C from it
 and compiles it with the system's C compiler at first use into a cache folder
 (:func:`kernel_dir`), so that a step is one ctypes call that writes one row of the simulator's

@@ -9,8 +9,8 @@ import struct
 
 import casadi as ca
 
-from pinhop.plan.symbolic import SymbolicAcrobot
 from pinhop.robot.model import Acrobot
+from pinhop.robot.symbolic import SymbolicAcrobot
 
 __all__ = ["ADVANCE_ARGS", "COLUMNS", "DP5_A", "DP5_B", "WIDTH"]
 

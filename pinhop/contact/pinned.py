@@ -57,7 +57,7 @@ class PinnedStance:
     """
 
     def __init__(self, robot: Acrobot, compiled: bool = True) -> None:
-        # lazily: pinhop.compiled imports pinhop.plan.symbolic, whose package imports this one
+        # lazily: the compiled kernels import CasADi (pinhop.robot.symbolic), a second to load
         from pinhop.compiled.check import load_kernel
 
         self.robot = robot

@@ -5,7 +5,7 @@ when the foot meets the ground again; that touchdown is the inelastic no-slip im
 :func:`pinhop.contact.touchdown_impact`, and the run goes on only if its impulse Lambda lies in
 the cone (Lambda_z > 0, |Lambda_x| <= mu Lambda_z). In the flight the CoM follows its parabola
 and the shape (theta1, theta2) obeys eq. (4)'s flight dynamics M_f(theta2) theta_ddot + h_f =
-(0, tau) (the reduced-mass form of :class:`pinhop.plan.symbolic.SymbolicAcrobot`, L about the
+(0, tau) (the reduced-mass form of :class:`pinhop.robot.symbolic.SymbolicAcrobot`, L about the
 CoM conserved, no gravity); the foot is the CoM minus the shape's offset
 alpha1 e(theta1) + alpha2 e(theta1 + theta2). The elbow torque only reshapes the robot, but that
 moves the foot relative to the CoM, hence when it meets the ground, with which velocity and in

@@ -31,8 +31,8 @@ from scipy.linalg import solve_discrete_are
 from pinhop.compiled.binding import CompiledFunction, compile_function
 from pinhop.errors import PlanningError
 from pinhop.plan.gait_plan import GaitPlan
-from pinhop.plan.symbolic import SymbolicAcrobot
 from pinhop.robot.model import Acrobot
+from pinhop.robot.symbolic import SymbolicAcrobot
 
 Matrix = np.ndarray | ca.SX
 Scalar = float | ca.SX

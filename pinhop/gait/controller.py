@@ -46,9 +46,9 @@ from pinhop.plan.replan import (
     PhaseBReplanner,
     TailReplanner,
 )
-from pinhop.plan.symbolic import SymbolicAcrobot
 from pinhop.robot.identify import BaseParameters, MotionRecord
 from pinhop.robot.model import Acrobot, AcrobotParams
+from pinhop.robot.symbolic import SymbolicAcrobot
 from pinhop.sim.trajectory import Event
 
 __all__ = ["GaitController"]

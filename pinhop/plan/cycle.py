@@ -18,7 +18,6 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from pinhop.model import Acrobot
 from pinhop.plan.command import GaitCommand, PlanSettings
 from pinhop.plan.junctions import (
     flight_path_constraints,
@@ -29,6 +28,7 @@ from pinhop.plan.junctions import (
 )
 from pinhop.plan.nlp import NLP
 from pinhop.plan.phases import Phase, PhaseFunctions, collocate, stance_path_constraints
+from pinhop.robot.model import Acrobot
 
 __all__ = ["PARAMETERS", "PHASES", "CycleProblem", "build_cycle", "command_parameters"]
 

@@ -31,11 +31,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pinhop.contact.pinned import PinnedStance
-from pinhop.model import Acrobot
 from pinhop.plan.cycle import PHASES
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.plan.margins import TOLERANCES, Limits, PlanCheck
 from pinhop.plan.phases import EXTRA_POINTS
+from pinhop.robot.model import Acrobot
 
 __all__ = [
     "Launch",

@@ -13,11 +13,11 @@ from collections.abc import Callable
 from dataclasses import replace
 
 from pinhop.errors import InfeasibleError
-from pinhop.model import Acrobot
 from pinhop.plan.command import GaitCommand, PlanSettings
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.plan.solve import continue_from, from_elastic, refined
 from pinhop.plan.starts import CONTINUATION_STEP, distance, seeds_and_mirrors
+from pinhop.robot.model import Acrobot
 
 __all__ = ["InfeasibleCommandError", "cycle_time_bounds", "duration_binding", "largest_step"]
 

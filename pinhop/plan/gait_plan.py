@@ -5,7 +5,7 @@ and save/load.
 Times are relative to the start of each phase. The state between collocation points is the
 cubic Hermite interpolant of the knots (through the midpoints by the Hermite-Simpson defects)
 and the torque the quadratic through knot, midpoint and knot. The reported quantities are
-computed with Pinocchio (:class:`pinhop.model.Acrobot`), not with the optimiser's own model.
+computed with Pinocchio (:class:`pinhop.robot.model.Acrobot`), not with the optimiser's own model.
 """
 
 from __future__ import annotations
@@ -24,9 +24,9 @@ from scipy.interpolate import CubicHermiteSpline
 from pinhop.contact.laws import touchdown_impact
 from pinhop.contact.pinned import PinnedStance
 from pinhop.errors import PlanningError
-from pinhop.model import Acrobot
 from pinhop.plan.command import GaitCommand, PlanSettings
 from pinhop.plan.margins import PlanCheck
+from pinhop.robot.model import Acrobot
 
 __all__ = ["FORMAT", "GaitPlan"]
 

@@ -25,7 +25,7 @@ import numpy as np
 from pinhop.plan.command import PlanSettings
 from pinhop.plan.nlp import NLP
 from pinhop.plan.phases import QUARTERS, Phase, PhaseFunctions, hold_where_on
-from pinhop.plan.symbolic import SymbolicAcrobot
+from pinhop.robot.symbolic import SymbolicAcrobot
 
 __all__ = [
     "flight_path_constraints",

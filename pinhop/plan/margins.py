@@ -8,9 +8,9 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from pinhop.model import Acrobot
 from pinhop.plan.command import GaitCommand, PlanSettings
 from pinhop.plan.cycle import command_parameters
+from pinhop.robot.model import Acrobot
 
 __all__ = ["TOLERANCES", "Limits", "PlanCheck"]
 

@@ -40,7 +40,7 @@ import casadi as ca
 import numpy as np
 
 from pinhop.plan.nlp import NLP
-from pinhop.plan.symbolic import SymbolicAcrobot
+from pinhop.robot.symbolic import SymbolicAcrobot
 
 __all__ = [
     "EXTRA_POINTS",

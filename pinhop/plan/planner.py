@@ -13,11 +13,11 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from pinhop.model import Acrobot
 from pinhop.plan.command import GaitCommand, PlanSettings
 from pinhop.plan.diagnose import InfeasibleCommandError, duration_binding, largest_step
 from pinhop.plan.gait_plan import FORMAT, GaitPlan
 from pinhop.plan.solve import refined, search, urdf_sha
+from pinhop.robot.model import Acrobot
 
 __all__ = ["plan_gait"]
 

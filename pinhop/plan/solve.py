@@ -22,7 +22,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pinhop.model import Acrobot
 from pinhop.plan.command import GaitCommand, PlanSettings
 from pinhop.plan.cycle import PHASES, CycleProblem, build_cycle, command_parameters
 from pinhop.plan.dense import refine
@@ -31,7 +30,8 @@ from pinhop.plan.margins import Limits, PlanCheck
 from pinhop.plan.nlp import Solution
 from pinhop.plan.phases import PhaseFunctions
 from pinhop.plan.starts import generic_guess, guess_from, nearest_seeds, stages
-from pinhop.plan.symbolic import SymbolicAcrobot
+from pinhop.robot.model import Acrobot
+from pinhop.robot.symbolic import SymbolicAcrobot
 
 __all__ = [
     "Search",

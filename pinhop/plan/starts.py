@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from pinhop.model import Acrobot
 from pinhop.plan.command import GaitCommand, PlanSettings
 from pinhop.plan.cycle import PHASES
 from pinhop.plan.gait_plan import GaitPlan
+from pinhop.robot.model import Acrobot
 
 __all__ = [
     "SEED_DIR",

@@ -20,9 +20,9 @@ from matplotlib.figure import Figure
 from pinhop.contact.laws import touchdown_impact
 from pinhop.contact.pinned import PinnedStance
 from pinhop.errors import PlanningError
-from pinhop.model import Acrobot
 from pinhop.plan import GaitPlan, check_plan
 from pinhop.plan.dense import sample_times
+from pinhop.robot.model import Acrobot
 
 __all__ = ["FamilyPoint", "family_figure", "family_point"]
 

@@ -3,7 +3,7 @@
 The optimiser needs exact first and second derivatives of the dynamics, which Pinocchio's
 Python wheel does not give to CasADi (no ``pinocchio.casadi`` in the PyPI build). This module
 writes the same two-link model from its parameters (read back from the URDF by
-:class:`pinhop.model.Acrobot`), with the conventions of DESIGN.md: theta1 absolute from +x,
+:class:`pinhop.robot.model.Acrobot`), with the conventions of DESIGN.md: theta1 absolute from +x,
 theta2 relative, both counter-clockwise; e(phi) = (cos phi, sin phi), e_perp = (-sin, cos).
 ``tests/test_plan_symbolic.py`` holds every function to Pinocchio (mass matrices, bias, lam,
 the flight accelerations, the impact map) within 1e-10 on random states; the simulation stays
@@ -31,7 +31,7 @@ from dataclasses import astuple
 
 import casadi as ca
 
-from pinhop.model import Acrobot
+from pinhop.robot.model import Acrobot
 
 __all__ = ["SymbolicAcrobot"]
 
