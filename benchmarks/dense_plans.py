@@ -66,7 +66,7 @@ def main() -> None:
             continue
         wall = time.perf_counter() - start
         plans[command] = plan
-        dense = check_plan(plan, robot, 64)
+        dense = check_plan(plan, 64)
         intervals = sum(plan.settings.intervals.values())
         points = sum(plan.solver.get("extra_points", {}).values())
         rounds = plan.solver.get("refinement_rounds")

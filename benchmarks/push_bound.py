@@ -32,7 +32,7 @@ def main(count: int) -> None:
     for phase in ("B", "A"):
         slips = releases = big = big_slips = 0
         for _ in range(count):
-            x = plan.state(robot, phase, rng.uniform(0.0, plan.durations[phase]))
+            x = plan.state(phase, rng.uniform(0.0, plan.durations[phase]))
             size, angle = rng.uniform(0.0, PUSH_MAX), rng.uniform(-math.pi, math.pi)
             impulse = size * np.array([math.cos(angle), math.sin(angle)])
             q, v = np.array([0.0, 0.0, x[0], x[1]]), np.array([0.0, 0.0, x[2], x[3]])

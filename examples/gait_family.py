@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> dict:
             print(f"step {command.step} m at {command.speed} m/s: {error}")
             infeasible.append((command.step, command.speed))
             continue
-        point = family_point(robot, plan)
+        point = family_point(plan)
         print(
             f"step {command.step} m at {command.speed} m/s: cycle {point.cycle_time:.2f} s, "
             f"flight {point.flight_time:.3f} s, peak {point.peak_torque:.1f} N m, "

@@ -191,7 +191,7 @@ def run_hop(args: argparse.Namespace) -> dict:
     cache = None if args.no_cache else args.cache
     start = time.perf_counter()
     plan = plan_gait(robot, command, cache_dir=cache, progress=print)
-    report = plan.report(robot)
+    report = plan.report()
     print(
         f"plan: {time.perf_counter() - start:.2f} s; step {report['advance']:.3f} m in "
         f"{report['cycle_time']:.3f} s ({report['speed']:.3f} m/s), flight "
@@ -225,14 +225,14 @@ def run_plan(args: argparse.Namespace) -> dict:
 
     robot = load_acrobot()
     if args.load is not None:
-        plan = GaitPlan.load(args.load)
+        plan = GaitPlan.load(args.load, robot)
     else:
         cache = None if args.no_cache else args.cache
         plan = plan_gait(robot, _command(args), cache_dir=cache, progress=print)
-    report = plan.report(robot)
+    report = plan.report()
     # the dense margins the planner recorded; a plan saved before they were (format 2) is
     # checked here
-    margins = plan.margins or check_plan(plan, robot)
+    margins = plan.margins or check_plan(plan)
     report["dense_margins"] = margins.to_json()
     print(json.dumps({"command": plan.command.key(), "report": report}, indent=2, default=float))
     if args.save is not None:

@@ -32,7 +32,7 @@ def _signed_work(robot, plan, samples=20001):
     work = 0.0
     for name in ("B", "F", "A"):
         t = np.linspace(0.0, plan.durations[name], samples)
-        x = plan.state(robot, name, t)
+        x = plan.state(name, t)
         work += np.trapezoid(np.asarray(plan.torque(name, t)) * x[:, 3], t)
     return work
 
@@ -44,8 +44,8 @@ def test_family_point_against_physics(gait_robot, gait_plan, short_step, which):
     energy int |tau theta2dot| is at least that and agrees with a dense quadrature; the
     friction margin is inside the physical cone and no larger than the impulse's."""
     plan = gait_plan if which == "nominal" else short_step
-    point = family_point(gait_robot, plan)
-    q, v = plan.touchdown_state(gait_robot)
+    point = family_point(plan)
+    q, v = plan.touchdown_state()
     impact = touchdown_impact(gait_robot, q, v, plan.command.mu)
     m = gait_robot.mass_matrix(q)
     loss = 0.5 * v @ m @ v - 0.5 * impact.v_plus @ m @ impact.v_plus
@@ -54,7 +54,7 @@ def test_family_point_against_physics(gait_robot, gait_plan, short_step, which):
     dense = 0.0
     for name in ("B", "F", "A"):
         t = np.linspace(0.0, plan.durations[name], 20001)
-        power = np.abs(np.asarray(plan.torque(name, t)) * plan.state(gait_robot, name, t)[:, 3])
+        power = np.abs(np.asarray(plan.torque(name, t)) * plan.state(name, t)[:, 3])
         dense += np.trapezoid(power, t)
         assert point.peak_power >= power.max() * (1 - 1e-3)
     assert point.energy == pytest.approx(dense, rel=1e-3)
@@ -67,13 +67,13 @@ def test_family_point_against_physics(gait_robot, gait_plan, short_step, which):
 
 
 def test_family_figure_and_errors(gait_robot, gait_plan, short_step, tmp_path):
-    points = [family_point(gait_robot, gait_plan), family_point(gait_robot, short_step)]
+    points = [family_point(gait_plan), family_point(short_step)]
     path = save_figure(family_figure(points, infeasible=[(3.5, 0.5)]), tmp_path / "f.png")
     assert path.stat().st_size > 20_000
     with pytest.raises(PlanningError, match="points=\\[\\]"):
         family_figure([])
     with pytest.raises(PlanningError, match="per_interval=1"):
-        family_point(gait_robot, gait_plan, per_interval=1)
+        family_point(gait_plan, per_interval=1)
 
 
 def test_family_example_writes_figure_and_json(tmp_path, gait_plan, gait_cache):

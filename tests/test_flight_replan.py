@@ -71,11 +71,11 @@ def test_replan_lands_near_the_planned_posture(gait_plan, replanned):
 
 def test_replan_in_flight_continues_the_torque(gait_robot, gait_plan):
     current, elapsed = gait_plan, 0.15
-    q, v = current.flight_state(gait_robot, elapsed)
+    q, v = current.flight_state(elapsed)
     q_lo, _ = gait_plan.liftoff_state()
     com = gait_robot.com(q) - gait_robot.foot_position(q_lo)
     torque = float(current.torque("F", elapsed)) + 0.5
-    x = current.state(gait_robot, "F", elapsed)
+    x = current.state("F", elapsed)
     plan = FlightReplanner(gait_robot, gait_plan).replan(
         x,
         com,

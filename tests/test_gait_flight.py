@@ -20,7 +20,7 @@ def test_landing_clock_predicts_the_planned_flight(gait_robot, gait_plan):
     q, v = gait_plan.liftoff_state()
     clock = LandingClock(gait_robot, gait_plan, q[1])
     assert clock.remaining(q, v) == pytest.approx(gait_plan.durations["F"], abs=1e-9)
-    q_td, v_td = gait_plan.touchdown_state(gait_robot)
+    q_td, v_td = gait_plan.touchdown_state()
     assert clock.remaining(q_td, v_td) == pytest.approx(0.0, abs=1e-9)
 
 
@@ -49,6 +49,6 @@ def test_late_or_early_touchdown_lands_in_the_planned_posture(gait_robot, gait_p
     )
     touchdown = flight.events_of("touchdown")[0]
     assert abs(touchdown.t - gait_plan.durations["F"]) >= 0.005
-    q_plan, _ = gait_plan.touchdown_state(gait_robot)
+    q_plan, _ = gait_plan.touchdown_state()
     error = np.degrees(touchdown.q[2:] - q_plan[2:])
     assert np.all(np.abs(error) <= 1.0), error

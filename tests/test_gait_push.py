@@ -40,7 +40,7 @@ def _push(result: GaitResult):
 
 def _assert_physical(result: GaitResult, plan, robot) -> None:
     """The run's two cycles, each within the contact's physics and advancing >= half a step."""
-    mu, lam_min = plan.command.mu, plan.lambda_min(robot)
+    mu, lam_min = plan.command.mu, plan.lambda_min()
     assert result.ended == "cycles" and len(result.cycles) == 2
     period = sum(plan.durations.values())
     for cycle in result.cycles:

@@ -38,7 +38,7 @@ def _pinned(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _replanned(kind: str, robot, plan):
     """(kind, x after the push, the bounds of phase B's rest [s], the re-planned plan)."""
     replanner, push = REPLANS[kind][0](robot, plan), REPLANS[kind][1]
-    x = plan.state(robot, "B", push.t)
+    x = plan.state("B", push.t)
     q, v = _pinned(x)
     response = push_response(robot, q, v, np.array(push.impulse), "stance", 1.0)
     assert not response.released and not response.check.slips
@@ -79,7 +79,7 @@ def test_replanned_stance_keeps_the_contact_on_pinocchios_lam(gait_robot, gait_p
     the nominal plan (5 % of lam_min; the physical cone)."""
     kind, _, _, plan = pushed
     settings, mu = gait_plan.settings, gait_plan.command.mu
-    lam_min = gait_plan.lambda_min(gait_robot)
+    lam_min = gait_plan.lambda_min()
     for name in ("B", "A") if kind == "tail" else ("B",):
         edges = plan.interval_edges(name)
         middles = (edges[:-1] + edges[1:]) / 2
@@ -89,7 +89,7 @@ def test_replanned_stance_keeps_the_contact_on_pinocchios_lam(gait_robot, gait_p
             (np.sort(np.concatenate([edges, middles])), -1e-6, settings.friction_margin * mu),
             (dense, -0.05 * lam_min - settings.normal_force_margin, mu),
         ):
-            x, u = plan.state(gait_robot, name, times), plan.torque(name, times)
+            x, u = plan.state(name, times), plan.torque(name, times)
             lam = np.array(
                 [
                     stance_dynamics(gait_robot, *_pinned(xk), float(uk)).lam
@@ -176,7 +176,7 @@ def test_a_pushed_phase_b_lifts_off_cleanly_and_the_cycle_goes_on(gait_robot, ga
     [release] = [t for t, mode in result.modes if mode == "release"][:1]
     assert abs(release - gait_plan.durations["B"]) <= _PUSHED_B_SHIFT
     assert 0.0 <= first.t_liftoff - release <= 1e-3
-    lam_min = gait_plan.lambda_min(gait_robot)
+    lam_min = gait_plan.lambda_min()
     for cycle in result.cycles:
         assert cycle.outcome == "ok"
         if not (tail and cycle is first):

@@ -4,11 +4,14 @@ cache, and the diagnosis of an infeasible command."""
 
 from __future__ import annotations
 
+import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from pinhop import AcrobotParams, load_acrobot
 from pinhop.contact.laws import foot_drift, foot_jacobian, touchdown_impact
 from pinhop.contact.pinned import PinnedStance
 from pinhop.errors import PlanningError
@@ -23,12 +26,12 @@ from pinhop.plan import (
     solve,
 )
 from pinhop.plan.diagnose import cycle_time_bounds
-from pinhop.plan.solve import solve_cycle, urdf_sha
+from pinhop.plan.solve import solve_cycle
 from pinhop.plan.starts import guess_from, nearest_seeds, shipped_seeds
 
 
 def test_plan_meets_the_command(gait_robot, gait_plan):
-    report = gait_plan.report(gait_robot)
+    report = gait_plan.report()
     assert report["advance"] == pytest.approx(1.0, abs=1e-8)
     assert report["cycle_time"] == pytest.approx(1.0 / 0.3, abs=1e-8)
     assert report["flight_time"] >= 0.32 - 1e-8
@@ -54,7 +57,7 @@ def test_release_and_impact_from_pinocchio(gait_robot, gait_plan):
     a = gait_robot.flight_acceleration(q, v, tau)
     foot = foot_jacobian(gait_robot, q) @ a + foot_drift(gait_robot, q, v)
     assert foot[1] >= 1.0 - 1e-6
-    q_td, v_td = gait_plan.touchdown_state(gait_robot)
+    q_td, v_td = gait_plan.touchdown_state()
     assert abs(q_td[1]) < 1e-8 and q_td[0] == pytest.approx(1.0, abs=1e-8)
     impact = touchdown_impact(gait_robot, q_td, v_td)
     assert impact.impulse[1] > 0 and abs(impact.impulse[0]) <= 0.8 * impact.impulse[1] + 1e-6
@@ -65,7 +68,7 @@ def test_constraints_between_knots(gait_robot, gait_plan):
     lam under the interpolated torque): every constraint group within its tolerance
     (issue 25), and no lower than the margins the planner recorded at its own density by more
     than a tenth of the tolerance."""
-    dense = check_plan(gait_plan, gait_robot, 64)
+    dense = check_plan(gait_plan, 64)
     assert dense.violations() == [], dense
     recorded = gait_plan.margins
     assert recorded is not None and recorded.violations() == []
@@ -78,9 +81,27 @@ def test_save_load_and_cache(gait_robot, gait_plan, gait_cache, tmp_path):
     loaded = GaitPlan.load(path)
     assert loaded.command == gait_plan.command
     assert np.array_equal(loaded.knots["B"], gait_plan.knots["B"])
-    assert loaded.report(gait_robot) == gait_plan.report(gait_robot)
+    assert loaded.report() == gait_plan.report()
     cached = plan_gait(gait_robot, GaitCommand(), cache_dir=gait_cache)
     assert cached.cost == gait_plan.cost
+
+
+def test_a_plan_holds_its_robot(gait_robot, gait_plan, tmp_path):
+    """The saved plan carries its robot's parameters and URDF hash; loading it for another
+    robot says so; a copy for another robot answers with that robot's dynamics, not the
+    first one's cached rates."""
+    heavier = load_acrobot(params=AcrobotParams(m2=1.5))
+    path = gait_plan.save(tmp_path / "plan.json")
+    saved = json.loads(path.read_text())
+    assert saved["urdf_sha"] == gait_robot.urdf_sha and saved["robot"]["m2"] == 1.0
+    assert GaitPlan.load(path, gait_robot).robot is gait_robot
+    with pytest.raises(PlanningError, match=f"URDF hash '{gait_robot.urdf_sha}'.*m2"):
+        GaitPlan.load(path, heavier)
+    t = 0.37 * gait_plan.durations["A"]
+    own = gait_plan.state("A", t)
+    other = replace(gait_plan, robot=heavier).state("A", t)
+    assert np.abs(other - own).max() > 1e-4
+    assert np.array_equal(gait_plan.state("A", t), own)
 
 
 @pytest.mark.parametrize(
@@ -135,8 +156,8 @@ def test_shipped_seeds_are_solved_cycles_of_the_current_planner(gait_robot):
     assert len({seed.command for seed in seeds}) == len(seeds) >= 5
     for seed in seeds:
         assert seed.settings == PlanSettings(), seed.command
-        assert seed.urdf_sha == urdf_sha(gait_robot), seed.command
-        report = seed.report(gait_robot)
+        assert seed.robot.urdf_sha == gait_robot.urdf_sha, seed.command
+        report = seed.report()
         assert report["advance"] == pytest.approx(seed.command.step, abs=1e-7)
         if seed.command.speed is not None:
             assert report["cycle_time"] == pytest.approx(seed.command.cycle_time, abs=1e-7)
@@ -151,7 +172,7 @@ def test_nearest_seed_of_a_backward_step_is_the_mirrored_cycle(gait_robot):
     [nominal] = [s for s in shipped_seeds() if s.command == GaitCommand()]
     assert start.command == backward
     assert np.allclose(start.theta_eq, [math.pi - nominal.theta_eq[0], -nominal.theta_eq[1]])
-    mirror, original = start.report(gait_robot), nominal.report(gait_robot)
+    mirror, original = start.report(), nominal.report()
     assert mirror["advance"] == pytest.approx(-1.0, abs=1e-7)
     assert mirror["flight_time"] == original["flight_time"]
     assert np.allclose(mirror["impulse"], [-original["impulse"][0], original["impulse"][1]])
@@ -162,7 +183,7 @@ def test_a_solve_stops_at_its_iteration_cap(gait_robot, gait_plan):
     """The cap holds per solve (IPOPT's own max_iter is fixed when the solver is built)."""
     settings = PlanSettings()
     command = GaitCommand(step=1.2, speed=0.3)
-    guess = guess_from(gait_plan, gait_robot, settings)
+    guess = guess_from(gait_plan, settings)
     _, capped = solve_cycle(gait_robot, command, settings, guess, max_iterations=3)
     assert (capped.status, capped.iterations, capped.success) == (
         "Maximum_Iterations_Exceeded",
@@ -200,7 +221,7 @@ def test_largest_step_bounds_what_plans(gait_robot):
     short error, and 1.10 x names what binds (at 1.05 x, 2.80 m, the elastic solve does not
     converge, as it did not on the planner before the dense check: the diagnosis' own limit)."""
     below = GaitCommand(step=0.95 * LARGEST_STEP, speed=LARGEST_STEP_SPEED)
-    report = plan_gait(gait_robot, below).report(gait_robot)
+    report = plan_gait(gait_robot, below).report()
     assert report["advance"] == pytest.approx(below.step, abs=1e-7)
     for factor in (1.05, 1.10):
         above = GaitCommand(step=factor * LARGEST_STEP, speed=LARGEST_STEP_SPEED)

@@ -56,7 +56,7 @@ def grid_plans(gait_robot, gait_cache):
 def test_every_plan_of_the_grid_passes_its_dense_check(gait_robot, grid_plans):
     broken = {}
     for command, plan in grid_plans.items():
-        dense = check_plan(plan, gait_robot, 64)
+        dense = check_plan(plan, 64)
         assert plan.margins is not None, command
         if dense.violations():
             broken[command] = {g: getattr(dense, g) for g in dense.violations()}
@@ -70,10 +70,10 @@ def test_the_unrefined_optimum_breaks_between_the_knots(gait_robot, grid_plans):
     refined = grid_plans[(1.5, 0.5)]
     settings = refined.settings
     plain, solution = solve_cycle(
-        gait_robot, refined.command, settings, guess_from(refined, gait_robot, settings)
+        gait_robot, refined.command, settings, guess_from(refined, settings)
     )
     assert solution.success
-    dense = check_plan(plain, gait_robot, 64)
+    dense = check_plan(plain, 64)
     assert dense.friction < -10 * TOLERANCES["friction"], dense
     assert sum(refined.solver["extra_points"].values()) > 0
     assert plain.cost <= refined.cost <= 1.01 * plain.cost
@@ -101,13 +101,13 @@ def test_replans_pass_their_dense_check(gait_robot, gait_plan):
     replanned = flight.replan(x, com, com_velocity, gait_plan.durations["A"] + 0.05)
     assert replanned is not None and replanned.margins is not None
     launch = Launch(com, com_velocity)
-    dense = check_plan(replanned, gait_robot, 64, flight.limits, ("F", "A"), launch)
+    dense = check_plan(replanned, 64, flight.limits, ("F", "A"), launch)
     assert dense.violations() == [], dense
     x_a = gait_plan.knots["A"][:, 0] + np.array([0.01, -0.01, 0.05, 0.0])
     phase_a = PhaseAReplanner(gait_robot, gait_plan, PlanSettings(clearance=0.005))
     replanned = phase_a.replan(x_a, gait_plan.durations["A"] + 0.1)
     assert replanned is not None
-    dense = check_plan(replanned, gait_robot, 64, phase_a.limits, ("A",))
+    dense = check_plan(replanned, 64, phase_a.limits, ("A",))
     assert dense.violations() == [], dense
     assert phase_a.limits.clearance == 0.005
 

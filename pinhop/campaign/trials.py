@@ -170,11 +170,12 @@ def _errored(spec: TrialSpec, error: PinhopError, cycle: int, wall: float) -> Tr
 def run_trial(spec: TrialSpec, plan: GaitPlan | str) -> TrialResult:
     """Run one trial (module docstring); ``plan`` may be a plan or its JSON text (a Dask
     task's: :meth:`GaitPlan.to_json` dumped)."""
-    plan = plan if isinstance(plan, GaitPlan) else GaitPlan.from_json(json.loads(plan))
+    model = load_acrobot()
+    plan = plan if isinstance(plan, GaitPlan) else GaitPlan.from_json(json.loads(plan), model)
     start = time.perf_counter()
     reached = _Reached()
     try:
-        result = _trial_run(spec, plan, load_acrobot(), reached)
+        result = _trial_run(spec, plan, model, reached)
     except PinhopError as error:
         return _errored(spec, error, reached.cycle, time.perf_counter() - start)
     survived, reason, verdicts = survival(result, spec.cycles)

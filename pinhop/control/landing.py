@@ -34,7 +34,7 @@ class LandingClock:
         self.alpha = ((p.m1 * p.c1 + p.m2 * p.l1) / mass, p.m2 * p.c2 / mass)
         self.g = model.g
         self.duration = plan.durations["F"]
-        q_td, _ = plan.touchdown_state(model)
+        q_td, _ = plan.touchdown_state()
         self.foot_below_com = float(model.com(q_td)[1] - model.foot_position(q_td)[1])
         self.ground = float(ground)
 

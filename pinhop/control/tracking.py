@@ -184,7 +184,7 @@ class PhaseTracker:
         count = max(2, math.ceil(self.duration / dt))
         self.dt = self.duration / count
         self.times = np.linspace(0.0, self.duration, count + 1)
-        self.x_ref = plan.state(robot, name, self.times)
+        self.x_ref = plan.state(name, self.times)
         self.u_ref = np.asarray(plan.torque(name, self.times), dtype=float)
         kind = "flight" if name == "F" else "stance"
         final = weights.state(weights.terminal) if terminal is None else np.asarray(terminal)

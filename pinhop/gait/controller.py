@@ -39,7 +39,7 @@ from pinhop.gait.tuning import (
     IDENTIFY_STANCE,
     QP_FRICTION,
 )
-from pinhop.plan.command import PlanSettings
+from pinhop.plan.command import PlanSettings, least_normal_force
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.plan.replan import (
     FlightReplanner,
@@ -125,7 +125,7 @@ class GaitController:
         self._expected_a = self._nominal_a  # phase A as planned for this cycle's touchdown
         self._symbolic = symbolic
         command = plan.command
-        lambda_min = 0.05 * model.weight if command.lambda_min is None else command.lambda_min
+        lambda_min = least_normal_force(command, model)
         self.qp = StanceQP(model, lambda_min=lambda_min, mu=QP_FRICTION * command.mu)
         self.retouch = RetouchChooser(RetouchPredictor(model, command.mu), HOLD_FREQUENCY)
         self._retouch_ground = 0.0  # [m] the ground under an unplanned flight's take-off foot

@@ -41,7 +41,7 @@ def _planned(robot: Acrobot, result: GaitResult) -> tuple[np.ndarray, np.ndarray
             continue
         s = np.linspace(0.0, plan.durations[name], 200)
         ts.append(start + s)
-        thetas.append(plan.state(robot, name, s)[:, :2])
+        thetas.append(plan.state(name, s)[:, :2])
         taus.append(np.asarray(plan.torque(name, s)))
     return np.concatenate(ts), np.vstack(thetas), np.concatenate(taus)
 

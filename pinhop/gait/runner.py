@@ -181,7 +181,7 @@ def run_gait(
             if end == due == controller.release_due:
                 break  # at the release (a fixed-step plant, MuJoCo's, ends on its own grid)
         # the plan the lift-off tracks (the identified robot's, once it is)
-        report = controller.plan.report(controller.model)
+        report = controller.plan.report()
         if outcome == "ok":
             controller.release(t)
             piece = simulator(
@@ -244,7 +244,7 @@ def run_gait(
         list(controller.log),
         world,
         ended,
-        plan.report(model),
+        plan.report(),
         plant.params,
         model.params,
         controller.identified,

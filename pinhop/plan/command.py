@@ -17,8 +17,15 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from pinhop.errors import PlanningError
+from pinhop.robot.model import Acrobot
 
-__all__ = ["OBJECTIVES", "GaitCommand", "PlanSettings"]
+__all__ = [
+    "LAMBDA_MIN_FRACTION",
+    "OBJECTIVES",
+    "GaitCommand",
+    "PlanSettings",
+    "least_normal_force",
+]
 
 OBJECTIVES = ("effort", "work")
 """``effort``: least int tau^2 dt; ``work``: least motor energy int |tau theta2dot| dt
@@ -39,7 +46,8 @@ class GaitCommand:
         speed: average speed [m/s], step / cycle time; None lets the planner choose the cycle
             time within its bounds (required None when ``step`` is 0).
         mu: friction coefficient the planner assumes (the world's may differ).
-        lambda_min: least normal force in stance [N]; None: 5 % of the robot's weight.
+        lambda_min: least normal force in stance [N]; None: :data:`LAMBDA_MIN_FRACTION` of the
+            robot's weight (:func:`least_normal_force`).
         torque_budget: |tau| bound of the plan as a fraction of the URDF's limit.
         objective: one of :data:`OBJECTIVES`.
         phi_d: lift-off direction of the CoM velocity [rad], imposed if given (paper: 60 deg).
@@ -87,6 +95,17 @@ class GaitCommand:
     def key(self) -> dict[str, object]:
         """The command as plain data (cache keys, summaries)."""
         return asdict(self)
+
+
+LAMBDA_MIN_FRACTION = 0.05
+"""The default least normal force of a plan's stance: this fraction of the robot's weight."""
+
+
+def least_normal_force(command: GaitCommand, robot: Acrobot) -> float:
+    """The command's lam_min [N], or :data:`LAMBDA_MIN_FRACTION` of the robot's weight."""
+    if command.lambda_min is None:
+        return LAMBDA_MIN_FRACTION * robot.weight
+    return command.lambda_min
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from pinhop.plan.command import GaitCommand, PlanSettings
+from pinhop.plan.command import GaitCommand, PlanSettings, least_normal_force
 from pinhop.plan.junctions import (
     flight_path_constraints,
     flight_start,
@@ -79,8 +79,7 @@ def command_parameters(robot: Acrobot, command: GaitCommand, settings: PlanSetti
         "cycle_time": 0.0 if command.cycle_time is None else command.cycle_time,
         "free_time": float(command.cycle_time is None),
         "mu_c": settings.friction_margin * command.mu,
-        "lambda_min": settings.normal_force_margin
-        + (0.05 * robot.weight if command.lambda_min is None else command.lambda_min),
+        "lambda_min": settings.normal_force_margin + least_normal_force(command, robot),
         "torque_bound": command.torque_budget * robot.torque_limit,
         "effort_weight": float(command.objective == "effort"),
         "work_weight": float(command.objective == "work"),

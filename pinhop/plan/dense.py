@@ -35,7 +35,6 @@ from pinhop.plan.cycle import PHASES
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.plan.margins import TOLERANCES, Limits, PlanCheck
 from pinhop.plan.phases import EXTRA_POINTS
-from pinhop.robot.model import Acrobot
 
 __all__ = [
     "Launch",
@@ -65,10 +64,10 @@ class Launch:
     com_velocity: np.ndarray
 
     @classmethod
-    def of(cls, robot: Acrobot, plan: GaitPlan) -> Launch:
+    def of(cls, plan: GaitPlan) -> Launch:
         """The plan's own lift-off (the end of its phase B)."""
         q, v = plan.liftoff_state()
-        return cls(robot.com(q), robot.com_velocity(q, v))
+        return cls(plan.robot.com(q), plan.robot.com_velocity(q, v))
 
 
 @dataclass(frozen=True)
@@ -95,7 +94,6 @@ def sample_times(plan: GaitPlan, name: str, per_interval: int) -> np.ndarray:
 
 def _sample_margins(
     plan: GaitPlan,
-    robot: Acrobot,
     stance: PinnedStance,
     name: str,
     limits: Limits,
@@ -103,7 +101,8 @@ def _sample_margins(
     launch: Launch,
 ) -> np.ndarray:
     """The margins (S, G) at the times t [s] into phase ``name``."""
-    x = plan.state(robot, name, t)
+    robot = plan.robot
+    x = plan.state(name, t)
     u = np.asarray(plan.torque(name, t), dtype=float)
     q = np.column_stack([np.zeros((t.size, 2)), x[:, :2]])
     v = np.column_stack([np.zeros((t.size, 2)), x[:, 2:]])
@@ -131,7 +130,6 @@ def _sample_margins(
 
 def phase_margins(
     plan: GaitPlan,
-    robot: Acrobot,
     name: str,
     limits: Limits,
     per_interval: int,
@@ -141,20 +139,18 @@ def phase_margins(
     """Each interval's least margin per group in phase ``name`` (module docstring).
 
     Args:
-        plan: the plan.
-        robot: the robot it was planned for.
+        plan: the plan (its robot's dynamics).
         name: "B", "F" or "A".
         limits: the bounds the phase was planned within.
         per_interval: samples per interval (>= 2).
         launch: where the flight starts (default the plan's lift-off).
-        stance: the pinned stance to evaluate lam with (default a new one on ``robot``).
+        stance: the pinned stance to evaluate lam with (default a new one on the plan's robot;
+            the crba/nle route).
     """
     n, p = plan.settings.intervals[name], per_interval
     t = sample_times(plan, name, p)
-    stance = stance or PinnedStance(robot, compiled=False)
-    sampled = _sample_margins(
-        plan, robot, stance, name, limits, t, launch or Launch.of(robot, plan)
-    )
+    stance = stance or PinnedStance(plan.robot, compiled=False)
+    sampled = _sample_margins(plan, stance, name, limits, t, launch or Launch.of(plan))
     windows = sampled[np.arange(n)[:, None] * p + np.arange(p + 1)[None, :]]  # (N, P+1, G)
     j = np.argmin(windows, axis=1)  # (N, G)
     rows, cols = np.indices(j.shape)
@@ -178,7 +174,6 @@ def _smallest(margins: dict[str, PhaseMargins]) -> PlanCheck:
 
 def check_plan(
     plan: GaitPlan,
-    robot: Acrobot,
     per_interval: int | None = None,
     limits: Limits | None = None,
     names: Sequence[str] = PHASES,
@@ -187,19 +182,16 @@ def check_plan(
     """The smallest margin per constraint group on the plan's interpolant.
 
     Args:
-        plan: the plan.
-        robot: the robot it was planned for.
+        plan: the plan (its robot's dynamics).
         per_interval: samples per interval (default the settings' ``dense_check``).
         limits: the bounds (default those of the plan's command and settings).
         names: the phases checked.
         launch: where the flight starts (default the plan's lift-off).
     """
     count = per_interval or plan.settings.dense_check
-    limits = limits or Limits.of(robot, plan.command, plan.settings)
-    stance = PinnedStance(robot, compiled=False)
-    return _smallest(
-        {n: phase_margins(plan, robot, n, limits, count, launch, stance) for n in names}
-    )
+    limits = limits or Limits.of(plan.robot, plan.command, plan.settings)
+    stance = PinnedStance(plan.robot, compiled=False)
+    return _smallest({n: phase_margins(plan, n, limits, count, launch, stance) for n in names})
 
 
 class Placement:
@@ -242,7 +234,6 @@ class Placement:
 
 def refine(
     plan: GaitPlan,
-    robot: Acrobot,
     limits: Limits,
     resolve: Callable[[dict[str, np.ndarray]], GaitPlan | None],
     say: Callable[[str], None],
@@ -253,7 +244,6 @@ def refine(
 
     Args:
         plan: the solved plan.
-        robot: the robot it was planned for.
         limits: the bounds its phases were planned within.
         resolve: re-solves with these extra-point parameters, warm started from the last
             solution; None if it does not converge.
@@ -268,11 +258,9 @@ def refine(
     settings = plan.settings
     per_interval = settings.dense_check
     points = Placement({n: settings.intervals[n] for n in names})
-    stance = PinnedStance(robot, compiled=False)
+    stance = PinnedStance(plan.robot, compiled=False)
     for round_ in range(settings.refinements + 1):
-        margins = {
-            n: phase_margins(plan, robot, n, limits, per_interval, launch, stance) for n in names
-        }
+        margins = {n: phase_margins(plan, n, limits, per_interval, launch, stance) for n in names}
         check = _smallest(margins)
         broken = check.violations()
         if not broken:

@@ -157,4 +157,4 @@ def _planned(
     plan, reached = continue_from(robot, start, command, settings, say)
     if plan is None:
         plan, _ = from_elastic(robot, command, settings, reached, say)
-    return None if plan is None else refined(robot, plan, say)[0]
+    return None if plan is None else refined(plan, say)[0]

@@ -22,7 +22,6 @@ from pinhop.contact.pinned import PinnedStance
 from pinhop.errors import PlanningError
 from pinhop.plan import GaitPlan, check_plan
 from pinhop.plan.dense import sample_times
-from pinhop.robot.model import Acrobot
 
 __all__ = ["FamilyPoint", "family_figure", "family_point"]
 
@@ -62,19 +61,19 @@ class FamilyPoint:
         return asdict(self)
 
 
-def family_point(robot: Acrobot, plan: GaitPlan, per_interval: int | None = None) -> FamilyPoint:
+def family_point(plan: GaitPlan, per_interval: int | None = None) -> FamilyPoint:
     """The family's quantities of one plan (module docstring); ``per_interval`` samples per
     interval, default the plan's dense check's."""
     per_interval = plan.settings.dense_check if per_interval is None else per_interval
     if per_interval < 2:
         raise PlanningError(f"per_interval={per_interval!r}, expected an integer >= 2")
-    mu = plan.command.mu
+    robot, mu = plan.robot, plan.command.mu
     stance = PinnedStance(robot)
     peak_torque = peak_power = energy = 0.0
     ratio = 0.0
     for name in ("B", "F", "A"):
         t = sample_times(plan, name, per_interval)
-        x = plan.state(robot, name, t)
+        x = plan.state(name, t)
         u = np.asarray(plan.torque(name, t), dtype=float)
         power = np.abs(u * x[:, 3])
         peak_torque = max(peak_torque, float(np.abs(u).max()))
@@ -87,13 +86,13 @@ def family_point(robot: Acrobot, plan: GaitPlan, per_interval: int | None = None
             v = np.array([0.0, 0.0, xk[2], xk[3]])
             lam = stance.dynamics(q, v, float(uk)).lam
             ratio = max(ratio, abs(lam[0]) / lam[1])
-    q_td, v_td = plan.touchdown_state(robot)
+    q_td, v_td = plan.touchdown_state()
     impulse = touchdown_impact(robot, q_td, v_td, mu).impulse
     ratio = max(ratio, abs(impulse[0]) / impulse[1])
     # the rest holds tau_hold at theta2dot = 0: no motor energy, |tau_hold| counts as a torque
     peak_torque = max(peak_torque, abs(plan.tau_hold))
     step = plan.command.step
-    dense = check_plan(plan, robot, per_interval)
+    dense = check_plan(plan, per_interval)
     return FamilyPoint(
         step=step,
         speed=plan.command.speed,

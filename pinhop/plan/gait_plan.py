@@ -14,7 +14,7 @@ import json
 import math
 import os
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -24,9 +24,9 @@ from scipy.interpolate import CubicHermiteSpline
 from pinhop.contact.laws import touchdown_impact
 from pinhop.contact.pinned import PinnedStance
 from pinhop.errors import PlanningError
-from pinhop.plan.command import GaitCommand, PlanSettings
+from pinhop.plan.command import GaitCommand, PlanSettings, least_normal_force
 from pinhop.plan.margins import PlanCheck
-from pinhop.robot.model import Acrobot
+from pinhop.robot.model import Acrobot, load_acrobot
 
 __all__ = ["FORMAT", "GaitPlan"]
 
@@ -51,6 +51,7 @@ class GaitPlan:
     """One planned cycle.
 
     Attributes:
+        robot: the robot the plan was made for: every query answers with its dynamics.
         command: the gait command.
         settings: the planner's settings.
         theta_eq: the rest posture x_eq = (theta_eq, 0) [rad].
@@ -60,11 +61,11 @@ class GaitPlan:
         torques: {"B", "F", "A"} -> torques (2N + 1,) [N m].
         cost: the objective's value.
         solver: IPOPT's status, iterations and wall time, and how the plan was started.
-        urdf_sha: hash of the URDF text the plan was made for.
         margins: the smallest margin per constraint group on its interpolant, as the planner
             checked it (:func:`pinhop.plan.dense.check_plan`; None: not checked).
     """
 
+    robot: Acrobot
     command: GaitCommand
     settings: PlanSettings
     theta_eq: np.ndarray
@@ -74,9 +75,8 @@ class GaitPlan:
     torques: dict[str, np.ndarray]
     cost: float
     solver: dict[str, Any] = field(default_factory=dict)
-    urdf_sha: str = ""
     margins: PlanCheck | None = None
-    _splines: dict[str, tuple[CubicHermiteSpline, np.ndarray]] = field(
+    _splines: dict[tuple[str, str], tuple[CubicHermiteSpline, np.ndarray]] = field(
         default_factory=dict, repr=False
     )
 
@@ -86,8 +86,10 @@ class GaitPlan:
         fractions = self.settings.interval_fractions(name)
         return self.durations[name] * np.concatenate([[0.0], np.cumsum(fractions)])
 
-    def _spline(self, robot: Acrobot, name: str) -> tuple[CubicHermiteSpline, np.ndarray]:
-        if name not in self._splines:
+    def _spline(self, name: str) -> tuple[CubicHermiteSpline, np.ndarray]:
+        robot = self.robot
+        key = (robot.urdf_sha, name)  # a copy for another robot (dataclasses.replace) recomputes
+        if key not in self._splines:
             x = self.knots[name][:, ::2]
             u = self.torques[name][::2]
             times = self.interval_edges(name)
@@ -95,12 +97,12 @@ class GaitPlan:
             rates = np.array(
                 [_rhs(robot, stance, name, xk, uk) for xk, uk in zip(x.T, u, strict=True)]
             )
-            self._splines[name] = (CubicHermiteSpline(times, x.T, rates, axis=0), times)
-        return self._splines[name]
+            self._splines[key] = (CubicHermiteSpline(times, x.T, rates, axis=0), times)
+        return self._splines[key]
 
-    def state(self, robot: Acrobot, name: str, t: float | np.ndarray) -> np.ndarray:
+    def state(self, name: str, t: float | np.ndarray) -> np.ndarray:
         """(theta, theta_dot) at time(s) t [s] into phase ``name``, shape (4,) or (n, 4)."""
-        spline, _ = self._spline(robot, name)
+        spline, _ = self._spline(name)
         return spline(np.clip(t, 0.0, self.durations[name]))
 
     def torque(self, name: str, t: float | np.ndarray) -> np.ndarray | float:
@@ -120,12 +122,13 @@ class GaitPlan:
         x = self.knots["B"][:, -1]
         return np.array([0.0, 0.0, x[0], x[1]]), np.array([0.0, 0.0, x[2], x[3]])
 
-    def flight_state(self, robot: Acrobot, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def flight_state(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(q, v) of the flight at time(s) t [s] after the release, the CoM on its parabola."""
+        robot = self.robot
         q_lo, v_lo = self.liftoff_state()
         c0, vc0 = robot.com(q_lo), robot.com_velocity(q_lo, v_lo)
         ts = np.atleast_1d(np.asarray(t, dtype=float))
-        x = np.atleast_2d(self.state(robot, "F", ts))
+        x = np.atleast_2d(self.state("F", ts))
         qs, vs = np.zeros((ts.size, 4)), np.zeros((ts.size, 4))
         for i, (tk, xk) in enumerate(zip(ts, x, strict=True)):
             qk = np.array([0.0, 0.0, xk[0], xk[1]])
@@ -140,15 +143,16 @@ class GaitPlan:
             return qs[0], vs[0]
         return qs, vs
 
-    def touchdown_state(self, robot: Acrobot) -> tuple[np.ndarray, np.ndarray]:
+    def touchdown_state(self) -> tuple[np.ndarray, np.ndarray]:
         """(q, v-) at the planned touchdown."""
-        return self.flight_state(robot, self.durations["F"])
+        return self.flight_state(self.durations["F"])
 
-    def report(self, robot: Acrobot) -> dict[str, Any]:
+    def report(self) -> dict[str, Any]:
         """The paper's purposes as the plan meets them, from Pinocchio."""
+        robot = self.robot
         q_lo, v_lo = self.liftoff_state()
         v_com = robot.com_velocity(q_lo, v_lo)
-        q_td, v_td = self.touchdown_state(robot)
+        q_td, v_td = self.touchdown_state()
         impact = touchdown_impact(robot, q_td, v_td, self.command.mu)
         cycle_time = sum(self.durations.values())
         return {
@@ -166,14 +170,13 @@ class GaitPlan:
             "flight_time": self.durations["F"],
             "durations": dict(self.durations),
             "peak_torque": max(float(np.abs(u).max()) for u in self.torques.values()),
-            "lambda_min": self.lambda_min(robot),
+            "lambda_min": self.lambda_min(),
             "cost": self.cost,
         }
 
-    def lambda_min(self, robot: Acrobot) -> float:
-        """The least normal force of the plan's stance [N] (default 5 % of the weight)."""
-        command = self.command
-        return 0.05 * robot.weight if command.lambda_min is None else command.lambda_min
+    def lambda_min(self) -> float:
+        """The least normal force of the plan's stance [N] (:func:`least_normal_force`)."""
+        return least_normal_force(self.command, self.robot)
 
     # ------------------------------------------------------------------ save and load
     def to_json(self) -> dict[str, Any]:
@@ -189,21 +192,35 @@ class GaitPlan:
             "torques": {k: v.tolist() for k, v in self.torques.items()},
             "cost": self.cost,
             "solver": self.solver,
-            "urdf_sha": self.urdf_sha,
+            "robot": asdict(self.robot.params),
+            "urdf_sha": self.robot.urdf_sha,
             "margins": None if self.margins is None else self.margins.to_json(),
         }
 
     @classmethod
-    def from_json(cls, data: dict[str, Any]) -> GaitPlan:
-        """A plan from :meth:`to_json`'s data."""
+    def from_json(cls, data: dict[str, Any], robot: Acrobot) -> GaitPlan:
+        """A plan from :meth:`to_json`'s data, for ``robot``.
+
+        Raises:
+            PlanningError: the data is of another format, or the plan was made for another
+                robot (another URDF).
+        """
         if data.get("format") not in (2, FORMAT):
             raise PlanningError(f"plan format {data.get('format')!r}, expected 2 or {FORMAT}")
+        made_for = data.get("urdf_sha")
+        if made_for != robot.urdf_sha:
+            raise PlanningError(
+                f"the plan was made for the robot with URDF hash {made_for!r} "
+                f"({data.get('robot', 'parameters not saved')}), expected this robot's "
+                f"{robot.urdf_sha!r} ({asdict(robot.params)}): plan it for this robot"
+            )
         command = dict(data["command"])
         if command.get("theta_td") is not None:
             command["theta_td"] = tuple(command["theta_td"])
         settings = dict(data["settings"])
         settings["durations"] = {k: tuple(v) for k, v in settings["durations"].items()}
         return cls(
+            robot=robot,
             command=GaitCommand(**command),
             settings=PlanSettings(**settings),
             theta_eq=np.array(data["theta_eq"]),
@@ -213,7 +230,6 @@ class GaitPlan:
             torques={k: np.array(v) for k, v in data["torques"].items()},
             cost=float(data["cost"]),
             solver=dict(data.get("solver", {})),
-            urdf_sha=str(data.get("urdf_sha", "")),
             margins=None if data.get("margins") is None else PlanCheck.from_json(data["margins"]),
         )
 
@@ -227,10 +243,11 @@ class GaitPlan:
         return path
 
     @classmethod
-    def load(cls, path: str | Path) -> GaitPlan:
-        """Read a plan written by :meth:`save`."""
+    def load(cls, path: str | Path, robot: Acrobot | None = None) -> GaitPlan:
+        """Read a plan written by :meth:`save`, for ``robot`` (default the shipped URDF's
+        robot); a plan made for another robot raises :class:`PlanningError`."""
         try:
             data = json.loads(Path(path).read_text())
         except (OSError, json.JSONDecodeError) as exc:
             raise PlanningError(f"cannot read a gait plan from {str(path)!r}: {exc}") from None
-        return cls.from_json(data)
+        return cls.from_json(data, load_acrobot() if robot is None else robot)

@@ -16,7 +16,7 @@ from pathlib import Path
 from pinhop.plan.command import GaitCommand, PlanSettings
 from pinhop.plan.diagnose import InfeasibleCommandError, duration_binding, largest_step
 from pinhop.plan.gait_plan import FORMAT, GaitPlan
-from pinhop.plan.solve import refined, search, urdf_sha
+from pinhop.plan.solve import refined, search
 from pinhop.robot.model import Acrobot
 
 __all__ = ["plan_gait"]
@@ -28,7 +28,7 @@ def _cache_path(
     from pinhop import __version__
 
     text = json.dumps(
-        [command.key(), settings.key(), urdf_sha(robot), __version__, FORMAT], sort_keys=True
+        [command.key(), settings.key(), robot.urdf_sha, __version__, FORMAT], sort_keys=True
     )
     return cache_dir / f"gait-{hashlib.sha256(text.encode()).hexdigest()[:20]}.json"
 
@@ -60,7 +60,7 @@ def plan_gait(
     say = progress or (lambda line: None)
     path = None if cache_dir is None else _cache_path(robot, command, settings, Path(cache_dir))
     if path is not None and path.is_file():
-        return GaitPlan.load(path)
+        return GaitPlan.load(path, robot)
     start = time.perf_counter()
     searched = not duration_binding(command, settings)
     if searched:
@@ -73,7 +73,7 @@ def plan_gait(
         if diagnose:
             largest = largest_step(robot, command, settings, say, searched=searched)
         raise InfeasibleCommandError(command, binding, largest, searched=diagnose)
-    plan, check = refined(robot, found, say)
+    plan, check = refined(found, say)
     if plan is None:
         broken = [f"{group} between the knots" for group in check.violations()]
         raise InfeasibleCommandError(command, broken, None)

@@ -14,7 +14,6 @@ guesses.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import time
 from collections.abc import Callable
@@ -40,7 +39,6 @@ __all__ = [
     "phase_functions",
     "search",
     "solve_cycle",
-    "urdf_sha",
 ]
 
 _GENERIC_STARTS = 4
@@ -52,7 +50,7 @@ _problems: dict[str, CycleProblem] = {}
 
 def phase_functions(robot: Acrobot) -> PhaseFunctions:
     """The CasADi phase functions of this robot (built once per URDF)."""
-    key = urdf_sha(robot)
+    key = robot.urdf_sha
     if key not in _functions:
         _functions[key] = PhaseFunctions(SymbolicAcrobot(robot))
     return _functions[key]
@@ -63,7 +61,7 @@ def _problem(
 ) -> CycleProblem:
     """The built cycle problem for this robot and settings (kept for the process: building
     the solver costs seconds, a solve from a near start a fraction of one)."""
-    key = json.dumps([urdf_sha(robot), settings.key(), elastic, extra_points], sort_keys=True)
+    key = json.dumps([robot.urdf_sha, settings.key(), elastic, extra_points], sort_keys=True)
     if key not in _problems:
         _problems[key] = build_cycle(
             robot, phase_functions(robot), settings, elastic=elastic, extra_points=extra_points
@@ -71,16 +69,12 @@ def _problem(
     return _problems[key]
 
 
-def urdf_sha(robot: Acrobot) -> str:
-    """A short hash of the robot's URDF text (cache keys)."""
-    return hashlib.sha256(robot.urdf_xml.encode()).hexdigest()[:16]
-
-
 def _plan_from(
     command: GaitCommand, settings: PlanSettings, solution: Solution, robot: Acrobot, wall: float
 ) -> GaitPlan:
     values = solution.values
     return GaitPlan(
+        robot=robot,
         command=command,
         settings=settings,
         theta_eq=values["theta_eq"].ravel().copy(),
@@ -93,7 +87,6 @@ def _plan_from(
         torques={name: values[f"U_{name}"].ravel().copy() for name in PHASES},
         cost=solution.cost,
         solver={"status": solution.status, "iterations": solution.iterations, "wall": wall},
-        urdf_sha=urdf_sha(robot),
     )
 
 
@@ -135,7 +128,7 @@ def continue_from(
             robot,
             stage,
             settings,
-            guess_from(plan, robot, settings),
+            guess_from(plan, settings),
             False,
             settings.stage_iterations,
         )
@@ -149,19 +142,17 @@ def continue_from(
     return plan, plan
 
 
-def refined(
-    robot: Acrobot, plan: GaitPlan, say: Callable[[str], None]
-) -> tuple[GaitPlan | None, PlanCheck]:
+def refined(plan: GaitPlan, say: Callable[[str], None]) -> tuple[GaitPlan | None, PlanCheck]:
     """The plan made to pass its dense check (:func:`pinhop.plan.dense.refine`), or None;
     and its last dense margins."""
-    settings, guess = plan.settings, guess_from(plan, robot, plan.settings)
+    robot, settings, guess = plan.robot, plan.settings, guess_from(plan, plan.settings)
 
     def resolve(points: dict[str, np.ndarray]) -> GaitPlan | None:
         candidate, solution = solve_cycle(robot, plan.command, settings, guess, extra_points=points)
         guess.update({k: v for k, v in solution.values.items() if k in guess})
         return candidate if solution.success else None
 
-    return refine(plan, robot, Limits.of(robot, plan.command, settings), resolve, say)
+    return refine(plan, Limits.of(robot, plan.command, settings), resolve, say)
 
 
 @dataclass
@@ -194,7 +185,7 @@ def from_elastic(
         converges; (None, the binding groups) if some group needs slack; (None, None) if
         neither (the elastic solve did not converge, or the plain solve from its point).
     """
-    guess = generic_guess(settings, 0) if start is None else guess_from(start, robot, settings)
+    guess = generic_guess(settings, 0) if start is None else guess_from(start, settings)
     _, elastic = solve_cycle(robot, command, settings, guess, elastic=True)
     binding = sorted(g for g, s in elastic.slacks.items() if s > _BINDING_SLACK)
     say(f"  elastic solve: {elastic.status}; binding: {', '.join(binding) or 'none'}")

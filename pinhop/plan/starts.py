@@ -21,7 +21,7 @@ import numpy as np
 from pinhop.plan.command import GaitCommand, PlanSettings
 from pinhop.plan.cycle import PHASES
 from pinhop.plan.gait_plan import GaitPlan
-from pinhop.robot.model import Acrobot
+from pinhop.robot.model import load_acrobot
 
 __all__ = [
     "SEED_DIR",
@@ -46,7 +46,8 @@ SEED_DIR = Path(str(resources.files("pinhop.plan"))) / "seeds"
 @functools.cache
 def shipped_seeds() -> tuple[GaitPlan, ...]:
     """The seeds shipped with the package, read once."""
-    return tuple(GaitPlan.load(path) for path in sorted(SEED_DIR.glob("*.json")))
+    robot = load_acrobot()  # the shipped URDF's: the seeds were planned for it
+    return tuple(GaitPlan.load(path, robot) for path in sorted(SEED_DIR.glob("*.json")))
 
 
 def distance(a: GaitCommand, b: GaitCommand) -> float:
@@ -106,7 +107,7 @@ def point_fractions(settings: PlanSettings, name: str) -> np.ndarray:
     return np.append(np.ravel([starts, starts + fractions / 2], order="F"), 1.0)
 
 
-def guess_from(plan: GaitPlan, robot: Acrobot, settings: PlanSettings) -> dict[str, np.ndarray]:
+def guess_from(plan: GaitPlan, settings: PlanSettings) -> dict[str, np.ndarray]:
     """The plan's solution on the mesh of ``settings`` (resampled where the mesh differs)."""
     guess: dict[str, np.ndarray] = {
         "theta_eq": plan.theta_eq.reshape(2, 1),
@@ -123,7 +124,7 @@ def guess_from(plan: GaitPlan, robot: Acrobot, settings: PlanSettings) -> dict[s
             guess[f"U_{name}"] = plan.torques[name].reshape(1, -1)
         else:
             t = point_fractions(settings, name) * plan.durations[name]
-            guess[f"X_{name}"] = plan.state(robot, name, t).T
+            guess[f"X_{name}"] = plan.state(name, t).T
             guess[f"U_{name}"] = np.asarray(plan.torque(name, t)).reshape(1, -1)
     return guess
 

@@ -15,6 +15,7 @@ issue #2053).
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import asdict, dataclass
 from importlib import resources
@@ -250,6 +251,12 @@ class Acrobot:
             raise ModelError(f"{source}: {exc}") from None
 
     # ------------------------------------------------------------------ input checks
+    @property
+    def urdf_sha(self) -> str:
+        """A short hash of the URDF text: what a plan, a cache entry or a compiled kernel made
+        for this robot is keyed on."""
+        return hashlib.sha256(self.urdf_xml.encode()).hexdigest()[:16]
+
     def check_q(self, q: np.ndarray) -> np.ndarray:
         """Return q as a float array of shape (4,), or raise StateError."""
         return self._check_vector(q, "q")

@@ -22,7 +22,7 @@ from pinhop.plan.junctions import (
 )
 from pinhop.plan.nlp import NLP
 from pinhop.plan.phases import Phase, PhaseFunctions, collocate, stance_path_constraints
-from pinhop.plan.solve import phase_functions, urdf_sha
+from pinhop.plan.solve import phase_functions
 from pinhop.robot.model import Acrobot
 
 __all__ = [
@@ -273,7 +273,7 @@ def parameters_of(robot: Acrobot, plan: GaitPlan) -> dict[str, object]:
 def problem(robot: Acrobot, plan: GaitPlan, kind: str, extra_points: bool = False) -> NLP:
     """The re-planning NLP of ``kind`` ("A", "F", "B" or "tail"), built once per robot and
     settings (with the dense check's extra points: at the first re-plan that needs them)."""
-    key = json.dumps([kind, urdf_sha(robot), plan.settings.key(), extra_points], sort_keys=True)
+    key = json.dumps([kind, robot.urdf_sha, plan.settings.key(), extra_points], sort_keys=True)
     if key not in _problems:
         build = {"A": _build, "F": _build_flight, "B": _build_b, "tail": _build_tail}[kind]
         _problems[key] = build(robot, plan, phase_functions(robot), extra_points)
@@ -306,7 +306,7 @@ def remaining(robot: Acrobot, plan: GaitPlan, name: str, elapsed: float) -> dict
     points = np.concatenate([np.column_stack([edges[:-1], middles]).ravel(), [1.0]])
     times = elapsed + left * points
     return {
-        f"X_{name}": plan.state(robot, name, times).T,
+        f"X_{name}": plan.state(name, times).T,
         f"U_{name}": np.asarray(plan.torque(name, times), dtype=float).reshape(1, -1),
         f"T_{name}": np.array([[left]]),
     }

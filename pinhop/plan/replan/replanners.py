@@ -81,9 +81,7 @@ class _Replanner:
             return with_phases(base, values, self._NAMES)
 
         plan = with_phases(base, values, self._NAMES)
-        refined, _ = refine(
-            plan, self.robot, self.limits, resolve, lambda line: None, self._NAMES, launch
-        )
+        refined, _ = refine(plan, self.limits, resolve, lambda line: None, self._NAMES, launch)
         return refined
 
 
