@@ -141,7 +141,7 @@ class PlanSettings:
             interpolant (:mod:`pinhop.plan.dense`; issue 25 asks for at least 32).
         refinements: rounds of constraint points turned on where the dense check fails,
             each a warm-started re-solve (:func:`pinhop.plan.dense.refine`; the family's grid
-            needed at most 2).
+            needed at most 3, ``benchmarks/dense_plans.py``).
         tolerance: IPOPT's tolerance.
         max_iterations: IPOPT's iteration cap per solve.
         stage_iterations: IPOPT's iteration cap per continuation stage (a stage from a solved
