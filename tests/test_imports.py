@@ -63,6 +63,8 @@ ROOMS = {  # module or package (prefix) -> room; the longest prefix wins
 TYPE_CHECKING_IMPORTS = {
     ("pinhop.control.qp.proxqp", "pinhop.control.qp.solver"),
     ("pinhop.cli", "pinhop.plan"),
+    ("pinhop.errors", "pinhop.plan"),
+    ("pinhop.errors", "pinhop.plan.command"),
     ("pinhop.cli", "pinhop.sim"),
     ("pinhop.cli", "pinhop.sim.trajectory"),
     ("pinhop.gait.identification", "pinhop.gait.controller"),

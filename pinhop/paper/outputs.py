@@ -28,7 +28,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from pinhop.contact.laws import foot_drift, foot_jacobian, stance_kkt
-from pinhop.errors import PinhopError, SingularityError
+from pinhop.errors import OutputError, SingularityError
 from pinhop.robot.model import NQ, Acrobot
 
 __all__ = [
@@ -54,10 +54,6 @@ __all__ = [
 
 MODES = ("stance", "flight")
 DEFAULT_MIN_DECOUPLING = 1e-6
-
-
-class OutputError(PinhopError, ValueError):
-    """An output or reference was built with an invalid parameter, or a mode is unknown."""
 
 
 @runtime_checkable

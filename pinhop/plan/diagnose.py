@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import replace
 
-from pinhop.errors import InfeasibleError
+from pinhop.errors import InfeasibleCommandError
 from pinhop.plan.command import GaitCommand, PlanSettings
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.plan.solve import continue_from, from_elastic, refined
@@ -22,39 +22,6 @@ from pinhop.robot.model import Acrobot
 __all__ = ["InfeasibleCommandError", "cycle_time_bounds", "duration_binding", "largest_step"]
 
 _MAX_STEP = 10.0  # [m] GaitCommand's largest |step|
-
-
-class InfeasibleCommandError(InfeasibleError):
-    """No cycle meets the command.
-
-    Attributes:
-        command: the command.
-        binding: the constraint groups that bind (from the elastic problem).
-        largest_step: the largest step found feasible at the command's speed [m] (None if not
-            searched or none found).
-        searched: whether the largest step was searched.
-    """
-
-    def __init__(
-        self,
-        command: GaitCommand,
-        binding: list[str],
-        largest_step: float | None,
-        searched: bool = False,
-    ) -> None:
-        self.command, self.binding = command, binding
-        self.largest_step, self.searched = largest_step, searched
-        speed = "a free cycle time" if command.speed is None else f"{command.speed} m/s"
-        if largest_step is not None:
-            largest = f"; largest feasible step at {speed}: {largest_step:.3f} m"
-        elif searched:
-            largest = f"; no step plans at {speed}"
-        else:
-            largest = ""
-        super().__init__(
-            f"no gait cycle for step {command.step} m at {speed} (mu {command.mu}): "
-            f"binding: {', '.join(binding) or 'unknown (the solver did not converge)'}{largest}"
-        )
 
 
 def cycle_time_bounds(settings: PlanSettings) -> tuple[float, float]:

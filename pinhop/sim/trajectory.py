@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from pinhop.errors import StateError
+
 __all__ = ["Event", "Segment", "Trajectory", "constant_dense", "hermite_dense"]
 
 
@@ -104,7 +106,7 @@ class Trajectory:
     def concatenate(cls, parts: list[Trajectory]) -> Trajectory:
         """One trajectory of consecutive runs (each starting where the previous one ended)."""
         if not parts:
-            raise ValueError("no trajectories to concatenate")
+            raise StateError("parts=[], expected at least one trajectory to concatenate")
         names = ("t", "q", "v", "a", "tau", "tau_saturated", "lam", "phase")
         samples = {n: np.concatenate([getattr(p, n) for p in parts]) for n in names}
         events = [e for p in parts for e in p.events]
@@ -129,7 +131,10 @@ class Trajectory:
         """(q, v) at time(s) t from the dense output (right-continuous at events)."""
         ts = np.atleast_1d(np.asarray(t, dtype=float))
         if ts.min() < self.t[0] - 1e-12 or ts.max() > self.t[-1] + 1e-12:
-            raise ValueError(f"t in [{ts.min()}, {ts.max()}] outside [{self.t[0]}, {self.t[-1]}]")
+            raise StateError(
+                f"t in [{ts.min()}, {ts.max()}], expected times inside the trajectory's "
+                f"[{self.t[0]}, {self.t[-1]}]"
+            )
         starts = np.array([s.t0 for s in self._segments])
         index = np.clip(np.searchsorted(starts, ts, side="right") - 1, 0, len(starts) - 1)
         y = np.empty((ts.size, 8))

@@ -20,7 +20,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from pinhop.errors import PinhopError
+from pinhop.errors import FigureError
 from pinhop.robot.model import NQ, Acrobot
 from pinhop.sim.trajectory import Trajectory
 
@@ -42,10 +42,6 @@ GROUND_COLOR = "#808080"
 PhaseNames = Sequence[str] | NDArray[np.str_]
 """A phase name per sample: a list, or ``Trajectory.phase``."""
 _PALETTE = ("#1f77b4", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf")
-
-
-class FigureError(PinhopError, ValueError):
-    """Arrays given to a plot are malformed."""
 
 
 def _check_q(q: np.ndarray) -> np.ndarray:

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from pinhop.errors import PinhopError
+from pinhop.errors import ViewerError
 from pinhop.robot.model import NQ, Acrobot
 
 __all__ = ["ViewerError"]
@@ -41,10 +41,6 @@ _SHAFT_RADIUS = 0.012
 _HEAD_LENGTH = 0.06
 _ARROW_OFFSET = 0.05  # the arrow is drawn this far in front of the links (towards -y) [m]
 _LABEL_SIZE = 1.0
-
-
-class ViewerError(PinhopError, ValueError):
-    """A trajectory or a setting given to a viewer is malformed."""
 
 
 # ---------------------------------------------------------------------------- trajectory input

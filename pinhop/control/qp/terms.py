@@ -14,7 +14,7 @@ import numpy as np
 import proxsuite
 
 from pinhop.contact.laws import foot_drift, foot_jacobian, stance_kkt
-from pinhop.errors import PinhopError
+from pinhop.errors import SolverError
 from pinhop.robot.model import NQ, Acrobot
 
 __all__ = ["QPSolution", "SolverError", "StanceAffine", "TorqueInterval", "stance_affine"]
@@ -24,10 +24,6 @@ _TAU = NQ
 _LAM_X = NQ + 1
 _LAM_Z = NQ + 2
 _FLOAT64 = np.dtype(np.float64)
-
-
-class SolverError(PinhopError):
-    """proxsuite did not return a solved status on a problem known to be feasible."""
 
 
 @dataclass(frozen=True)

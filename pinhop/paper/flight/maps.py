@@ -67,7 +67,12 @@ import numpy as np
 from numpy.polynomial import polynomial as npoly
 from numpy.typing import NDArray
 
-from pinhop.errors import InfeasibleError, ModelError, PlanningError
+from pinhop.errors import (
+    ModelError,
+    NoTouchdownError,
+    PlanningError,
+    UnreachablePostureError,
+)
 from pinhop.robot.model import Acrobot
 
 __all__ = [
@@ -85,24 +90,6 @@ _Triple = tuple[_FloatOrArray, _FloatOrArray, _FloatOrArray]
 _F = TypeVar("_F", float, NDArray[np.float64])
 
 _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(48)
-
-
-class NoTouchdownError(InfeasibleError):
-    """The CoM parabola never brings the foot to the ground in the touchdown posture."""
-
-
-class UnreachablePostureError(InfeasibleError):
-    """theta1_td lies outside the interval of theta1(t_f) the planner can reach.
-
-    Attributes:
-        interval: reachable (low, high) interval of theta1(t_f) [rad].
-        target: the requested theta1_td [rad].
-    """
-
-    def __init__(self, message: str, interval: tuple[float, float], target: float) -> None:
-        super().__init__(message)
-        self.interval = interval
-        self.target = target
 
 
 class PlanarMaps:

@@ -1,0 +1,69 @@
+"""One home per name (issue 21, deliverable 4, as far as it has landed): every public exception
+of pinhop is defined in ``pinhop/errors.py``, nothing raises a bare built-in error, and the
+plan's URDF hash and least normal force have one definition each. Read with ``ast``."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parents[1] / "pinhop"
+BUILTIN_ERRORS = {"ValueError", "RuntimeError", "TypeError", "KeyError", "Exception"}
+
+
+def _trees() -> dict[Path, ast.Module]:
+    return {path: ast.parse(path.read_text()) for path in sorted(PACKAGE.rglob("*.py"))}
+
+
+def _is_exception(node: ast.ClassDef, known: set[str]) -> bool:
+    names = {b.id if isinstance(b, ast.Name) else getattr(b, "attr", "") for b in node.bases}
+    return bool(names & (known | BUILTIN_ERRORS))
+
+
+def test_every_public_exception_is_defined_in_errors():
+    trees = _trees()
+    errors = trees[PACKAGE / "errors.py"]
+    known = {n.name for n in errors.body if isinstance(n, ast.ClassDef)}
+    elsewhere = [
+        f"{path.relative_to(PACKAGE)}: {node.name}"
+        for path, tree in trees.items()
+        if path.name != "errors.py"
+        for node in ast.walk(tree)
+        if isinstance(node, ast.ClassDef)
+        and not node.name.startswith("_")
+        and _is_exception(node, known)
+    ]
+    assert elsewhere == []
+
+
+def test_nothing_raises_a_bare_builtin_error():
+    bare = [
+        f"{path.relative_to(PACKAGE)}:{node.lineno}"
+        for path, tree in _trees().items()
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Raise)
+        and isinstance(node.exc, ast.Call)
+        and isinstance(node.exc.func, ast.Name)
+        and node.exc.func.id in BUILTIN_ERRORS
+    ]
+    assert bare == []
+
+
+def _definitions(name: str) -> list[str]:
+    return [
+        f"{path.relative_to(PACKAGE)}:{node.lineno}"
+        for path, tree in _trees().items()
+        for node in ast.walk(tree)
+        if isinstance(node, ast.FunctionDef | ast.Assign)
+        and (
+            getattr(node, "name", None) == name
+            or any(isinstance(t, ast.Name) and t.id == name for t in getattr(node, "targets", []))
+        )
+    ]
+
+
+def test_one_urdf_hash_and_one_least_normal_force():
+    urdf_sha = _definitions("urdf_sha")
+    assert len(urdf_sha) == 1 and urdf_sha[0].startswith("robot/model.py"), urdf_sha
+    assert len(_definitions("least_normal_force")) == 1
+    assert len(_definitions("LAMBDA_MIN_FRACTION")) == 1
