@@ -20,14 +20,15 @@ def test_phase_a_replanned_only_off_the_plan(gait_robot, gait_plan, offset, repl
     the measured state."""
     controller = GaitController(gait_robot, gait_plan)
     controller.start_cycle(0.0)
-    start = controller.trackers["A"].x_ref[0]
+    nominal = controller.trackers["A"]
+    start = nominal.x_ref[0]
     x = start + offset * np.array([*[REPLAN_THRESHOLD[0]] * 2, *[REPLAN_THRESHOLD[1]] * 2])
     q = np.array([gait_plan.command.step, 0.0, x[0], x[1]])
     v_plus = np.array([0.0, 0.0, x[2], x[3]])
     t = gait_plan.durations["B"] + gait_plan.durations["F"]
     controller.on_event(Event("touchdown", t, q, np.zeros(4), {"v_plus": v_plus}))
     tracker = controller.trackers["A"]
-    assert (tracker is not controller._nominal_a) == replanned
+    assert (tracker is not nominal) == replanned
     assert np.allclose(tracker.x_ref[0], x if replanned else start, atol=1e-9)
     assert not controller.misses
 

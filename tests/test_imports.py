@@ -67,8 +67,6 @@ TYPE_CHECKING_IMPORTS = {
     ("pinhop.errors", "pinhop.plan.command"),
     ("pinhop.cli", "pinhop.sim"),
     ("pinhop.cli", "pinhop.sim.trajectory"),
-    ("pinhop.gait.identification", "pinhop.gait.controller"),
-    ("pinhop.gait.replanning", "pinhop.gait.controller"),
 }
 """(module, imported module) of the imports under ``if TYPE_CHECKING:`` (no edges)."""
 

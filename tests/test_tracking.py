@@ -54,7 +54,7 @@ def test_tables_are_the_riccati_recursion_and_the_models_rollout(controller, nam
     the flight's or the terminal weight (start_cost is its value at the start)."""
     tracker = controller.trackers[name]
     kind = "flight" if name == "F" else "stance"
-    symbolic = controller._symbolic
+    symbolic = controller.tracking.symbolic
     lin = tracking._linearisation(symbolic, kind)
 
     def f(x, u):
@@ -67,7 +67,7 @@ def test_tables_are_the_riccati_recursion_and_the_models_rollout(controller, nam
     for k in range(0, x_ref.shape[0] - 1, 37):
         step = _rk4(f, x_ref[k], u_ref[k], dt)
         np.testing.assert_allclose(x_ref[k + 1], step, rtol=0, atol=1e-12)
-    weights = controller._weights[name]
+    weights = controller.tracking.weights[name]
     q, r = weights.state(), weights.torque
     p = weights.state(weights.terminal)
     gains = np.zeros_like(tracker.gains)

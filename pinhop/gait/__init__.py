@@ -53,7 +53,23 @@ the next phase B starts where it was planned from.
 """
 
 from pinhop.gait.controller import GaitController
+from pinhop.gait.identification import Identification, Identified
 from pinhop.gait.metrics import CycleMetrics, GaitResult
+from pinhop.gait.replanning import Decision, Replanning, Tracking
 from pinhop.gait.runner import FAILURES, run_gait
+from pinhop.gait.schedule import CycleRun, GaitSchedule
 
-__all__ = ["FAILURES", "CycleMetrics", "GaitController", "GaitResult", "run_gait"]
+__all__ = [
+    "FAILURES",
+    "CycleMetrics",
+    "CycleRun",
+    "Decision",
+    "GaitController",
+    "GaitResult",
+    "GaitSchedule",
+    "Identification",
+    "Identified",
+    "Replanning",
+    "Tracking",
+    "run_gait",
+]

@@ -1,6 +1,8 @@
 """The gait's controller: the mode machine of the planned cycle and its torque tick
-(:mod:`pinhop.gait` describes it; its identification and re-planning are in
-:mod:`pinhop.gait.identification` and :mod:`pinhop.gait.replanning`).
+(:mod:`pinhop.gait` describes it). Its collaborators decide, it applies: the identification
+(:class:`pinhop.gait.identification.Identification`) returns a robot and its plan, the
+re-planning (:class:`pinhop.gait.replanning.Replanning`) a plan with its trackers; its stops
+are declared by its schedule (:mod:`pinhop.gait.schedule`).
 """
 
 from __future__ import annotations
@@ -10,45 +12,29 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pinhop.contact.pinned import PinnedStance
 from pinhop.control.landing import LandingClock
 from pinhop.control.qp.solver import StanceQP
 from pinhop.control.qp.terms import SolverError, stance_affine
 from pinhop.control.retouch import RetouchChooser, RetouchPredictor
-from pinhop.control.tracking import LQRWeights, PhaseTracker, RestBalance
+from pinhop.control.tracking import LQRWeights
 from pinhop.errors import InfeasibleError, PlanningError
-from pinhop.gait.identification import adopt, explained, identify, identify_stance
-from pinhop.gait.replanning import (
-    longest_a,
-    off_plan,
-    replan_b,
-    replan_flight,
-    replan_phase_a,
-    replan_pushed_a,
-    replan_pushed_b,
-    resume,
-    track_replanned_a,
-    trackable,
-)
+from pinhop.gait.identification import Identification, Identified
+from pinhop.gait.replanning import Replanning, Tracking, near
 from pinhop.gait.tuning import (
     _DEFAULT_WEIGHTS,
     _FLIGHT_CHECKS,
+    _PUSHED_A_LONGEST,
     _RELEASE_GRACE,
+    _REST_LONGEST,
+    _REST_MIN,
     HOLD_FREQUENCY,
     IDENTIFY_FLIGHT,
     IDENTIFY_STANCE,
     QP_FRICTION,
 )
-from pinhop.plan.command import PlanSettings, least_normal_force
+from pinhop.plan.command import least_normal_force
 from pinhop.plan.gait_plan import GaitPlan
-from pinhop.plan.replan import (
-    FlightReplanner,
-    PhaseBReplanner,
-    TailReplanner,
-)
-from pinhop.robot.identify import BaseParameters, MotionRecord
 from pinhop.robot.model import Acrobot, AcrobotParams
-from pinhop.robot.symbolic import SymbolicAcrobot
 from pinhop.sim.trajectory import Event
 
 __all__ = ["GaitController"]
@@ -72,7 +58,7 @@ class GaitController:
         weights: LQR weights per mode ("B", "F", "A", "rest").
         dt: grid of the gains [s].
         identify: identify the robot from the first phase B and flight and, if it is not the
-            model, re-plan the gait on it (:meth:`_identify`).
+            model, re-plan the gait on it (:class:`pinhop.gait.identification.Identification`).
     """
 
     def __init__(
@@ -96,40 +82,31 @@ class GaitController:
         self.log: list[tuple[float, str]] = []
         self.touchdown_t: float | None = None  # the current cycle's planned touchdown [s]
         self.release_t: float | None = None  # the current cycle's torque step [s]
-        # the motion recorded for the identification, until it is done (None then)
-        self._record: MotionRecord | None = MotionRecord() if identify else None
+        # the identification, with the motion it records, until it is done (None then)
+        self.identification = Identification(plan.settings) if identify else None
         self.identified: AcrobotParams | None = None  # the model adopted from the record
-        self._stance_due = identify  # phase B's model is still to be identified
-        self._settings = plan.settings  # the planner's settings, the user's
-        self._cautious = False  # on a plan with the margin of the mass's prior (MASS_PRIOR)
         self._interrupted: tuple[str, float] | None = None  # (mode, its t_mode) of a push
 
     def _build(self, model: Acrobot, plan: GaitPlan) -> None:
         """Everything that depends on the model and its plan: the trackers, the re-planners,
         the stance QP, the re-touchdown chooser, the landing clock."""
         self.model, self.plan = model, plan
-        weights, dt = self._weights, self._dt
-        symbolic = SymbolicAcrobot(model)
-        self.rest = RestBalance(plan, symbolic, weights["rest"], dt)
-        flight = PhaseTracker(plan, model, symbolic, "F", weights["F"], dt)
-        self._nominal_a = PhaseTracker(plan, model, symbolic, "A", weights["A"], dt, self.rest.cost)
-        self._nominal_b = PhaseTracker(plan, model, symbolic, "B", weights["B"], dt)
+        self.tracking = tracking = Tracking(model, plan, self._weights, self._dt)
+        self.rest = tracking.rest
+        flight = tracking.phase(plan, "F")
+        self._nominal_a, self._nominal_b = tracking.phase(plan, "A"), tracking.phase(plan, "B")
         self.trackers = {"B": self._nominal_b, "F": flight, "A": self._nominal_a}
-        self._b_replanner = PhaseBReplanner(model, plan)
-        self._tail_replanner = TailReplanner(model, plan)
+        command = plan.command
+        lambda_min = least_normal_force(command, model)
+        self.replanning = Replanning(model, plan, tracking, lambda_min)
         # this cycle's plan (the nominal one, or a phase B re-plan's) and its flight's tracker
         self._cycle_plan, self._cycle_f = plan, flight
         self._nominal_f = flight
         self._a_plan = plan  # the plan whose phase A a phase A re-plan starts from
-        self._flight_replanner = FlightReplanner(model, plan)
         self._expected_a = self._nominal_a  # phase A as planned for this cycle's touchdown
-        self._symbolic = symbolic
-        command = plan.command
-        lambda_min = least_normal_force(command, model)
         self.qp = StanceQP(model, lambda_min=lambda_min, mu=QP_FRICTION * command.mu)
         self.retouch = RetouchChooser(RetouchPredictor(model, command.mu), HOLD_FREQUENCY)
         self._retouch_ground = 0.0  # [m] the ground under an unplanned flight's take-off foot
-        self._stance = PinnedStance(model)
         self._landing = LandingClock(model, plan, 0.0)
         self._flight_plan = plan
         # a flight re-plan leaves the plan's shortest rest, as the cycle plan does (a longer
@@ -158,7 +135,8 @@ class GaitController:
     def identification_due(self) -> float:
         """Just after the tick at which phase B's robot is identified [s]
         (:data:`IDENTIFY_STANCE`; its re-plan may move the release), inf if it is not due."""
-        if self._stance_due and self.mode == "B":
+        identification = self.identification
+        if identification is not None and identification.stance_due and self.mode == "B":
             return self.t_mode + IDENTIFY_STANCE + 1.5 * self._dt
         return math.inf
 
@@ -186,8 +164,8 @@ class GaitController:
             self.misses.append(Miss(t, self.mode, what))
 
     def on_event(self, event: Event) -> None:
-        if event.kind == "push" and self._record is not None:
-            self._record.interrupt()
+        if event.kind == "push" and self.identification is not None:
+            self.identification.record.interrupt()
         if self._off_plan(event):
             return
         if event.kind == "liftoff":
@@ -219,25 +197,79 @@ class GaitController:
         torque: float | None,
         may_jump: bool = False,
     ) -> bool:
-        return replan_flight(self, t, q, v, reference, torque, may_jump)
+        """The rest of the flight and phase A re-planned from the state at t
+        (:meth:`pinhop.gait.replanning.Replanning.flight`) when it is off ``reference`` (the
+        tracked flight's state now) by more than :data:`REPLAN_THRESHOLD`; no reference:
+        always. ``torque``: the torque now, None at the lift-off. True if re-planned."""
+        model = self.model
+        x = np.array([q[2], q[3], v[2], v[3]])
+        if reference is not None and near(x, reference):
+            return False
+        latest = self.cycle_end - t - self._landing.remaining(q, v) - self._rest_min
+        com = model.com(q) - self._foot_liftoff
+        elapsed = self._landing.progress(t - self._flight_start, q, v)[0]
+        decision = self.replanning.flight(
+            x, com, model.com_velocity(q, v), latest, self._flight_plan, elapsed,
+            t - self.t_mode, torque, may_jump,
+        )  # fmt: skip
+        self._notes(t, decision.notes)
+        if decision.plan is None:
+            return False
+        self.trackers["F"], self._expected_a = decision.trackers["F"], decision.trackers["A"]
+        self._flight_plan, self._flight_start = decision.plan, t
+        self._landing = LandingClock(model, decision.plan, self._foot_liftoff[1])
+        self._a_plan = decision.plan
+        return True
+
+    def _notes(self, t: float, notes: tuple[str, ...]) -> None:
+        for what in notes:
+            self._miss(t, what)
+
+    def _adopt(self, t: float, identified: Identified) -> bool:
+        """Every controller rebuilt on the identified robot and its plan (False if none)."""
+        if identified.robot is None or identified.plan is None:
+            self._notes(t, identified.notes)
+            return False
+        self._build(identified.robot, identified.plan)
+        self.identified = identified.robot.params
+        self._notes(t, identified.notes)
+        return True
 
     def _identify_stance(self, t: float, x: tuple[float, float, float, float]) -> None:
-        identify_stance(self, t, x)
-
-    def _explained(self, base: BaseParameters, record: MotionRecord) -> bool:
-        return explained(self, base, record)
-
-    def _adopt(self, t: float, robot: Acrobot, settings: PlanSettings, what: str) -> bool:
-        return adopt(self, t, robot, settings, what)
+        """After :data:`IDENTIFY_STANCE` of the first phase B: phase B's robot identified
+        (:meth:`pinhop.gait.identification.Identification.stance`) and, if adopted, the rest
+        of phase B re-planned on it from x at t [s] to its release state."""
+        assert self.identification is not None  # called while identifying
+        if not self._adopt(t, self.identification.stance(self.model, self.plan)):
+            return
+        self.release_due = self.t_mode + self.plan.durations["B"]
+        self.cycle_end = self.t_mode + sum(self.plan.durations.values())
+        self._replan_b(t, np.array(x), t - self.t_mode)
 
     def _identify(self, t: float, q: np.ndarray, v: np.ndarray, torque: float) -> None:
-        identify(self, t, q, v, torque)
+        """After :data:`IDENTIFY_FLIGHT` of the first flight: the robot identified
+        (:meth:`pinhop.gait.identification.Identification.flight`; the identification ends)
+        and, if adopted, the rest of this flight re-planned with phase A on it from the state
+        now, warm-started from the flight launched, else from the identified robot's own plan
+        (each alone failed on some plants); it may need another torque than ``torque``, the
+        flight's now."""
+        identification, self.identification = self.identification, None
+        assert identification is not None  # called while identifying
+        identified = identification.flight(self.model, self.plan)
+        launched = self._flight_plan
+        if not self._adopt(t, identified):
+            return
+        for start in (launched, self.plan):
+            if self._track_flight(start) and self._replan_flight(
+                t, q, v, None, torque, may_jump=True
+            ):
+                return
 
     def _track_flight(self, plan: GaitPlan) -> bool:
         """Track the flight and phase A of ``plan`` on the model (False if its feedback
         cannot follow them)."""
         try:
-            flight, expected_a = self._tracker(plan, "F"), self._tracker(plan, "A")
+            flight, expected_a = self.tracking.phase(plan, "F"), self.tracking.phase(plan, "A")
         except PlanningError:
             return False
         self.trackers["F"], self._expected_a = flight, expected_a
@@ -245,39 +277,106 @@ class GaitController:
         self._landing = LandingClock(self.model, plan, self._foot_liftoff[1])
         return True
 
-    def _tracker(self, plan: GaitPlan, name: str) -> PhaseTracker:
-        """The TVLQR along phase ``name`` of ``plan`` (phase A ends in the rest's cost)."""
-        terminal = self.rest.cost if name == "A" else None
-        return PhaseTracker(
-            plan, self.model, self._symbolic, name, self._weights[name], self._dt, terminal
-        )
-
     def _replan_phase_a(self, event: Event) -> None:
-        replan_phase_a(self, event)
+        """Phase A re-planned from the post-impact state when it is off the planned phase A's
+        start by more than :data:`REPLAN_THRESHOLD`; the planned phase A (the nominal one, or
+        the flight re-plan's), with its feedback, near the plan or if the re-plan fails."""
+        x = _post_impact(event)
+        self.trackers["A"] = self._expected_a
+        if near(x, self._expected_a.x_ref[0]):
+            return
+        self._track_replanned_a(event.t, x, self.cycle_end - event.t - _REST_MIN)
 
     def _off_plan(self, event: Event) -> bool:
-        return off_plan(self, event)
+        """Handle an event the plan does not have (True if handled): a push that releases
+        the foot (at the torque step, taken as the lift-off), a lift-off outside the release
+        (an unplanned flight begins), the touchdown of an unplanned flight (the interrupted
+        phase resumes), a push the foot holds in phase A or B (the phase re-planned)."""
+        released = event.kind == "push" and event.info["released"]
+        if released and self.mode == "release":
+            self._miss(event.t, "a push released the foot at the torque step: the lift-off")
+            self.on_event(Event("liftoff", event.t, event.q, event.info["v_plus"], {}))
+        elif released or (event.kind == "liftoff" and self.mode != "release"):
+            cause = "a push released the foot" if released else "unplanned lift-off"
+            self._miss(event.t, f"{cause}: unplanned flight, the elbow held")
+            self._interrupted = (self.mode, self.t_mode)
+            self._retouch_ground = float(self.model.foot_position(event.q)[1])
+            self._enter(event.t, "unplanned")
+        elif event.kind == "touchdown" and self.mode == "unplanned":
+            self._resume(event)
+        elif event.kind == "push" and self.mode == "A":
+            self._replan_pushed_a(event)
+        elif event.kind == "push" and self.mode == "B":
+            self._replan_pushed_b(event)
+        else:
+            return False
+        return True
 
     def _resume(self, event: Event) -> None:
-        resume(self, event)
+        """The touchdown of an unplanned flight: the interrupted phase resumes from the
+        post-impact state with the cycle clock kept, phase A or B re-planned from it."""
+        assert self._interrupted is not None  # set with the mode
+        mode, t_mode = self._interrupted
+        self._interrupted = None
+        airborne = 1e3 * (event.t - self.t_mode)
+        self._miss(event.t, f"touchdown of the unplanned flight after {airborne:.1f} ms")
+        self._enter(event.t, mode)
+        if mode != "rest":
+            self.t_mode = t_mode  # the cycle clock: the phase goes on at its own time
+        if mode == "A":
+            self._replan_pushed_a(event)
+        elif mode == "B":
+            self._replan_pushed_b(event)
 
     def _replan_pushed_b(self, event: Event) -> None:
-        replan_pushed_b(self, event)
+        """The rest of phase B re-planned from the state after a push the foot held (or its
+        unplanned flight's touchdown) when it is off the tracked reference by more than
+        :data:`REPLAN_THRESHOLD`: phase B's TVLQR otherwise lets a pushed theta1 drift (0.008
+        -> 0.117 rad by the release), and the torque step does not release cleanly."""
+        x, elapsed = _post_impact(event), event.t - self.t_mode
+        if not near(x, self.trackers["B"].reference(elapsed)[0]):
+            self._replan_b(event.t, x, elapsed)
 
     def _replan_b(self, t: float, x: np.ndarray, elapsed: float) -> None:
-        replan_b(self, t, x, elapsed)
+        """The rest of phase B re-planned from x = (theta, theta_dot) at t [s], ``elapsed``
+        [s] into phase B (:meth:`pinhop.gait.replanning.Replanning.phase_b`): the release
+        moved as it says, the cycle as much shorter or longer."""
+        current = self._cycle_plan
+        decision = self.replanning.phase_b(t, x, self.release_due, current, elapsed)
+        self._notes(t, decision.notes)
+        if decision.plan is None:
+            return
+        trackers = decision.trackers
+        self.trackers["B"], self.t_mode, self._cycle_plan = trackers["B"], t, decision.plan
+        if "F" in trackers:
+            self._cycle_f, self._expected_a = trackers["F"], trackers["A"]
+            self._a_plan = decision.plan
+        self.release_due += decision.later
+        for name in ("F", "A") if "F" in trackers else ():
+            self.cycle_end += decision.plan.durations[name] - current.durations[name]
+        self.cycle_end += decision.later
 
     def _replan_pushed_a(self, event: Event) -> None:
-        replan_pushed_a(self, event)
+        """Phase A re-planned from the state after a push (or its unplanned flight's
+        touchdown): to x_eq at rest as after the touchdown, as long as :meth:`_longest_a`."""
+        self._track_replanned_a(event.t, _post_impact(event), self._longest_a(event.t))
 
     def _longest_a(self, t: float) -> float:
-        return longest_a(self, t)
+        """The longest phase A from t [s]: :data:`_PUSHED_A_LONGEST` planned phase A
+        durations, ending before the cycle's longest rest (:data:`_REST_LONGEST`)."""
+        period = sum(self.plan.durations.values())
+        longest = self.cycle_end + (_REST_LONGEST - 1.0) * period - t - _REST_MIN
+        return min(_PUSHED_A_LONGEST * self._expected_a.duration, longest)
 
     def _track_replanned_a(self, t: float, x: np.ndarray, latest: float) -> None:
-        track_replanned_a(self, t, x, latest)
-
-    def _trackable(self, tracker: PhaseTracker) -> bool:
-        return trackable(self, tracker)
+        """Phase A re-planned from x at t [s] and tracked from t
+        (:meth:`pinhop.gait.replanning.Replanning.phase_a`), lasting at most ``latest`` [s],
+        then as long as a pushed phase A (:meth:`_longest_a`)."""
+        longest = max(latest, self._longest_a(t))
+        decision = self.replanning.phase_a(x, latest, longest, self._a_plan)
+        self._notes(t, decision.notes)
+        if decision.plan is not None:
+            self.trackers["A"], self.t_mode = decision.trackers["A"], t
 
     def _hold_reference(self, t: float) -> tuple[float, float]:
         """The unplanned flight's elbow reference at t [s], (theta2 [rad], its rate [rad/s]):
@@ -313,9 +412,10 @@ class GaitController:
         else:
             desired = self.trackers[mode].torque(s, x)
         tau = self._through_qp(t, state, desired)
-        if mode == "B" and self._record is not None:
-            self._record.stance(t, x, tau)
-            if self._stance_due and self._record.stance_time >= IDENTIFY_STANCE:
+        identification = self.identification
+        if mode == "B" and identification is not None:
+            identification.record.stance(t, x, tau)
+            if identification.stance_due and identification.record.stance_time >= IDENTIFY_STANCE:
                 self._identify_stance(t, x)
         return tau
 
@@ -333,9 +433,9 @@ class GaitController:
         flight = self.trackers["F"]
         if self.mode != "F":
             return flight.torque(0.0, x)
-        if self._record is not None:
-            self._record.flight(t, state[0])
-            if self._record.flight_time >= IDENTIFY_FLIGHT:
+        if self.identification is not None:
+            self.identification.record.flight(t, state[0])
+            if self.identification.record.flight_time >= IDENTIFY_FLIGHT:
                 s_ref, rate = self._landing.progress(t - self._flight_start, *state)
                 self._identify(t, q, v, flight.torque(s_ref, x, rate))
                 flight = self.trackers["F"]
@@ -370,3 +470,9 @@ class GaitController:
             affine = stance_affine(self.model, np.array(q), np.array(v))
             interval = self.qp.torque_interval(affine)
             return min(max(desired, interval.low), interval.high)
+
+
+def _post_impact(event: Event) -> np.ndarray:
+    """x = (theta, theta_dot) after an impulsive event (a touchdown, a push)."""
+    v_plus = event.info["v_plus"]
+    return np.array([event.q[2], event.q[3], v_plus[2], v_plus[3]])

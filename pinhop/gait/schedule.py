@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from pinhop.gait.controller import GaitController
-from pinhop.gait.replanning import _near
+from pinhop.gait.replanning import near
 from pinhop.gait.tuning import _AFTER_PUSH, _REST_LONGEST, _REST_MIN, SETTLED
 from pinhop.sim.scheduled import Piece, Schedule, Stop
 from pinhop.sim.trajectory import Trajectory
@@ -177,7 +177,7 @@ class GaitSchedule:
         while outcome == "ok" and self._t < latest - 1e-9:
             q, v = self._q, self._v
             x = np.array([q[2], q[3], v[2], v[3]])
-            if _near(x, np.concatenate([plan.theta_eq, np.zeros(2)]), SETTLED):
+            if near(x, np.concatenate([plan.theta_eq, np.zeros(2)]), SETTLED):
                 break
             end = min(self._t + _REST_MIN, latest)
             outcome, _ = yield from self._run_to(end, 0.0)

@@ -28,8 +28,9 @@ _PUSHED_B_SHIFT = 0.5
 prolonged as much: the pushes measured wanted 0.13-0.2 s earlier (those that slowed theta1)
 to 0.5 s later."""
 _AFTER_PUSH = 1e-6
-"""[s] run_gait ends a phase B piece this long after a push, so that the next one runs to
-the release its re-plan made due (the torque of the last tick held across the push)."""
+"""[s] the schedule (:mod:`pinhop.gait.schedule`) ends a phase B piece this long after a
+push, so that the next one runs to the release its re-plan made due (the torque of the last
+tick held across the push)."""
 _PUSHED_A_LONGEST = 2.0
 """A phase A re-planned after a push may last this many planned phase A durations (20 seeded
 pushes in phase A: 12 survive with 1, 14 with 2; the cycle stays within _REST_LONGEST)."""
@@ -71,7 +72,7 @@ IDENTIFY_FLIGHT = 0.08
 the CoM's parabola gives the total mass (:func:`pinhop.robot.identify.flight_mass`)."""
 IDENTIFY_STANCE = 0.4
 """[s] of the first phase B recorded before the stance QP's robot is identified
-(:meth:`GaitController._identify_stance`)."""
+(:meth:`pinhop.gait.identification.Identification.stance`)."""
 MASS_PRIOR = 0.1
 """The model's total mass is believed within this fraction of the plant's: a phase B on a
 robot identified from the stance alone keeps lam_z this many times m g further above lam_min."""
