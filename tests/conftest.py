@@ -4,13 +4,12 @@ and its 10-cycle closed-loop run at the 1 kHz control rate on mu = 1."""
 from __future__ import annotations
 
 import pytest
+from shared import GAIT_CYCLES
 
 from pinhop import load_acrobot
 from pinhop.gait import run_gait
 from pinhop.plan import GaitCommand, plan_gait
 from pinhop.world import World
-
-GAIT_CYCLES = 10
 
 
 @pytest.fixture(scope="session")

@@ -1,6 +1,6 @@
 """The model against closed-form two-link physics (paper eqs. (1)-(7)) and finite differences.
 
-The reference formulas (tests/two_link_reference.py) are derived by hand for general link
+The reference formulas (tests/support/two_link_reference.py) are derived by hand for general link
 parameters and share no code with pinhop; they are checked with the default robot and with a
 non-symmetric parameter set, at seeded random states, to 1e-10 relative.
 """
@@ -36,7 +36,7 @@ from pinhop import AcrobotParams, load_acrobot
 from pinhop.robot.model import DEFAULT_URDF_PATH
 
 N_STATES = 25
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 # ---------------------------------------------------------------------- helpers and fixtures

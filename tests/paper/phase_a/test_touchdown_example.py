@@ -6,7 +6,7 @@ import importlib.util
 import json
 from pathlib import Path
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "touchdown.py"
+EXAMPLE = Path(__file__).resolve().parents[3] / "examples" / "touchdown.py"
 
 
 def test_touchdown_example_writes_figures(tmp_path):

@@ -6,7 +6,7 @@ import importlib.util
 import shutil
 from pathlib import Path
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "gait.py"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "gait.py"
 
 
 def test_gait_example_writes_animation_figures_and_summary(

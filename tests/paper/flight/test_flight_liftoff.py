@@ -1,8 +1,8 @@
 """Flight from the lift-off planner's x_lo and from the lift-off controller's actual lift-off.
 
-The lift-off of section 3 needs up to ~57 N m on U_d (tests/test_liftoff.py), so these tests use
-an 80 N m elbow, as the lift-off tests do, and the flight planner L_d was computed for
-(:func:`default_flight_planner`).
+The lift-off of section 3 needs up to ~57 N m on U_d (tests/paper/liftoff/test_liftoff.py), so
+these tests use an 80 N m elbow, as the lift-off tests do, and the flight planner L_d was
+computed for (:func:`default_flight_planner`).
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from test_flight import perturbed_liftoffs
+from shared import perturbed_liftoffs
 
 from pinhop.paper.flight.controller import FlightController, PDHoldController
 from pinhop.paper.flight.planner import FlightPlanner

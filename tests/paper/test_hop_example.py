@@ -7,7 +7,7 @@ import importlib.util
 import math
 from pathlib import Path
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "hop.py"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "hop.py"
 
 
 def test_hop_example_lands_in_the_planned_posture(tmp_path):

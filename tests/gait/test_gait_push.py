@@ -1,7 +1,7 @@
 """The gait under pushes in stance (issue 11, category b): a push that lifts the foot off the
 ground in phase B or phase A starts an *unplanned* flight, which the controller recognises (it
 is not the planned release): it holds the elbow (or chooses its torque for the re-touchdown's
-cone: tests/test_retouch.py), and at the touchdown the interrupted phase
+cone: tests/control/test_retouch.py), and at the touchdown the interrupted phase
 resumes from the post-impact state with the cycle clock kept. Before this, the re-touchdown
 was taken for the planned one (phase A began in the middle of phase B) and the cycle stopped
 without its hop. A push the pinned foot answers inside the cone leaves the foot down.

@@ -6,7 +6,7 @@ that is not the model, each for 10 cycles under the same physical checks."""
 from __future__ import annotations
 
 import pytest
-from conftest import GAIT_CYCLES
+from shared import GAIT_CYCLES
 
 from pinhop import AcrobotParams, load_acrobot
 from pinhop.gait import run_gait
@@ -104,7 +104,7 @@ def test_low_friction_gait(gait_robot, gait_cache):
 
 def test_plant_is_not_the_model(gait_robot, gait_plan):
     """m2 + 5 % in the simulated robot; the controllers start on the nominal model, identify
-    the plant in the first phase B and flight and re-plan the gait on it (tests/
+    the plant in the first phase B and flight and re-plan the gait on it (tests/gait/
     test_gait_identify.py); the gait keeps its physical checks, its step and its time."""
     plant = load_acrobot(params=AcrobotParams(m2=1.05))
     result = run_gait(plant, gait_plan, GAIT_CYCLES, world=World(mu=1.0), model=gait_robot)

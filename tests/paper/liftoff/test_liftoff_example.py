@@ -6,7 +6,7 @@ import importlib.util
 import json
 from pathlib import Path
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "liftoff.py"
+EXAMPLE = Path(__file__).resolve().parents[3] / "examples" / "liftoff.py"
 FIGURES = ("fig3_flight_time.png", "fig4_com_path.png", "fig5_momentum.png", "fig6_frames.png")
 
 

@@ -17,7 +17,7 @@ from pinhop.plan.family import family_figure, family_point
 from pinhop.plan.starts import shipped_seeds
 from pinhop.viz.figures import save_figure
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "gait_family.py"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "gait_family.py"
 
 
 @pytest.fixture(scope="module")
