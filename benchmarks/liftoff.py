@@ -67,8 +67,8 @@ def perturbed_distribution(
     robot: Acrobot, plan: LiftoffPlan, phi_d: float, theta_td: tuple[float, float]
 ) -> None:
     """The lift-off acceptance's 20 seeded perturbed starts (18/20 within 0.5 deg and 2 %),
-    the re-planning controller beside the fixed-d_C one (tests/test_liftoff.py runs the first
-    5 of them)."""
+    the re-planning controller beside the fixed-d_C one (tests/paper/liftoff/test_liftoff.py runs
+    the first 5 of them)."""
     start = time.perf_counter()
     hits = {"re-planned": 0, "fixed d_C": 0}
     print("perturbed starts: direction error [deg], L error [%] ('!' not clean)")

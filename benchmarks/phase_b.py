@@ -1,8 +1,8 @@
 """Phase B (section 5.2.1): planning time, controller tick, QP solve time, and the paper's s(t).
 
 Run: ``python benchmarks/phase_b.py``. Prints wall times on this machine (one core). The target
-is the stand-in take-off state of ``tests/test_phase_b.py`` (h_lo = 0 for phi_d = 60 deg,
-d = -0.376 m, theta2 = 0.7016 rad, theta2dot = -3.2984 rad/s); ``--liftoff`` also tries the
+is the stand-in take-off state of ``tests/paper/phase_b/test_phase_b.py`` (h_lo = 0 for phi_d = 60
+deg, d = -0.376 m, theta2 = 0.7016 rad, theta2dot = -3.2984 rad/s); ``--liftoff`` also tries the
 lift-off plan's U_dC (phi_d = 60 deg, theta_td = (120, 30) deg, our convention).
 """
 

@@ -15,8 +15,8 @@ The physics stays Pinocchio's: :func:`load_kernel` checks the compiled functions
 Pinocchio at seeded states of the robot (flight ABA, the stance's general KKT route) and gives
 None where they disagree, where no compiler is found (``$CC``, else ``cc`` or ``gcc`` on the
 PATH) or where compiling fails; the simulator then runs its Pinocchio route, the reference that
-``tests/test_kernel.py`` holds this one to. CasADi's own virtual machine is no fallback: a call
-from Python costs about 30 us even for an empty function (75 us for a step here), more than
+``tests/compiled/test_kernel.py`` holds this one to. CasADi's own virtual machine is no fallback: a
+call from Python costs about 30 us even for an empty function (75 us for a step here), more than
 the Pinocchio route's step.
 
 Entries (all on float64 memory, addresses as ints):

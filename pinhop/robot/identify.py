@@ -29,8 +29,8 @@ The fits are linear least squares on integrals, not on differentiated rates (sen
   1 / m).
 
 Any physical robot with the five values has the same dynamics; :meth:`BaseParameters.params`
-picks the one with the model's c2 (``tests/test_identify.py`` holds its stance, flight, lam and
-impact to Pinocchio's for the identified robot's own).
+picks the one with the model's c2 (``tests/robot/test_identify.py`` holds its stance, flight, lam
+and impact to Pinocchio's for the identified robot's own).
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ __all__ = ["BaseParameters", "MotionRecord", "flight_mass", "stance_base"]
 WINDOW = 0.1
 """[s] support of the stance fit's hat windows (each gives two equations): long enough for the
 rates' noise to average over its halves, three of them in phase B's first 0.4 s
-(``tests/test_identify.py`` measures the noise)."""
+(``tests/robot/test_identify.py`` measures the noise)."""
 _GAP = 5e-3
 """[s] a stance record with a gap longer than this is two records."""
 _CONDITION_MAX = 1e6

@@ -5,7 +5,7 @@ Python wheel does not give to CasADi (no ``pinocchio.casadi`` in the PyPI build)
 writes the same two-link model from its parameters (read back from the URDF by
 :class:`pinhop.robot.model.Acrobot`), with the conventions of DESIGN.md: theta1 absolute from +x,
 theta2 relative, both counter-clockwise; e(phi) = (cos phi, sin phi), e_perp = (-sin, cos).
-``tests/test_plan_symbolic.py`` holds every function to Pinocchio (mass matrices, bias, lam,
+``tests/robot/test_symbolic.py`` holds every function to Pinocchio (mass matrices, bias, lam,
 the flight accelerations, the impact map) within 1e-10 on random states; the simulation stays
 Pinocchio's.
 

@@ -8,16 +8,16 @@ flight as the free robot. The method is Dormand-Prince's order-5 formula at a fi
 error estimate; :data:`pinhop.compiled.DP5_A`), chosen on measurement: at 1 kHz with one step per
 tick, on a stance swung by a 60 N m push-off (theta2ddot up to 230 rad/s^2), classical RK4 stays
 within 8e-9 of DOP853 at rtol 1e-13 over 40 ms and grows past 1e-8, while this method stays
-within 2e-12 (tests/test_sampled.py holds it to 1e-8 and 1e-9 s over whole
+within 2e-12 (tests/sim/test_sampled.py holds it to 1e-8 and 1e-9 s over whole
 stance-flight-stance runs).
 
-Two routes compute the steps, with the same results to rounding (tests/test_kernel.py: 1e-10
-in the state, 1e-9 s in the event times): the robot's compiled kernel (:mod:`pinhop.compiled`),
-used wherever it loads, where one C call takes the steps from a tick to the next with their
-event tests and one more sets a tick's torque; and Pinocchio's (the reference, and the route
-where no C compiler is found), the same entries in Python: the stance's inner stages by ABA on
-the fixed-base arm (:meth:`pinhop.contact.pinned.PinnedStance.accelerations`), its step end
-with lam by the crba/nle route (:meth:`pinhop.contact.pinned.PinnedStance.affine`), the flight
+Two routes compute the steps, with the same results to rounding (tests/compiled/test_kernel.py:
+1e-10 in the state, 1e-9 s in the event times): the robot's compiled kernel
+(:mod:`pinhop.compiled`), used wherever it loads, where one C call takes the steps from a tick to
+the next with their event tests and one more sets a tick's torque; and Pinocchio's (the reference,
+and the route where no C compiler is found), the same entries in Python: the stance's inner stages
+by ABA on the fixed-base arm (:meth:`pinhop.contact.pinned.PinnedStance.accelerations`), its step
+end with lam by the crba/nle route (:meth:`pinhop.contact.pinned.PinnedStance.affine`), the flight
 by the free robot's ABA. Each step writes one row of the run's log
 (:data:`pinhop.compiled.COLUMNS`): the end state, its derivative and lam under the held torque,
 their affine maps of the torque, the elbow and the tip, the event functions; at a tick the row's

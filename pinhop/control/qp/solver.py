@@ -31,7 +31,7 @@ tau, which the second entry returns in closed form (proxsuite, warm started ther
 return it with 0 iterations); where a bound binds, proxsuite solves the active-set problem.
 Where the robot's compiled kernel loads, that closed form (the stance terms, the interval,
 the stationary point) is one call into it (:mod:`pinhop.compiled`'s ``stance_nearest``, the
-Python route's arithmetic in the same order: tests/test_qp.py holds the two to the bit).
+Python route's arithmetic in the same order: tests/control/test_qp.py holds the two to the bit).
 """
 
 from __future__ import annotations

@@ -38,8 +38,8 @@ class PhaseBController:
     lam_min, the friction cone and the torque limit; without it, from
     :func:`pinhop.paper.outputs.stabilised_torque` plus u.
 
-    Measured on the stand-in plan of ``tests/test_phase_b.py`` (T_b = 0.72 s, mu = 1): from x_eq
-    the x_pl error is 1e-11 rad; from x_eq off by 0.05 deg and 1e-3 rad/s it is 2.4e-4 rad
+    Measured on the stand-in plan of ``tests/paper/phase_b/test_phase_b.py`` (T_b = 0.72 s, mu = 1):
+    from x_eq the x_pl error is 1e-11 rad; from x_eq off by 0.05 deg and 1e-3 rad/s it is 2.4e-4 rad
     (2.9e-3 rad with the output feedback alone); from 12 seeded starts off by up to 0.1 deg and
     2e-3 rad/s, at most 0.018 deg; off by up to 0.5 deg and 1e-2 rad/s, 0.03 to 0.55 deg, with
     the QP's cone bound active for much of the motion (without the QP, four of six slipped).
