@@ -67,3 +67,43 @@ def test_one_urdf_hash_and_one_least_normal_force():
     assert len(urdf_sha) == 1 and urdf_sha[0].startswith("robot/model.py"), urdf_sha
     assert len(_definitions("least_normal_force")) == 1
     assert len(_definitions("LAMBDA_MIN_FRACTION")) == 1
+
+
+def _horner_loops() -> list[str]:
+    """Places that run Horner's rule by hand: a loop whose body is ``v = v * x + c``."""
+    found = []
+    for path, tree in _trees().items():
+        for loop in ast.walk(tree):
+            if not isinstance(loop, ast.For):
+                continue
+            for node in loop.body:
+                if (
+                    isinstance(node, ast.Assign)
+                    and isinstance(node.value, ast.BinOp)
+                    and isinstance(node.value.op, ast.Add)
+                    and isinstance(node.value.left, ast.BinOp)
+                    and isinstance(node.value.left.op, ast.Mult)
+                    and isinstance(node.value.left.left, ast.Name)
+                    and [ast.unparse(t) for t in node.targets] == [node.value.left.left.id]
+                ):
+                    found.append(f"{path.relative_to(PACKAGE)}:{node.lineno}")
+    return found
+
+
+def test_one_horner():
+    """One Horner convention (lowest degree first, numpy.polynomial's): one function."""
+    named = [
+        f"{path.relative_to(PACKAGE)}:{node.name}"
+        for path, tree in _trees().items()
+        for node in ast.walk(tree)
+        if isinstance(node, ast.FunctionDef) and "horner" in node.name.lower()
+    ]
+    assert named == ["paper/polynomial.py:horner"]
+    assert [place.split(":")[0] for place in _horner_loops()] == ["paper/polynomial.py"]
+
+
+def test_horner_reads_lowest_degree_first():
+    from pinhop.paper.polynomial import horner
+
+    assert horner((1.0, 2.0, 3.0), 2.0) == 1.0 + 2.0 * 2.0 + 3.0 * 4.0
+    assert horner((), 5.0) == 0.0

@@ -73,6 +73,7 @@ from pinhop.errors import (
     PlanningError,
     UnreachablePostureError,
 )
+from pinhop.paper.polynomial import horner
 from pinhop.robot.model import Acrobot
 
 __all__ = [
@@ -239,13 +240,6 @@ def landing_time(
 _BUMP = (16777216.0 / 84375.0) * np.array([0.0, 0.0, 0.0, 0.0, 0.0, 1.0, -3.0, 3.0, -1.0])
 
 
-def _horner(coefficients: tuple[float, ...], s: float) -> float:
-    value = 0.0
-    for c in reversed(coefficients):
-        value = value * s + c
-    return value
-
-
 @dataclass(frozen=True)
 class Theta2Path:
     """A planned theta2 path: quintic plus fold bump on [t0, t_s], then the hold of theta2_td.
@@ -333,9 +327,9 @@ class Theta2Path:
             return self._tail(sigma, max(t - self.t_f, 0.0), float(t < self.t_f))
         s = max(t - self.t0, 0.0) / (self.t_s - self.t0)
         return (
-            _horner(self.coefficients, s),
-            _horner(self._rate, s),
-            _horner(self._accel, s),
+            horner(self.coefficients, s),
+            horner(self._rate, s),
+            horner(self._accel, s),
         )
 
     def _tail(self, sigma: _F, late: _F, before: _F) -> tuple[_F, _F, _F]:

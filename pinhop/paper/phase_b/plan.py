@@ -72,10 +72,10 @@ from pinhop.paper.phase_b.shooting import (
     TakeoffArc,
     TakeoffPoint,
     _decoupling_interval,
-    _horner,
     _Limits,
     _Shooting,
 )
+from pinhop.paper.polynomial import horner
 from pinhop.robot.model import Acrobot
 
 __all__ = ["PhaseBPlan", "plan_phase_b"]
@@ -448,6 +448,6 @@ def _single_shooting_cost(
         return math.inf
     theta1, rate1 = sol.y[:, -1]
     red.q[2] = theta1
-    red.q[3] = _horner(red.s0, -t_b) - a * theta1
+    red.q[3] = horner(red.s0, -t_b) - a * theta1
     com_offset = pin.centerOfMass(red.model, red.data, red.q)[0]
     return float(abs(com_offset) + math.hypot(rate1, a * rate1))

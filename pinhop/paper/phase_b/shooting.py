@@ -10,11 +10,13 @@ from typing import Protocol
 
 import numpy as np
 import pinocchio as pin
+from numpy.polynomial import polynomial as npoly
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicHermiteSpline
 from scipy.optimize import brentq
 
 from pinhop.errors import SingularityError
+from pinhop.paper.polynomial import horner
 from pinhop.robot.model import Acrobot
 
 __all__ = [
@@ -100,14 +102,6 @@ def reference_coefficients(
     return c / t_b**k
 
 
-def _horner(coefficients: list[float], t: float) -> float:
-    """Polynomial value at t, coefficients highest degree first."""
-    value = 0.0
-    for c in coefficients:
-        value = value * t + c
-    return value
-
-
 class _ReducedStance:
     """Output-zeroed stance dynamics of h_tdb in (theta1, theta1dot), from crba and nle.
 
@@ -124,14 +118,15 @@ class _ReducedStance:
 
     def set_output(self, a: float, coefficients: np.ndarray) -> None:
         self.a = a
-        highest_first = np.asarray(coefficients, dtype=float)[::-1]
-        self.s0 = [float(c) for c in highest_first]
-        self.s1 = [float(c) for c in np.polyder(highest_first)]
-        self.s2 = [float(c) for c in np.polyder(highest_first, 2)]
+        # lowest degree first, as :func:`pinhop.paper.polynomial.horner` reads them
+        coefficients = np.asarray(coefficients, dtype=float)
+        self.s0 = [float(c) for c in coefficients]
+        self.s1 = [float(c) for c in npoly.polyder(coefficients)]
+        self.s2 = [float(c) for c in npoly.polyder(coefficients, 2)]
 
     def reference(self, t: float) -> tuple[float, float, float]:
         """(s, sdot, sddot) at t, by Horner's rule on floats (numpy's polyval costs 10 us)."""
-        return _horner(self.s0, t), _horner(self.s1, t), _horner(self.s2, t)
+        return horner(self.s0, t), horner(self.s1, t), horner(self.s2, t)
 
     def evaluate(self, t: float, theta1: float, theta1_dot: float) -> tuple[float, float]:
         """(theta1ddot, theta2ddot); leaves q, v, M and h for :meth:`forces`."""
@@ -263,7 +258,7 @@ class _Shooting:
             return np.full(3 + 2 * self.n_nodes + 6 * self.n_nodes * self.samples, 1e3)
         theta1_0, rate_0 = nodes[0]
         red.q[2] = theta1_0
-        red.q[3] = _horner(red.s0, -t_b) - a * theta1_0
+        red.q[3] = horner(red.s0, -t_b) - a * theta1_0
         com_offset = pin.centerOfMass(red.model, red.data, red.q)[0]
         return np.concatenate(
             [[com_offset, rate_0, -a * rate_0], defects.ravel(), self.weight * np.ravel(hinges)]
