@@ -107,3 +107,45 @@ def test_horner_reads_lowest_degree_first():
 
     assert horner((1.0, 2.0, 3.0), 2.0) == 1.0 + 2.0 * 2.0 + 3.0 * 4.0
     assert horner((), 5.0) == 0.0
+
+
+def _leaf(node: ast.expr) -> str | None:
+    """``m1`` of ``m1``, ``p.m1`` or ``self.params.m1``; None for anything else."""
+    if isinstance(node, ast.Name):
+        return node.id
+    if isinstance(node, ast.Attribute):
+        return node.attr
+    return None
+
+
+# the products of parameters that make the first moment e2 = m2 c2 (and the CoM coefficient
+# e2 / m) and the reduced mass m1 m2 / m of K1/K2; e1 = m1 c1 + m2 l1 is found as that sum
+PLANAR_PRODUCTS = ({"m2", "c2"}, {"m1", "m2"})
+FIRST_MOMENT_1 = [{"m1", "c1"}, {"m2", "l1"}]
+
+
+def _product(node: ast.expr) -> set[str | None] | None:
+    if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Mult):
+        return {_leaf(node.left), _leaf(node.right)}
+    return None
+
+
+def test_one_com_coefficient_formula():
+    """The first moments, the CoM coefficients and K1/K2's reduced mass are written once, in
+    robot/planar.py; every other module takes them from there."""
+    found = [
+        f"{path.relative_to(PACKAGE)}:{node.lineno}"
+        for path, tree in _trees().items()
+        if path != PACKAGE / "robot" / "planar.py"
+        for node in ast.walk(tree)
+        if isinstance(node, ast.BinOp)
+        and (
+            _product(node) in PLANAR_PRODUCTS
+            or (
+                isinstance(node.op, ast.Add)
+                and [_product(node.left), _product(node.right)] == FIRST_MOMENT_1
+            )
+        )
+    ]
+    assert found == []
+    assert len(_definitions("com_coefficients")) == 1

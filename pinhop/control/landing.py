@@ -11,6 +11,7 @@ import numpy as np
 
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.robot.model import Acrobot
+from pinhop.robot.planar import com_coefficients
 
 __all__ = ["LandingClock"]
 
@@ -20,7 +21,8 @@ class LandingClock:
     height below the CoM in the planned touchdown posture, on the model and the take-off
     ground's height (the controller is not told the landing ground). The CoM's height above
     the foot is alpha1 sin(theta1) + alpha2 sin(theta1 + theta2), alpha1 = (m1 c1 + m2 l1) / m
-    and alpha2 = m2 c2 / m (evaluated in floats: this runs at every flight tick).
+    and alpha2 = m2 c2 / m (:func:`pinhop.robot.planar.com_coefficients`; evaluated in floats:
+    this runs at every flight tick).
 
     Args:
         model: the controller's robot.
@@ -29,9 +31,7 @@ class LandingClock:
     """
 
     def __init__(self, model: Acrobot, plan: GaitPlan, ground: float) -> None:
-        p = model.params
-        mass = p.m1 + p.m2
-        self.alpha = ((p.m1 * p.c1 + p.m2 * p.l1) / mass, p.m2 * p.c2 / mass)
+        self.alpha = com_coefficients(model.params)
         self.g = model.g
         self.duration = plan.durations["F"]
         q_td, _ = plan.touchdown_state()

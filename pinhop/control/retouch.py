@@ -5,11 +5,11 @@ when the foot meets the ground again; that touchdown is the inelastic no-slip im
 :func:`pinhop.contact.touchdown_impact`, and the run goes on only if its impulse Lambda lies in
 the cone (Lambda_z > 0, |Lambda_x| <= mu Lambda_z). In the flight the CoM follows its parabola
 and the shape (theta1, theta2) obeys eq. (4)'s flight dynamics M_f(theta2) theta_ddot + h_f =
-(0, tau) (the reduced-mass form of :class:`pinhop.robot.symbolic.SymbolicAcrobot`, L about the
-CoM conserved, no gravity); the foot is the CoM minus the shape's offset
-alpha1 e(theta1) + alpha2 e(theta1 + theta2). The elbow torque only reshapes the robot, but that
-moves the foot relative to the CoM, hence when it meets the ground, with which velocity and in
-which posture, hence Lambda.
+(0, tau) (the reduced-mass form, :func:`pinhop.robot.planar.flight_inertia`, L about the CoM
+conserved, no gravity); the foot is the CoM minus the shape's offset
+alpha1 e(theta1) + alpha2 e(theta1 + theta2) (:func:`pinhop.robot.planar.com_coefficients`).
+The elbow torque only reshapes the robot, but that moves the foot relative to the CoM, hence
+when it meets the ground, with which velocity and in which posture, hence Lambda.
 
 :class:`RetouchPredictor` predicts the re-touchdown under an elbow law (a torque held for a
 while, then the gait's PD hold) by RK4 on floats with a fixed step, the ground's crossing found
@@ -32,6 +32,7 @@ import numpy as np
 from pinhop.contact.laws import touchdown_impact
 from pinhop.errors import StateError
 from pinhop.robot.model import Acrobot
+from pinhop.robot.planar import com_coefficients, flight_inertia
 
 __all__ = [
     "SAFE_MARGIN",
@@ -127,12 +128,8 @@ class RetouchPredictor:
             )
         self.model, self.mu, self.step, self.horizon = model, float(mu), step, horizon
         p = model.params
-        m = p.m1 + p.m2
-        reduced, arm_a, arm_b = p.m1 * p.m2 / m, p.l1 - p.c1, p.c2
-        self._beta = reduced * arm_a * arm_b
-        self._m11 = p.I1 + p.I2 + reduced * (arm_a**2 + arm_b**2)
-        self._m22 = p.I2 + reduced * arm_b**2
-        self._alpha = ((p.m1 * p.c1 + p.m2 * p.l1) / m, p.m2 * p.c2 / m)
+        self._m11, self._m22, self._beta = flight_inertia(p)
+        self._alpha = com_coefficients(p)
         self._l1, self._l2, self._g, self._limit = p.l1, p.l2, model.g, model.torque_limit
 
     def inertia(self, theta2: float) -> float:

@@ -42,6 +42,7 @@ import numpy as np
 
 from pinhop.errors import IdentificationError
 from pinhop.robot.model import AcrobotParams
+from pinhop.robot.planar import first_moments, stance_inertia
 
 __all__ = ["BaseParameters", "MotionRecord", "flight_mass", "stance_base"]
 
@@ -75,13 +76,9 @@ class BaseParameters:
     @classmethod
     def of(cls, p: AcrobotParams) -> BaseParameters:
         """The base parameters of the physical parameters ``p``."""
-        return cls(
-            a=p.I1 + p.I2 + p.m1 * p.c1**2 + p.m2 * (p.l1**2 + p.c2**2),
-            d=p.I2 + p.m2 * p.c2**2,
-            e1=p.m1 * p.c1 + p.m2 * p.l1,
-            e2=p.m2 * p.c2,
-            m=p.m1 + p.m2,
-        )
+        a, _, d = stance_inertia(p)
+        e1, e2 = first_moments(p)
+        return cls(a=a, d=d, e1=e1, e2=e2, m=p.m1 + p.m2)
 
     def difference(self, other: BaseParameters) -> float:
         """The largest relative difference of one parameter from ``other``'s."""

@@ -80,22 +80,6 @@ class AcrobotParams:
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ModelError(f"AcrobotParams.{name}={value!r}, expected a finite value > 0")
 
-    @property
-    def masses(self) -> tuple[float, float]:
-        return (self.m1, self.m2)
-
-    @property
-    def lengths(self) -> tuple[float, float]:
-        return (self.l1, self.l2)
-
-    @property
-    def com_offsets(self) -> tuple[float, float]:
-        return (self.c1, self.c2)
-
-    @property
-    def inertias(self) -> tuple[float, float]:
-        return (self.I1, self.I2)
-
     def to_urdf(self) -> str:
         """A URDF of the robot with these parameters (same structure as ``urdf/acrobot.urdf``)."""
         r = 0.025

@@ -3,8 +3,9 @@
 The optimiser needs exact first and second derivatives of the dynamics, which Pinocchio's
 Python wheel does not give to CasADi (no ``pinocchio.casadi`` in the PyPI build). This module
 writes the same two-link model from its parameters (read back from the URDF by
-:class:`pinhop.robot.model.Acrobot`), with the conventions of DESIGN.md: theta1 absolute from +x,
-theta2 relative, both counter-clockwise; e(phi) = (cos phi, sin phi), e_perp = (-sin, cos).
+:class:`pinhop.robot.model.Acrobot`; a, b, d, e1, e2, the CoM coefficients and K1/K2's from
+:mod:`pinhop.robot.planar`), with the conventions of DESIGN.md: theta1 absolute from +x, theta2
+relative, both counter-clockwise; e(phi) = (cos phi, sin phi), e_perp = (-sin, cos).
 ``tests/robot/test_symbolic.py`` holds every function to Pinocchio (mass matrices, bias, lam,
 the flight accelerations, the impact map) within 1e-10 on random states; the simulation stays
 Pinocchio's.
@@ -32,6 +33,7 @@ from dataclasses import astuple
 import casadi as ca
 
 from pinhop.robot.model import Acrobot
+from pinhop.robot.planar import com_coefficients, first_moments, flight_inertia, stance_inertia
 
 __all__ = ["SymbolicAcrobot"]
 
@@ -76,9 +78,8 @@ class SymbolicAcrobot:
 
     def __init__(self, robot: Acrobot) -> None:
         p = robot.params
-        m1, m2, l1, l2, c1, c2, i1, i2 = p.m1, p.m2, p.l1, p.l2, p.c1, p.c2, p.I1, p.I2
-        g = robot.g
-        m = m1 + m2
+        l1, l2, g = p.l1, p.l2, robot.g
+        m = p.m1 + p.m2
         self.total_mass, self.g = m, g
         self.key: tuple[object, ...] = (*astuple(p), g)
         th, dth, ddth = ca.SX.sym("th", 2), ca.SX.sym("dth", 2), ca.SX.sym("ddth", 2)
@@ -87,16 +88,17 @@ class SymbolicAcrobot:
         w1, w12 = dth[0], dth[0] + dth[1]
         cos2, sin2 = ca.cos(th[1]), ca.sin(th[1])
 
-        a = i1 + i2 + m1 * c1**2 + m2 * (l1**2 + c2**2)
-        b, d = m2 * l1 * c2, i2 + m2 * c2**2
+        a, b, d = stance_inertia(p)
+        e1, e2 = first_moments(p)
         stance_mass = (a + 2 * b * cos2, d + b * cos2, d)
         stance_bias = ca.vertcat(
             -b * sin2 * (2 * dth[0] * dth[1] + dth[1] ** 2)
-            + g * ((m1 * c1 + m2 * l1) * ca.cos(t1) + m2 * c2 * ca.cos(t12)),
-            b * sin2 * dth[0] ** 2 + g * m2 * c2 * ca.cos(t12),
+            + g * (e1 * ca.cos(t1) + e2 * ca.cos(t12)),
+            # (g m2) c2, not g e2: the order of the floating-point products the kernels have
+            b * sin2 * dth[0] ** 2 + g * p.m2 * p.c2 * ca.cos(t12),
         )
         act = ca.vertcat(0, tau)
-        alpha1, alpha2 = (m1 * c1 + m2 * l1) / m, m2 * c2 / m
+        alpha1, alpha2 = com_coefficients(p)
         offset = alpha1 * _e(t1) + alpha2 * _e(t12)
         jac = ca.horzcat(alpha1 * _perp(t1) + alpha2 * _perp(t12), alpha2 * _perp(t12))
         offset_rate = jac @ dth
@@ -112,14 +114,8 @@ class SymbolicAcrobot:
         self.stance_mass = ca.Function("stance_mass", [th], [_matrix(stance_mass)])
         self.stance_bias = ca.Function("stance_bias", [th, dth], [stance_bias])
 
-        reduced = m1 * m2 / m
-        arm_a, arm_b = l1 - c1, c2
-        beta = reduced * arm_a * arm_b
-        flight_mass = (
-            i1 + i2 + reduced * (arm_a**2 + arm_b**2) + 2 * beta * cos2,
-            i2 + reduced * arm_b**2 + beta * cos2,
-            i2 + reduced * arm_b**2,
-        )
+        k11, k22, beta = flight_inertia(p)
+        flight_mass = (k11 + 2 * beta * cos2, k22 + beta * cos2, k22)
         flight_bias = beta * sin2 * ca.vertcat(-(2 * dth[0] * dth[1] + dth[1] ** 2), dth[0] ** 2)
         self.flight = ca.Function(
             "flight", [th, dth, tau], [_solve2(flight_mass, act - flight_bias)]

@@ -106,7 +106,7 @@ class PlanarMaps:
     """
 
     def __init__(self, robot: Acrobot) -> None:
-        self.l1, self.l2 = robot.params.lengths
+        self.l1, self.l2 = robot.params.l1, robot.params.l2
         self.gravity = float(-robot.model.gravity.linear[2])
         k_straight = robot.K(np.array([0.0, 0.0, 0.0, 0.0]))
         k_right = robot.K(np.array([0.0, 0.0, 0.0, 0.5 * math.pi]))
