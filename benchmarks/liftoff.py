@@ -21,7 +21,7 @@ from pinhop.paper.analysis import liftoff_outcome, perturbed_starts
 from pinhop.paper.liftoff.controller import LiftoffController
 from pinhop.paper.liftoff.plan import (
     LiftoffPlan,
-    PlanSettings,
+    LiftoffSettings,
     evaluate_offset,
     physical_ranges,
     plan_liftoff,
@@ -41,7 +41,7 @@ def fig3_sweeps(robot: Acrobot, phi_d: float, theta_td: tuple[float, float]) -> 
     times = {"exact": (time.perf_counter() - start, time.process_time() - cpu)}
     planner = default_flight_planner(robot, theta_td)
     start, cpu = time.perf_counter(), time.process_time()
-    settings = PlanSettings(momentum_rule="eq16")
+    settings = LiftoffSettings(momentum_rule="eq16")
     eq16 = [evaluate_offset(robot, plan.target, float(d), planner, settings) for d in SWEEP]
     times["eq16"] = (time.perf_counter() - start, time.process_time() - cpu)
     for rule, points in (("exact", plan.sweep), ("eq16", eq16)):

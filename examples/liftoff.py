@@ -46,7 +46,7 @@ from pinhop.paper.analysis import perturbed_starts, stance_friction
 from pinhop.paper.flight.planner import exact_momentum
 from pinhop.paper.liftoff.controller import LiftoffController
 from pinhop.paper.liftoff.plan import (
-    PlanSettings,
+    LiftoffSettings,
     SweepPoint,
     evaluate_offset,
     physical_ranges,
@@ -233,7 +233,11 @@ def main(argv: list[str] | None = None) -> dict:
         "exact": plan.sweep,
         "eq16": [
             evaluate_offset(
-                robot, plan.target, float(d), controller.planner, PlanSettings(momentum_rule="eq16")
+                robot,
+                plan.target,
+                float(d),
+                controller.planner,
+                LiftoffSettings(momentum_rule="eq16"),
             )
             for d in scan
         ],

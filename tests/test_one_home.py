@@ -5,12 +5,14 @@ plan's URDF hash and least normal force have one definition each. Read with ``as
 from __future__ import annotations
 
 import ast
+from functools import cache
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "pinhop"
 BUILTIN_ERRORS = {"ValueError", "RuntimeError", "TypeError", "KeyError", "Exception"}
 
 
+@cache
 def _trees() -> dict[Path, ast.Module]:
     return {path: ast.parse(path.read_text()) for path in sorted(PACKAGE.rglob("*.py"))}
 
@@ -149,3 +151,28 @@ def test_one_com_coefficient_formula():
     ]
     assert found == []
     assert len(_definitions("com_coefficients")) == 1
+
+
+def _module_names(tree: ast.Module) -> list[str]:
+    """The public names a module defines at its top level (classes, functions, assignments;
+    imports, i.e. re-exports, are not definitions)."""
+    names = []
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef):
+            names.append(node.name)
+        elif isinstance(node, ast.Assign):
+            names += [t.id for t in node.targets if isinstance(t, ast.Name)]
+        elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            names.append(node.target.id)
+    return [name for name in names if not name.startswith("_")]
+
+
+def test_no_public_name_is_defined_twice():
+    """A public name means one thing in pinhop: no two modules define it (e.g. contact modes
+    are CONTACT_MODES, the cycle's phases CYCLE_PHASES; the kernel log's LOG_COLUMNS, the
+    campaign's CSV_COLUMNS; the gait's PlanSettings, the paper's LiftoffSettings)."""
+    where: dict[str, list[str]] = {}
+    for path, tree in _trees().items():
+        for name in _module_names(tree):
+            where.setdefault(name, []).append(str(path.relative_to(PACKAGE)))
+    assert {name: paths for name, paths in where.items() if len(paths) > 1} == {}

@@ -34,12 +34,12 @@ from pinhop.campaign.disturbances import (
     sample_trial,
 )
 from pinhop.campaign.files import format_table, write_outputs
-from pinhop.campaign.runner import COLUMNS, Campaign, campaign_specs, dask_client, run_campaign
+from pinhop.campaign.runner import CSV_COLUMNS, Campaign, campaign_specs, dask_client, run_campaign
 from pinhop.campaign.trials import TrialResult, replay, run_trial, survival
 
 __all__ = [
     "CATEGORIES",
-    "COLUMNS",
+    "CSV_COLUMNS",
     "MODEL_BOUNDS",
     "MU_LOW",
     "PUSH_MAX",

@@ -17,7 +17,7 @@ from pinhop.campaign.disturbances import (
     PUSH_MAX,
     STEP_MAX,
 )
-from pinhop.campaign.runner import COLUMNS, Campaign
+from pinhop.campaign.runner import CSV_COLUMNS, Campaign
 
 __all__ = ["format_table", "write_outputs"]
 _SIZE_AXES = {  # the x axis of each category's survival-by-size panel: label, full range
@@ -39,7 +39,7 @@ def write_outputs(campaign: Campaign, out: str | Path) -> dict[str, Path]:
     }
     paths["json"].write_text(json.dumps(campaign.to_json(), indent=1))
     with paths["csv"].open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer = csv.DictWriter(f, fieldnames=CSV_COLUMNS)
         writer.writeheader()
         writer.writerows(campaign.table())
     _figure(campaign).savefig(paths["figure"], dpi=120)
@@ -85,10 +85,10 @@ def _figure(campaign: Campaign) -> Any:
 
 def format_table(campaign: Campaign) -> str:
     """The per-category table as aligned text."""
-    rows = [list(COLUMNS)]
+    rows = [list(CSV_COLUMNS)]
     for row in campaign.table():
-        rows.append([_cell(row[c]) for c in COLUMNS])
-    widths = [max(len(r[k]) for r in rows) for k in range(len(COLUMNS))]
+        rows.append([_cell(row[c]) for c in CSV_COLUMNS])
+    widths = [max(len(r[k]) for r in rows) for k in range(len(CSV_COLUMNS))]
     return "\n".join("  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in rows)
 
 

@@ -26,9 +26,9 @@ from pinhop.errors import PlanningError
 from pinhop.plan import GaitPlan
 from pinhop.robot.model import load_acrobot
 
-__all__ = ["COLUMNS", "Campaign", "campaign_specs", "dask_client", "run_campaign"]
+__all__ = ["CSV_COLUMNS", "Campaign", "campaign_specs", "dask_client", "run_campaign"]
 
-COLUMNS = (
+CSV_COLUMNS = (
     "category",
     "trials",
     "survived",
@@ -96,7 +96,7 @@ class Campaign:
     executor: str
 
     def table(self) -> list[dict[str, Any]]:
-        """One row per category (:data:`COLUMNS`)."""
+        """One row per category (:data:`CSV_COLUMNS`)."""
         rows = []
         for name in dict.fromkeys(t.spec.category for t in self.trials):
             runs = [t for t in self.trials if t.spec.category == name]

@@ -9,7 +9,7 @@ closed-form model of :class:`pinhop.robot.symbolic.SymbolicAcrobot` (eq. (6) wit
 pinned; eqs. (4) and (7) in flight, the foot following the CoM's parabola), generates C from it
 and compiles it with the system's C compiler at first use into a cache folder
 (:func:`kernel_dir`), so that a step is one ctypes call that writes one row of the simulator's
-log (:data:`COLUMNS`).
+log (:data:`LOG_COLUMNS`).
 
 The physics stays Pinocchio's: :func:`load_kernel` checks the compiled functions against
 Pinocchio at seeded states of the robot (flight ABA, the stance's general KKT route) and gives
@@ -50,14 +50,14 @@ the cache.
 from pinhop.compiled.binding import CompiledFunction, StepKernel, compile_function
 from pinhop.compiled.build import kernel_dir
 from pinhop.compiled.check import load_kernel
-from pinhop.compiled.expressions import ADVANCE_ARGS, COLUMNS, DP5_A, DP5_B, WIDTH
+from pinhop.compiled.expressions import ADVANCE_ARGS, DP5_A, DP5_B, LOG_COLUMNS, WIDTH
 from pinhop.compiled.source import surface_parameters
 
 __all__ = [
     "ADVANCE_ARGS",
-    "COLUMNS",
     "DP5_A",
     "DP5_B",
+    "LOG_COLUMNS",
     "WIDTH",
     "CompiledFunction",
     "StepKernel",

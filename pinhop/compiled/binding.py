@@ -66,7 +66,7 @@ class StepKernel:
         return entry
 
     def row(self, phase: str, y: list[float], tau: float, h: float) -> np.ndarray:
-        """One step's log row (:data:`COLUMNS`) from the state y (8) under tau [N m] over
+        """One step's log row (:data:`LOG_COLUMNS`) from the state y (8) under tau [N m] over
         h [s] (a convenience: the simulator writes its log's rows in place)."""
         start, row = np.array(y, dtype=float), np.zeros(WIDTH)
         entry = self.stance_step if phase == "stance" else self.flight_step

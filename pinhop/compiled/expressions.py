@@ -12,7 +12,7 @@ import casadi as ca
 from pinhop.robot.model import Acrobot
 from pinhop.robot.symbolic import SymbolicAcrobot
 
-__all__ = ["ADVANCE_ARGS", "COLUMNS", "DP5_A", "DP5_B", "WIDTH"]
+__all__ = ["ADVANCE_ARGS", "DP5_A", "DP5_B", "LOG_COLUMNS", "WIDTH"]
 
 DP5_A = (
     (),
@@ -26,7 +26,7 @@ DP5_A = (
 DP5_B = (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84)
 """Its order-5 weights b_i (no error estimate: the step is fixed)."""
 
-COLUMNS = {
+LOG_COLUMNS = {
     "Y": 0,  # the state (q, v) at the step's end (8)
     "D": 8,  # its derivative under the step's torque (8): the end slope of the step's Hermite
     "LAM": 16,  # lam (eq. (6)) under the step's torque (2) [N]; 0 in flight
@@ -48,7 +48,7 @@ WIDTH = 52
 ADVANCE_ARGS = struct.Struct("@qqqPPdd")
 """The ``advance_packed`` entry's record: flight, n, steps, the event parameters' and the
 rows' addresses, t, t_next (native layout: the C struct's)."""
-_C = COLUMNS
+_C = LOG_COLUMNS
 
 
 def _dp5_step(f: ca.Function, y: ca.MX, tau: ca.MX, h: ca.MX) -> ca.MX:

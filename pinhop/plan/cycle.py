@@ -30,9 +30,9 @@ from pinhop.plan.nlp import NLP
 from pinhop.plan.phases import Phase, PhaseFunctions, collocate, stance_path_constraints
 from pinhop.robot.model import Acrobot
 
-__all__ = ["PARAMETERS", "PHASES", "CycleProblem", "build_cycle", "command_parameters"]
+__all__ = ["CYCLE_PHASES", "PARAMETERS", "CycleProblem", "build_cycle", "command_parameters"]
 
-PHASES = ("B", "F", "A")
+CYCLE_PHASES = ("B", "F", "A")
 """The collocated phases in cycle order: phase B, flight, phase A."""
 
 
@@ -120,7 +120,7 @@ def build_cycle(
             settings.torque_rate,
             extra_points,
         )
-        for name in PHASES
+        for name in CYCLE_PHASES
     }
     b, f, a = phases["B"], phases["F"], phases["A"]
     for stance in (b, a):

@@ -31,7 +31,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pinhop.contact.pinned import PinnedStance
-from pinhop.plan.cycle import PHASES
+from pinhop.plan.cycle import CYCLE_PHASES
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.plan.margins import TOLERANCES, Limits, PlanCheck
 from pinhop.plan.phases import EXTRA_POINTS
@@ -176,7 +176,7 @@ def check_plan(
     plan: GaitPlan,
     per_interval: int | None = None,
     limits: Limits | None = None,
-    names: Sequence[str] = PHASES,
+    names: Sequence[str] = CYCLE_PHASES,
     launch: Launch | None = None,
 ) -> PlanCheck:
     """The smallest margin per constraint group on the plan's interpolant.
@@ -237,7 +237,7 @@ def refine(
     limits: Limits,
     resolve: Callable[[dict[str, np.ndarray]], GaitPlan | None],
     say: Callable[[str], None],
-    names: Sequence[str] = PHASES,
+    names: Sequence[str] = CYCLE_PHASES,
     launch: Launch | None = None,
 ) -> tuple[GaitPlan | None, PlanCheck]:
     """The plan made to pass its dense check, or None (module docstring).

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pinhop.plan.command import GaitCommand, PlanSettings
-from pinhop.plan.cycle import PHASES, CycleProblem, build_cycle, command_parameters
+from pinhop.plan.cycle import CYCLE_PHASES, CycleProblem, build_cycle, command_parameters
 from pinhop.plan.dense import refine
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.plan.margins import Limits, PlanCheck
@@ -80,11 +80,11 @@ def _plan_from(
         theta_eq=values["theta_eq"].ravel().copy(),
         tau_hold=float(values["tau_hold"][0, 0]),
         durations={
-            **{name: float(values[f"T_{name}"][0, 0]) for name in PHASES},
+            **{name: float(values[f"T_{name}"][0, 0]) for name in CYCLE_PHASES},
             "rest": float(values["T_rest"][0, 0]),
         },
-        knots={name: values[f"X_{name}"].copy() for name in PHASES},
-        torques={name: values[f"U_{name}"].ravel().copy() for name in PHASES},
+        knots={name: values[f"X_{name}"].copy() for name in CYCLE_PHASES},
+        torques={name: values[f"U_{name}"].ravel().copy() for name in CYCLE_PHASES},
         cost=solution.cost,
         solver={"status": solution.status, "iterations": solution.iterations, "wall": wall},
     )

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from pinhop.plan.command import GaitCommand, PlanSettings
-from pinhop.plan.cycle import PHASES
+from pinhop.plan.cycle import CYCLE_PHASES
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.robot.model import load_acrobot
 
@@ -114,7 +114,7 @@ def guess_from(plan: GaitPlan, settings: PlanSettings) -> dict[str, np.ndarray]:
         "tau_hold": np.array([[plan.tau_hold]]),
         "T_rest": np.array([[plan.durations["rest"]]]),
     }
-    for name in PHASES:
+    for name in CYCLE_PHASES:
         guess[f"T_{name}"] = np.array([[plan.durations[name]]])
         same_mesh = plan.settings.intervals[name] == settings.intervals[name] and np.array_equal(
             plan.settings.interval_fractions(name), settings.interval_fractions(name)
@@ -134,7 +134,7 @@ def generic_guess(settings: PlanSettings, seed: int) -> dict[str, np.ndarray]:
     rng = np.random.default_rng(seed)
     base = np.radians([100.0, -60.0])
     guess: dict[str, np.ndarray] = {"theta_eq": base.reshape(2, 1)}
-    for name in PHASES:
+    for name in CYCLE_PHASES:
         s = point_fractions(settings, name)
         duration = float(np.mean(settings.durations[name]))
         bump = np.sin(np.pi * s)

@@ -22,9 +22,9 @@ from pinhop.robot.model import Acrobot
 from pinhop.sim.trajectory import Event
 from pinhop.world import Ground, World
 
-__all__ = ["PHASES", "Controller"]
+__all__ = ["CONTACT_MODES", "Controller"]
 
-PHASES = ("stance", "flight")
+CONTACT_MODES = ("stance", "flight")
 GROUND_TOL = 1e-9  # [m] foot height accepted as "on the ground" (stance start, touchdown)
 HYSTERESIS_Z = 1e-12  # [m] shift of the touchdown surface right after a lift-off
 HYSTERESIS_LAM = 1e-9  # [N] shift of the lift-off surface right after a touchdown
@@ -75,8 +75,8 @@ def world_of(world: World | None, mu: float | None) -> World:
 
 def check_start(robot: Acrobot, q0: np.ndarray, v0: np.ndarray, phase: str, ground: Ground) -> None:
     """Refuse a start off the ground in stance, below it, or with the foot moving in stance."""
-    if phase not in PHASES:
-        raise StateError(f"phase={phase!r}, expected one of {PHASES}")
+    if phase not in CONTACT_MODES:
+        raise StateError(f"phase={phase!r}, expected one of {CONTACT_MODES}")
     points = robot.points(q0)
     h_foot = ground.height(float(q0[0]))
     if phase == "stance":

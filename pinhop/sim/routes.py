@@ -14,21 +14,21 @@ import numpy as np
 import pinocchio as pin
 
 from pinhop.compiled.check import load_kernel
-from pinhop.compiled.expressions import ADVANCE_ARGS, COLUMNS, DP5_A, DP5_B, WIDTH
+from pinhop.compiled.expressions import ADVANCE_ARGS, DP5_A, DP5_B, LOG_COLUMNS, WIDTH
 from pinhop.contact.pinned import PinnedStance
 from pinhop.errors import SimulationError, StateError
 from pinhop.robot.model import Acrobot
 from pinhop.sim.trajectory import Segment, constant_dense, hermite_dense
 
-__all__ = ["ROUTES"]
+__all__ = ["ROUTES", "SampledLog"]
 
 ROUTES = ("auto", "kernel", "pinocchio")
 """How a step is computed: the compiled kernel where it loads, else Pinocchio ("auto"); the
 kernel or an error; Pinocchio (the reference)."""
 _ROW_BYTES = 8 * WIDTH
-_D, _LAM, _ACC0, _ACC1 = COLUMNS["D"], COLUMNS["LAM"], COLUMNS["ACC0"], COLUMNS["ACC1"]
-_LAM0, _LAM1, _POINTS = COLUMNS["LAM0"], COLUMNS["LAM1"], COLUMNS["POINTS"]
-_DS, _LAMS, _TAU, _H, _T, _G = (COLUMNS[c] for c in ("DS", "LAMS", "TAU", "H", "T", "G"))
+_D, _LAM, _ACC0, _ACC1 = (LOG_COLUMNS[c] for c in ("D", "LAM", "ACC0", "ACC1"))
+_LAM0, _LAM1, _POINTS = LOG_COLUMNS["LAM0"], LOG_COLUMNS["LAM1"], LOG_COLUMNS["POINTS"]
+_DS, _LAMS, _TAU, _H, _T, _G = (LOG_COLUMNS[c] for c in ("DS", "LAMS", "TAU", "H", "T", "G"))
 
 Step = Callable[[int, int, float, float], object]
 """A step entry: (start address, row address, tau [N m], h [s]) (:mod:`pinhop.compiled`)."""
@@ -37,9 +37,10 @@ Advance = Callable[[int, int, int, int, float, float, int], int]
 (:mod:`pinhop.compiled`'s ``advance``)."""
 
 
-class _Log:
-    """The run's log rows (:data:`pinhop.compiled.COLUMNS`) in one float64 array that grows by
-    doubling; row 0 is scratch (a phase's start state), the samples are rows 1 .. n."""
+class SampledLog:
+    """The sampled simulator's log: the run's rows (:data:`pinhop.compiled.LOG_COLUMNS`) in
+    one float64 array that grows by doubling; row 0 is scratch (a phase's start state), the
+    samples are rows 1 .. n."""
 
     def __init__(self, capacity: int) -> None:
         self.rows = np.zeros((max(capacity, 16), WIDTH))
@@ -88,7 +89,7 @@ class _Log:
 
 
 class _PinocchioRoute:
-    """The step entries on Pinocchio (the reference route), on the rows of a :class:`_Log`."""
+    """The step entries on Pinocchio (the reference route), on the rows of a :class:`SampledLog`."""
 
     def __init__(self, robot: Acrobot) -> None:
         self.model = robot.model
@@ -98,7 +99,7 @@ class _PinocchioRoute:
         self.q, self.v, self.tau = np.zeros(4), np.zeros(4), np.zeros(4)
         self.theta, self.theta_dot, self.joint_torque = np.zeros(2), np.zeros(2), np.zeros(2)
         self.elbow, self.tip = robot.elbow_frame, robot.tip_frame
-        self.log: _Log | None = None
+        self.log: SampledLog | None = None
 
     def _rows(self, start: int, row: int) -> tuple[list[float], np.ndarray]:
         """The start row's values and the row to write (addresses into the bound log)."""
@@ -250,7 +251,7 @@ def _dp5(
 class _Route:
     """The step entries of a run: the compiled kernel's or Pinocchio's."""
 
-    def __init__(self, robot: Acrobot, route: str, log: _Log) -> None:
+    def __init__(self, robot: Acrobot, route: str, log: SampledLog) -> None:
         if route not in ROUTES:
             raise StateError(f"route={route!r}, expected one of {ROUTES}")
         kernel = None if route == "pinocchio" else load_kernel(robot)

@@ -19,10 +19,10 @@ and the route where no C compiler is found), the same entries in Python: the sta
 by ABA on the fixed-base arm (:meth:`pinhop.contact.pinned.PinnedStance.accelerations`), its step
 end with lam by the crba/nle route (:meth:`pinhop.contact.pinned.PinnedStance.affine`), the flight
 by the free robot's ABA. Each step writes one row of the run's log
-(:data:`pinhop.compiled.COLUMNS`): the end state, its derivative and lam under the held torque,
-their affine maps of the torque, the elbow and the tip, the event functions; at a tick the row's
-start derivative, lam and torque are rewritten for the new torque from those maps (eq. (6) is affine
-in tau: no dynamics pass).
+(:data:`pinhop.compiled.LOG_COLUMNS`): the end state, its derivative and lam under the held
+torque, their affine maps of the torque, the elbow and the tip, the event functions; at a tick
+the row's start derivative, lam and torque are rewritten for the new torque from those maps
+(eq. (6) is affine in tau: no dynamics pass).
 
 Events inside a step (touchdown, slip, fall, lift-off by lam_z reaching 0) are found by a sign
 change of their functions between the step's ends and located by Brent's method on the step
@@ -61,7 +61,7 @@ from pinhop.sim.hybrid import (
     record_event,
     stance_start,
 )
-from pinhop.sim.routes import _G, _LAMS, _ROW_BYTES, _T, Step, _Log, _Route
+from pinhop.sim.routes import _G, _LAMS, _ROW_BYTES, _T, SampledLog, Step, _Route
 from pinhop.sim.trajectory import Event, Segment, Trajectory
 from pinhop.world import World
 
@@ -105,7 +105,7 @@ def simulate_sampled(
 ) -> Trajectory:
     """The sampled-data run of :func:`pinhop.sim.simulate.simulate` (inputs checked there);
     ``route``: one of :data:`ROUTES`."""
-    log = _Log(math.ceil((t_end - t0) * rate * substeps) + 8)
+    log = SampledLog(math.ceil((t_end - t0) * rate * substeps) + 8)
     plant = _Route(robot, route, log)
     limit, mu = robot.torque_limit, world.mu
     on_event = getattr(controller, "on_event", None)

@@ -14,7 +14,7 @@ import pytest
 import pinhop.campaign.trials
 from pinhop import load_acrobot
 from pinhop.campaign import (
-    COLUMNS,
+    CSV_COLUMNS,
     campaign_main,
     campaign_specs,
     dask_client,
@@ -112,7 +112,7 @@ def test_campaign_table_counts_every_trial(campaign, tmp_path):
     table = {row["category"]: row for row in campaign.table()}
     assert list(table) == list(CATEGORIES)
     for name, row in table.items():
-        assert tuple(row) == COLUMNS
+        assert tuple(row) == CSV_COLUMNS
         trials = TRIALS + (name == "push")
         runs = [t for t in campaign.trials if t.spec.category == name]
         assert row["trials"] == len(runs) == trials
@@ -124,7 +124,7 @@ def test_campaign_table_counts_every_trial(campaign, tmp_path):
     paths = write_outputs(campaign, tmp_path)
     with paths["csv"].open() as f:
         rows = list(csv.DictReader(f))
-    assert tuple(rows[0]) == COLUMNS
+    assert tuple(rows[0]) == CSV_COLUMNS
     assert [(r["category"], int(r["trials"]), int(r["survived"])) for r in rows] == [
         (r["category"], r["trials"], r["survived"]) for r in campaign.table()
     ]

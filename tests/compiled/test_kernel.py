@@ -18,7 +18,7 @@ import pytest
 from pinhop import load_acrobot
 from pinhop.compiled import CompiledFunction, check, compile_function
 from pinhop.compiled.check import load_kernel
-from pinhop.compiled.expressions import COLUMNS, WIDTH
+from pinhop.compiled.expressions import LOG_COLUMNS, WIDTH
 from pinhop.contact.pinned import PinnedStance
 from pinhop.errors import ModelError, SimulationError, StateError
 from pinhop.robot.model import Acrobot, AcrobotParams
@@ -99,16 +99,16 @@ def test_one_step_row_matches_the_pinocchio_route_column_by_column(robot, compil
     derivative, lam, their affine maps, the elbow and the tip, then the row at a tick (a new
     torque, the event functions), within 1e-11 of each column group's size (the end state
     within 1e-13)."""
-    from pinhop.sim.routes import _Log, _PinocchioRoute
+    from pinhop.sim.routes import SampledLog, _PinocchioRoute
     from pinhop.sim.sampled import _kinds
 
-    log = _Log(4)
+    log = SampledLog(4)
     route = _PinocchioRoute(robot)
     route.log = log
     rows, row_bytes = log.rows, 8 * WIDTH
     world = World(ground=Ground.steps([(-0.5, 0.1), (0.3, -0.2)]), mu=0.7)
     rng = np.random.default_rng(3)
-    groups = [(c, COLUMNS[c]) for c in COLUMNS if c not in ("Y", "T")]
+    groups = [(c, LOG_COLUMNS[c]) for c in LOG_COLUMNS if c not in ("Y", "T")]
     ends = [b for _, b in groups[1:]] + [WIDTH]
     for _ in range(50):
         q = np.array([*rng.normal(size=2), *rng.uniform(-math.pi, math.pi, 2)])

@@ -87,8 +87,8 @@ __all__ = [
     "FAULTS",
     "LiftoffArc",
     "LiftoffPlan",
+    "LiftoffSettings",
     "OffsetRange",
-    "PlanSettings",
     "SweepPoint",
     "evaluate_offset",
     "physical_ranges",
@@ -313,7 +313,7 @@ def physical_ranges(sweep: list[SweepPoint]) -> list[OffsetRange]:
 
 
 @dataclass(frozen=True)
-class PlanSettings:
+class LiftoffSettings:
     """Settings of :func:`plan_liftoff`.
 
     Attributes:
@@ -334,7 +334,7 @@ def evaluate_offset(
     target: LiftoffTarget,
     d: float,
     planner: FlightPlanner,
-    settings: PlanSettings,
+    settings: LiftoffSettings,
 ) -> SweepPoint:
     """Solve (13) at one d and rank it against the torque limit and the singular margin."""
     roots = tuple(condition_roots(robot, target, d, planner, settings.momentum_rule))
@@ -378,7 +378,7 @@ class LiftoffPlan:
     zero_dynamics: ZeroDynamics
     sweep: list[SweepPoint]
     limit: str
-    settings: PlanSettings = field(default_factory=PlanSettings)
+    settings: LiftoffSettings = field(default_factory=LiftoffSettings)
 
     @property
     def t_f(self) -> float:
@@ -396,7 +396,7 @@ def plan_liftoff(
     phi_d: float,
     theta_td: tuple[float, float],
     ds: np.ndarray | None = None,
-    settings: PlanSettings | None = None,
+    settings: LiftoffSettings | None = None,
     planner: FlightPlanner | None = None,
 ) -> LiftoffPlan:
     """Plan the lift-off: t_f(d) over ``ds``, d_C maximising t_f, x_lo and U_dC.
@@ -417,7 +417,7 @@ def plan_liftoff(
     """
     target = LiftoffTarget(float(phi_d), (float(theta_td[0]), float(theta_td[1])))
     check_touchdown_posture(robot, target.theta_td)
-    settings = PlanSettings() if settings is None else settings
+    settings = LiftoffSettings() if settings is None else settings
     planner = default_flight_planner(robot, target.theta_td) if planner is None else planner
     ds = np.linspace(-0.6, 0.6, 25) if ds is None else np.asarray(ds, dtype=float)
     sweep = [evaluate_offset(robot, target, float(d), planner, settings) for d in ds]
@@ -451,7 +451,7 @@ def _refine(
     robot: Acrobot,
     target: LiftoffTarget,
     planner: FlightPlanner,
-    settings: PlanSettings,
+    settings: LiftoffSettings,
     sweep: list[SweepPoint],
     best: int,
 ) -> tuple[SweepPoint, str]:

@@ -5,8 +5,8 @@ plan and controller.
 from pinhop.paper.phase_b.controller import PhaseBController
 from pinhop.paper.phase_b.plan import PhaseBPlan, plan_phase_b
 from pinhop.paper.phase_b.shooting import (
-    DEFAULT_LAMBDA_MIN_FRACTION,
     PAPER_REFERENCE,
+    PHASE_B_LAMBDA_MIN_FRACTION,
     TakeoffArc,
     TakeoffPoint,
     paper_reference_rate,
@@ -14,8 +14,8 @@ from pinhop.paper.phase_b.shooting import (
 )
 
 __all__ = [
-    "DEFAULT_LAMBDA_MIN_FRACTION",
     "PAPER_REFERENCE",
+    "PHASE_B_LAMBDA_MIN_FRACTION",
     "PhaseBController",
     "PhaseBPlan",
     "TakeoffArc",

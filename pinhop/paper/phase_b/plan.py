@@ -68,7 +68,7 @@ from pinhop.paper.outputs import (
 )
 from pinhop.paper.phase_b.shooting import (
     COEFFICIENT_BOUND,
-    DEFAULT_LAMBDA_MIN_FRACTION,
+    PHASE_B_LAMBDA_MIN_FRACTION,
     TakeoffArc,
     TakeoffPoint,
     _decoupling_interval,
@@ -188,7 +188,7 @@ def plan_phase_b(
         robot: the acrobot.
         target: a take-off arc (``range`` and ``state(u)``, e.g. the lift-off plan's U_dC) or
             one state (q, v).
-        lambda_min: lam_z bound [N]; default ``DEFAULT_LAMBDA_MIN_FRACTION`` m g.
+        lambda_min: lam_z bound [N]; default ``PHASE_B_LAMBDA_MIN_FRACTION`` m g.
         mu: friction coefficient [-].
         margin: the plan keeps lam_z >= (1 + margin) lam_min, |lam_x| <= (1 - margin) mu lam_z
             and |tau| <= (1 - margin) tau_max [-].
@@ -214,7 +214,7 @@ def plan_phase_b(
     _check_settings(mu, margin, degree, n_nodes, t_b_bounds)
     _check_target(robot, target)
     weight = robot.weight
-    lambda_min = DEFAULT_LAMBDA_MIN_FRACTION * weight if lambda_min is None else lambda_min
+    lambda_min = PHASE_B_LAMBDA_MIN_FRACTION * weight if lambda_min is None else lambda_min
     if not (math.isfinite(lambda_min) and lambda_min >= 0.0):
         raise PlanningError(f"{lambda_min=}, expected a finite bound >= 0 [N]")
     limits = _Limits(

@@ -20,15 +20,15 @@ from pinhop.paper.polynomial import horner
 from pinhop.robot.model import Acrobot
 
 __all__ = [
-    "DEFAULT_LAMBDA_MIN_FRACTION",
     "PAPER_REFERENCE",
+    "PHASE_B_LAMBDA_MIN_FRACTION",
     "TakeoffArc",
     "TakeoffPoint",
     "paper_reference_rate",
     "reference_coefficients",
 ]
 
-DEFAULT_LAMBDA_MIN_FRACTION = 0.05
+PHASE_B_LAMBDA_MIN_FRACTION = 0.05
 """Default lam_min of phase B as a fraction of the robot's weight m g."""
 
 PAPER_REFERENCE = (1.1, 1.9, 0.6, 0.0, -1.1, 0.6)

@@ -45,7 +45,7 @@ from scipy.interpolate import CubicHermiteSpline
 
 from pinhop.errors import ModelError, SimulationError, StateError
 from pinhop.robot.model import Acrobot
-from pinhop.sim.hybrid import PHASES, Controller, checked_torque, world_of
+from pinhop.sim.hybrid import CONTACT_MODES, Controller, checked_torque, world_of
 from pinhop.sim.mujoco.mjcf import DEFAULT_TIMESTEP, SITES, ContactOptions, MjcfOptions, write_mjcf
 from pinhop.sim.trajectory import Event, Segment, Trajectory
 from pinhop.world import World
@@ -130,8 +130,8 @@ def _runs(labels: np.ndarray) -> list[tuple[int, int]]:
 def _check_start(
     plant: MujocoPlant, robot: Acrobot, q: np.ndarray, v: np.ndarray, phase: str
 ) -> None:
-    if phase not in PHASES:
-        raise StateError(f"phase={phase!r}, expected one of {PHASES}")
+    if phase not in CONTACT_MODES:
+        raise StateError(f"phase={phase!r}, expected one of {CONTACT_MODES}")
     ground = plant.world.ground
     height = q[1] - ground.height(q[0])
     if phase == "stance":
@@ -244,25 +244,25 @@ def simulate_mujoco(
     n_steps = round((t_end - t0) / timestep)
     if n_steps < 1:
         raise StateError(f"t_end - t0 = {t_end - t0} s, expected at least one {timestep=} s")
-    log = _Log(n_steps + 1, t0, timestep)
+    log = _MujocoLog(n_steps + 1, t0, timestep)
     tick = _ticks(log.t, rate, hold is None)
     events: list[Event] = []
     onset: int | None = None  # first step disagreeing with the phase
-    code = PHASES.index(phase)
+    code = CONTACT_MODES.index(phase)
     tau, saturated, fell = (0.0 if hold is None else float(hold)), False, False
     for k in range(n_steps):
         log.q[k], log.v[k] = data.qpos, data.qvel
         if tick[k] and onset is None:  # no tick while a phase change is pending
             t = log.t[k]
             tau, saturated = checked_torque(
-                controller, limit, t, log.q[k].copy(), log.v[k].copy(), PHASES[code]
+                controller, limit, t, log.q[k].copy(), log.v[k].copy(), CONTACT_MODES[code]
             )
             data.ctrl[0] = tau
         mujoco.mj_step(model, data)
         log.record(k, data.qacc, tau, saturated, data.qfrc_constraint[:2], code)
         point = plant.fallen()
         if point is not None:
-            events.append(log.event(k, "fall", {"point": point, "phase": PHASES[code]}))
+            events.append(log.event(k, "fall", {"point": point, "phase": CONTACT_MODES[code]}))
             fell = True
             break
         touching = log.lam[k, 1] > 0.0 or log.lam[k, 0] != 0.0  # (a riser pushes sideways)
@@ -278,7 +278,7 @@ def simulate_mujoco(
         events.append(_phase_change(log, onset, k, code, data))
         onset = None
         if progress is not None:
-            progress(f"t = {events[-1].t:8.4f} s  {events[-1].kind:<10s} -> {PHASES[code]}")
+            progress(f"t = {events[-1].t:8.4f} s  {events[-1].kind:<10s} -> {CONTACT_MODES[code]}")
         if len(events) >= max_events:
             raise SimulationError(
                 f"{len(events)} phase changes by t={log.t[k]:.6f} s reached {max_events=}; "
@@ -296,7 +296,7 @@ def simulate_mujoco(
     return log.trajectory(last + 1, events)
 
 
-_STANCE = PHASES.index("stance")
+_STANCE = CONTACT_MODES.index("stance")
 
 
 def _ticks(t: np.ndarray, rate: float, at_start: bool) -> np.ndarray:
@@ -309,7 +309,7 @@ def _ticks(t: np.ndarray, rate: float, at_start: bool) -> np.ndarray:
     return tick
 
 
-class _Log:
+class _MujocoLog:
     """Preallocated samples of a MuJoCo run: the state at each step's start and its data."""
 
     def __init__(self, size: int, t0: float, timestep: float) -> None:
@@ -344,7 +344,7 @@ class _Log:
             "tau": self.tau[:size],
             "tau_saturated": self.saturated[:size],
             "lam": self.lam[:size],
-            "phase": np.array(PHASES)[self.phase[:size]],
+            "phase": np.array(CONTACT_MODES)[self.phase[:size]],
         }
         y = np.hstack([samples["q"], samples["v"]])
         dy = np.hstack([samples["v"], samples["a"]])
@@ -360,7 +360,7 @@ class _Log:
         return Trajectory(samples, events, segments)
 
 
-def _phase_change(log: _Log, onset: int, k: int, code: int, data: mujoco.MjData) -> Event:
+def _phase_change(log: _MujocoLog, onset: int, k: int, code: int, data: mujoco.MjData) -> Event:
     """The event confirmed at step k, dated at its onset (module docstring)."""
     info = {
         "t_confirmed": float(log.t[k] + log.timestep),

@@ -19,7 +19,7 @@ from pinhop.paper.analysis import liftoff_outcome, perturbed_starts, stance_fric
 from pinhop.paper.flight.planner import exact_momentum
 from pinhop.paper.liftoff.conditions import solve_liftoff_conditions
 from pinhop.paper.liftoff.controller import LiftoffController
-from pinhop.paper.liftoff.plan import ARC_STOPS, PlanSettings, plan_liftoff
+from pinhop.paper.liftoff.plan import ARC_STOPS, LiftoffSettings, plan_liftoff
 from pinhop.paper.liftoff.stance import stance_terms
 from pinhop.paper.liftoff.zero_dynamics import (
     LiftoffTarget,
@@ -272,7 +272,7 @@ def test_no_liftoff_anywhere_raises(robot):
         plan_liftoff(robot, PHI_D, THETA_TD, ds=np.linspace(0.3, 0.5, 3))
     check_touchdown_posture(robot, THETA_TD)
     assert LiftoffTarget(PHI_D, THETA_TD).phi_d == PHI_D
-    assert PlanSettings().momentum_rule == "exact"
+    assert LiftoffSettings().momentum_rule == "exact"
 
 
 def test_canonical_form_10_matches_the_simulated_stance(robot, plan):

@@ -21,7 +21,7 @@ from scipy.optimize import brentq
 
 from pinhop.errors import PlanningError
 from pinhop.paper.liftoff.conditions import ConditionSolver, LiftoffStates, solve_liftoff_conditions
-from pinhop.paper.liftoff.plan import PlanSettings, evaluate_offset, physical_ranges
+from pinhop.paper.liftoff.plan import LiftoffSettings, evaluate_offset, physical_ranges
 from pinhop.paper.liftoff.zero_dynamics import LiftoffTarget, ZeroDynamics, default_flight_planner
 from pinhop.paper.roots import Condition, defined_intervals, find_roots
 from pinhop.robot.model import load_acrobot
@@ -223,7 +223,7 @@ def test_the_issue_offsets_have_a_physical_solution(robot, d, rule):
 def test_ends_of_the_physical_range_and_what_stops_them(robot, rule, low, high):
     """The 1 cm d-scan's range (examples/liftoff.py, benchmarks/liftoff.py), end by end."""
     planner = default_flight_planner(robot, THETA_TD)
-    settings = PlanSettings(momentum_rule=rule)
+    settings = LiftoffSettings(momentum_rule=rule)
     points = [
         evaluate_offset(robot, TARGET, d, planner, settings)
         for d in (low - 0.01, low, high, high + 0.01)
