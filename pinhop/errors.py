@@ -1,7 +1,14 @@
 """The library's exception types.
 
 Every error pinhop raises on bad input or an impossible request is a :class:`PinhopError`,
-with a message that names the bad value and what was expected.
+with a message that names the bad value and what was expected; where one input is at fault the
+error also carries it as attributes (``name``, ``value``, ``expected``), so that a caller can
+act on it without parsing the message::
+
+    try:
+        simulate(robot, controller, q, v, t_end=1.0, rate=-1)
+    except StateError as error:
+        error.name, error.value, error.expected  # "rate", -1, "a finite control rate > 0 [Hz]"
 """
 
 from __future__ import annotations
@@ -32,7 +39,28 @@ __all__ = [
 
 
 class PinhopError(Exception):
-    """Base class of every error raised by pinhop."""
+    """Base class of every error raised by pinhop.
+
+    Args:
+        message: what is wrong, naming the bad value and what was expected (``str(error)``).
+        name: the input at fault (a parameter or field name), if one is.
+        value: its bad value (None: not given).
+        expected: what it should have been, in words.
+
+    Attributes:
+        name, value, expected: as given (None where not given).
+    """
+
+    def __init__(
+        self,
+        message: str = "",
+        *,
+        name: str | None = None,
+        value: object = None,
+        expected: str | None = None,
+    ) -> None:
+        super().__init__(message)
+        self.name, self.value, self.expected = name, value, expected
 
 
 class ModelError(PinhopError, ValueError):

@@ -53,12 +53,18 @@ class Push:
         except (TypeError, ValueError):
             raise StateError(
                 f"Push(t={self.t!r}, impulse={self.impulse!r}), expected a time [s] and "
-                "(P_x, P_z) [N s]"
+                "(P_x, P_z) [N s]",
+                name="Push",
+                value=(self.t, self.impulse),
+                expected="a time [s] and (P_x, P_z) [N s]",
             ) from None
         if len(impulse) != 2 or not all(math.isfinite(p) for p in (t, *impulse)):
             raise StateError(
                 f"Push(t={self.t!r}, impulse={self.impulse!r}), expected a finite time [s] and "
-                "two finite components (P_x, P_z) [N s]"
+                "two finite components (P_x, P_z) [N s]",
+                name="Push",
+                value=(self.t, self.impulse),
+                expected="a finite time [s] and two finite components (P_x, P_z) [N s]",
             )
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "impulse", impulse)

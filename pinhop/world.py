@@ -56,19 +56,36 @@ class Ground:
             try:
                 values = tuple(values)
             except TypeError:
+                expected = "a sequence of floats [m]"
                 raise ModelError(
-                    f"Ground.{name}={values!r}, expected a sequence of floats [m]"
+                    f"Ground.{name}={values!r}, expected {expected}",
+                    name=name,
+                    value=values,
+                    expected=expected,
                 ) from None
             if not all(_real(x) and math.isfinite(x) for x in values):
-                raise ModelError(f"Ground.{name}={values!r}, expected finite floats [m]")
+                raise ModelError(
+                    f"Ground.{name}={values!r}, expected finite floats [m]",
+                    name=name,
+                    value=values,
+                    expected="finite floats [m]",
+                )
             object.__setattr__(self, name, tuple(float(x) for x in values))
         edges, heights = self.edges, self.heights
         if any(b <= a for a, b in itertools.pairwise(edges)):
-            raise ModelError(f"Ground.edges={edges}, expected strictly increasing x [m]")
+            raise ModelError(
+                f"Ground.edges={edges}, expected strictly increasing x [m]",
+                name="edges",
+                value=edges,
+                expected="strictly increasing x [m]",
+            )
         if len(heights) != len(edges) + 1:
             raise ModelError(
                 f"Ground with {len(edges)} edges and {len(heights)} heights, expected "
-                f"len(heights) = len(edges) + 1 = {len(edges) + 1}"
+                f"len(heights) = len(edges) + 1 = {len(edges) + 1}",
+                name="heights",
+                value=heights,
+                expected=f"{len(edges) + 1} heights",
             )
 
     @classmethod
@@ -87,7 +104,12 @@ class Ground:
         """
         pairs = [tuple(s) for s in steps]
         if not all(len(p) == 2 for p in pairs):
-            raise ModelError(f"Ground.steps({pairs!r}), expected (x [m], height [m]) pairs")
+            raise ModelError(
+                f"Ground.steps({pairs!r}), expected (x [m], height [m]) pairs",
+                name="steps",
+                value=pairs,
+                expected="(x [m], height [m]) pairs",
+            )
         return cls(tuple(p[0] for p in pairs), (base, *(p[1] for p in pairs)))
 
     def height(self, x: float) -> float:
@@ -116,11 +138,19 @@ class World:
 
     def __post_init__(self) -> None:
         if not isinstance(self.ground, Ground):
-            raise ModelError(f"World.ground={self.ground!r}, expected a pinhop.world.Ground")
+            raise ModelError(
+                f"World.ground={self.ground!r}, expected a pinhop.world.Ground",
+                name="ground",
+                value=self.ground,
+                expected="a pinhop.world.Ground",
+            )
         mu = self.mu
         if not (_real(mu) and mu > 0):  # nan fails mu > 0
             raise ModelError(
-                f"World.mu={mu!r}, expected a friction coefficient > 0 (math.inf: ideal contact)"
+                f"World.mu={mu!r}, expected a friction coefficient > 0 (math.inf: ideal contact)",
+                name="mu",
+                value=mu,
+                expected="a friction coefficient > 0",
             )
         object.__setattr__(self, "mu", float(mu))
 

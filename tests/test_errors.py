@@ -201,3 +201,40 @@ def test_non_numeric_state(robot):
 def test_lists_are_accepted(robot):
     """Not an error: any sequence of 4 numbers is a state."""
     np.testing.assert_array_equal(robot.com([0, 0, 0, 0]), robot.com(np.zeros(4)))
+
+
+# ---------------------------------------------------------------------- the bad value as data
+def test_errors_carry_the_bad_value(robot):
+    """The error names the input at fault and carries its value and what was expected, as
+    attributes beside the message (which is unchanged)."""
+    from pinhop import Ground, Push, World
+    from pinhop.errors import PlanningError
+    from pinhop.plan.command import GaitCommand
+    from pinhop.sim.simulate import simulate
+
+    q0 = np.array([0.0, 0.0, math.pi / 2, 0.0])
+    with pytest.raises(StateError) as info:
+        simulate(robot, lambda t, q, v, phase: 0.0, q0, np.zeros(4), 0.1, rate=-1)
+    error = info.value
+    assert (error.name, error.value) == ("rate", -1)
+    assert error.expected in str(error) and str(error).startswith("rate=-1, expected")
+    with pytest.raises(StateError) as info:
+        robot.check_q(np.zeros(3))
+    assert info.value.name == "q" and info.value.value.shape == (3,)
+    with pytest.raises(ModelError) as info:
+        AcrobotParams(m1=-2.0)
+    assert (info.value.name, info.value.value) == ("m1", -2.0)
+    with pytest.raises(ModelError) as info:
+        World(mu=0.0)
+    assert (info.value.name, info.value.value) == ("mu", 0.0)
+    with pytest.raises(ModelError) as info:
+        Ground(edges=(1.0, 0.5), heights=(0.0, 0.1, 0.2))
+    assert (info.value.name, info.value.value) == ("edges", (1.0, 0.5))
+    with pytest.raises(StateError) as info:
+        Push(t=math.nan, impulse=(1.0, 0.0))
+    assert info.value.name == "Push"
+    with pytest.raises(PlanningError) as info:
+        GaitCommand(step=20.0)
+    assert (info.value.name, info.value.value) == ("step", 20.0)
+    plain = PinhopError("no value")
+    assert (plain.name, plain.value, plain.expected, str(plain)) == (None, None, None, "no value")

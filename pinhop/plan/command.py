@@ -34,7 +34,9 @@ OBJECTIVES = ("effort", "work")
 
 def _check(name: str, value: object, ok: bool, expected: str) -> None:
     if not ok:
-        raise PlanningError(f"{name}={value!r}, expected {expected}")
+        raise PlanningError(
+            f"{name}={value!r}, expected {expected}", name=name, value=value, expected=expected
+        )
 
 
 @dataclass(frozen=True)

@@ -78,7 +78,12 @@ class AcrobotParams:
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ModelError(f"AcrobotParams.{name}={value!r}, expected a finite value > 0")
+                raise ModelError(
+                    f"AcrobotParams.{name}={value!r}, expected a finite value > 0",
+                    name=name,
+                    value=value,
+                    expected="a finite value > 0",
+                )
 
     def to_urdf(self) -> str:
         """A URDF of the robot with these parameters (same structure as ``urdf/acrobot.urdf``)."""
@@ -254,11 +259,26 @@ class Acrobot:
         try:
             arr = np.asarray(x, dtype=float)
         except (TypeError, ValueError):
-            raise StateError(f"{name}={x!r} is not numeric, expected {NQ} floats") from None
+            raise StateError(
+                f"{name}={x!r} is not numeric, expected {NQ} floats",
+                name=name,
+                value=x,
+                expected=f"{NQ} floats",
+            ) from None
         if arr.shape != (NQ,):
-            raise StateError(f"{name}.shape={arr.shape}, expected ({NQ},) = (x, z, theta1, theta2)")
+            raise StateError(
+                f"{name}.shape={arr.shape}, expected ({NQ},) = (x, z, theta1, theta2)",
+                name=name,
+                value=x,
+                expected=f"shape ({NQ},)",
+            )
         if not np.all(np.isfinite(arr)):
-            raise StateError(f"{name}={arr} is not finite, expected finite values")
+            raise StateError(
+                f"{name}={arr} is not finite, expected finite values",
+                name=name,
+                value=x,
+                expected="finite values",
+            )
         return arr
 
     # ------------------------------------------------------------------ dynamics, eqs. (1)-(4)
@@ -386,12 +406,27 @@ def load_acrobot(
         The :class:`Acrobot`, its parameters read back from the loaded model.
     """
     if urdf_path is not None and params is not None:
-        raise ModelError(f"{urdf_path=} and {params=} both given, expected at most one")
+        raise ModelError(
+            f"{urdf_path=} and {params=} both given, expected at most one",
+            name="params",
+            value=params,
+            expected="urdf_path or params, not both",
+        )
     if params is not None:
         if not isinstance(params, AcrobotParams):
-            raise ModelError(f"params of type {type(params).__name__}, expected AcrobotParams")
+            raise ModelError(
+                f"params of type {type(params).__name__}, expected AcrobotParams",
+                name="params",
+                value=params,
+                expected="AcrobotParams",
+            )
         return Acrobot(params.to_urdf(), source="<AcrobotParams>")
     path = Path(urdf_path) if urdf_path is not None else DEFAULT_URDF_PATH
     if not path.is_file():
-        raise ModelError(f"URDF file {str(path)!r} not found, expected an existing .urdf file")
+        raise ModelError(
+            f"URDF file {str(path)!r} not found, expected an existing .urdf file",
+            name="urdf_path",
+            value=urdf_path,
+            expected="an existing .urdf file",
+        )
     return Acrobot(path.read_text(), source=str(path))

@@ -69,14 +69,24 @@ def world_of(world: World | None, mu: float | None) -> World:
     if world is None:
         return World() if mu is None else World(mu=mu)
     if not isinstance(world, World):
-        raise ModelError(f"world={world!r}, expected a pinhop.world.World")
+        raise ModelError(
+            f"world={world!r}, expected a pinhop.world.World",
+            name="world",
+            value=world,
+            expected="a pinhop.world.World",
+        )
     return world
 
 
 def check_start(robot: Acrobot, q0: np.ndarray, v0: np.ndarray, phase: str, ground: Ground) -> None:
     """Refuse a start off the ground in stance, below it, or with the foot moving in stance."""
     if phase not in CONTACT_MODES:
-        raise StateError(f"phase={phase!r}, expected one of {CONTACT_MODES}")
+        raise StateError(
+            f"phase={phase!r}, expected one of {CONTACT_MODES}",
+            name="phase",
+            value=phase,
+            expected=f"one of {CONTACT_MODES}",
+        )
     points = robot.points(q0)
     h_foot = ground.height(float(q0[0]))
     if phase == "stance":
@@ -84,21 +94,35 @@ def check_start(robot: Acrobot, q0: np.ndarray, v0: np.ndarray, phase: str, grou
             raise StateError(
                 f"stance start with the foot at height z={q0[1]:.3g} m, expected the ground's "
                 f"h(x={q0[0]:.3g} m) = {h_foot:.3g} m (within {GROUND_TOL:g} m); start in "
-                "phase='flight' instead"
+                "phase='flight' instead",
+                name="q",
+                value=q0,
+                expected="the foot on the ground",
             )
         if np.abs(v0[:2]).max() > GROUND_TOL:
-            raise StateError(f"stance start with foot velocity {v0[:2]}, expected (0, 0)")
+            raise StateError(
+                f"stance start with foot velocity {v0[:2]}, expected (0, 0)",
+                name="v",
+                value=v0,
+                expected="the foot at rest, v[:2] = (0, 0)",
+            )
     elif q0[1] < h_foot - GROUND_TOL:
         raise StateError(
             f"flight start with the foot below the ground, z={q0[1]:.3g} m < h(x={q0[0]:.3g} "
-            f"m) = {h_foot:.3g} m"
+            f"m) = {h_foot:.3g} m",
+            name="q",
+            value=q0,
+            expected="the foot on or above the ground",
         )
     for name, point in zip(("elbow", "tip"), points[1:], strict=True):
         h = ground.height(float(point[0]))
         if point[1] < h - GROUND_TOL:
             raise StateError(
                 f"start with the {name} below the ground, z={point[1]:.3g} m < h(x="
-                f"{point[0]:.3g} m) = {h:.3g} m"
+                f"{point[0]:.3g} m) = {h:.3g} m",
+                name="q",
+                value=q0,
+                expected=f"the {name} on or above the ground",
             )
 
 
@@ -210,7 +234,12 @@ def record_event(
 def check_pushes(pushes: Sequence[Push], t0: float, t_end: float) -> list[Push]:
     """The pushes that act in [t0, t_end), in time order."""
     if not all(isinstance(p, Push) for p in pushes):
-        raise StateError(f"pushes={pushes!r}, expected a sequence of pinhop.push.Push")
+        raise StateError(
+            f"pushes={pushes!r}, expected a sequence of pinhop.push.Push",
+            name="pushes",
+            value=pushes,
+            expected="a sequence of pinhop.push.Push",
+        )
     return sorted((p for p in pushes if t0 <= p.t < t_end), key=lambda p: p.t)
 
 

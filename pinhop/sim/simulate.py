@@ -307,7 +307,10 @@ def simulate(
     q = robot.check_q(q0).copy()
     v = robot.check_v(v0).copy()
     if not (math.isfinite(t0) and math.isfinite(t_end) and t_end > t0):
-        raise StateError(f"t_end={t_end}, expected a finite time > t0={t0} [s]")
+        expected = f"a finite time > t0={t0} [s]"
+        raise StateError(
+            f"t_end={t_end}, expected {expected}", name="t_end", value=t_end, expected=expected
+        )
     world = world_of(world, mu)
     check_start(robot, q, v, phase, world.ground)
     if phase == "stance":
@@ -321,11 +324,22 @@ def simulate(
             rtol, atol, max_step, max_events, progress, stop_after, acting,
         )  # fmt: skip
     if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
-        raise StateError(f"rate={rate!r}, expected a finite control rate > 0 [Hz] (or None)")
+        expected = "a finite control rate > 0 [Hz] (or None)"
+        raise StateError(
+            f"rate={rate!r}, expected {expected}", name="rate", value=rate, expected=expected
+        )
     if not (isinstance(substeps, int) and substeps >= 1):
-        raise StateError(f"substeps={substeps!r}, expected an integer >= 1")
+        raise StateError(
+            f"substeps={substeps!r}, expected an integer >= 1",
+            name="substeps",
+            value=substeps,
+            expected="an integer >= 1",
+        )
     if hold is not None and not (isinstance(hold, (int, float)) and math.isfinite(hold)):
-        raise StateError(f"hold={hold!r}, expected a finite torque [N m] (or None)")
+        expected = "a finite torque [N m] (or None)"
+        raise StateError(
+            f"hold={hold!r}, expected {expected}", name="hold", value=hold, expected=expected
+        )
     return simulate_sampled(
         robot, controller, world, q, v, float(t0), t_end, phase, float(rate), substeps, hold,
         max_events, progress, stop_after, acting,
