@@ -16,7 +16,37 @@ from pinhop.contact.laws import _IN, _OUT, StanceDynamics, foot_drift, foot_jaco
 from pinhop.errors import ModelError, StateError
 from pinhop.robot.model import Acrobot
 
-__all__ = ["PinnedStance"]
+__all__ = ["PinnedStance", "pinned_affine"]
+
+
+def pinned_affine(mass: list[list[float]], bias: list[float]) -> tuple[float, ...]:
+    """Eq. (6) with the foot pinned as affine maps of the torque, from M(q) (4x4, as nested
+    lists) and h(q, v) (4, a list): the closed form of :class:`PinnedStance` (its docstring),
+    A thetaddot = (0, tau) - h[2:], A = M[2:, 2:], and lam = M[:2, 2:] thetaddot + h[:2],
+    on Python floats.
+
+    Returns:
+        (a0_1, a0_2, b_1, b_2, l0_x, l0_z, l1_x, l1_z): thetaddot = a0 + b tau [rad/s^2,
+        rad/(s^2 N m)] and lam = l0 + l1 tau [N, N/(N m)].
+    """
+    m0, m1, m2, m3 = mass
+    a11, a12, a22 = m2[2], m2[3], m3[3]
+    det = a11 * a22 - a12 * a12
+    h2, h3 = bias[2], bias[3]
+    a0_1 = (a12 * h3 - a22 * h2) / det
+    a0_2 = (a12 * h2 - a11 * h3) / det
+    b_1 = -a12 / det
+    b_2 = a11 / det
+    return (
+        a0_1,
+        a0_2,
+        b_1,
+        b_2,
+        m0[2] * a0_1 + m0[3] * a0_2 + bias[0],
+        m1[2] * a0_1 + m1[3] * a0_2 + bias[1],
+        m0[2] * b_1 + m0[3] * b_2,
+        m1[2] * b_1 + m1[3] * b_2,
+    )
 
 
 class PinnedStance:
@@ -133,26 +163,7 @@ class PinnedStance:
         model, data = self.model, self.data
         self._mass = pin.crba(model, data, q)
         self._bias = pin.nonLinearEffects(model, data, q, v)
-        mass = self._mass.tolist()
-        bias = self._bias.tolist()
-        m0, m1, m2, m3 = mass
-        a11, a12, a22 = m2[2], m2[3], m3[3]
-        det = a11 * a22 - a12 * a12
-        h2, h3 = bias[2], bias[3]
-        a0_1 = (a12 * h3 - a22 * h2) / det
-        a0_2 = (a12 * h2 - a11 * h3) / det
-        b_1 = -a12 / det
-        b_2 = a11 / det
-        return (
-            a0_1,
-            a0_2,
-            b_1,
-            b_2,
-            m0[2] * a0_1 + m0[3] * a0_2 + bias[0],
-            m1[2] * a0_1 + m1[3] * a0_2 + bias[1],
-            m0[2] * b_1 + m0[3] * b_2,
-            m1[2] * b_1 + m1[3] * b_2,
-        )
+        return pinned_affine(self._mass.tolist(), self._bias.tolist())
 
     def affine_of(self, q: list[float], v: list[float]) -> tuple[float, ...]:
         """:meth:`affine` at the state given as two lists of 4 floats (a controller's tick:

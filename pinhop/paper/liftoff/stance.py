@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from pinhop.contact.pinned import pinned_affine
 from pinhop.robot.model import Acrobot
 
 __all__ = ["StanceTerms", "stance_terms"]
@@ -49,7 +50,8 @@ def stance_terms(
 
     With the foot pinned (its Jacobian is [I 0], zero drift) the stance dynamics (6) are the
     fixed-base acrobot: A thetaddot = (0, tau) - h_theta with A = M[2:, 2:], and
-    lam = M[:2, 2:] thetaddot + h[:2]. The same quantities as
+    lam = M[:2, 2:] thetaddot + h[:2] (:func:`pinhop.contact.pinned.pinned_affine`, the
+    closed form of :class:`pinhop.contact.pinned.PinnedStance`). The same quantities as
     :func:`pinhop.paper.outputs.lie_derivatives` for :class:`ComElevationOutput`, without the 6x6
     KKT solve (this is the controller's and the predictor's hot path).
 
@@ -64,17 +66,11 @@ def stance_terms(
     model = robot.model
     mass = pin.crba(model, data, q).tolist()
     bias = pin.nonLinearEffects(model, data, q, v).tolist()
+    a0_1, a0_2, b_1, b_2, l0_x, l0_z, l1_x, l1_z = pinned_affine(mass, bias)
+    a0, b, lam0, lam_b = (a0_1, a0_2), (b_1, b_2), (l0_x, l0_z), (l1_x, l1_z)
     pin.centerOfMass(model, data, q, v, _ZERO4)
     jac = pin.jacobianCenterOfMass(model, data, q, False).tolist()
     com, vcom, acom = data.com[0].tolist(), data.vcom[0].tolist(), data.acom[0].tolist()
-    (m02, m03), (m12, m13) = mass[0][2:], mass[1][2:]
-    a11, a12, a22 = mass[2][2], mass[2][3], mass[3][3]
-    det = a11 * a22 - a12 * a12
-    h1, h2 = bias[2], bias[3]
-    a0 = ((-a22 * h1 + a12 * h2) / det, (a12 * h1 - a11 * h2) / det)
-    b = (-a12 / det, a11 / det)
-    lam0 = (m02 * a0[0] + m03 * a0[1] + bias[0], m12 * a0[0] + m13 * a0[1] + bias[1])
-    lam_b = (m02 * b[0] + m03 * b[1], m12 * b[0] + m13 * b[1])
     rx, rz = com[0] - float(q[0]) - d, com[2] - float(q[1])
     rho2 = rx * rx + rz * rz
     vx, vz = vcom[0], vcom[2]

@@ -99,7 +99,7 @@ DEFAULT_TRANSITION_TIMES = (0.5, 0.75, 1.0, 1.25, 1.5)
 _BUMP_GRID = np.linspace(-3.0, 3.0, 25)  # bracketing grid of the bump amplitude [rad]
 
 
-def _stance_terms(robot: Acrobot, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _mass_and_bias(robot: Acrobot, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Upper triangle of M(q) (Pinocchio's crba) and h(q, v) of the pinned robot at state x.
 
     x = (theta1, theta2, theta1dot, theta2dot), the foot at the origin and at rest.
@@ -111,7 +111,7 @@ def _stance_terms(robot: Acrobot, x: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
 def _collocated_rhs(robot: Acrobot, x: np.ndarray, u: float) -> np.ndarray:
     """d/dt (theta1, theta2, theta1dot, theta2dot) in stance with theta2ddot = u imposed."""
-    mass, bias = _stance_terms(robot, x)
+    mass, bias = _mass_and_bias(robot, x)
     return np.array([x[2], x[3], -(mass[2, 3] * u + bias[2]) / mass[2, 2], u])
 
 
@@ -388,7 +388,7 @@ def _transition_margins(robot: Acrobot, curve: Theta2Curve, sol, duration: float
         theta1, theta1_dot = sol.sol(t)
         r, rdot, rddot = curve(t)
         x = np.array([theta1, r, theta1_dot, rdot])
-        mass, bias = _stance_terms(robot, x)
+        mass, bias = _mass_and_bias(robot, x)
         mass = np.triu(mass) + np.triu(mass, 1).T
         acc = np.array([0.0, 0.0, _collocated_rhs(robot, x, rddot)[2], rddot])
         force = mass @ acc + bias  # = (lam_x, lam_z, 0, tau): J^T lam with J = [I 0]
