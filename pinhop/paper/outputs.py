@@ -34,13 +34,11 @@ from pinhop.robot.model import NQ, Acrobot
 __all__ = [
     "MODES",
     "AffineDynamics",
-    "BlendReference",
     "ComElevationOutput",
     "ConstantReference",
     "JointOutput",
     "LieDerivatives",
     "LinearOutput",
-    "OffsetOutput",
     "Output",
     "OutputError",
     "PolynomialReference",
@@ -114,77 +112,6 @@ class PolynomialReference:
 
     def __call__(self, t: float) -> tuple[float, float, float]:
         return (float(self.polynomial(t)), float(self._first(t)), float(self._second(t)))
-
-
-class BlendReference:
-    """r(t): a cubic from (value, rate) at t0 to (0, 0) at t0 + duration, then 0, plus a bump.
-
-    Used as an output offset h - r(t) that starts equal to the output's actual error and
-    vanishes by t0 + duration, so output zeroing needs no high gain to reach h = 0.
-
-    Args:
-        t0: start time [s].
-        duration: blend time, > 0 [s].
-        value: r(t0).
-        rate: rdot(t0) [1/s].
-        bump: peak of an added 64 u^3 (1 - u)^3 (zero value, rate and acceleration at both ends).
-    """
-
-    def __init__(
-        self, t0: float, duration: float, value: float, rate: float, bump: float = 0.0
-    ) -> None:
-        if not duration > 0.0:
-            raise OutputError(f"{duration=}, expected a blend time > 0 [s]")
-        self.t0, self.duration = float(t0), float(duration)
-        # r = value h00(u) + rate T h10(u) + bump 64 u^3 (1 - u)^3, u = (t - t0) / T
-        hermite = np.polynomial.Polynomial(
-            [
-                value,
-                rate * duration,
-                -3.0 * value - 2.0 * rate * duration,
-                2.0 * value + rate * duration,
-            ]
-        )
-        self.polynomial = hermite + bump * 64.0 * np.polynomial.Polynomial([0, 1, -1]) ** 3
-        self._first = self.polynomial.deriv(1)
-        self._second = self.polynomial.deriv(2)
-
-    def __call__(self, t: float) -> tuple[float, float, float]:
-        u = (t - self.t0) / self.duration
-        if u >= 1.0:
-            return (0.0, 0.0, 0.0)
-        u = max(u, 0.0)
-        scale = 1.0 / self.duration
-        return (
-            float(self.polynomial(u)),
-            float(self._first(u)) * scale,
-            float(self._second(u)) * scale**2,
-        )
-
-
-class OffsetOutput:
-    """h(q, t) = base(q, t) - r(t): a time-varying offset on any output.
-
-    Args:
-        base: the output.
-        reference: the offset r(t) with its derivatives.
-    """
-
-    def __init__(self, base: Output, reference: Reference) -> None:
-        self.base = base
-        self.reference = reference
-
-    def value(self, q: np.ndarray, t: float) -> float:
-        return self.base.value(q, t) - self.reference(t)[0]
-
-    def jacobian(self, q: np.ndarray, t: float) -> np.ndarray:
-        return self.base.jacobian(q, t)
-
-    def dt(self, q: np.ndarray, t: float) -> float:
-        return self.base.dt(q, t) - self.reference(t)[1]
-
-    def drift(self, q: np.ndarray, v: np.ndarray, t: float) -> float:
-        return self.base.drift(q, v, t) - self.reference(t)[2]
 
 
 class LinearOutput:

@@ -267,17 +267,6 @@ class FlightPlanner:
             peak_torque=float(np.abs(tau).max()),
         )
 
-    def nominal_margins(self, q: np.ndarray, v: np.ndarray) -> tuple[float, float, float]:
-        """(peak torque [N m], lowest elbow or tip height [m], lowest foot height before t_f
-        [m]) of the nominal path from a lift-off state (q, v): what :meth:`plan` checks.
-
-        Raises:
-            NoTouchdownError: no touchdown in posture theta_td exists.
-        """
-        t_f = self.landing_time(q, v)
-        candidate = self._evaluate(self.nominal_path(0.0, q, v, t_f), t_f, q, v)
-        return candidate.peak_torque, candidate.min_body_height, candidate.min_clearance
-
     def _feasible(self, candidate: _Candidate) -> bool:
         """Torque within the bound and elbow and tip above the ground.
 

@@ -193,12 +193,18 @@ class ZeroDynamics:
         return float(self.robot.mass_matrix(q)[2] @ v)
 
     def chi(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """The coordinates chi = (h_lo, L_f h_lo, theta2, p1) of (9)."""
+        """The coordinates chi = (h_lo, L_f h_lo, theta2, p1) of (9).
+
+        Public API of the reproduction record (the paper's coordinates, held by the tests);
+        the controllers do not need it."""
         grad = self.output.jacobian(q, 0.0)
         return np.array([self.output.value(q, 0.0), grad @ v, q[3], self.momentum(q, v)])
 
     def canonical_form(self, q: np.ndarray, v: np.ndarray) -> tuple[float, float, np.ndarray]:
-        """(b, a, zeta) of (10) in stance: xi2' = b + a tau, eta' = zeta (no tau in zeta)."""
+        """(b, a, zeta) of (10) in stance: xi2' = b + a tau, eta' = zeta (no tau in zeta).
+
+        Public API of the reproduction record (the paper's normal form, held by the tests);
+        the controllers do not need it."""
         dyn = affine_dynamics_full(self.robot, q, v, "stance")
         grad = self.output.jacobian(q, 0.0)
         b = float(grad @ dyn.a0 + self.output.drift(q, v, 0.0))
@@ -255,11 +261,17 @@ class ZeroDynamics:
         return value
 
     def invariant(self, q: np.ndarray, v: np.ndarray, s_ref: float) -> float:
-        """E = p1^2 / 2 + W(theta2), conserved on xi = 0 under c_lo [J]."""
+        """E = p1^2 / 2 + W(theta2), conserved on xi = 0 under c_lo [J].
+
+        Public API of the reproduction record (Shiriaev's integral of the zero dynamics, held
+        by the tests); the controllers do not need it."""
         return 0.5 * self.momentum(q, v) ** 2 + self.potential(float(q[3]), s_ref)
 
     def equilibria(self) -> list[Equilibrium]:
-        """The equilibria of (12) on this branch, with their type."""
+        """The equilibria of (12) on this branch, with their type.
+
+        Public API of the reproduction record (saddles and centres of the zero dynamics, held
+        by the tests); the planner does not need it."""
         values = []
         for s in _S_GRID:
             try:
