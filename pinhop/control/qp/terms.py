@@ -13,7 +13,7 @@ from typing import cast
 import numpy as np
 import proxsuite
 
-from pinhop.contact.laws import foot_drift, foot_jacobian, stance_kkt
+from pinhop.contact.pinned import pinned_affine
 from pinhop.errors import SolverError
 from pinhop.robot.model import NQ, Acrobot
 
@@ -43,22 +43,10 @@ class StanceAffine:
     l1: np.ndarray
 
 
-def _stance_terms(
-    robot: Acrobot, q: np.ndarray, v: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """M(q), h(q, v), the foot Jacobian J(q) and its drift Jdot v, from Pinocchio."""
-    return robot.mass_matrix(q), robot.bias(q, v), foot_jacobian(robot, q), foot_drift(robot, q, v)
-
-
-def _affine_from_terms(
-    robot: Acrobot, mass: np.ndarray, bias: np.ndarray, jac: np.ndarray, drift: np.ndarray
-) -> StanceAffine:
-    a0, a1, l0, l1 = stance_kkt(mass, bias, jac, drift, robot.actuation())
-    return StanceAffine(a0=a0, a1=a1, l0=l0, l1=l1)
-
-
 def stance_affine(robot: Acrobot, q: np.ndarray, v: np.ndarray) -> StanceAffine:
-    """Solve eq. (6) for vdot and lam as affine functions of the elbow torque.
+    """Solve eq. (6) for vdot and lam as affine functions of the elbow torque, by the pinned
+    stance's closed form (:func:`pinhop.contact.pinned.pinned_affine` on Pinocchio's M and h;
+    the base accelerations are 0).
 
     Args:
         robot: the acrobot.
@@ -67,7 +55,15 @@ def stance_affine(robot: Acrobot, q: np.ndarray, v: np.ndarray) -> StanceAffine:
     """
     q = robot.check_q(q)
     v = robot.check_v(v)
-    return _affine_from_terms(robot, *_stance_terms(robot, q, v))
+    a0_1, a0_2, b_1, b_2, l0_x, l0_z, l1_x, l1_z = pinned_affine(
+        robot.mass_matrix(q).tolist(), robot.bias(q, v).tolist()
+    )
+    return StanceAffine(
+        a0=np.array([0.0, 0.0, a0_1, a0_2]),
+        a1=np.array([0.0, 0.0, b_1, b_2]),
+        l0=np.array([l0_x, l0_z]),
+        l1=np.array([l1_x, l1_z]),
+    )
 
 
 @dataclass(frozen=True)
