@@ -58,6 +58,9 @@ EXAMPLES = {
 }
 SCENARIOS = ["gait", *TRIALS, *EXAMPLES]
 WORK_TREE = "WORKTREE"
+ADDED = {"jobs"}
+"""Texts a later revision adds (the controller's job records, issue 26): compared where both
+sides have them, listed as new where only one does."""
 
 
 # ---------------------------------------------------------------- the child: one side's run
@@ -112,7 +115,13 @@ def _gait_dump(result: Any, arrays: dict, texts: dict) -> None:
         None if result.identified is None else asdict(result.identified)
     )
     texts["ended"] = result.ended
-    texts["summary"] = _json_text(result.summary())
+    summary = result.summary()
+    # the jobs' records (issue 26) carry measured wall times; their kinds, starts, deliveries
+    # and outcomes are dumped apart
+    jobs = summary.pop("jobs", [])
+    texts["summary"] = _json_text(summary)
+    if jobs:
+        texts["jobs"] = _json_text([{k: v for k, v in j.items() if k != "wall"} for j in jobs])
 
 
 def _example(tree: Path, name: str, args: list[str], arrays: dict, texts: dict) -> None:
@@ -257,6 +266,9 @@ def _compare(name: str, left: Path, right: Path) -> tuple[list[str], bool]:
         da = _text_digest(ta[key]) if key in ta else "-"
         db = _text_digest(tb[key]) if key in tb else "-"
         note = ""
+        if key in ADDED and (key in ta) != (key in tb):
+            rows.append(_row(name, key, "text", da, db, "(a record the older side lacks)", "new"))
+            continue
         if da != db:
             same = False
             va, vb = ta.get(key, ""), tb.get(key, "")

@@ -38,6 +38,7 @@ import numpy as np
 
 from pinhop import default_cache_dir
 from pinhop.errors import ModelError, PinhopError
+from pinhop.gait.jobs import add_latency_arguments, latency_of
 from pinhop.robot.model import AcrobotParams
 
 if TYPE_CHECKING:
@@ -210,6 +211,7 @@ def run_hop(args: argparse.Namespace) -> dict:
         progress=print,
         simulator=simulator,
         identify=not args.no_identify,
+        latency=latency_of(args),
     )
     for path in write_gait_outputs(plant, result, args.out):
         print(f"wrote {path}")
@@ -292,6 +294,7 @@ def _parser() -> argparse.ArgumentParser:
         help="the controllers keep the model (by default they identify the plant from its "
         "first phase B and flight and re-plan the gait on it, pinhop.robot.identify)",
     )
+    add_latency_arguments(hop)
     hop.add_argument(
         "--simulator",
         choices=("pinhop", "mujoco"),

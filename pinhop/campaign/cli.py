@@ -12,6 +12,7 @@ from pinhop.campaign.disturbances import (
 )
 from pinhop.campaign.files import format_table, write_outputs
 from pinhop.campaign.runner import campaign_specs, dask_client, run_campaign
+from pinhop.gait.jobs import add_latency_arguments, latency_of
 from pinhop.plan import GaitCommand, plan_gait
 from pinhop.robot.model import load_acrobot
 
@@ -36,6 +37,7 @@ def _parser() -> argparse.ArgumentParser:
     group.add_argument("--serial", action="store_true", help="run here, one trial at a time")
     parser.add_argument("--workers", type=int, default=None, help="LocalCluster workers")
     parser.add_argument("--cache", type=Path, default=default_cache_dir(), help="plan cache")
+    add_latency_arguments(parser)
     return parser
 
 
@@ -49,11 +51,14 @@ def campaign_main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     plan = plan_gait(load_acrobot(), GaitCommand(), cache_dir=args.cache, progress=print)
     specs = campaign_specs(plan, args.trials, args.cycles, args.categories, args.seed)
+    latency = latency_of(args)
     if args.serial:
-        campaign = run_campaign(plan, specs, seed=args.seed, progress=print)
+        campaign = run_campaign(plan, specs, seed=args.seed, progress=print, latency=latency)
     else:
         with dask_client(args.scheduler, args.workers) as client:
-            campaign = run_campaign(plan, specs, seed=args.seed, client=client, progress=print)
+            campaign = run_campaign(
+                plan, specs, seed=args.seed, client=client, progress=print, latency=latency
+            )
     paths = write_outputs(campaign, args.out)
     print(format_table(campaign))
     print(f"wall {campaign.wall:.1f} s ({campaign.executor}); written: {paths['json'].parent}")

@@ -23,6 +23,7 @@ from pinhop.campaign.disturbances import (
 )
 from pinhop.campaign.trials import TrialResult, _finite, _worst, run_trial
 from pinhop.errors import PlanningError
+from pinhop.gait.jobs import Latency
 from pinhop.plan import GaitPlan
 from pinhop.robot.model import load_acrobot
 
@@ -194,6 +195,7 @@ def run_campaign(
     seed: int | None = None,
     client: Any = None,
     progress: Callable[[str], None] | None = None,
+    latency: Latency | None = None,
 ) -> Campaign:
     """Run the trials ``specs`` (:func:`campaign_specs`, and any made by hand).
 
@@ -203,6 +205,8 @@ def run_campaign(
         seed: the campaign's seed the specs were drawn from (recorded only).
         client: a ``distributed.Client`` (:func:`dask_client`); None runs serially here.
         progress: called with one line per finished trial.
+        latency: the controller's jobs' latency (:class:`pinhop.gait.jobs.Latency`; default
+            none).
     """
     if not specs:
         raise PlanningError("specs=[], expected at least one trial")
@@ -224,14 +228,14 @@ def run_campaign(
     if client is None:
         executor = "serial"
         for index, spec in enumerate(specs):
-            report(index, run_trial(spec, plan))
+            report(index, run_trial(spec, plan, latency))
     else:
         from distributed import as_completed
 
         executor = str(client.scheduler.address)
         [plan_data] = client.scatter([json.dumps(plan.to_json())], broadcast=True)
         futures = {
-            client.submit(run_trial, spec, plan_data, pure=False): index
+            client.submit(run_trial, spec, plan_data, latency, pure=False): index
             for index, spec in enumerate(specs)
         }
         for future in as_completed(futures):

@@ -10,7 +10,7 @@ import math
 import re
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +22,7 @@ from pinhop.campaign.disturbances import (
 )
 from pinhop.errors import PinhopError
 from pinhop.gait import GaitResult, run_gait
+from pinhop.gait.jobs import Latency
 from pinhop.plan import GaitCommand, GaitPlan, plan_gait
 from pinhop.push import Push
 from pinhop.robot.model import Acrobot, load_acrobot
@@ -48,6 +49,7 @@ class TrialResult:
             ended before the push's cycle, the push was never applied; after an error, the
             cycles before the one that raised, whose metrics are lost with the run).
         wall: wall time of the trial [s].
+        jobs: the controller's slow jobs (:class:`pinhop.gait.jobs.JobRecord` as dicts).
     """
 
     spec: TrialSpec
@@ -63,6 +65,7 @@ class TrialResult:
     misses: int
     push_survived: list[bool | None] = field(default_factory=list)
     wall: float = math.nan
+    jobs: list[dict[str, Any]] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         data = {k: _finite(v) for k, v in vars(self).items() if k != "spec"}
@@ -111,7 +114,11 @@ def survival(result: GaitResult, cycles: int) -> tuple[bool, str, list[bool]]:
 
 
 def _trial_run(
-    spec: TrialSpec, plan: GaitPlan, nominal: Acrobot, progress: Callable[[str], None] | None
+    spec: TrialSpec,
+    plan: GaitPlan,
+    nominal: Acrobot,
+    progress: Callable[[str], None] | None,
+    latency: Latency | None = None,
 ) -> GaitResult:
     plant = nominal if spec.params is None else load_acrobot(params=spec.params)
     # a push of the planned cycle k in its phase of the actual cycle k (a prolonged rest
@@ -129,6 +136,7 @@ def _trial_run(
         model=nominal,
         progress=progress,
         cycle_pushes=cycle_pushes,
+        latency=latency,
     )
 
 
@@ -167,15 +175,16 @@ def _errored(spec: TrialSpec, error: PinhopError, cycle: int, wall: float) -> Tr
     )
 
 
-def run_trial(spec: TrialSpec, plan: GaitPlan | str) -> TrialResult:
+def run_trial(spec: TrialSpec, plan: GaitPlan | str, latency: Latency | None = None) -> TrialResult:
     """Run one trial (module docstring); ``plan`` may be a plan or its JSON text (a Dask
-    task's: :meth:`GaitPlan.to_json` dumped)."""
+    task's: :meth:`GaitPlan.to_json` dumped); ``latency``: the controller's jobs'
+    (:class:`pinhop.gait.jobs.Latency`, default none)."""
     model = load_acrobot()
     plan = plan if isinstance(plan, GaitPlan) else GaitPlan.from_json(json.loads(plan), model)
     start = time.perf_counter()
     reached = _Reached()
     try:
-        result = _trial_run(spec, plan, model, reached)
+        result = _trial_run(spec, plan, model, reached, latency)
     except PinhopError as error:
         return _errored(spec, error, reached.cycle, time.perf_counter() - start)
     survived, reason, verdicts = survival(result, spec.cycles)
@@ -195,6 +204,7 @@ def run_trial(spec: TrialSpec, plan: GaitPlan | str) -> TrialResult:
         misses=sum(len(c.misses) for c in cycles),
         push_survived=pushed,
         wall=time.perf_counter() - start,
+        jobs=[asdict(job) for job in result.jobs],
     )
 
 
@@ -205,6 +215,7 @@ def replay(
     plan: GaitPlan | None = None,
     cache_dir: str | Path | None = None,
     progress: Callable[[str], None] | None = None,
+    latency: Latency | None = None,
 ) -> tuple[TrialSpec, GaitResult]:
     """Re-run one trial of a campaign from its category and seed (the table's ``seed``).
 
@@ -216,6 +227,7 @@ def replay(
             ``cache_dir``).
         cache_dir: the plan cache.
         progress: passed to :func:`pinhop.gait.run_gait`.
+        latency: the controller's jobs' latency (:class:`pinhop.gait.jobs.Latency`).
 
     Returns:
         The spec and the gait result (with its trajectory).
@@ -223,4 +235,4 @@ def replay(
     nominal = load_acrobot()
     plan = plan or plan_gait(nominal, GaitCommand(), cache_dir=cache_dir)
     spec = sample_trial(category, seed, cycles, plan, nominal.params)
-    return spec, _trial_run(spec, plan, nominal, progress)
+    return spec, _trial_run(spec, plan, nominal, progress, latency)

@@ -8,18 +8,18 @@ are declared by its schedule (:mod:`pinhop.gait.schedule`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from functools import partial
 
 import numpy as np
 
 from pinhop.control.landing import LandingClock
-from pinhop.control.qp.solver import StanceQP
-from pinhop.control.qp.terms import SolverError, stance_affine
-from pinhop.control.retouch import RetouchChooser, RetouchPredictor
 from pinhop.control.tracking import LQRWeights
-from pinhop.errors import InfeasibleError, PlanningError
 from pinhop.gait.identification import Identification, Identified
-from pinhop.gait.replanning import Replanning, Tracking, near
+from pinhop.gait.jobs import Jobs, Latency, Now
+from pinhop.gait.misses import Misses
+from pinhop.gait.parts import Parts, identified
+from pinhop.gait.replanning import Decision, FlightClock, Followed, near
 from pinhop.gait.tuning import (
     _DEFAULT_WEIGHTS,
     _FLIGHT_CHECKS,
@@ -27,26 +27,14 @@ from pinhop.gait.tuning import (
     _RELEASE_GRACE,
     _REST_LONGEST,
     _REST_MIN,
-    HOLD_FREQUENCY,
     IDENTIFY_FLIGHT,
     IDENTIFY_STANCE,
-    QP_FRICTION,
 )
-from pinhop.plan.command import least_normal_force
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.robot.model import Acrobot, AcrobotParams
 from pinhop.sim.trajectory import Event
 
 __all__ = ["GaitController"]
-
-
-@dataclass
-class Miss:
-    """A purpose a controller could not meet, and what it did instead."""
-
-    t: float
-    mode: str
-    what: str
 
 
 class GaitController:
@@ -59,6 +47,8 @@ class GaitController:
         dt: grid of the gains [s].
         identify: identify the robot from the first phase B and flight and, if it is not the
             model, re-plan the gait on it (:class:`pinhop.gait.identification.Identification`).
+        latency: how long its re-plans take on the simulated clock (:mod:`pinhop.gait.jobs`;
+            default ``none``).
     """
 
     def __init__(
@@ -68,17 +58,19 @@ class GaitController:
         weights: dict[str, LQRWeights] | None = None,
         dt: float = 1e-3,
         identify: bool = True,
+        latency: Latency | None = None,
     ) -> None:
         self._weights = {**_DEFAULT_WEIGHTS, **(weights or {})}
         self._dt = dt
-        self._build(model, plan)
+        self.jobs = Jobs(latency or Latency(), dt, self._miss)
+        self._install(Parts.build(model, plan, self._weights, dt))
         self.mode, self.t_mode = "rest", 0.0
         self._flight_start = 0.0
         self._foot_liftoff = np.zeros(2)
         self._flight_checks: list[float] = []
         self.cycle_end = sum(plan.durations.values())
         self.release_due = plan.durations["B"]  # the current cycle's torque step is due [s]
-        self.misses: list[Miss] = []
+        self.misses = Misses()
         self.log: list[tuple[float, str]] = []
         self.touchdown_t: float | None = None  # the current cycle's planned touchdown [s]
         self.release_t: float | None = None  # the current cycle's torque step [s]
@@ -87,44 +79,36 @@ class GaitController:
         self.identified: AcrobotParams | None = None  # the model adopted from the record
         self._interrupted: tuple[str, float] | None = None  # (mode, its t_mode) of a push
 
-    def _build(self, model: Acrobot, plan: GaitPlan) -> None:
-        """Everything that depends on the model and its plan: the trackers, the re-planners,
-        the stance QP, the re-touchdown chooser, the landing clock."""
-        self.model, self.plan = model, plan
-        self.tracking = tracking = Tracking(model, plan, self._weights, self._dt)
-        self.rest = tracking.rest
-        flight = tracking.phase(plan, "F")
-        self._nominal_a, self._nominal_b = tracking.phase(plan, "A"), tracking.phase(plan, "B")
-        self.trackers = {"B": self._nominal_b, "F": flight, "A": self._nominal_a}
-        command = plan.command
-        lambda_min = least_normal_force(command, model)
-        self.replanning = Replanning(model, plan, tracking, lambda_min)
+    def _install(self, parts: Parts) -> None:
+        """Everything that depends on the model and its plan, and the cycle's state reset to
+        the plan's."""
+        self.model, self.plan = parts.model, parts.plan
+        self.tracking, self.rest = parts.tracking, parts.tracking.rest
+        self._nominal_a, self._nominal_b = parts.phase_a, parts.phase_b
+        self._nominal_f = parts.flight
+        self.trackers = {"B": parts.phase_b, "F": parts.flight, "A": parts.phase_a}
+        self.replanning, self.qp, self.retouch = parts.replanning, parts.qp, parts.retouch
         # this cycle's plan (the nominal one, or a phase B re-plan's) and its flight's tracker
-        self._cycle_plan, self._cycle_f = plan, flight
-        self._nominal_f = flight
-        self._a_plan = plan  # the plan whose phase A a phase A re-plan starts from
-        self._expected_a = self._nominal_a  # phase A as planned for this cycle's touchdown
-        self.qp = StanceQP(model, lambda_min=lambda_min, mu=QP_FRICTION * command.mu)
-        self.retouch = RetouchChooser(RetouchPredictor(model, command.mu), HOLD_FREQUENCY)
+        self._cycle_plan, self._cycle_f = parts.plan, parts.flight
+        self._a_plan = parts.plan  # the plan whose phase A a phase A re-plan starts from
+        self._expected_a = parts.phase_a  # phase A as planned for this cycle's touchdown
         self._retouch_ground = 0.0  # [m] the ground under an unplanned flight's take-off foot
-        self._landing = LandingClock(model, plan, 0.0)
-        self._flight_plan = plan
+        self._landing = LandingClock(parts.model, parts.plan, 0.0)
+        self._flight_plan = parts.plan
         # a flight re-plan leaves the plan's shortest rest, as the cycle plan does (a longer
         # phase A is cheaper, and a re-plan would otherwise trade the landing for it)
-        self._rest_min = plan.settings.durations["rest"][0]
+        self._rest_min = parts.plan.settings.durations["rest"][0]
 
     def _enter(self, t: float, mode: str) -> None:
         self.mode, self.t_mode = mode, t
         self.log.append((t, mode))
+        self.jobs.cancel(t, mode)
 
     def start_cycle(self, t: float) -> None:
         """Phase B begins at t [s]; the cycle ends at t + the plan's cycle time."""
         self._enter(t, "B")
-        self.trackers["B"], self._cycle_plan, self._cycle_f = (
-            self._nominal_b,
-            self.plan,
-            self._nominal_f,
-        )
+        self.trackers["B"], self._cycle_f = self._nominal_b, self._nominal_f
+        self._cycle_plan = self.plan
         self.trackers["F"], self._expected_a = self._nominal_f, self._nominal_a
         self._a_plan = self.plan
         self.cycle_end = t + sum(self.plan.durations.values())
@@ -139,6 +123,14 @@ class GaitController:
         if identification is not None and identification.stance_due and self.mode == "B":
             return self.t_mode + IDENTIFY_STANCE + 1.5 * self._dt
         return math.inf
+
+    @property
+    def deadline(self) -> float:
+        """The controller's next deadline in phase B [s]: just after its identification's tick
+        (:attr:`identification_due`) or a job's delivery tick, whose result may move the
+        release; inf if none."""
+        delivery = self.jobs.next_delivery + 0.5 * self._dt if self.mode == "B" else math.inf
+        return min(self.identification_due, delivery)
 
     @property
     def phase_a_end(self) -> float:
@@ -156,12 +148,7 @@ class GaitController:
         self._miss(t, what)
 
     def _miss(self, t: float, what: str) -> None:
-        """Record a miss; one repeated within a stay in a mode (a limit met at every tick) is
-        recorded once, one repeated in a later stay (the same re-plan in the next cycle) again."""
-        last = self.misses[-1] if self.misses else None
-        entered = self.log[-1][0] if self.log else -math.inf
-        if last is None or last.what != what or last.mode != self.mode or last.t < entered:
-            self.misses.append(Miss(t, self.mode, what))
+        self.misses.record(t, self.mode, self.log[-1][0] if self.log else -math.inf, what)
 
     def on_event(self, event: Event) -> None:
         if event.kind == "push" and self.identification is not None:
@@ -180,44 +167,33 @@ class GaitController:
         """At the lift-off: the nominal flight, re-planned if the launch is off the plan."""
         self._foot_liftoff = self.model.foot_position(event.q)
         self._flight_checks = [event.t + f * self.plan.durations["F"] for f in _FLIGHT_CHECKS]
-        self.trackers["F"], self._flight_plan, self._flight_start = (
-            self._cycle_f,
-            self._cycle_plan,
-            event.t,
-        )
+        self.trackers["F"], self._flight_plan = self._cycle_f, self._cycle_plan
+        self._flight_start = event.t
         self._landing = LandingClock(self.model, self._cycle_plan, self._foot_liftoff[1])
-        self._replan_flight(event.t, event.q, event.v, self._cycle_f.x_ref[0], None)
+        self._replan_flight((event.t, event.q, event.v), self._cycle_f.x_ref[0], None)
 
-    def _replan_flight(
-        self,
-        t: float,
-        q: np.ndarray,
-        v: np.ndarray,
-        reference: np.ndarray | None,
-        torque: float | None,
-        may_jump: bool = False,
-    ) -> bool:
-        """The rest of the flight and phase A re-planned from the state at t
-        (:meth:`pinhop.gait.replanning.Replanning.flight`) when it is off ``reference`` (the
-        tracked flight's state now) by more than :data:`REPLAN_THRESHOLD`; no reference:
-        always. ``torque``: the torque now, None at the lift-off. True if re-planned."""
-        model = self.model
-        x = np.array([q[2], q[3], v[2], v[3]])
-        if reference is not None and near(x, reference):
-            return False
-        latest = self.cycle_end - t - self._landing.remaining(q, v) - self._rest_min
-        com = model.com(q) - self._foot_liftoff
-        elapsed = self._landing.progress(t - self._flight_start, q, v)[0]
-        decision = self.replanning.flight(
-            x, com, model.com_velocity(q, v), latest, self._flight_plan, elapsed,
-            t - self.t_mode, torque, may_jump,
+    def _replan_flight(self, now: Now, reference: np.ndarray, torque: float | None) -> None:
+        """The rest of the flight and phase A re-planned, a job, from the state measured
+        ``now`` (:meth:`pinhop.gait.replanning.Replanning.flight_from`) when it is off
+        ``reference`` (the tracked flight's state) by more than :data:`REPLAN_THRESHOLD`.
+        ``torque``: the torque now, None at the lift-off."""
+        t, q, v = now
+        if near(_x(now), reference):
+            return
+        self.jobs.start(
+            "flight_replan", now, "F",
+            partial(self.replanning.flight_from, self._clock(), t, q, v, torque, False),
+            partial(self._apply_flight, t),
         )  # fmt: skip
+
+    def _apply_flight(self, t: float, decision: Decision, _: Now | None = None) -> bool:
+        """Track a flight re-plan started at t [s] (its clock starts there)."""
         self._notes(t, decision.notes)
         if decision.plan is None:
             return False
         self.trackers["F"], self._expected_a = decision.trackers["F"], decision.trackers["A"]
         self._flight_plan, self._flight_start = decision.plan, t
-        self._landing = LandingClock(model, decision.plan, self._foot_liftoff[1])
+        self._landing = LandingClock(self.model, decision.plan, self._foot_liftoff[1])
         self._a_plan = decision.plan
         return True
 
@@ -225,67 +201,97 @@ class GaitController:
         for what in notes:
             self._miss(t, what)
 
-    def _adopt(self, t: float, identified: Identified) -> bool:
-        """Every controller rebuilt on the identified robot and its plan (False if none)."""
-        if identified.robot is None or identified.plan is None:
+    def _identification_work(
+        self, fit: Callable[[Acrobot, GaitPlan], Identified]
+    ) -> Callable[[], tuple[Identified, Parts | None]]:
+        return partial(identified, fit, self.model, self.plan, self._weights, self._dt)
+
+    def _adopt(self, t: float, identified: Identified, parts: Parts | None) -> bool:
+        """Every controller part rebuilt on the robot identified at t [s] (False if none)."""
+        if parts is None or identified.robot is None:
             self._notes(t, identified.notes)
             return False
-        self._build(identified.robot, identified.plan)
+        self._install(parts)
         self.identified = identified.robot.params
         self._notes(t, identified.notes)
         return True
 
-    def _identify_stance(self, t: float, x: tuple[float, float, float, float]) -> None:
-        """After :data:`IDENTIFY_STANCE` of the first phase B: phase B's robot identified
-        (:meth:`pinhop.gait.identification.Identification.stance`) and, if adopted, the rest
-        of phase B re-planned on it from x at t [s] to its release state."""
+    def _identify_stance(self, now: Now) -> None:
+        """After :data:`IDENTIFY_STANCE` of the first phase B, a job: phase B's robot
+        identified (:meth:`pinhop.gait.identification.Identification.stance`) and, once
+        adopted, the rest of phase B re-planned on it from the state then."""
         assert self.identification is not None  # called while identifying
-        if not self._adopt(t, self.identification.stance(self.model, self.plan)):
-            return
+        self.jobs.start(
+            "stance_identification", now, "B",
+            self._identification_work(self.identification.stance),
+            partial(self._adopt_stance, now[0]),
+        )  # fmt: skip
+
+    def _adopt_stance(self, t: float, result: tuple[Identified, Parts | None], now: Now) -> bool:
+        if not self._adopt(t, *result):
+            return False
         self.release_due = self.t_mode + self.plan.durations["B"]
         self.cycle_end = self.t_mode + sum(self.plan.durations.values())
-        self._replan_b(t, np.array(x), t - self.t_mode)
+        self._replan_b(now, now[0] - self.t_mode)
+        return True
 
-    def _identify(self, t: float, q: np.ndarray, v: np.ndarray, torque: float) -> None:
-        """After :data:`IDENTIFY_FLIGHT` of the first flight: the robot identified
+    def _identify(self, now: Now) -> None:
+        """After :data:`IDENTIFY_FLIGHT` of the first flight, a job: the robot identified
         (:meth:`pinhop.gait.identification.Identification.flight`; the identification ends)
-        and, if adopted, the rest of this flight re-planned with phase A on it from the state
-        now, warm-started from the flight launched, else from the identified robot's own plan
-        (each alone failed on some plants); it may need another torque than ``torque``, the
-        flight's now."""
+        and, once adopted, the rest of this flight re-planned with phase A on it from the
+        state then (:meth:`pinhop.gait.replanning.Replanning.identified_flight`)."""
         identification, self.identification = self.identification, None
         assert identification is not None  # called while identifying
-        identified = identification.flight(self.model, self.plan)
-        launched = self._flight_plan
-        if not self._adopt(t, identified):
-            return
-        for start in (launched, self.plan):
-            if self._track_flight(start) and self._replan_flight(
-                t, q, v, None, torque, may_jump=True
-            ):
-                return
+        self.jobs.start(
+            "flight_identification", now, "F",
+            self._identification_work(identification.flight),
+            partial(self._adopt_flight, now[0]),
+        )  # fmt: skip
 
-    def _track_flight(self, plan: GaitPlan) -> bool:
-        """Track the flight and phase A of ``plan`` on the model (False if its feedback
-        cannot follow them)."""
-        try:
-            flight, expected_a = self.tracking.phase(plan, "F"), self.tracking.phase(plan, "A")
-        except PlanningError:
+    def _adopt_flight(self, t: float, result: tuple[Identified, Parts | None], now: Now) -> bool:
+        torque, launched = self._tracked_torque(now), self._flight_plan
+        if not self._adopt(t, *result):
             return False
-        self.trackers["F"], self._expected_a = flight, expected_a
-        self._flight_plan, self._a_plan = plan, plan
-        self._landing = LandingClock(self.model, plan, self._foot_liftoff[1])
+        t_now, q, v = now
+        self.jobs.start(
+            "flight_replan", now, "F",
+            partial(self.replanning.identified_flight, self._clock(launched), t_now, q, v, torque),
+            partial(self._apply_identified_flight, t_now),
+        )  # fmt: skip
         return True
+
+    def _apply_identified_flight(
+        self, t: float, result: tuple[Followed | None, Decision], _: Now
+    ) -> bool:
+        followed, decision = result
+        if followed is not None:
+            plan, self.trackers["F"], self._expected_a, self._landing = followed
+            self._flight_plan = self._a_plan = plan
+        return self._apply_flight(t, decision)
+
+    def _clock(self, launched: GaitPlan | None = None) -> FlightClock:
+        """The tracked flight's clock (flying ``launched``, default the tracked plan)."""
+        return FlightClock(
+            launched or self._flight_plan, self._landing, self._flight_start,
+            self._foot_liftoff, self.t_mode, self.cycle_end, self._rest_min,
+        )  # fmt: skip
+
+    def _tracked_torque(self, now: Now) -> float:
+        """The tracked flight's torque at the tick ``now`` (:meth:`_flight_torque`'s)."""
+        t, q, v = now
+        state = q.tolist(), v.tolist()
+        x = (state[0][2], state[0][3], state[1][2], state[1][3])
+        s_ref, rate = self._landing.progress(t - self._flight_start, *state)
+        return self.trackers["F"].torque(s_ref, x, rate)
 
     def _replan_phase_a(self, event: Event) -> None:
         """Phase A re-planned from the post-impact state when it is off the planned phase A's
         start by more than :data:`REPLAN_THRESHOLD`; the planned phase A (the nominal one, or
         the flight re-plan's), with its feedback, near the plan or if the re-plan fails."""
-        x = _post_impact(event)
         self.trackers["A"] = self._expected_a
-        if near(x, self._expected_a.x_ref[0]):
+        if near(_x(_after(event)), self._expected_a.x_ref[0]):
             return
-        self._track_replanned_a(event.t, x, self.cycle_end - event.t - _REST_MIN)
+        self._track_replanned_a(_after(event), self.cycle_end - event.t - _REST_MIN)
 
     def _off_plan(self, event: Event) -> bool:
         """Handle an event the plan does not have (True if handled): a push that releases
@@ -333,19 +339,26 @@ class GaitController:
         unplanned flight's touchdown) when it is off the tracked reference by more than
         :data:`REPLAN_THRESHOLD`: phase B's TVLQR otherwise lets a pushed theta1 drift (0.008
         -> 0.117 rad by the release), and the torque step does not release cleanly."""
-        x, elapsed = _post_impact(event), event.t - self.t_mode
-        if not near(x, self.trackers["B"].reference(elapsed)[0]):
-            self._replan_b(event.t, x, elapsed)
+        elapsed = event.t - self.t_mode
+        if not near(_x(_after(event)), self.trackers["B"].reference(elapsed)[0]):
+            self._replan_b(_after(event), elapsed)
 
-    def _replan_b(self, t: float, x: np.ndarray, elapsed: float) -> None:
-        """The rest of phase B re-planned from x = (theta, theta_dot) at t [s], ``elapsed``
-        [s] into phase B (:meth:`pinhop.gait.replanning.Replanning.phase_b`): the release
-        moved as it says, the cycle as much shorter or longer."""
-        current = self._cycle_plan
-        decision = self.replanning.phase_b(t, x, self.release_due, current, elapsed)
+    def _replan_b(self, now: Now, elapsed: float) -> None:
+        """The rest of phase B re-planned, a job, from the state measured ``now``, ``elapsed``
+        [s] into phase B (:meth:`pinhop.gait.replanning.Replanning.
+        phase_b`): the release moved as it says, the cycle as much shorter or longer."""
+        t, current = now[0], self._cycle_plan
+        self.jobs.start(
+            "phase_b_replan", now, "B",
+            partial(self.replanning.phase_b, t, _x(now), self.release_due, current, elapsed),
+            partial(self._apply_b, t, current),
+        )  # fmt: skip
+
+    def _apply_b(self, t: float, current: GaitPlan, decision: Decision, _: Now) -> bool:
+        """Track a phase B re-plan of ``current`` started at t [s] (its clock starts there)."""
         self._notes(t, decision.notes)
         if decision.plan is None:
-            return
+            return False
         trackers = decision.trackers
         self.trackers["B"], self.t_mode, self._cycle_plan = trackers["B"], t, decision.plan
         if "F" in trackers:
@@ -355,11 +368,12 @@ class GaitController:
         for name in ("F", "A") if "F" in trackers else ():
             self.cycle_end += decision.plan.durations[name] - current.durations[name]
         self.cycle_end += decision.later
+        return True
 
     def _replan_pushed_a(self, event: Event) -> None:
         """Phase A re-planned from the state after a push (or its unplanned flight's
         touchdown): to x_eq at rest as after the touchdown, as long as :meth:`_longest_a`."""
-        self._track_replanned_a(event.t, _post_impact(event), self._longest_a(event.t))
+        self._track_replanned_a(_after(event), self._longest_a(event.t))
 
     def _longest_a(self, t: float) -> float:
         """The longest phase A from t [s]: :data:`_PUSHED_A_LONGEST` planned phase A
@@ -368,15 +382,24 @@ class GaitController:
         longest = self.cycle_end + (_REST_LONGEST - 1.0) * period - t - _REST_MIN
         return min(_PUSHED_A_LONGEST * self._expected_a.duration, longest)
 
-    def _track_replanned_a(self, t: float, x: np.ndarray, latest: float) -> None:
-        """Phase A re-planned from x at t [s] and tracked from t
+    def _track_replanned_a(self, now: Now, latest: float) -> None:
+        """Phase A re-planned, a job, from the state measured ``now`` and tracked from then
         (:meth:`pinhop.gait.replanning.Replanning.phase_a`), lasting at most ``latest`` [s],
         then as long as a pushed phase A (:meth:`_longest_a`)."""
-        longest = max(latest, self._longest_a(t))
-        decision = self.replanning.phase_a(x, latest, longest, self._a_plan)
+        t, longest = now[0], max(latest, self._longest_a(now[0]))
+        self.jobs.start(
+            "phase_a_replan", now, "A",
+            partial(self.replanning.phase_a, _x(now), latest, longest, self._a_plan),
+            partial(self._apply_a, t),
+        )  # fmt: skip
+
+    def _apply_a(self, t: float, decision: Decision, _: Now) -> bool:
+        """Track a phase A re-plan started at t [s] (its clock starts there)."""
         self._notes(t, decision.notes)
-        if decision.plan is not None:
-            self.trackers["A"], self.t_mode = decision.trackers["A"], t
+        if decision.plan is None:
+            return False
+        self.trackers["A"], self.t_mode = decision.trackers["A"], t
+        return True
 
     def _hold_reference(self, t: float) -> tuple[float, float]:
         """The unplanned flight's elbow reference at t [s], (theta2 [rad], its rate [rad/s]):
@@ -389,6 +412,8 @@ class GaitController:
         return float(x_ref[1]), float(x_ref[3])
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray, phase: str) -> float:
+        if t >= self.jobs.next_delivery - 1e-12:
+            self.jobs.deliver((t, q, v))
         state = q.tolist(), v.tolist()  # the tick's one conversion: floats from here on
         _, _, theta1, theta2 = state[0]
         _, _, rate1, rate2 = state[1]
@@ -416,7 +441,7 @@ class GaitController:
         if mode == "B" and identification is not None:
             identification.record.stance(t, x, tau)
             if identification.stance_due and identification.record.stance_time >= IDENTIFY_STANCE:
-                self._identify_stance(t, x)
+                self._identify_stance((t, q, v))
         return tau
 
     def _flight_torque(
@@ -436,15 +461,14 @@ class GaitController:
         if self.identification is not None:
             self.identification.record.flight(t, state[0])
             if self.identification.record.flight_time >= IDENTIFY_FLIGHT:
-                s_ref, rate = self._landing.progress(t - self._flight_start, *state)
-                self._identify(t, q, v, flight.torque(s_ref, x, rate))
+                self._identify((t, q, v))
                 flight = self.trackers["F"]
         if self._flight_checks and t >= self._flight_checks[0]:
             self._flight_checks.pop(0)
             s_ref, rate = self._landing.progress(t - self._flight_start, *state)
             reference, _, _ = flight.reference(s_ref)
             reference[2:] *= rate
-            self._replan_flight(t, q, v, reference, flight.torque(s_ref, x, rate))
+            self._replan_flight((t, q, v), reference, flight.torque(s_ref, x, rate))
             flight = self.trackers["F"]
         s_ref, rate = self._landing.progress(t - self._flight_start, *state)
         return flight.torque(s_ref, x, rate)
@@ -457,22 +481,19 @@ class GaitController:
         self, t: float, state: tuple[list[float], list[float]], desired: float
     ) -> float:
         """The stance QP's torque nearest to ``desired`` that keeps the contact (eq. (6)) at
-        the state (q, v) as lists."""
-        q, v = state
-        try:
-            return self.qp.nearest_torque(q, v, desired)
-        except InfeasibleError:
-            self._miss(t, "no torque keeps the stance contact (QP infeasible)")
-            return self._clip(desired)
-        except SolverError:
-            # the QP's optimum is the clip of the desired torque to its feasible interval
-            self._miss(t, "proxsuite did not converge; the closed-form optimum was used")
-            affine = stance_affine(self.model, np.array(q), np.array(v))
-            interval = self.qp.torque_interval(affine)
-            return min(max(desired, interval.low), interval.high)
+        the state (q, v) as lists, or its fallback (a miss)."""
+        tau, missed = self.qp.guarded_torque(*state, desired)
+        if missed is not None:
+            self._miss(t, missed)
+        return tau
 
 
-def _post_impact(event: Event) -> np.ndarray:
-    """x = (theta, theta_dot) after an impulsive event (a touchdown, a push)."""
-    v_plus = event.info["v_plus"]
-    return np.array([event.q[2], event.q[3], v_plus[2], v_plus[3]])
+def _x(now: Now) -> np.ndarray:
+    """x = (theta, theta_dot) of a measurement (t, q, v)."""
+    _, q, v = now
+    return np.array([q[2], q[3], v[2], v[3]])
+
+
+def _after(event: Event) -> Now:
+    """(t, q, v) after an impulsive event (a touchdown, a push)."""
+    return event.t, event.q, event.info["v_plus"]

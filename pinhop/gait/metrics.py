@@ -11,7 +11,8 @@ from typing import Any
 import numpy as np
 
 from pinhop.contact.pinned import PinnedStance
-from pinhop.gait.controller import Miss
+from pinhop.gait.jobs import JobRecord
+from pinhop.gait.misses import Miss
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.robot.model import Acrobot, AcrobotParams
 from pinhop.sim.trajectory import Trajectory
@@ -106,6 +107,7 @@ class GaitResult:
         plan_report: what the plan reports (:meth:`GaitPlan.report` on the model).
         plant: the simulated robot's parameters; model: the controllers' robot's.
         identified: the robot the controllers identified and re-planned on, if they did.
+        jobs: the controller's slow jobs (:class:`pinhop.gait.jobs.JobRecord`), in order.
     """
 
     trajectory: Trajectory
@@ -118,6 +120,7 @@ class GaitResult:
     plant: AcrobotParams | None = None
     model: AcrobotParams | None = None
     identified: AcrobotParams | None = None
+    jobs: list[JobRecord] = field(default_factory=list)
 
     def sample_labels(self) -> np.ndarray:
         """For each trajectory sample its mode: "phase_b", "flight", "phase_a" or "rest"."""
@@ -146,6 +149,7 @@ class GaitResult:
             "identified": None if self.identified is None else asdict(self.identified),
             "ended": {"how": self.ended, "t": self.trajectory.t_end, "last_event": last},
             "cycles": [c.to_json() for c in self.cycles],
+            "jobs": [asdict(job) for job in self.jobs],
         }
 
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from pinhop.contact.pinned import PinnedStance
+from pinhop.control.landing import LandingClock
 from pinhop.control.tracking import LQRWeights, PhaseTracker, RestBalance
 from pinhop.errors import PlanningError
 from pinhop.gait.tuning import _PUSHED_B_SHIFT, PHASE_A_MARGINS, QP_FRICTION, REPLAN_THRESHOLD
@@ -26,7 +27,7 @@ from pinhop.plan.replan import (
 from pinhop.robot.model import Acrobot
 from pinhop.robot.symbolic import SymbolicAcrobot
 
-__all__ = ["Decision", "Replanning", "Tracking", "near"]
+__all__ = ["Decision", "FlightClock", "Followed", "Replanning", "Tracking", "near"]
 
 
 def near(
@@ -68,6 +69,27 @@ class Decision:
     trackers: dict[str, PhaseTracker] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
     later: float = 0.0
+
+
+@dataclass(frozen=True)
+class FlightClock:
+    """Where the tracked flight is: the plan it flies (``launched``), its landing clock, its
+    lift-off [s] and the foot there, the current mode's start [s], the cycle's end [s] and the
+    least rest [s] a re-plan leaves (the plan's shortest: a longer phase A is cheaper, and a
+    re-plan would otherwise trade the landing for it)."""
+
+    launched: GaitPlan
+    landing: LandingClock
+    liftoff: float
+    foot: np.ndarray
+    t_mode: float
+    cycle_end: float
+    rest_min: float
+
+
+Followed = tuple[GaitPlan, PhaseTracker, PhaseTracker, LandingClock]
+"""A flight the feedback can follow: its plan, the trackers of its flight and phase A, its
+landing clock."""
 
 
 class Replanning:
@@ -127,6 +149,52 @@ class Replanning:
         except PlanningError as error:
             return Decision(None, notes=(*notes, f"{error}; the tracked flight is kept"))
         return Decision(replanned, trackers, tuple(notes))
+
+    def flight_from(
+        self,
+        clock: FlightClock,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        torque: float | None,
+        may_jump: bool,
+    ) -> Decision:
+        """:meth:`flight` from the state (q, v) measured at t [s] along the tracked flight
+        ``clock``, landing before the cycle's end with its least rest."""
+        model, landing = self.model, clock.landing
+        x = np.array([q[2], q[3], v[2], v[3]])
+        latest = clock.cycle_end - t - landing.remaining(q, v) - clock.rest_min
+        com = model.com(q) - clock.foot
+        elapsed = landing.progress(t - clock.liftoff, q, v)[0]
+        return self.flight(
+            x, com, model.com_velocity(q, v), latest, clock.launched, elapsed,
+            t - clock.t_mode, torque, may_jump,
+        )  # fmt: skip
+
+    def identified_flight(
+        self, clock: FlightClock, t: float, q: np.ndarray, v: np.ndarray, torque: float
+    ) -> tuple[Followed | None, Decision]:
+        """The rest of the flight re-planned on this (the identified) robot from (q, v) at t
+        [s], warm-started from the flight ``clock`` launched, else from this robot's own plan
+        (each alone failed on some plants); it may need another torque than ``torque``, the
+        flight's now, and may let it jump. Returns the last flight whose feedback can follow it
+        (None if none) and the re-plan's decision, the notes of every attempt in turn."""
+        notes: list[str] = []
+        followed = None
+        for start in (clock.launched, self.plan):
+            try:
+                flight, phase_a = self.tracking.phase(start, "F"), self.tracking.phase(start, "A")
+            except PlanningError:
+                continue
+            landing = LandingClock(self.model, start, clock.foot[1])
+            followed = (start, flight, phase_a, landing)
+            decision = self.flight_from(
+                replace(clock, launched=start, landing=landing), t, q, v, torque, True
+            )
+            notes += decision.notes
+            if decision.plan is not None:
+                return followed, replace(decision, notes=tuple(notes))
+        return followed, Decision(None, notes=tuple(notes))
 
     def phase_a(self, x: np.ndarray, latest: float, longest: float, start: GaitPlan) -> Decision:
         """Phase A re-planned from x = (theta, theta_dot) from ``start``'s phase A: the first

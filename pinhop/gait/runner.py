@@ -11,6 +11,7 @@ import numpy as np
 
 from pinhop.errors import PlanningError, StateError
 from pinhop.gait.controller import GaitController
+from pinhop.gait.jobs import Latency
 from pinhop.gait.metrics import CycleMetrics, GaitResult, _cycle_metrics
 from pinhop.gait.schedule import FAILURES, CycleRun, GaitSchedule
 from pinhop.plan.gait_plan import GaitPlan
@@ -35,6 +36,7 @@ def run_gait(
     simulator: Callable[..., Trajectory] = simulate,
     cycle_pushes: Sequence[Sequence[Push]] = (),
     identify: bool = True,
+    latency: Latency | None = None,
     **simulation: Any,
 ) -> GaitResult:
     """Simulate ``cycles`` hopping cycles from x_eq at rest, chained without any reset.
@@ -55,6 +57,8 @@ def run_gait(
         identify: let the controller identify the plant from its first phase B and flight
             and re-plan on it (:class:`GaitController`; sampled data only: with ``rate``
             None the record would hold the integrator's stages, not a held torque).
+        latency: how long the controller's re-plans take on the simulated clock
+            (:class:`pinhop.gait.jobs.Latency`; default ``none``, the stopped clock).
         **simulation: passed to the simulator (``rtol``, ``atol``, ``pushes`` timed from
             the run's start, ...).
 
@@ -68,7 +72,9 @@ def run_gait(
     model = plant if model is None else model
     say = progress or (lambda line: None)
     # the record holds the torque between ticks; a continuous-time law has no ticks
-    controller = GaitController(model, plan, identify=identify and rate is not None)
+    controller = GaitController(
+        model, plan, identify=identify and rate is not None, latency=latency
+    )
     theta_eq = plan.theta_eq
     q = np.array([0.0, world.ground.height(0.0), theta_eq[0], theta_eq[1]])
     if not all(isinstance(p, Push) and p.t >= 0 for c in cycle_pushes for p in c):
@@ -123,4 +129,5 @@ def run_gait(
         plant.params,
         model.params,
         controller.identified,
+        controller.jobs.records,
     )

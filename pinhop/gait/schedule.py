@@ -115,7 +115,7 @@ class GaitSchedule:
         """Phase B to its release (a push's unplanned flight airborne then lands first)."""
         controller, outcome = self.controller, "ok"
         while outcome == "ok" and controller.release_due > self._t + 1e-9:
-            due, identified = controller.release_due, controller.identification_due
+            due, identified = controller.release_due, controller.deadline
             end = min([due, *([identified] if self._t + 1e-9 < identified < due else [])])
             outcome, end = yield from self._run_to(end, 0.0, _AFTER_PUSH)
             if end == due == controller.release_due:

@@ -62,8 +62,9 @@ from pinhop.control.qp.terms import (
     TorqueInterval,
     _intersect,
     _state,
+    stance_affine,
 )
-from pinhop.errors import InfeasibleError, PinhopError
+from pinhop.errors import InfeasibleError, PinhopError, SolverError
 from pinhop.robot.model import NQ, Acrobot
 
 __all__ = ["BOUND_NAMES", "DEFAULT_LAMBDA_MIN_FRACTION", "StanceQP"]
@@ -332,6 +333,24 @@ class StanceQP:
             interval=interval,
             iterations=int(info.iter),
         )
+
+    def guarded_torque(
+        self, q: np.ndarray | list[float], v: np.ndarray | list[float], desired: float
+    ) -> tuple[float, str | None]:
+        """:meth:`nearest_torque`, degraded where it has no answer, and what was missed (None
+        if nothing): no torque keeps the contact (infeasible), the desired torque clipped to
+        the limit; proxsuite did not converge, the QP's optimum in closed form (the desired
+        torque clipped to its feasible interval)."""
+        try:
+            return self.nearest_torque(q, v, desired), None
+        except InfeasibleError:
+            limit = self.torque_limit
+            clipped = limit if desired > limit else -limit if desired < -limit else desired
+            return clipped, "no torque keeps the stance contact (QP infeasible)"
+        except SolverError:
+            interval = self.torque_interval(stance_affine(self.robot, np.array(q), np.array(v)))
+            optimum = min(max(desired, interval.low), interval.high)
+            return optimum, "proxsuite did not converge; the closed-form optimum was used"
 
     def nearest_torque(
         self, q: np.ndarray | list[float], v: np.ndarray | list[float], desired: float
