@@ -176,3 +176,116 @@ def test_no_public_name_is_defined_twice():
         for name in _module_names(tree):
             where.setdefault(name, []).append(str(path.relative_to(PACKAGE)))
     assert {name: paths for name, paths in where.items() if len(paths) > 1} == {}
+
+
+TESTS = Path(__file__).resolve().parent
+NAME_FUNCTIONS = {"getattr", "setattr", "hasattr", "delattr"}
+PATCH_METHODS = {"setattr", "delattr"}  # monkeypatch's
+
+
+def _private(name: str) -> bool:
+    """An underscore-prefixed name that is not a dunder (``__file__``, ``__name__``, ...)."""
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+
+
+def _private_path(dotted: str) -> bool:
+    return any(_private(part) for part in dotted.split("."))
+
+
+def _root(node: ast.expr) -> ast.expr:
+    while isinstance(node, ast.Attribute | ast.Subscript | ast.Call):
+        node = node.func if isinstance(node, ast.Call) else node.value
+    return node
+
+
+def _private_uses(tree: ast.Module) -> list[tuple[int, str]]:
+    """Where a test module reaches a private name of pinhop: imports one (``from pinhop.x
+    import _y``, a private module), reads or sets an underscore-prefixed attribute (``obj._y``;
+    on ``self``/``cls`` of the test's own classes and on what it imports from other libraries
+    excepted), names one to getattr/setattr/hasattr/delattr or monkeypatch, or names a
+    ``"pinhop.x._y"`` path. The test's own private helpers (``_run(...)``) are its business."""
+    foreign = {"self", "cls"}  # names bound to other libraries' objects
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            ours = node.module.split(".")[0] == "pinhop"
+            for alias in node.names:
+                if ours and (_private(alias.name) or _private_path(node.module)):
+                    found.append((node.lineno, f"from {node.module} import {alias.name}"))
+                elif not ours:
+                    foreign.add(alias.asname or alias.name)
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name.split(".")[0] == "pinhop":
+                    if _private_path(alias.name):
+                        found.append((node.lineno, f"import {alias.name}"))
+                else:
+                    foreign.add((alias.asname or alias.name).split(".")[0])
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and _private(node.attr):
+            root = _root(node)
+            if not (isinstance(root, ast.Name) and root.id in foreign):
+                found.append((node.lineno, ast.unparse(node)))
+        elif isinstance(node, ast.Call) and len(node.args) >= 2:
+            function = node.func
+            named = isinstance(function, ast.Name) and function.id in NAME_FUNCTIONS
+            patched = isinstance(function, ast.Attribute) and function.attr in PATCH_METHODS
+            name = node.args[1]
+            if (
+                (named or patched)
+                and isinstance(name, ast.Constant)
+                and isinstance(name.value, str)
+                and _private(name.value)
+            ):
+                found.append((node.lineno, ast.unparse(node)))
+        elif (
+            isinstance(node, ast.Constant)
+            and isinstance(node.value, str)
+            and node.value.startswith("pinhop.")
+            and " " not in node.value
+            and _private_path(node.value)
+        ):
+            found.append((node.lineno, repr(node.value)))
+    return found
+
+
+def test_tests_use_public_names_only():
+    """The tests reach pinhop through its public names only (issue 21, deliverable 5): what a
+    test needs is public API, documented, or the test goes through what is."""
+    found = [
+        f"{path.relative_to(TESTS)}:{line}: {use}"
+        for path in sorted(TESTS.rglob("*.py"))
+        for line, use in _private_uses(ast.parse(path.read_text()))
+    ]
+    assert found == []
+
+
+def test_the_private_name_check_sees_each_way_in():
+    """The check above on a module that reaches pinhop's privates in each way it looks for, and
+    on one that only uses its own helpers, dunders and other libraries' privates."""
+    reaching = ast.parse(
+        "from pinhop.gait.tuning import _REST_MIN\n"
+        "import pinhop._hidden\n"
+        "from pinhop import load_acrobot\n"
+        "qp._hessian\n"
+        "load_acrobot()._model\n"
+        "monkeypatch.setattr(check, '_KERNELS', {})\n"
+        "getattr(qp, '_c')\n"
+        "monkeypatch.setattr('pinhop.sim.sampled._kinds', None)\n"
+    )
+    assert [line for line, _ in _private_uses(reaching)] == [1, 2, 4, 5, 6, 7, 8]
+    clean = ast.parse(
+        "import numpy as np\n"
+        "from proxsuite import proxqp\n"
+        "import pinhop\n"
+        "def _helper(x):\n"
+        "    return x\n"
+        "class _Fake:\n"
+        "    def torque(self):\n"
+        "        return self._tau\n"
+        "_helper(pinhop.__file__)\n"
+        "np._NoValue\n"
+        "proxqp.dense._x\n"
+        "getattr(nominal, 'm1')\n"
+    )
+    assert _private_uses(clean) == []

@@ -17,7 +17,8 @@ scheduler's address). Each task gets the plan as JSON, so no worker re-plans.
 
 Outputs (:func:`write_outputs`): ``robustness.json`` (the table, every trial, every push),
 ``robustness.csv`` (one row per category) and ``robustness.png`` (survival by category and by
-disturbance size). :func:`replay` re-runs one trial from its category and seed;
+disturbance size). :func:`replay` re-runs one trial from its category and seed
+(:func:`run_trial_gait`: any spec's gait run, with its trajectory);
 :func:`campaign_main` is the command line (``pinhop robustness``).
 """
 
@@ -35,7 +36,7 @@ from pinhop.campaign.disturbances import (
 )
 from pinhop.campaign.files import format_table, write_outputs
 from pinhop.campaign.runner import CSV_COLUMNS, Campaign, campaign_specs, dask_client, run_campaign
-from pinhop.campaign.trials import TrialResult, replay, run_trial, survival
+from pinhop.campaign.trials import TrialResult, replay, run_trial, run_trial_gait, survival
 
 __all__ = [
     "CATEGORIES",
@@ -56,6 +57,7 @@ __all__ = [
     "replay",
     "run_campaign",
     "run_trial",
+    "run_trial_gait",
     "sample_trial",
     "survival",
     "write_outputs",

@@ -27,7 +27,7 @@ from pinhop.plan import GaitCommand, GaitPlan, plan_gait
 from pinhop.push import Push
 from pinhop.robot.model import Acrobot, load_acrobot
 
-__all__ = ["TrialResult", "replay", "run_trial", "survival"]
+__all__ = ["TrialResult", "replay", "run_trial", "run_trial_gait", "survival"]
 
 
 @dataclass
@@ -113,13 +113,18 @@ def survival(result: GaitResult, cycles: int) -> tuple[bool, str, list[bool]]:
     return not reasons, "; ".join(reasons[:1]), verdicts
 
 
-def _trial_run(
+def run_trial_gait(
     spec: TrialSpec,
     plan: GaitPlan,
     nominal: Acrobot,
-    progress: Callable[[str], None] | None,
+    progress: Callable[[str], None] | None = None,
     latency: Latency | None = None,
 ) -> GaitResult:
+    """The gait run of a trial (what :func:`run_trial` measures and :func:`replay` returns):
+    the plan on the spec's plant (``nominal``, or the model-error robot of ``spec.params``) in
+    its world, the controllers on ``nominal``, each push applied in its phase of the actual
+    cycle it was drawn for (the draws are on the planned timeline; a prolonged rest delays a
+    cycle); ``progress`` and ``latency`` as :func:`pinhop.gait.run_gait`'s."""
     plant = nominal if spec.params is None else load_acrobot(params=spec.params)
     # a push of the planned cycle k in its phase of the actual cycle k (a prolonged rest
     # delays the cycle)
@@ -184,7 +189,7 @@ def run_trial(spec: TrialSpec, plan: GaitPlan | str, latency: Latency | None = N
     start = time.perf_counter()
     reached = _Reached()
     try:
-        result = _trial_run(spec, plan, model, reached, latency)
+        result = run_trial_gait(spec, plan, model, reached, latency)
     except PinhopError as error:
         return _errored(spec, error, reached.cycle, time.perf_counter() - start)
     survived, reason, verdicts = survival(result, spec.cycles)
@@ -235,4 +240,4 @@ def replay(
     nominal = load_acrobot()
     plan = plan or plan_gait(nominal, GaitCommand(), cache_dir=cache_dir)
     spec = sample_trial(category, seed, cycles, plan, nominal.params)
-    return spec, _trial_run(spec, plan, nominal, progress, latency)
+    return spec, run_trial_gait(spec, plan, nominal, progress, latency)

@@ -21,7 +21,7 @@ from pinhop.compiled.source import _source
 from pinhop.contact.laws import stance_dynamics
 from pinhop.robot.model import Acrobot
 
-__all__ = ["load_kernel"]
+__all__ = ["LOADED_KERNELS", "load_kernel"]
 _CHECK_TOL = 1e-9  # relative agreement with Pinocchio asked of the compiled functions
 
 
@@ -58,7 +58,10 @@ def _agrees(kernel: StepKernel, robot: Acrobot) -> bool:
     return True
 
 
-_KERNELS: dict[tuple[str, float], StepKernel | None] = {}
+LOADED_KERNELS: dict[tuple[str, float], StepKernel | None] = {}
+"""The kernels :func:`load_kernel` has loaded in this process, by (URDF text, g) (None: that
+robot has none); clear it (or swap in an empty dict) to load afresh, e.g. after changing
+``$CC`` or ``PINHOP_KERNEL_DIR``."""
 
 
 def _load(robot: Acrobot) -> StepKernel | None:
@@ -80,6 +83,6 @@ def load_kernel(robot: Acrobot) -> StepKernel | None:
     cache folder), or None: no C compiler, compiling failed, or the closed form disagrees
     with Pinocchio on this robot (module docstring)."""
     key = (robot.urdf_xml, robot.g)
-    if key not in _KERNELS:
-        _KERNELS[key] = _load(robot)
-    return _KERNELS[key]
+    if key not in LOADED_KERNELS:
+        LOADED_KERNELS[key] = _load(robot)
+    return LOADED_KERNELS[key]

@@ -37,7 +37,7 @@ from pinhop.robot.symbolic import SymbolicAcrobot
 Matrix = np.ndarray | ca.SX
 Scalar = float | ca.SX
 
-__all__ = ["LQRWeights", "PhaseTracker", "RestBalance"]
+__all__ = ["SCAN_BLOCK", "LQRWeights", "PhaseTracker", "RestBalance", "linearisation"]
 
 
 @dataclass(frozen=True)
@@ -60,8 +60,11 @@ class LQRWeights:
         return factor * np.diag([self.angles, self.angles, self.rates, self.rates])
 
 
-def _linearisation(model: SymbolicAcrobot, kind: str) -> ca.Function:
-    """(x, u) -> (A, B) of x' = f(x, u) for the stance or flight dynamics."""
+def linearisation(model: SymbolicAcrobot, kind: str) -> ca.Function:
+    """The Jacobian linearisation the trackers' gains are computed on: a CasADi function
+    (x, u) -> (A (4, 4), B (4, 1)) of x' = f(x, u), x = (theta1, theta2, theta1dot, theta2dot)
+    and u the elbow torque, for the model's ``kind`` dynamics ("stance": the pinned acrobot,
+    eq. (6); "flight": the free robot about its CoM, eqs. (4), (7)), exact derivatives."""
     x, u = ca.SX.sym("x", 4), ca.SX.sym("u")
     acc = model.stance(x[:2], x[2:], u)[0] if kind == "stance" else model.flight(x[:2], x[2:], u)
     f = ca.vertcat(x[2:], acc)
@@ -84,14 +87,16 @@ def _discrete(a: Matrix, b: Matrix, dt: Scalar) -> tuple[Matrix, Matrix]:
     return ad, bd
 
 
-_BLOCK = 200  # grid steps per call of a scan (one CasADi call runs a block)
+SCAN_BLOCK = 200
+"""Grid steps per call of a tracker's scans (one compiled CasADi call runs a block of the
+closed-loop rollout or of the Riccati recursion; a longer phase chains blocks)."""
 Scan = CompiledFunction | ca.Function
 _scans: dict[tuple[object, ...], dict[str, tuple[Scan, Scan]]] = {}
 
 
 def _scan_functions(model: SymbolicAcrobot, kind: str) -> tuple[Scan, Scan]:
     """The closed-loop step and the Riccati step of a phase's dynamics, each scanned over
-    ``_BLOCK`` grid steps (``mapaccum``), built once per robot (its parameters and g: every
+    ``SCAN_BLOCK`` grid steps (``mapaccum``), built once per robot (its parameters and g: every
     controller builds its own :class:`SymbolicAcrobot`) and kind, compiled to C
     (:func:`pinhop.compiled.compile_function`; CasADi's VM where no compiler is found: a
     controller's tables then take about twice as long to build).
@@ -116,31 +121,31 @@ def _scan_functions(model: SymbolicAcrobot, kind: str) -> tuple[Scan, Scan]:
         closed = ca.Function(f"closed_loop_{kind}", [x, column], [step, u])
         column = ca.SX.sym("column", 23)
         xu, dt, q, r = column[:5], column[5], ca.reshape(column[6:22], 4, 4), column[22]
-        a, b = _linearisation(model, kind)(xu[:4], xu[4])
+        a, b = linearisation(model, kind)(xu[:4], xu[4])
         ad, bd = _discrete(a, b, dt)
         bp = bd.T @ p
         gain = bp @ ad / (r + bp @ bd)  # one input: the linear solve is a division
         p_next = q + ad.T @ p @ (ad - bd @ gain)
         riccati = ca.Function(f"riccati_{kind}", [p, column], [0.5 * (p_next + p_next.T), gain.T])
         functions[kind] = (
-            compile_function(closed.mapaccum(_BLOCK)),
-            compile_function(riccati.mapaccum(_BLOCK)),
+            compile_function(closed.mapaccum(SCAN_BLOCK)),
+            compile_function(riccati.mapaccum(SCAN_BLOCK)),
         )
     return functions[kind]
 
 
 def _scan(function: Scan, start: np.ndarray, columns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A ``_BLOCK`` scan over any number of columns: the blocks chained, the last one padded
+    """A ``SCAN_BLOCK`` scan over any number of columns: the blocks chained, the last one padded
     with copies of its last column (their results dropped). Returns (the accumulator after
     each step, side by side; the other output of each step)."""
     width, count = start.shape[1], columns.shape[1]
     accumulated, outputs = [], []
     value = start
-    for first in range(0, count, _BLOCK):
-        block = columns[:, first : first + _BLOCK]
+    for first in range(0, count, SCAN_BLOCK):
+        block = columns[:, first : first + SCAN_BLOCK]
         used = block.shape[1]
-        if used < _BLOCK:
-            block = np.hstack([block, np.repeat(block[:, -1:], _BLOCK - used, axis=1)])
+        if used < SCAN_BLOCK:
+            block = np.hstack([block, np.repeat(block[:, -1:], SCAN_BLOCK - used, axis=1)])
         acc, out = function(value, block)
         acc, out = np.asarray(acc)[:, : used * width], np.asarray(out)[:, :used]
         accumulated.append(acc)
@@ -278,7 +283,7 @@ class RestBalance:
     ) -> None:
         self.x_eq = np.array([plan.theta_eq[0], plan.theta_eq[1], 0.0, 0.0])
         self.tau_hold = plan.tau_hold
-        a, b = _linearisation(model, "stance")(self.x_eq, self.tau_hold)
+        a, b = linearisation(model, "stance")(self.x_eq, self.tau_hold)
         ad, bd = _discrete(np.asarray(a), np.asarray(b), dt)
         r = np.array([[weights.torque]])
         p = solve_discrete_are(ad, bd, weights.state(), r)

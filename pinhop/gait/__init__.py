@@ -44,7 +44,7 @@ interrupted phase resumes from the post-impact state with the cycle clock kept: 
 phase A re-planned from there (also after a push the foot holds: phase B's rest to the plan's
 release state, :class:`pinhop.plan.replan.PhaseBReplanner`, or with the release, the flight and
 phase A, :class:`pinhop.plan.replan.TailReplanner`, released when it is due, up to
-:data:`_PUSHED_B_SHIFT` earlier or later, the cycle as much shorter or longer; phase A as after
+:data:`PUSHED_B_SHIFT` earlier or later, the cycle as much shorter or longer; phase A as after
 the planned flight), the rest on its balance. A push that releases the
 foot at the plan's torque step is taken as the lift-off; an unplanned flight airborne at a
 stage's end lands first. A rest ends only back within :data:`SETTLED` of x_eq (at most

@@ -15,7 +15,7 @@ from pinhop.contact.pinned import PinnedStance
 from pinhop.control.landing import LandingClock
 from pinhop.control.tracking import LQRWeights, PhaseTracker, RestBalance
 from pinhop.errors import PlanningError
-from pinhop.gait.tuning import _PUSHED_B_SHIFT, PHASE_A_MARGINS, QP_FRICTION, REPLAN_THRESHOLD
+from pinhop.gait.tuning import PHASE_A_MARGINS, PUSHED_B_SHIFT, QP_FRICTION, REPLAN_THRESHOLD
 from pinhop.plan.gait_plan import GaitPlan
 from pinhop.plan.replan import (
     LEAST_LEFT,
@@ -233,10 +233,10 @@ class Replanning:
         [s] into phase B of ``current``, its release due at ``due`` [s]: first to the
         release state (:class:`pinhop.plan.replan.PhaseBReplanner`), else with the release,
         the flight and phase A (:class:`pinhop.plan.replan.TailReplanner`; phase A as long as
-        planned), releasing up to :data:`_PUSHED_B_SHIFT` earlier or later than due. If both
+        planned), releasing up to :data:`PUSHED_B_SHIFT` earlier or later than due. If both
         fail (a miss) the tracked phase B goes on."""
         left = due - t
-        shortest, longest = max(left - _PUSHED_B_SHIFT, LEAST_LEFT), left + _PUSHED_B_SHIFT
+        shortest, longest = max(left - PUSHED_B_SHIFT, LEAST_LEFT), left + PUSHED_B_SHIFT
         names: tuple[str, ...] = ("B",)
         replanned = self._b.replan(x, shortest, longest, current, elapsed)
         if replanned is None:

@@ -22,7 +22,7 @@ _REST_LONGEST = 1.8
 next phase B starts from rest at x_eq), by at most until the cycle has lasted this many
 planned cycle times (the campaign's rule fails a cycle longer than 2; the rest's LQR halves
 an error in about 0.25 s)."""
-_PUSHED_B_SHIFT = 0.5
+PUSHED_B_SHIFT = 0.5
 """[s] a phase B re-planned after a push releases at most this much earlier or later than due
 (at least :data:`pinhop.plan.replan.LEAST_LEFT` after the re-plan), the cycle shortened or
 prolonged as much: the pushes measured wanted 0.13-0.2 s earlier (those that slowed theta1)

@@ -20,7 +20,7 @@ from pinhop.errors import SimulationError, StateError
 from pinhop.robot.model import Acrobot
 from pinhop.sim.trajectory import Segment, constant_dense, hermite_dense
 
-__all__ = ["ROUTES", "SampledLog"]
+__all__ = ["ROUTES", "PinocchioRoute", "SampledLog"]
 
 ROUTES = ("auto", "kernel", "pinocchio")
 """How a step is computed: the compiled kernel where it loads, else Pinocchio ("auto"); the
@@ -88,8 +88,11 @@ class SampledLog:
         }
 
 
-class _PinocchioRoute:
-    """The step entries on Pinocchio (the reference route), on the rows of a :class:`SampledLog`."""
+class PinocchioRoute:
+    """The step entries on Pinocchio (the reference route, ``route="pinocchio"``), on the rows
+    of a :class:`SampledLog` (set :attr:`log` before stepping): the compiled kernel's
+    ``stance_step``, ``flight_step``, ``surfaces``, ``tick`` and ``advance`` in Python, with
+    the same addresses and rows (:mod:`pinhop.compiled`), e.g. to hold a kernel to it."""
 
     def __init__(self, robot: Acrobot) -> None:
         self.model = robot.model
@@ -270,7 +273,7 @@ class _Route:
             self.tick: Callable[[int, int, float], int] = kernel.tick
             self.advance: Advance = _packed(kernel.advance_packed)
         else:
-            reference = _PinocchioRoute(robot)
+            reference = PinocchioRoute(robot)
             reference.log = log
             self.reference = reference
             self.stance_step = reference.stance_step

@@ -120,6 +120,11 @@ class LiveViewer:
         print(f"waiting for a browser at {self.url} ...")
         self._open_vis().wait()
 
+    def static_html(self) -> str:
+        """The scene the server holds now as one self-contained HTML page (meshcat's
+        ``static_html``: what a browser opening :attr:`url` receives), e.g. to save a frame."""
+        return str(self._open_vis().static_html())
+
     def _open_vis(self) -> Any:
         if self._vis is None:
             raise ViewerError("the live viewer is closed, expected an open one")

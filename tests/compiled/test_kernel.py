@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from pinhop import load_acrobot
-from pinhop.compiled import CompiledFunction, check, compile_function
+from pinhop.compiled import CompiledFunction, check, compile_function, surface_parameters
 from pinhop.compiled.check import load_kernel
 from pinhop.compiled.expressions import LOG_COLUMNS, WIDTH
 from pinhop.contact.pinned import PinnedStance
@@ -99,11 +99,10 @@ def test_one_step_row_matches_the_pinocchio_route_column_by_column(robot, compil
     derivative, lam, their affine maps, the elbow and the tip, then the row at a tick (a new
     torque, the event functions), within 1e-11 of each column group's size (the end state
     within 1e-13)."""
-    from pinhop.sim.routes import SampledLog, _PinocchioRoute
-    from pinhop.sim.sampled import _kinds
+    from pinhop.sim.routes import PinocchioRoute, SampledLog
 
     log = SampledLog(4)
-    route = _PinocchioRoute(robot)
+    route = PinocchioRoute(robot)
     route.log = log
     rows, row_bytes = log.rows, 8 * WIDTH
     world = World(ground=Ground.steps([(-0.5, 0.1), (0.3, -0.2)]), mu=0.7)
@@ -117,7 +116,10 @@ def test_one_step_row_matches_the_pinocchio_route_column_by_column(robot, compil
         for phase in ("stance", "flight"):
             if phase == "stance":
                 v[:2] = 0.0
-            parameters = _kinds(phase, world, False)[1]
+            # the phase's event surfaces, off them (no hysteresis shift): kind 1 the stance
+            # with the cone (a finite mu), 2 the flight
+            kind = 1 if phase == "stance" else 2
+            parameters = surface_parameters(kind, world.mu, 0.0, world.ground)
             route.bind_phase(parameters)
             p = (ctypes.c_double * len(parameters))(*parameters)
             for h in (0.0, 1e-3):
@@ -152,7 +154,7 @@ def test_compiled_pinned_stance_matches_the_crba_route(robot, compiled):
 
 
 def test_no_compiler_falls_back_to_pinocchio(robot, monkeypatch, tmp_path):
-    monkeypatch.setattr(check, "_KERNELS", {})
+    monkeypatch.setattr(check, "LOADED_KERNELS", {})
     monkeypatch.setenv("CC", "no-such-compiler-here")
     monkeypatch.setenv("PINHOP_KERNEL_DIR", str(tmp_path))
     assert load_kernel(robot) is None
@@ -164,7 +166,7 @@ def test_no_compiler_falls_back_to_pinocchio(robot, monkeypatch, tmp_path):
 
 
 def test_failing_compiler_falls_back(robot, monkeypatch, tmp_path):
-    monkeypatch.setattr(check, "_KERNELS", {})
+    monkeypatch.setattr(check, "LOADED_KERNELS", {})
     monkeypatch.setenv("CC", "false")  # exits 1, writes nothing
     monkeypatch.setenv("PINHOP_KERNEL_DIR", str(tmp_path / "kernels"))
     monkeypatch.setattr(tempfile, "gettempdir", lambda: str(tmp_path / "tmp"))
@@ -173,12 +175,12 @@ def test_failing_compiler_falls_back(robot, monkeypatch, tmp_path):
 
 
 def test_built_once_per_cache_folder(robot, monkeypatch, tmp_path):
-    monkeypatch.setattr(check, "_KERNELS", {})
+    monkeypatch.setattr(check, "LOADED_KERNELS", {})
     monkeypatch.setenv("PINHOP_KERNEL_DIR", str(tmp_path))
     first = load_kernel(robot)
     assert first is not None and first.path.parent == tmp_path
     stamp = first.path.stat().st_mtime_ns
-    monkeypatch.setattr(check, "_KERNELS", {})
+    monkeypatch.setattr(check, "LOADED_KERNELS", {})
     again = load_kernel(robot)
     assert again is not None and again.path == first.path
     assert again.path.stat().st_mtime_ns == stamp  # loaded, not rebuilt

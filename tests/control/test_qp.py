@@ -135,10 +135,11 @@ def test_closed_form_warm_start_is_the_solvers_optimum(robot):
         except InfeasibleError:
             continue
         assert sol.iterations == 0
-        cold = proxsuite.proxqp.dense.QP(7, 6, qp._c.shape[0])
+        problem = qp.problem
+        cold = proxsuite.proxqp.dense.QP(7, 6, problem.inequality.shape[0])
         cold.settings.eps_abs = 1e-12
         cold.settings.eps_rel = 0.0
-        cold.init(qp._hessian, qp._gradient, qp._eq, qp._rhs, qp._c, qp._l, qp._u)
+        cold.init(*problem)
         cold.solve()
         assert cold.results.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
         warm = qp.solver.results
@@ -277,7 +278,7 @@ def test_nearest_torque_compiled_closed_form_is_pythons(robot):
             {"mu": math.inf},
         )
     ]
-    assert all(fast._kernel_nearest is not None for fast, _ in pairs)
+    assert all(fast.compiled_nearest for fast, _ in pairs)
     outcomes = {"inside": 0, "bound": 0, "infeasible": 0}
     for i in range(300):
         q, v = _random_state(rng)
@@ -292,7 +293,7 @@ def test_nearest_torque_compiled_closed_form_is_pythons(robot):
             continue
         tau = fast.nearest_torque(q.tolist(), v.tolist(), desired)
         assert tau == pytest.approx(expected, rel=1e-12, abs=1e-12)
-        free = slow._stationary(fast._stance.affine_of(q.tolist(), v.tolist()), desired)
+        free = slow.stationary_torque(fast.stance.affine_of(q.tolist(), v.tolist()), desired)
         if free is None:
             outcomes["bound"] += 1
         else:

@@ -55,7 +55,7 @@ def test_tables_are_the_riccati_recursion_and_the_models_rollout(controller, nam
     tracker = controller.trackers[name]
     kind = "flight" if name == "F" else "stance"
     symbolic = controller.tracking.symbolic
-    lin = tracking._linearisation(symbolic, kind)
+    lin = tracking.linearisation(symbolic, kind)
 
     def f(x, u):
         th, dth = x[:2], x[2:]
@@ -63,7 +63,7 @@ def test_tables_are_the_riccati_recursion_and_the_models_rollout(controller, nam
         return np.concatenate([dth, np.asarray(acc).ravel()])
 
     x_ref, u_ref, dt = tracker.x_ref, tracker.u_ref, tracker.dt
-    assert x_ref.shape[0] > 2 * tracking._BLOCK  # the blocks' seams are crossed
+    assert x_ref.shape[0] > 2 * tracking.SCAN_BLOCK  # the blocks' seams are crossed
     for k in range(0, x_ref.shape[0] - 1, 37):
         step = _rk4(f, x_ref[k], u_ref[k], dt)
         np.testing.assert_allclose(x_ref[k + 1], step, rtol=0, atol=1e-12)

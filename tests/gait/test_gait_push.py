@@ -19,10 +19,10 @@ import numpy as np
 import pytest
 
 from pinhop.campaign.disturbances import TrialSpec
-from pinhop.campaign.trials import _trial_run
+from pinhop.campaign.trials import run_trial_gait
 from pinhop.errors import StateError
 from pinhop.gait import GaitResult, run_gait
-from pinhop.gait.tuning import _PUSHED_B_SHIFT, SETTLED
+from pinhop.gait.tuning import PUSHED_B_SHIFT, SETTLED
 from pinhop.push import Push, push_response
 
 
@@ -100,7 +100,7 @@ def test_a_push_that_releases_the_foot_is_an_unplanned_flight_and_the_gait_goes_
         assert landing.t < first.t_liftoff
         [replan] = [m for m in first.misses if m["what"].startswith("phase B re-planned")]
         later = float(re.fullmatch(r".*releasing ([-+]\d\.\d{3}) s later", replan["what"])[1])
-        assert replan["t"] == landing.t and abs(later) <= _PUSHED_B_SHIFT
+        assert replan["t"] == landing.t and abs(later) <= PUSHED_B_SHIFT
         release = gait_plan.durations["B"] + later
         assert first.t_liftoff == pytest.approx(release, abs=2e-3)
     else:
@@ -170,7 +170,7 @@ def test_a_campaign_trial_applies_each_push_in_its_planned_cycle(gait_robot, gai
     period = sum(gait_plan.durations.values())
     pushes = ((0.3, 0.0, 0.0, "B"), (0.5, 0.0, 0.0, "B"), (period + 0.3, 0.0, 0.0, "B"))
     spec = TrialSpec("push", seed=7, cycles=2, size=0.0, pushes=pushes)
-    result = _trial_run(spec, gait_plan, gait_robot, None)
+    result = run_trial_gait(spec, gait_plan, gait_robot, None)
     assert result.ended == "cycles"
     start = result.cycles[1].t_start
     assert [p.t for p in result.trajectory.events_of("push")] == [0.3, 0.5, start + 0.3]

@@ -17,7 +17,7 @@ from scipy.integrate import solve_ivp
 
 from pinhop.contact.laws import stance_dynamics, touchdown_impact
 from pinhop.gait import run_gait
-from pinhop.gait.tuning import _PUSHED_B_SHIFT
+from pinhop.gait.tuning import PUSHED_B_SHIFT
 from pinhop.plan.replan import LEAST_LEFT, PhaseBReplanner, TailReplanner
 from pinhop.push import Push, push_response
 from pinhop.world import World
@@ -44,7 +44,7 @@ def _replanned(kind: str, robot, plan):
     assert not response.released and not response.check.slips
     x_start = np.concatenate([x[:2], response.v_plus[2:]])
     left = plan.durations["B"] - push.t
-    bounds = (max(left - _PUSHED_B_SHIFT, LEAST_LEFT), left + _PUSHED_B_SHIFT)
+    bounds = (max(left - PUSHED_B_SHIFT, LEAST_LEFT), left + PUSHED_B_SHIFT)
     latest = (plan.durations["A"],) if kind == "tail" else ()
     replanned = replanner.replan(x_start, *bounds, *latest, plan, push.t)
     assert replanned is not None, replanner.last.status
@@ -174,7 +174,7 @@ def test_a_pushed_phase_b_lifts_off_cleanly_and_the_cycle_goes_on(gait_robot, ga
     how = "with the flight and phase A" if tail else "to the planned lift-off"
     assert replan["t"] == push.t and replan["what"].startswith(f"phase B re-planned {how}")
     [release] = [t for t, mode in result.modes if mode == "release"][:1]
-    assert abs(release - gait_plan.durations["B"]) <= _PUSHED_B_SHIFT
+    assert abs(release - gait_plan.durations["B"]) <= PUSHED_B_SHIFT
     assert 0.0 <= first.t_liftoff - release <= 1e-3
     lam_min = gait_plan.lambda_min()
     for cycle in result.cycles:

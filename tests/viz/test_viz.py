@@ -196,7 +196,7 @@ def test_bad_input_names_the_value(robot, tmp_path, kwargs, message):
 
 def server_commands(viewer: LiveViewer) -> list[dict]:
     """The scene the live server holds (what a browser opening the URL receives)."""
-    html = viewer._vis.static_html()
+    html = viewer.static_html()
     packed = re.findall(r"base64,([A-Za-z0-9+/=]+)\"", html)
     return [umsgpack.unpackb(base64.b64decode(p)) for p in packed]
 

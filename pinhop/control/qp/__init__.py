@@ -4,6 +4,7 @@ one does (:mod:`pinhop.control.qp.proxqp`)."""
 
 from pinhop.control.qp.solver import BOUND_NAMES, DEFAULT_LAMBDA_MIN_FRACTION, StanceQP
 from pinhop.control.qp.terms import (
+    QPProblem,
     QPSolution,
     SolverError,
     StanceAffine,
@@ -14,6 +15,7 @@ from pinhop.control.qp.terms import (
 __all__ = [
     "BOUND_NAMES",
     "DEFAULT_LAMBDA_MIN_FRACTION",
+    "QPProblem",
     "QPSolution",
     "SolverError",
     "StanceAffine",

@@ -57,6 +57,7 @@ from pinhop.control.qp.terms import (
     _LAM_Z,
     _NZ,
     _TAU,
+    QPProblem,
     QPSolution,
     StanceAffine,
     TorqueInterval,
@@ -212,6 +213,22 @@ class StanceQP:
     def solver(self) -> proxsuite.proxqp.dense.QP:
         """The proxsuite workspace (for diagnostics: settings, ``results.info``)."""
         return self._qp
+
+    @property
+    def problem(self) -> QPProblem:
+        """Copies of the QP's data as proxsuite last solved it (H, g, A, b, C, l, u)."""
+        data = (self._hessian, self._gradient, self._eq, self._rhs, self._c, self._l, self._u)
+        return QPProblem(*(a.copy() for a in data))
+
+    @property
+    def stance(self) -> PinnedStance:
+        """The stance terms' route this workspace evaluates (compiled or crba/nle)."""
+        return self._stance
+
+    @property
+    def compiled_nearest(self) -> bool:
+        """Whether :meth:`nearest_torque`'s closed form runs in the robot's compiled kernel."""
+        return self._kernel_nearest is not None
 
     def torque_interval(self, affine: StanceAffine) -> TorqueInterval:
         """The closed-form set of torques meeting every inequality (may be empty)."""
@@ -390,7 +407,7 @@ class StanceQP:
             affine = self._stance.affine_of(*state)  # the proxsuite route needs its M and h
         else:
             affine = self._stance.affine_of(*state)
-            free = self._stationary(affine, desired)
+            free = self.stationary_torque(affine, desired)
             if free is not None:
                 return free
         q, v = (np.array(x, dtype=float) for x in state)
@@ -398,9 +415,10 @@ class StanceQP:
         task = [0.0, 0.0, 0.0, 1.0, 0.0, affine[1] + affine[3] * desired]
         return float(self._proxsuite(q, v, _THETA2_ROWS, task, affine, interval).x[_TAU])
 
-    def _stationary(self, affine: tuple[float, ...], desired: float) -> float | None:
+    def stationary_torque(self, affine: tuple[float, ...], desired: float) -> float | None:
         """The reduced problem's stationary torque [N m] of :meth:`nearest_torque` if no
-        bound binds there (strictly inside the feasible interval), else None; the compiled
+        bound binds there (strictly inside the feasible interval), else None, from the stance
+        terms ``affine`` (:meth:`pinhop.contact.pinned.PinnedStance.affine_of`); the compiled
         kernel's ``stance_nearest`` is the same arithmetic in the same order."""
         _, a0_2, _, b_2, l0_x, l0_z, l1_x, l1_z = affine
         low, high = self._bounds(l0_x, l0_z, l1_x, l1_z)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import cast
+from typing import NamedTuple, cast
 
 import numpy as np
 import proxsuite
@@ -17,7 +17,14 @@ from pinhop.contact.pinned import pinned_affine
 from pinhop.errors import SolverError
 from pinhop.robot.model import NQ, Acrobot
 
-__all__ = ["QPSolution", "SolverError", "StanceAffine", "TorqueInterval", "stance_affine"]
+__all__ = [
+    "QPProblem",
+    "QPSolution",
+    "SolverError",
+    "StanceAffine",
+    "TorqueInterval",
+    "stance_affine",
+]
 _NZ = NQ + 3
 _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 _TAU = NQ
@@ -41,6 +48,31 @@ class StanceAffine:
     a1: np.ndarray
     l0: np.ndarray
     l1: np.ndarray
+
+
+class QPProblem(NamedTuple):
+    """The data of the stance QP proxsuite last solved, in the order of proxsuite's
+    ``init(H, g, A, b, C, l, u)``: minimise 1/2 z' H z + g' z subject to A z = b and
+    l <= C z <= u, z = (vdot, tau, lam) (:attr:`pinhop.control.qp.StanceQP.problem`; e.g.
+    to solve it again with other settings).
+
+    Attributes:
+        hessian: H (7, 7).
+        gradient: g (7,).
+        equality: A (6, 7), the stance dynamics and the foot's rows.
+        rhs: b (6,).
+        inequality: C (rows, 7), in the order of the workspace's bound names.
+        lower: l (rows,).
+        upper: u (rows,).
+    """
+
+    hessian: np.ndarray
+    gradient: np.ndarray
+    equality: np.ndarray
+    rhs: np.ndarray
+    inequality: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
 
 
 def stance_affine(robot: Acrobot, q: np.ndarray, v: np.ndarray) -> StanceAffine:

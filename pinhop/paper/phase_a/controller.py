@@ -87,6 +87,7 @@ __all__ = [
     "PhaseAPlan",
     "Theta2Curve",
     "balance_gain",
+    "collocated_rhs",
     "equilibrium_theta1",
     "plan_phase_a",
     "pre_impact_state",
@@ -109,8 +110,10 @@ def _mass_and_bias(robot: Acrobot, x: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return pin.crba(robot.model, robot.data, q), pin.nonLinearEffects(robot.model, robot.data, q, v)
 
 
-def _collocated_rhs(robot: Acrobot, x: np.ndarray, u: float) -> np.ndarray:
-    """d/dt (theta1, theta2, theta1dot, theta2dot) in stance with theta2ddot = u imposed."""
+def collocated_rhs(robot: Acrobot, x: np.ndarray, u: float) -> np.ndarray:
+    """d/dt (theta1, theta2, theta1dot, theta2dot) in stance with theta2ddot = u imposed: the
+    collocated partial feedback linearisation :func:`balance_gain` designs on and phase A's
+    vault integrates (theta1ddot from the theta1 row of the pinned stance's M vdot + h)."""
     mass, bias = _mass_and_bias(robot, x)
     return np.array([x[2], x[3], -(mass[2, 3] * u + bias[2]) / mass[2, 2], u])
 
@@ -251,7 +254,7 @@ class _Transition:
         def rhs(t: float, y: np.ndarray) -> list[float]:
             r, rdot, rddot = curve(t)
             x = np.array([y[0], r, y[1], rdot])
-            return list(_collocated_rhs(self.robot, x, rddot)[[0, 2]])
+            return list(collocated_rhs(self.robot, x, rddot)[[0, 2]])
 
         sol = solve_ivp(
             rhs,
@@ -390,7 +393,7 @@ def _transition_margins(robot: Acrobot, curve: Theta2Curve, sol, duration: float
         x = np.array([theta1, r, theta1_dot, rdot])
         mass, bias = _mass_and_bias(robot, x)
         mass = np.triu(mass) + np.triu(mass, 1).T
-        acc = np.array([0.0, 0.0, _collocated_rhs(robot, x, rddot)[2], rddot])
+        acc = np.array([0.0, 0.0, collocated_rhs(robot, x, rddot)[2], rddot])
         force = mass @ acc + bias  # = (lam_x, lam_z, 0, tau): J^T lam with J = [I 0]
         normal = min(normal, force[1])
         ratio = max(ratio, abs(force[0]) / force[1] if force[1] > 0 else math.inf)
@@ -427,11 +430,11 @@ def balance_gain(
     step = 1e-6
     columns = []
     for e in np.eye(4):
-        plus = _collocated_rhs(robot, x_eq + step * e, 0.0)
-        minus = _collocated_rhs(robot, x_eq - step * e, 0.0)
+        plus = collocated_rhs(robot, x_eq + step * e, 0.0)
+        minus = collocated_rhs(robot, x_eq - step * e, 0.0)
         columns.append((plus - minus) / (2 * step))
     a = np.column_stack(columns)
-    b = (_collocated_rhs(robot, x_eq, step) - _collocated_rhs(robot, x_eq, -step)) / (2 * step)
+    b = (collocated_rhs(robot, x_eq, step) - collocated_rhs(robot, x_eq, -step)) / (2 * step)
     p = solve_continuous_are(a, b[:, None], np.diag(state_weights), np.array([[input_weight]]))
     return (b @ p) / input_weight
 

@@ -7,6 +7,7 @@ from pinhop.paper.phase_b.plan import PhaseBPlan, plan_phase_b
 from pinhop.paper.phase_b.shooting import (
     PAPER_REFERENCE,
     PHASE_B_LAMBDA_MIN_FRACTION,
+    ReducedStance,
     TakeoffArc,
     TakeoffPoint,
     paper_reference_rate,
@@ -18,6 +19,7 @@ __all__ = [
     "PHASE_B_LAMBDA_MIN_FRACTION",
     "PhaseBController",
     "PhaseBPlan",
+    "ReducedStance",
     "TakeoffArc",
     "TakeoffPoint",
     "paper_reference_rate",

@@ -22,6 +22,7 @@ from pinhop.robot.model import Acrobot
 __all__ = [
     "PAPER_REFERENCE",
     "PHASE_B_LAMBDA_MIN_FRACTION",
+    "ReducedStance",
     "TakeoffArc",
     "TakeoffPoint",
     "paper_reference_rate",
@@ -102,12 +103,15 @@ def reference_coefficients(
     return c / t_b**k
 
 
-class _ReducedStance:
-    """Output-zeroed stance dynamics of h_tdb in (theta1, theta1dot), from crba and nle.
+class ReducedStance:
+    """Output-zeroed stance dynamics of h_tdb in (theta1, theta1dot), from crba and nle: the
+    reduced model phase B's backward shooting integrates (section 5.2.1).
 
     With the foot pinned (Jacobian [I 0], zero drift) and theta2 = s - a theta1, the theta1 row
     of eq. (6) gives (M22 - a M23) theta1ddot = -h2 - M23 sddot; the torque is the theta2 row and
-    lam the first two rows (M a + h = S tau + J^T lam).
+    lam the first two rows (M a + h = S tau + J^T lam). Set the output (:meth:`set_output`),
+    then :meth:`evaluate` a state and read its :meth:`forces`; ``q`` and ``v`` hold the full
+    state last evaluated.
     """
 
     def __init__(self, robot: Acrobot) -> None:
@@ -117,6 +121,7 @@ class _ReducedStance:
         self.v = np.zeros(4)
 
     def set_output(self, a: float, coefficients: np.ndarray) -> None:
+        """The output h_tdb = a theta1 + theta2 - s(t), s's coefficients lowest degree first."""
         self.a = a
         # lowest degree first, as :func:`pinhop.paper.polynomial.horner` reads them
         coefficients = np.asarray(coefficients, dtype=float)
@@ -153,6 +158,7 @@ class _ReducedStance:
         return tau, m[0, 2] * acc1 + m[0, 3] * acc2 + h[0], m[1, 2] * acc1 + m[1, 3] * acc2 + h[1]
 
     def rhs(self, t: float, y: np.ndarray) -> tuple[float, float]:
+        """d/dt (theta1, theta1dot) at t (an ODE right-hand side for ``solve_ivp``)."""
         return (y[1], self.evaluate(t, y[0], y[1])[0])
 
 
@@ -201,7 +207,7 @@ class _Shooting:
         self.samples = samples
         self.weight = penalty_weight / math.sqrt(n_nodes * samples)
         self.rtol = rtol
-        self.reduced = _ReducedStance(robot)
+        self.reduced = ReducedStance(robot)
         low, high = target.range
         self.arc_free = high > low
         self.evaluations = 0

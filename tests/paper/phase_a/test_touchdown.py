@@ -24,8 +24,8 @@ from pinhop.paper.phase_a.controller import (
     BalanceController,
     PhaseAController,
     Theta2Curve,
-    _collocated_rhs,
     balance_gain,
+    collocated_rhs,
     equilibrium_theta1,
     plan_phase_a,
     pre_impact_state,
@@ -194,7 +194,7 @@ def test_collocated_model_matches_stance_dynamics(robot):
     q, v = np.array([0.0, 0.0, *x[:2]]), np.array([0.0, 0.0, *x[2:]])
     tau = 3.0
     a = stance_dynamics(robot, q, v, tau).a
-    assert _collocated_rhs(robot, x, a[3]) == pytest.approx(
+    assert collocated_rhs(robot, x, a[3]) == pytest.approx(
         np.concatenate([x[2:], a[2:]]), abs=1e-10
     )
 
@@ -207,8 +207,8 @@ def test_balance_gain_stabilises_the_linearisation(robot):
     closed = np.column_stack(
         [
             (
-                _collocated_rhs(robot, x_eq + step * e, -gain @ (step * e))
-                - _collocated_rhs(robot, x_eq - step * e, gain @ (step * e))
+                collocated_rhs(robot, x_eq + step * e, -gain @ (step * e))
+                - collocated_rhs(robot, x_eq - step * e, gain @ (step * e))
             )
             / (2 * step)
             for e in np.eye(4)

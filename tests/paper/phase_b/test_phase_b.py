@@ -26,8 +26,8 @@ from pinhop.paper.outputs import (
 from pinhop.paper.phase_b.controller import PhaseBController
 from pinhop.paper.phase_b.plan import plan_phase_b
 from pinhop.paper.phase_b.shooting import (
+    ReducedStance,
     TakeoffPoint,
-    _ReducedStance,
     paper_reference_rate,
     reference_coefficients,
 )
@@ -159,7 +159,7 @@ def test_paper_reference_cannot_end_at_rest():
 
 def test_reduced_dynamics_match_output_zeroing(robot):
     rng = np.random.default_rng(5)
-    reduced = _ReducedStance(robot)
+    reduced = ReducedStance(robot)
     for _ in range(20):
         a = rng.uniform(-2.5, 2.5)
         coefficients = rng.normal(0.0, 1.0, 6)
