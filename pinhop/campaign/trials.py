@@ -44,6 +44,8 @@ class TrialResult:
         touchdown_error: largest |touchdown posture error| of either angle [deg].
         lambda_z_min: smallest lam_z over the cycles' stances [N].
         friction_ratio_max: largest |lam_x| / lam_z [-].
+        peak_rate, peak_torque: largest |theta2dot| [rad/s] and |tau| [N m].
+        elbow_clearance_min, tip_clearance_min: smallest heights above the ground [m].
         misses: number of controller misses recorded.
         push_survived: per push, whether its cycle passed the survival rule (None: the run
             ended before the push's cycle, the push was never applied; after an error, the
@@ -63,6 +65,10 @@ class TrialResult:
     lambda_z_min: float
     friction_ratio_max: float
     misses: int
+    peak_rate: float = math.nan
+    peak_torque: float = math.nan
+    elbow_clearance_min: float = math.nan
+    tip_clearance_min: float = math.nan
     push_survived: list[bool | None] = field(default_factory=list)
     wall: float = math.nan
     jobs: list[dict[str, Any]] = field(default_factory=list)
@@ -207,6 +213,10 @@ def run_trial(spec: TrialSpec, plan: GaitPlan | str, latency: Latency | None = N
         lambda_z_min=_worst([c.lambda_z_min for c in cycles], np.min),
         friction_ratio_max=_worst([c.friction_ratio_max for c in cycles], np.max),
         misses=sum(len(c.misses) for c in cycles),
+        peak_rate=_worst([c.peak_rate for c in cycles], np.max),
+        peak_torque=_worst([c.peak_torque for c in cycles], np.max),
+        elbow_clearance_min=_worst([c.elbow_clearance_min for c in cycles], np.min),
+        tip_clearance_min=_worst([c.tip_clearance_min for c in cycles], np.min),
         push_survived=pushed,
         wall=time.perf_counter() - start,
         jobs=[asdict(job) for job in result.jobs],

@@ -37,10 +37,15 @@ class CycleMetrics:
         touchdown_posture, touchdown_posture_plan: (theta1, theta2) [deg].
         impulse: touchdown impulse (Lambda_x, Lambda_z) [N s]; impulse_ratio |Lx| / Lz.
         mu: the ground's friction coefficient.
-        friction_ratio_max: the largest |lam_x| / lam_z over the cycle's stance (1 ms samples
-            and the events; at a release the values before the torque step).
+        friction_ratio_max: the largest |lam_x| / lam_z over the cycle's stance: at the log's
+            samples (a tick's with its new torque), on 1 ms of the dense output, and at each
+            sample under the torque held until it (the value just before a tick); at a
+            release the values before the torque step.
         lambda_z_min: the smallest lam_z over the same samples [N].
         peak_torque: largest |tau| [N m]; motor_energy: int |tau theta2dot| dt [J].
+        peak_rate: largest |theta2dot| [rad/s] (a hard limit: the URDF's velocity limit).
+        elbow_clearance_min, tip_clearance_min: the smallest height of the elbow and the tip
+            above the ground under each, at the log's samples [m].
         misses: what the controllers could not do.
         outcome: "ok" or the event that ended the run.
     """
@@ -66,6 +71,9 @@ class CycleMetrics:
     lambda_z_min: float = math.nan
     peak_torque: float = math.nan
     motor_energy: float = math.nan
+    peak_rate: float = math.nan
+    elbow_clearance_min: float = math.nan
+    tip_clearance_min: float = math.nan
     misses: list[dict[str, Any]] = field(default_factory=list)
     outcome: str = "ok"
 
@@ -200,17 +208,34 @@ def _cycle_metrics(
     if release_t is not None:
         times = times[(times < release_t) | (times > end)]
     dense = _stance_forces(plant, part, times)
-    forces = np.vstack([lam, dense]) if dense.size else lam
+    before = stance[1:] & (part.phase[:-1] == "stance")
+    held = _held_forces(plant, part, np.flatnonzero(before) + 1)
+    forces = np.vstack([lam, dense, held])
     if forces.size:
         m.lambda_z_min = float(forces[:, 1].min())
         positive = forces[:, 1] > 0
         ratio = np.abs(forces[:, 0]) / np.where(positive, forces[:, 1], np.nan)
         m.friction_ratio_max = float(np.nanmax(ratio)) if positive.any() else math.inf
     m.peak_torque = float(np.abs(part.tau).max())
+    m.peak_rate = float(np.abs(part.v[:, 3]).max())
+    points = np.array([plant.points(q) for q in part.q])
+    ground = np.vectorize(world.ground.height)
+    m.elbow_clearance_min = float(np.min(points[:, 1, 1] - ground(points[:, 1, 0])))
+    m.tip_clearance_min = float(np.min(points[:, 2, 1] - ground(points[:, 2, 0])))
     power = np.abs(part.tau * part.v[:, 3])
     m.motor_energy = float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(part.t)))
     m.misses = [asdict(x) for x in misses if m.t_start <= x.t <= m.t_end]
     return m
+
+
+def _held_forces(plant: Acrobot, part: Trajectory, samples: np.ndarray) -> np.ndarray:
+    """lam of the plant at the log's ``samples`` (indices, each after a stance sample) under
+    the torque logged at the sample before: the force just before a tick changes the torque
+    (the log's tick sample carries the new torque's)."""
+    if not samples.size:
+        return np.zeros((0, 2))
+    stance = PinnedStance(plant)
+    return stance.solve_many(part.q[samples], part.v[samples], part.tau[samples - 1])[:, 2:]
 
 
 def _stance_forces(plant: Acrobot, part: Trajectory, times: np.ndarray) -> np.ndarray:

@@ -5,10 +5,12 @@ that is not the model, each for 10 cycles under the same physical checks."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from shared import GAIT_CYCLES
 
 from pinhop import AcrobotParams, load_acrobot
+from pinhop.contact.laws import stance_dynamics
 from pinhop.gait import run_gait
 from pinhop.plan import GaitCommand, plan_gait
 from pinhop.world import World
@@ -121,3 +123,29 @@ def test_bad_cycle_count(gait_robot, gait_plan):
 
     with pytest.raises(PlanningError, match="cycles=0"):
         run_gait(gait_robot, gait_plan, 0)
+
+
+def test_cycle_records_hold_against_independent_formulas(gait_robot, gait_result):
+    """Each cycle's records (issue 26, deliverable 4) against what they claim, computed apart:
+    the peak |theta2dot| and |tau| over its samples; the smallest elbow and tip heights from the
+    planar chain's closed form (foot + l1 e(theta1), + l2 e(theta1 + theta2)) on flat ground;
+    lam_z's least and |lam_x|/lam_z's largest cover the force just before every tick, here
+    by Pinocchio's KKT route (contact.laws.stance_dynamics) under the torque the last tick
+    held, at every 10th tick of phase B and phase A."""
+    p, traj = gait_robot.params, gait_result.trajectory
+    for c in gait_result.cycles:
+        inside = (traj.t >= c.t_start) & (traj.t <= c.t_end)
+        q, v, tau = traj.q[inside], traj.v[inside], traj.tau[inside]
+        assert c.peak_rate == pytest.approx(np.abs(v[:, 3]).max(), abs=0.0)
+        assert c.peak_torque == pytest.approx(np.abs(tau).max(), abs=0.0)
+        elbow = q[:, 1] + p.l1 * np.sin(q[:, 2])
+        tip = elbow + p.l2 * np.sin(q[:, 2] + q[:, 3])
+        assert c.elbow_clearance_min == pytest.approx(elbow.min(), abs=1e-12)
+        assert c.tip_clearance_min == pytest.approx(tip.min(), abs=1e-12)
+        index = np.flatnonzero(inside)
+        stance = index[(traj.phase[index] == "stance") & (traj.phase[index - 1] == "stance")]
+        stance = stance[(traj.t[stance] < c.t_liftoff) | (traj.t[stance] > c.t_touchdown)]
+        for k in stance[::10]:
+            lam = stance_dynamics(gait_robot, traj.q[k], traj.v[k], float(traj.tau[k - 1])).lam
+            assert lam[1] >= c.lambda_z_min - 1e-9
+            assert abs(lam[0]) / lam[1] <= c.friction_ratio_max + 1e-9
