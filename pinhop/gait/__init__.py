@@ -50,6 +50,13 @@ foot at the plan's torque step is taken as the lift-off; an unplanned flight air
 stage's end lands first. A rest ends only back within :data:`SETTLED` of x_eq (at most
 :data:`_REST_LONGEST`), so that
 the next phase B starts where it was planned from.
+
+The parts: the controller (:mod:`pinhop.gait.controller`, the mode machine and its tick) applies
+what its collaborators decide — the identification (:mod:`pinhop.gait.identification`) and the
+re-planning (:mod:`pinhop.gait.replanning`) — and declares its stops to the simulator through
+its schedule (:mod:`pinhop.gait.schedule`). Every identification and re-plan is a job on the
+simulated clock (:mod:`pinhop.gait.jobs`): it acts from the first tick after its latency, none
+by default (``latency=Latency("budget")`` charges each kind its measured budget).
 """
 
 from pinhop.gait.controller import GaitController
