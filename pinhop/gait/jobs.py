@@ -93,9 +93,25 @@ class Latency:
 
     def __post_init__(self) -> None:
         if self.mode not in LATENCY_MODES:
-            raise PlanningError(f"latency mode {self.mode!r}, expected one of {LATENCY_MODES}")
+            raise PlanningError(
+                f"latency mode {self.mode!r}, expected one of {LATENCY_MODES}",
+                name="mode", value=self.mode, expected=f"one of {LATENCY_MODES}",
+            )  # fmt: skip
         if not (math.isfinite(self.factor) and self.factor > 0):
-            raise PlanningError(f"compute factor {self.factor!r}, expected a finite value > 0")
+            raise PlanningError(
+                f"compute factor {self.factor!r}, expected a finite value > 0",
+                name="factor", value=self.factor, expected="a finite value > 0",
+            )  # fmt: skip
+        bad = {
+            kind: self.budgets.get(kind)
+            for kind in JOB_KINDS
+            if not (isinstance(self.budgets.get(kind), (int, float)) and self.budgets[kind] >= 0)
+        }
+        if bad:
+            raise PlanningError(
+                f"budgets {bad}, expected a latency >= 0 [s] for every kind of {JOB_KINDS}",
+                name="budgets", value=self.budgets, expected=f"a latency >= 0 for {JOB_KINDS}",
+            )  # fmt: skip
 
     def of(self, kind: str, wall: float) -> float:
         """The latency [s] of a job of ``kind`` that took ``wall`` [s] on this machine."""

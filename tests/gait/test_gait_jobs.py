@@ -152,3 +152,18 @@ def test_a_model_error_trial_survives_with_the_budgets(gait_plan):
     assert charged and all(j.latency == BUDGETS[j.kind] for j in charged)
     ok, reason, _ = survival(result, 2)
     assert ok, reason
+
+
+@pytest.mark.parametrize(
+    ("arguments", "name"),
+    [
+        ({"mode": "fast"}, "mode"),
+        ({"factor": 0.0}, "factor"),
+        ({"budgets": {"flight_replan": 1.0}}, "budgets"),
+    ],
+)
+def test_a_bad_latency_is_refused_by_name(arguments, name):
+    """A latency mode, compute factor or budget table out of range: PlanningError naming it."""
+    with pytest.raises(PlanningError) as error:
+        Latency(**arguments)
+    assert error.value.name == name
