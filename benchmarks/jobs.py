@@ -2,12 +2,13 @@
 survival under a latency mode (issue 26).
 
     python3 benchmarks/jobs.py [--trials N] [--cycles C] [--latency none|budget|wall]
-                               [--factor F] [--categories model terrain push]
+                               [--factor F] [--charge S] [--categories model terrain push]
 
 Replays the first N trials of each category of the campaign's draw (seed 0, the README's) for C
 cycles under the latency mode (default ``none``: the wall times of today's stopped clock), and
 prints one line per trial (its survival, its jobs) and the table per kind: count, wall median,
-p99 and max [s], and the budget (:data:`pinhop.gait.jobs.BUDGETS`). Wall times are this
+p99 and max [s], and the budget (:data:`pinhop.gait.jobs.BUDGETS`). ``--charge S`` is the
+negative control: budget mode with every kind charged S seconds. Wall times are this
 machine's: run it with nothing else running (2 cores here), and read them as upper bounds when
 it is loaded.
 """
@@ -22,7 +23,7 @@ import numpy as np
 
 from pinhop.campaign.disturbances import category_seeds
 from pinhop.campaign.trials import replay, survival
-from pinhop.gait.jobs import BUDGETS, LATENCY_MODES, Latency
+from pinhop.gait.jobs import BUDGETS, JOB_KINDS, LATENCY_MODES, Latency
 from pinhop.plan import GaitCommand, plan_gait
 from pinhop.robot.model import load_acrobot
 
@@ -33,9 +34,12 @@ def main() -> None:
     parser.add_argument("--cycles", type=int, default=3)
     parser.add_argument("--latency", choices=LATENCY_MODES, default="none")
     parser.add_argument("--factor", type=float, default=1.0)
+    parser.add_argument("--charge", type=float, default=None, help="every kind's budget [s]")
     parser.add_argument("--categories", nargs="+", default=["model", "terrain", "push"])
     args = parser.parse_args()
     latency = Latency(args.latency, args.factor)
+    if args.charge is not None:
+        latency = Latency("budget", budgets=dict.fromkeys(JOB_KINDS, args.charge))
     plan = plan_gait(load_acrobot(), GaitCommand())
     seeds = category_seeds(0, args.trials)
     walls: dict[str, list[float]] = defaultdict(list)
@@ -52,7 +56,10 @@ def main() -> None:
                 if job.outcome != "skipped":
                     walls[job.kind].append(job.wall)
     minutes = (time.perf_counter() - start) / 60
-    print(f"\nlatency {args.latency} (factor {args.factor}), {args.cycles} cycles per trial")
+    charged = "" if args.charge is None else f", every kind charged {args.charge} s"
+    print(
+        f"\nlatency {latency.mode} (factor {args.factor}{charged}), {args.cycles} cycles per trial"
+    )
     for category in args.categories:
         print(f"  {category}: {survived[category]}/{args.trials} survived")
     print(f"  {args.trials * len(args.categories) / minutes:.2f} trials per minute")
