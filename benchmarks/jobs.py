@@ -7,7 +7,7 @@ survival under a latency mode (issue 26).
 Replays the first N trials of each category of the campaign's draw (seed 0, the README's) for C
 cycles under the latency mode (default ``none``: the wall times of today's stopped clock), and
 prints one line per trial (its survival, its jobs) and the table per kind: count, wall median,
-p99 and max [s], and the budget (:data:`pinhop.gait.jobs.BUDGETS`). ``--charge S`` is the
+p99 and max [s], and the budget charged (:data:`pinhop.gait.jobs.BUDGETS`). ``--charge S`` is the
 negative control: budget mode with every kind charged S seconds. Wall times are this
 machine's: run it with nothing else running (2 cores here), and read them as upper bounds when
 it is loaded.
@@ -23,7 +23,7 @@ import numpy as np
 
 from pinhop.campaign.disturbances import category_seeds
 from pinhop.campaign.trials import replay, survival
-from pinhop.gait.jobs import BUDGETS, JOB_KINDS, LATENCY_MODES, Latency
+from pinhop.gait.jobs import JOB_KINDS, LATENCY_MODES, Latency
 from pinhop.plan import GaitCommand, plan_gait
 from pinhop.robot.model import load_acrobot
 
@@ -68,7 +68,7 @@ def main() -> None:
         w = np.array(values)
         print(
             f"  {kind:16s} {w.size:5d} {np.median(w):8.3f} {np.percentile(w, 99):8.3f} "
-            f"{w.max():8.3f} {BUDGETS[kind]:8.3f}"
+            f"{w.max():8.3f} {latency.budgets[kind]:8.3f}"
         )
 
 
