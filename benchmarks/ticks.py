@@ -7,10 +7,10 @@ Runs, serially in one process, the nominal gait and one trial each of the campai
 terrain and push categories (the dump script's seeds by default) for C cycles, times every call
 of ``GaitController.torque`` (a tick) with ``time.perf_counter`` and subtracts the wall time of
 the jobs it started (:mod:`pinhop.gait.jobs`: their work, timed by the jobs themselves), and
-prints per run and over all: the count, median, p99, p99.9 and max [us] per mode, and every tick
-over 1 ms with its mode and time. The first run in the process pays for building the
-re-planners' NLPs inside its jobs, not inside its ticks. Run it with nothing else on the
-machine (2 cores here).
+prints per run and over all: the count, median, p99, p99.9 and max [us] per mode, and the ticks
+over 1 ms per mode (their count, the first few with their times). The first run in the process
+pays for building the re-planners' NLPs inside its jobs, not inside its ticks. Run it with
+nothing else on the machine (2 cores here).
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from pinhop.plan import GaitCommand, plan_gait
 from pinhop.world import World
 
 SEEDS = {"model": 3, "push": 7, "terrain": 3}
+LISTED = 5  # ticks over 1 ms listed per mode (the rest counted)
 
 
 def _timed(ticks: list[tuple[str, float, float]]) -> Any:
@@ -61,8 +62,11 @@ def _table(label: str, ticks: list[tuple[str, float, float]]) -> None:
             f"{np.percentile(w, 99.9):8.1f} {w.max():9.1f}"
         )
     slow = [(mode, t, wall) for mode, t, wall in ticks if wall > 1e-3]
-    for mode, t, wall in slow:
-        print(f"  over 1 ms: t = {t:.3f} s in {mode}: {1e3 * wall:.2f} ms")
+    for mode in sorted({mode for mode, _, _ in slow}):
+        mine = [(t, wall) for m, t, wall in slow if m == mode]
+        shown = ", ".join(f"{t:.3f} s: {1e3 * wall:.2f} ms" for t, wall in mine[:LISTED])
+        more = f" and {len(mine) - LISTED} more" if len(mine) > LISTED else ""
+        print(f"  over 1 ms in {mode}: {len(mine)} ticks ({shown}{more})")
 
 
 def main() -> None:
