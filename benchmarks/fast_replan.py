@@ -73,7 +73,9 @@ class Case:
         for k, v in self.guess.items():
             if k in ig:
                 ig[k] = np.broadcast_to(np.asarray(v, float), ig[k].shape)
-        self.x0 = np.clip(np.concatenate([v.ravel(order="F") for v in ig.values()]), self.lbx, self.ubx)
+        self.x0 = np.clip(
+            np.concatenate([v.ravel(order="F") for v in ig.values()]), self.lbx, self.ubx
+        )
         # the nominal primal-dual solution (converged, from the nominal start)
         res = self.raw(self.start, self.x0)
         self.xs, self.lx, self.lg = (np.array(res[k]).ravel() for k in ("x", "lam_x", "lam_g"))
@@ -103,8 +105,13 @@ class Case:
     def raw(self, x_start: np.ndarray, x0: np.ndarray, **duals: np.ndarray) -> dict:
         self.nlp._cap.limit, self.nlp._cap.count = REPLAN_ITERATIONS, 0
         return self.nlp._solver(
-            x0=x0, p=self.pvec(x_start), lbx=self.lbx, ubx=self.ubx, lbg=self.lbg,
-            ubg=self.ubg, **duals,
+            x0=x0,
+            p=self.pvec(x_start),
+            lbx=self.lbx,
+            ubx=self.ubx,
+            lbg=self.lbg,
+            ubg=self.ubg,
+            **duals,
         )
 
     def bounds(self, x_start: np.ndarray) -> dict:
@@ -153,8 +160,15 @@ def run_ipopt(case: Case, cases, reps: int, ref: dict) -> None:
         ref[(k, j)] = (f, sol.x)
         t_hess = st.get("t_wall_nlp_hess_l", float("nan"))
         t_jac = st.get("t_wall_nlp_jac_g", float("nan"))
-        record("ipopt", k, walls, sol.iterations, viol, 0.0,
-               f"{sol.status[:14]} hess {1e3 * t_hess:.0f} ms jac {1e3 * t_jac:.0f} ms")
+        record(
+            "ipopt",
+            k,
+            walls,
+            sol.iterations,
+            viol,
+            0.0,
+            f"{sol.status[:14]} hess {1e3 * t_hess:.0f} ms jac {1e3 * t_jac:.0f} ms",
+        )
 
 
 IPOPT_WS = {
@@ -169,16 +183,23 @@ IPOPT_WS = {
 
 
 def ipopt_solver(case: Case, extra: dict, name: str = "s") -> tuple[ca.Function, float]:
-    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-            "ipopt.tol": case.tol, "ipopt.max_iter": REPLAN_ITERATIONS, **extra}
+    opts = {
+        "ipopt.print_level": 0,
+        "print_time": False,
+        "ipopt.sb": "yes",
+        "ipopt.tol": case.tol,
+        "ipopt.max_iter": REPLAN_ITERATIONS,
+        **extra,
+    }
     t0 = time.perf_counter()
     solver = ca.nlpsol(name, "ipopt", case.problem, opts)
     solver(x0=case.xs, **case.bounds(case.start))  # the first call finishes the build
     return solver, time.perf_counter() - t0
 
 
-def run_solver(case: Case, cases, reps: int, ref: dict, method: str, solver: ca.Function,
-               duals: bool) -> None:
+def run_solver(
+    case: Case, cases, reps: int, ref: dict, method: str, solver: ca.Function, duals: bool
+) -> None:
     for k, j, xst in cases:
         walls = []
         for _ in range(reps):
@@ -195,9 +216,19 @@ def run_solver(case: Case, cases, reps: int, ref: dict, method: str, solver: ca.
         f, viol = case.quality(xst, x)
         fr = ref[(k, j)][0]
         n_it = st.get("iter_count", -1)
-        t_f = sum(st.get(f"t_wall_{n}", 0.0) for n in ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l"))
-        record(method, k, walls, n_it, viol, (f - fr) / abs(fr),
-               f"{str(st.get('return_status'))[:14]} fun evals {1e3 * t_f:.0f} ms")
+        t_f = sum(
+            st.get(f"t_wall_{n}", 0.0)
+            for n in ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
+        )
+        record(
+            method,
+            k,
+            walls,
+            n_it,
+            viol,
+            (f - fr) / abs(fr),
+            f"{str(st.get('return_status'))[:14]} fun evals {1e3 * t_f:.0f} ms",
+        )
 
 
 def run_ipopt_ws(case: Case, cases, reps: int, ref: dict) -> None:
@@ -214,11 +245,19 @@ def run_ipopt_ws(case: Case, cases, reps: int, ref: dict) -> None:
 
 
 QP_OPTIONS = {
-    "qrqp": {"print_iter": False, "print_header": False, "error_on_fail": False,
-             "max_iter": 100},
-    "osqp": {"error_on_fail": False, "warm_start_primal": True, "warm_start_dual": True,
-             "osqp": {"verbose": False, "eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 20000,
-                      "polish": True}},
+    "qrqp": {"print_iter": False, "print_header": False, "error_on_fail": False, "max_iter": 100},
+    "osqp": {
+        "error_on_fail": False,
+        "warm_start_primal": True,
+        "warm_start_dual": True,
+        "osqp": {
+            "verbose": False,
+            "eps_abs": 1e-9,
+            "eps_rel": 1e-9,
+            "max_iter": 20000,
+            "polish": True,
+        },
+    },
     "proxqp": {"error_on_fail": False, "proxqp": {"eps_abs": 1e-9, "max_iter": 1000}},
     "hpipm": {"error_on_fail": False},
 }
@@ -230,10 +269,19 @@ def run_sqp(case: Case, cases, reps: int, ref: dict, qps: list[str]) -> None:
         if not ca.has_conic(qp):
             print(f"  {qp}: not in this casadi wheel")
             continue
-        opts = {"qpsol": qp, "qpsol_options": QP_OPTIONS[qp], "hessian_approximation": "exact",
-                "max_iter": 1, "print_header": False, "print_iteration": False,
-                "print_time": False, "print_status": False, "error_on_fail": False,
-                "convexify_strategy": "regularize", "max_iter_ls": 0}
+        opts = {
+            "qpsol": qp,
+            "qpsol_options": QP_OPTIONS[qp],
+            "hessian_approximation": "exact",
+            "max_iter": 1,
+            "print_header": False,
+            "print_iteration": False,
+            "print_time": False,
+            "print_status": False,
+            "error_on_fail": False,
+            "convexify_strategy": "regularize",
+            "max_iter_ls": 0,
+        }
         t0 = time.perf_counter()
         try:
             solver = ca.nlpsol(f"sqp_{qp}", "sqpmethod", case.problem, opts)
@@ -241,8 +289,10 @@ def run_sqp(case: Case, cases, reps: int, ref: dict, qps: list[str]) -> None:
         except RuntimeError as exc:
             print(f"  sqp-{qp}: failed to build/run: {str(exc).splitlines()[-1][:120]}")
             continue
-        print(f"  (sqp-{qp} built in {time.perf_counter() - t0:.1f} s; one SQP step per call, "
-              "chained: the k-th call starts at the (k-1)-th's primal-dual point)")
+        print(
+            f"  (sqp-{qp} built in {time.perf_counter() - t0:.1f} s; one SQP step per call, "
+            "chained: the k-th call starts at the (k-1)-th's primal-dual point)"
+        )
         for k, j, xst in cases:
             per = {1: [], 2: [], 3: []}
             x1 = x2 = None
@@ -254,8 +304,10 @@ def run_sqp(case: Case, cases, reps: int, ref: dict, qps: list[str]) -> None:
                     try:
                         res = solver(**args)
                     except RuntimeError as exc:
-                        print(f"  sqp-{qp} off {k} step {it}: failed "
-                              f"({' '.join(str(exc).split())[-60:]})")
+                        print(
+                            f"  sqp-{qp} off {k} step {it}: failed "
+                            f"({' '.join(str(exc).split())[-60:]})"
+                        )
                         break
                     acc += time.perf_counter() - t0
                     per[it].append(acc)
@@ -271,8 +323,15 @@ def run_sqp(case: Case, cases, reps: int, ref: dict, qps: list[str]) -> None:
                 if not per[it] or xi is None:
                     continue
                 f, viol = case.quality(xst, xi)
-                record(f"sqp-{qp}", k, per[it], it, viol, (f - fr) / abs(fr),
-                       str(st.get("return_status"))[:20] if it == 3 else "")
+                record(
+                    f"sqp-{qp}",
+                    k,
+                    per[it],
+                    it,
+                    viol,
+                    (f - fr) / abs(fr),
+                    str(st.get("return_status"))[:20] if it == 3 else "",
+                )
 
 
 def run_rti(case: Case, cases, reps: int, ref: dict, qps: list[str], rho: float) -> None:
@@ -311,9 +370,18 @@ def run_rti(case: Case, cases, reps: int, ref: dict, qps: list[str], rho: float)
                     h, g, a, gv = funs(x, p, lg)
                     gv = np.array(gv).ravel()
                     try:
-                        res = qsol(h=h + eye, g=g, a=a, lba=case.lbg - gv, uba=case.ubg - gv,
-                                   lbx=case.lbx - x, ubx=case.ubx - x, x0=0, lam_x0=lx,
-                                   lam_a0=lg)
+                        res = qsol(
+                            h=h + eye,
+                            g=g,
+                            a=a,
+                            lba=case.lbg - gv,
+                            uba=case.ubg - gv,
+                            lbx=case.lbx - x,
+                            ubx=case.ubx - x,
+                            x0=0,
+                            lam_x0=lx,
+                            lam_a0=lg,
+                        )
                     except RuntimeError as exc:
                         print(f"  rti-{qp} off {k}: QP failed ({str(exc).split(':')[-1][:80]})")
                         break
@@ -329,8 +397,15 @@ def run_rti(case: Case, cases, reps: int, ref: dict, qps: list[str], rho: float)
             fr = ref[(k, j)][0]
             for it in sorted(xs_it):
                 f, viol = case.quality(xst, xs_it[it])
-                record(f"rti-{qp}", k, per[it], it, viol, (f - fr) / abs(fr),
-                       f"|x-x_ipopt| {np.abs(xs_it[it] - ref[(k, j)][1]).max():.1e}")
+                record(
+                    f"rti-{qp}",
+                    k,
+                    per[it],
+                    it,
+                    viol,
+                    (f - fr) / abs(fr),
+                    f"|x-x_ipopt| {np.abs(xs_it[it] - ref[(k, j)][1]).max():.1e}",
+                )
 
 
 def run_fatrop(case: Case, cases, reps: int, ref: dict) -> None:
@@ -338,19 +413,30 @@ def run_fatrop(case: Case, cases, reps: int, ref: dict) -> None:
     if not ca.has_nlpsol("fatrop"):
         print("  fatrop: not in this casadi wheel")
         return
-    opts = {"structure_detection": "auto", "print_time": False, "error_on_fail": False,
-            "equality": [bool(e) for e in case.lbg == case.ubg],
-            "expand": True, "fatrop": {"print_level": 0, "tol": case.tol, "max_iter": 500,
-                                       "mu_init": 1e-6, "warm_start_init_point": True}}
+    opts = {
+        "structure_detection": "auto",
+        "print_time": False,
+        "error_on_fail": False,
+        "equality": [bool(e) for e in case.lbg == case.ubg],
+        "expand": True,
+        "fatrop": {
+            "print_level": 0,
+            "tol": case.tol,
+            "max_iter": 500,
+            "mu_init": 1e-6,
+            "warm_start_init_point": True,
+        },
+    }
     t0 = time.perf_counter()
     try:
         solver = ca.nlpsol("fatrop", "fatrop", case.problem, opts)
         solver(x0=case.xs, lam_x0=case.lx, lam_g0=case.lg, **case.bounds(case.start))
-    except Exception as exc:  # noqa: BLE001 - the study reports whatever fatrop says
+    except Exception as exc:
         msg = " ".join(str(exc).split())
         print(f"  fatrop: refused the problem: ...{msg[-300:]}")
-        ROWS.append(("fatrop", "-", float("nan"), "-", float("nan"), float("nan"),
-                     "refused: " + msg[-120:]))
+        ROWS.append(
+            ("fatrop", "-", float("nan"), "-", float("nan"), float("nan"), "refused: " + msg[-120:])
+        )
         return
     print(f"  (fatrop built in {time.perf_counter() - t0:.1f} s)")
     run_solver(case, cases, reps, ref, "fatrop", solver, duals=True)
@@ -362,8 +448,11 @@ def run_jit(case: Case, cases, reps: int, ref: dict, flags: str) -> None:
     cwd = os.getcwd()
     os.chdir(tmp)  # casadi writes the jit sources in the working directory
     try:
-        extra = {"jit": True, "compiler": "shell",
-                 "jit_options": {"flags": [flags], "verbose": False, "compiler": "gcc"}}
+        extra = {
+            "jit": True,
+            "compiler": "shell",
+            "jit_options": {"flags": [flags], "verbose": False, "compiler": "gcc"},
+        }
         for method, more in (("ipopt-jit", {}), ("ipopt-ws-jit", IPOPT_WS)):
             solver, build = ipopt_solver(case, {**extra, **more}, method.replace("-", "_"))
             print(f"  ({method} built and compiled in {build:.1f} s)")
@@ -379,10 +468,14 @@ def table() -> None:
     groups: dict[tuple, list] = {}
     for m, k, w, it, v, r, _ in ROWS:
         groups.setdefault((m, k, it if m.startswith("sqp") else None), []).append((w, it, v, r))
-    for (m, k, key), vals in groups.items():
+    for (m, k, _key), vals in groups.items():
         w = np.median([v[0] for v in vals])
         its = [v[1] for v in vals]
-        it_s = f"{min(its)}-{max(its)}" if isinstance(its[0], int) and min(its) != max(its) else str(its[0])
+        it_s = (
+            f"{min(its)}-{max(its)}"
+            if isinstance(its[0], int) and min(its) != max(its)
+            else str(its[0])
+        )
         v = max(v[2] for v in vals)
         r = max((v[3] for v in vals), key=abs)
         print(f"{m:<16} {k!s:>6}  {w:16.1f}  {it_s:>10}  {v:13.1e}  {r:+15.1e}")
