@@ -249,7 +249,8 @@ class GaitController:
         )  # fmt: skip
 
     def _adopt_flight(self, t: float, result: tuple[Identified, Parts | None], now: Now) -> bool:
-        torque, launched = self._tracked_torque(now), self._flight_plan
+        torque = self._tracked_torque(now[0], (now[1].tolist(), now[2].tolist()))
+        launched = self._flight_plan
         if not self._adopt(t, *result):
             return False
         t_now, q, v = now
@@ -276,10 +277,9 @@ class GaitController:
             self._foot_liftoff, self.t_mode, self.cycle_end, self._rest_min,
         )  # fmt: skip
 
-    def _tracked_torque(self, now: Now) -> float:
-        """The tracked flight's torque at the tick ``now`` (:meth:`_flight_torque`'s)."""
-        t, q, v = now
-        state = q.tolist(), v.tolist()
+    def _tracked_torque(self, t: float, state: tuple[list[float], list[float]]) -> float:
+        """The tracked flight's TVLQR torque at t [s] in ``state`` = (q, v) as lists, on its
+        path re-timed by the landing clock."""
         x = (state[0][2], state[0][3], state[1][2], state[1][3])
         s_ref, rate = self._landing.progress(t - self._flight_start, *state)
         return self.trackers["F"].torque(s_ref, x, rate)
@@ -470,8 +470,7 @@ class GaitController:
             reference[2:] *= rate
             self._replan_flight((t, q, v), reference, flight.torque(s_ref, x, rate))
             flight = self.trackers["F"]
-        s_ref, rate = self._landing.progress(t - self._flight_start, *state)
-        return flight.torque(s_ref, x, rate)
+        return self._tracked_torque(t, state)
 
     def _clip(self, tau: float) -> float:
         limit = self.model.torque_limit

@@ -207,9 +207,7 @@ class Jobs:
                 del self._pending[kind]
                 pending.record.outcome = "cancelled"
                 self._miss(t, f"{kind} cancelled: its {pending.mode} ended before its delivery")
-        self.next_delivery = min(
-            (p.record.t_delivered for p in self._pending.values()), default=math.inf
-        )
+        self._reschedule()
 
     def deliver(self, now: Now) -> None:
         """Apply every job due at or before the tick ``now``."""
@@ -220,6 +218,9 @@ class Jobs:
             if pending.record.t_delivered <= t + 1e-12:
                 del self._pending[kind]
                 self._deliver(pending, now)
+        self._reschedule()
+
+    def _reschedule(self) -> None:
         self.next_delivery = min(
             (p.record.t_delivered for p in self._pending.values()), default=math.inf
         )
